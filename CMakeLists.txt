@@ -1,0 +1,34 @@
+cmake_minimum_required(VERSION 3.18)
+project(specpoly LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+# Root isolation depends on exact signs: never -ffast-math. -ffp-contract=off keeps results
+# identical between machines with and without FMA, which the tests compare across builds.
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  add_compile_options(-Wall -Wextra -fno-fast-math -ffp-contract=off)
+endif()
+
+find_package(Threads REQUIRED)
+
+# The C++ core: no Python includes.
+add_library(specpoly_core STATIC
+  src/specpoly/solver/single.cpp
+  src/specpoly/solver/batch.cpp)
+target_include_directories(specpoly_core PUBLIC src)
+target_link_libraries(specpoly_core PUBLIC Threads::Threads)
+
+if(SKBUILD)
+  find_package(Python 3.9 COMPONENTS Interpreter Development.Module REQUIRED)
+  find_package(nanobind CONFIG REQUIRED)
+  nanobind_add_module(_core NB_STATIC
+    src/bindings/module.cpp
+    src/bindings/polynomial.cpp
+    src/bindings/solver.cpp)
+  target_link_libraries(_core PRIVATE specpoly_core)
+  install(TARGETS _core LIBRARY DESTINATION specpoly)
+endif()

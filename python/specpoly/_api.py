@@ -1,0 +1,192 @@
+"""The public solver API: Triangle, solve, solve_batch (names and shapes fixed by issue 2)."""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _core
+
+SolverConfig = _core.solver.SolverConfig
+_METHODS = {"polynomial": _core.solver.Method.polynomial, "newton": _core.solver.Method.newton}
+_IMPLEMENTED_LENGTHS = (1,)
+
+
+def _finite_array(x, name, shape=None):
+    try:
+        arr = np.ascontiguousarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected an array of numbers ({exc})") from None
+    if shape is not None and arr.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: values must be finite (found NaN or inf)")
+    return arr
+
+
+def _check_chain(chain) -> str:
+    if not isinstance(chain, str):
+        raise ValueError(f"chain: expected a string over 'R', 'T', got {type(chain).__name__}")
+    if not chain:
+        raise ValueError("chain: must contain at least one of 'R', 'T'")
+    bad = sorted(set(chain) - {"R", "T"})
+    if bad:
+        raise ValueError(f"chain: unknown letter(s) {', '.join(map(repr, bad))} (expected 'R' or 'T')")
+    if len(chain) not in _IMPLEMENTED_LENGTHS:
+        raise NotImplementedError(
+            f"chain: {chain!r} has {len(chain)} vertices; only single-vertex chains (R, T) are implemented so far"
+        )
+    return chain
+
+
+def _config(method, config) -> SolverConfig:
+    if method not in _METHODS:
+        raise ValueError(f"method: expected one of {sorted(_METHODS)}, got {method!r}")
+    cfg = SolverConfig()
+    if config is not None:
+        if not isinstance(config, SolverConfig):
+            raise ValueError("config: expected a specpoly.SolverConfig")
+        for name in ("newton_iterations", "newton_seeds", "polish_iterations", "residual_tolerance",
+                     "inside_tolerance", "domain_margin", "duplicate_distance", "stop_after_stage"):
+            setattr(cfg, name, getattr(config, name))
+    cfg.method = _METHODS[method]
+    if cfg.newton_iterations < 0 or cfg.newton_seeds < 1 or cfg.polish_iterations < 0:
+        raise ValueError("config: iteration and seed counts must be non-negative (seeds >= 1)")
+    return cfg
+
+
+class Triangle:
+    """A specular triangle.
+
+    ``p``: (3, 3) array-like, row i is vertex i (world units). ``n``: (3, 3), row i is the normal of
+    vertex i (any nonzero length; pointing to the outside, whose index of refraction is 1).
+    ``eta``: index of refraction of the inside, required for a refractive (T) vertex.
+    Raises ValueError for non-finite values, wrong shapes, zero area, zero normals, normals that sum
+    to zero (no outside), or an eta that is not finite, positive and different from 1.
+    """
+
+    __slots__ = ("p", "n", "eta")
+
+    def __init__(self, p, n, eta=None):
+        p = _finite_array(p, "p", (3, 3))
+        n = _finite_array(n, "n", (3, 3))
+        e1, e2, e3 = p[1] - p[0], p[2] - p[0], p[2] - p[1]
+        l2 = max(e1 @ e1, e2 @ e2, e3 @ e3)
+        if not l2 > 0 or not np.linalg.norm(np.cross(e1, e2)) > 1e-12 * l2:
+            raise ValueError("p: triangle has zero area (collinear or coincident vertices)")
+        lengths = np.linalg.norm(n, axis=1)
+        if not np.all(lengths > 0):
+            raise ValueError(f"n: vertex normal {int(np.argmin(lengths))} is zero")
+        if not np.linalg.norm(n.sum(axis=0)) > 1e-12 * lengths.max():
+            raise ValueError("n: n0 + n1 + n2 is zero, so the outside of the triangle is undefined")
+        if eta is not None:
+            if not isinstance(eta, numbers.Real) or not np.isfinite(eta) or eta <= 0 or eta == 1:
+                raise ValueError(f"eta: must be a finite number > 0 and != 1, got {eta!r}")
+            eta = float(eta)
+        p.flags.writeable = False
+        n.flags.writeable = False
+        self.p, self.n, self.eta = p, n, eta
+
+    def __repr__(self):
+        return f"Triangle(p={self.p.tolist()}, n={self.n.tolist()}, eta={self.eta})"
+
+
+@dataclass(frozen=True)
+class Path:
+    """One admissible specular path. ``uv``: (k, 2) barycentrics per vertex, counted from start;
+    ``points``: (k, 3) world positions; ``residual``: largest |normalize(h) x normalize(n)|."""
+
+    chain: str
+    uv: np.ndarray
+    points: np.ndarray
+    residual: float
+
+    def __repr__(self):
+        return f"Path(chain={self.chain!r}, uv={self.uv.tolist()}, points={self.points.tolist()}, residual={self.residual:.3g})"
+
+
+@dataclass
+class BatchResult:
+    """Paths of a batch solve, in input-row order. ``query`` (M,) is the input row of each path,
+    ``uv`` (M, k, 2), ``points`` (M, k, 3), ``residual`` (M,). ``skipped`` counts rows whose
+    triangles were degenerate (zero area, zero or unorientable normals, bad eta): they yield no path.
+    ``stats``: solver counters (queries, side_rejected, candidates, accepted, degenerate, truncated)."""
+
+    query: np.ndarray
+    uv: np.ndarray
+    points: np.ndarray
+    residual: np.ndarray
+    skipped: int
+    stats: dict = field(default_factory=dict)
+
+    def __len__(self):
+        return int(self.query.shape[0])
+
+
+def solve(chain, triangles, start, end, method="polynomial", config=None) -> list[Path]:
+    """Every admissible path from ``start`` through ``triangles`` (one per letter of ``chain``,
+    counted from start) to ``end``. ``start``, ``end``: (3,) world positions. ``method``:
+    "polynomial" (complete, deterministic) or "newton" (the Path Cuts baseline: Newton from the
+    centroid, or from ``config.newton_seeds`` seeds, ``config.newton_iterations`` steps each).
+    Returns paths sorted by the first vertex's (v, u)."""
+    chain = _check_chain(chain)
+    if isinstance(triangles, Triangle):
+        triangles = [triangles]
+    triangles = list(triangles)
+    if len(triangles) != len(chain):
+        raise ValueError(f"triangles: chain {chain!r} needs {len(chain)} triangle(s), got {len(triangles)}")
+    for i, (c, t) in enumerate(zip(chain, triangles)):
+        if not isinstance(t, Triangle):
+            raise ValueError(f"triangles[{i}]: expected a specpoly.Triangle, got {type(t).__name__}")
+        if c == "T" and t.eta is None:
+            raise ValueError(f"triangles[{i}]: a refractive (T) vertex needs eta")
+    a = _finite_array(start, "start", (3,))
+    b = _finite_array(end, "end", (3,))
+    positions = np.stack([t.p for t in triangles])[None]
+    normals = np.stack([t.n for t in triangles])[None]
+    eta = np.array([[t.eta if t.eta is not None else 1.0 for t in triangles]], dtype=np.float64)
+    q, uv, pts, res, _skipped, _stats = _core.solver.solve_batch(
+        chain, positions, normals, eta, a, b, _config(method, config), 1
+    )
+    return [Path(chain, uv[i], pts[i], float(res[i])) for i in range(len(q))]
+
+
+def solve_batch(chain, positions, normals, start, end, eta=None, method="polynomial", threads=0,
+                config=None) -> BatchResult:
+    """Solve N independent queries. ``positions``, ``normals``: (N, k, 3, 3) (row r, vertex i,
+    triangle corner j, coordinate); ``start``, ``end``: (N, 3) or (3,); ``eta``: None (only for
+    chains without T), a scalar, or (N, k). ``threads``: 0 = all hardware threads; the result does
+    not depend on it. Non-finite values or wrong shapes raise ValueError naming the argument;
+    degenerate triangles are skipped and counted in ``skipped``. The GIL is released while solving."""
+    chain = _check_chain(chain)
+    k = len(chain)
+    positions = _finite_array(positions, "positions")
+    if positions.ndim != 4 or positions.shape[1:] != (k, 3, 3):
+        raise ValueError(f"positions: expected shape (N, {k}, 3, 3), got {positions.shape}")
+    n_rows = positions.shape[0]
+    normals = _finite_array(normals, "normals", positions.shape)
+    ends = []
+    for name, x in (("start", start), ("end", end)):
+        arr = _finite_array(x, name)
+        if arr.shape not in ((3,), (n_rows, 3)):
+            raise ValueError(f"{name}: expected shape (3,) or ({n_rows}, 3), got {arr.shape}")
+        ends.append(arr)
+    if eta is None:
+        if "T" in chain:
+            raise ValueError("eta: required when the chain has a refractive (T) vertex")
+        eta_arr = np.ones((n_rows, k))
+    else:
+        eta_arr = _finite_array(eta, "eta")
+        if eta_arr.ndim == 0:
+            eta_arr = np.full((n_rows, k), float(eta_arr))
+        elif eta_arr.shape != (n_rows, k):
+            raise ValueError(f"eta: expected a scalar or shape ({n_rows}, {k}), got {eta_arr.shape}")
+        eta_arr = np.ascontiguousarray(eta_arr)
+    if not isinstance(threads, numbers.Integral) or threads < 0:
+        raise ValueError(f"threads: expected an integer >= 0, got {threads!r}")
+    q, uv, pts, res, skipped, stats = _core.solver.solve_batch(
+        chain, positions, normals, eta_arr, ends[0], ends[1], _config(method, config), int(threads)
+    )
+    return BatchResult(q, uv, pts, res, int(skipped), dict(stats))

@@ -1,0 +1,37 @@
+"""Polynomial machinery of the solver, exposed for tests and for users' own systems.
+
+* ``bezout_resultant(a, b)``: ``a[i][j]`` is the coefficient of ``u^i v^j`` (shape
+  ``(deg_u + 1, deg_v + 1)``, ``deg_u <= 6``, ``deg_v <= 12``). Returns the coefficients of
+  ``det R(v)`` in increasing degree, where ``R`` is the Bezout matrix of ``a`` and ``b`` with
+  respect to ``u`` (METHOD.md section 3.3), expanded exactly.
+* ``real_roots(coefficients, lo, hi)``: every real root of ``sum c[i] x^i`` in ``[lo, hi]``,
+  increasing (certified isolation: Bernstein subdivision with Descartes' rule of signs).
+"""
+
+import numpy as np
+
+from . import _core
+
+__all__ = ["bezout_resultant", "real_roots"]
+
+
+def _coefficients(x, name, ndim):
+    arr = np.ascontiguousarray(x, dtype=np.float64)
+    if arr.ndim != ndim:
+        raise ValueError(f"{name}: expected a {ndim}-D array of coefficients, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: coefficients must be finite")
+    return arr
+
+
+def bezout_resultant(a, b):
+    """Resultant ``det R(v)`` of ``a(u, v)`` and ``b(u, v)`` with respect to ``u``."""
+    return _core.polynomial.bezout_resultant(_coefficients(a, "a", 2), _coefficients(b, "b", 2))
+
+
+def real_roots(coefficients, lo=0.0, hi=1.0):
+    """Real roots of ``sum coefficients[i] x**i`` on ``[lo, hi]``, in increasing order."""
+    c = _coefficients(coefficients, "coefficients", 1)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        raise ValueError("lo, hi: must be finite")
+    return _core.polynomial.real_roots(c, float(lo), float(hi))

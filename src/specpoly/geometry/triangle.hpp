@@ -1,0 +1,59 @@
+// A specular triangle and the checks that make it usable (METHOD.md section 2).
+#pragma once
+
+#include <cmath>
+
+#include "specpoly/math/vec3.hpp"
+
+namespace specpoly {
+
+// Vertices p[0..2], vertex normals n[0..2] (any nonzero length, pointing to the outside, whose
+// index is 1) and eta, the index of refraction of the inside (used by T vertices only).
+struct Triangle {
+    Vec3 p[3];
+    Vec3 n[3];
+    double eta = 1.0;
+};
+
+enum class TriangleDefect {
+    none = 0,
+    non_finite,        // a coordinate is NaN or infinite
+    zero_area,         // |(p1 - p0) x (p2 - p0)| is zero relative to the squared edge lengths
+    zero_normal,       // a vertex normal has zero length
+    unorientable,      // n0 + n1 + n2 is zero, so the outside cannot be told from the inside
+    bad_eta,           // eta is not finite and positive, or equals 1 (a refraction without interface)
+};
+
+[[nodiscard]] inline const char *describe(TriangleDefect d) {
+    switch (d) {
+        case TriangleDefect::none: return "ok";
+        case TriangleDefect::non_finite: return "coordinates must be finite";
+        case TriangleDefect::zero_area: return "triangle has zero area";
+        case TriangleDefect::zero_normal: return "a vertex normal is zero";
+        case TriangleDefect::unorientable: return "n0 + n1 + n2 is zero: the outside is undefined";
+        case TriangleDefect::bad_eta: return "eta must be finite, positive and different from 1";
+    }
+    return "unknown defect";
+}
+
+// The checks are relative (scale-free) so that a 1e-4 triangle and a 1e3 triangle are judged alike.
+[[nodiscard]] inline TriangleDefect check_triangle(const Triangle &t, bool refractive) {
+    for (int i = 0; i < 3; ++i)
+        if (!is_finite(t.p[i]) || !is_finite(t.n[i])) return TriangleDefect::non_finite;
+    const Vec3 e1 = t.p[1] - t.p[0], e2 = t.p[2] - t.p[0], e3 = t.p[2] - t.p[1];
+    const double l2 = std::fmax(dot(e1, e1), std::fmax(dot(e2, e2), dot(e3, e3)));
+    const Vec3 g = cross(e1, e2);
+    // sin of the smallest angle below ~1e-12 (or an exactly zero edge): no usable plane.
+    if (!(l2 > 0.0) || !(norm(g) > 1e-12 * l2)) return TriangleDefect::zero_area;
+    double nmax = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        const double l = norm(t.n[i]);
+        if (!(l > 0.0)) return TriangleDefect::zero_normal;
+        nmax = std::fmax(nmax, l);
+    }
+    if (!(norm(t.n[0] + t.n[1] + t.n[2]) > 1e-12 * nmax)) return TriangleDefect::unorientable;
+    if (refractive && !(std::isfinite(t.eta) && t.eta > 0.0 && t.eta != 1.0)) return TriangleDefect::bad_eta;
+    return TriangleDefect::none;
+}
+
+}  // namespace specpoly

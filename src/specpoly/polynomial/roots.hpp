@@ -1,0 +1,199 @@
+// Certified real-root isolation of a univariate polynomial on an interval.
+//
+// Method: the polynomial is mapped to t in [0, 1] and written in the Bernstein basis. By
+// Descartes' rule of signs for Bernstein coefficients, the number of sign variations V bounds
+// the number of roots in the interval and has the same parity; V = 0 proves there is none and
+// V = 1 proves there is exactly one, which is then found by Newton's method safeguarded by
+// bisection on its sign-change bracket. Otherwise the interval is split in half by de Casteljau
+// subdivision (which is numerically stable: convex combinations only) and both halves are
+// examined. This is as certain as derivative recursion (Yuksel, HPG 2022) and cheaper when most
+// intervals hold no root, which is the common case in rendering (one O(d^2) conversion, then exit).
+//
+// Floating point: a Bernstein coefficient whose magnitude is below the rounding bound `tol` has
+// an unknown sign. Such coefficients never prove absence; intervals holding them are split down
+// to `min_width`, where the interval's midpoint is reported as a candidate (a cluster of close or
+// multiple roots). A root is therefore never dropped because of a rounding-level sign error;
+// candidates that are not roots are removed by the caller's polish and validation.
+// No allocation, no exceptions: work space lives on the stack, sized by MaxDeg.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace specpoly {
+
+struct RootStatus {
+    int count = 0;            // roots written
+    bool truncated = false;   // more roots/candidates than max_out, or the interval budget ran out
+    bool degenerate = false;  // the polynomial is zero to rounding everywhere on the interval
+};
+
+struct RootConfig {
+    // Subintervals narrower than this fraction of (hi - lo) with an undecided sign pattern are
+    // reported as one candidate at their midpoint.
+    double min_width = 1e-12;
+    // Budget of subintervals examined; protects against a polynomial that is noise-level over a
+    // wide range (a degenerate input), for which `degenerate` or `truncated` is reported.
+    int max_intervals = 2048;
+    // Newton/bisection stops when the bracket is this narrow relative to (hi - lo).
+    double x_tol = 1e-15;
+};
+
+namespace detail {
+
+// Binomial coefficients up to n = 63, built once at compile time.
+struct BinomialTable {
+    double c[64][64] = {};
+    constexpr BinomialTable() {
+        for (int n = 0; n < 64; ++n) {
+            c[n][0] = 1.0;
+            for (int k = 1; k <= n; ++k) c[n][k] = c[n - 1][k - 1] + (k < n ? c[n - 1][k] : 0.0);
+        }
+    }
+};
+inline constexpr BinomialTable binomial{};
+
+}  // namespace detail
+
+// Real roots of p(x) = sum_{i<=deg} coef[i] x^i in [lo, hi], written in increasing order to
+// out[0..max_out). Requires deg <= MaxDeg <= 63 and lo < hi.
+template <int MaxDeg>
+RootStatus find_real_roots(const double *coef, int deg, double lo, double hi, double *out, int max_out,
+                           const RootConfig &cfg = {}) {
+    static_assert(MaxDeg >= 1 && MaxDeg <= 63);
+    RootStatus st;
+    while (deg >= 0 && coef[deg] == 0.0) --deg;  // exact zeros only: tiny leading terms are harmless here
+    if (deg <= 0) {
+        st.degenerate = (deg < 0);
+        return st;
+    }
+    const double w = hi - lo;
+
+    // q(t) = p(lo + w t) by Horner composition with the linear map: O(d^2).
+    double q[MaxDeg + 1] = {};
+    for (int i = deg; i >= 0; --i) {
+        // q <- q * (lo + w t) + coef[i]
+        for (int k = deg - i; k >= 1; --k) q[k] = q[k] * lo + q[k - 1] * w;
+        q[0] = q[0] * lo + coef[i];
+    }
+    // Monomial to Bernstein on [0, 1]: b_k = sum_{i<=k} C(k,i)/C(d,i) q_i.
+    double b0[MaxDeg + 1];
+    double scale = 0.0;
+    for (int k = 0; k <= deg; ++k) {
+        double s = 0.0;
+        for (int i = 0; i <= k; ++i) s += detail::binomial.c[k][i] / detail::binomial.c[deg][i] * q[i];
+        b0[k] = s;
+        scale = std::max(scale, std::fabs(s));
+    }
+    if (scale == 0.0) {
+        st.degenerate = true;
+        return st;
+    }
+    // Rounding bound of the conversion and of every later de Casteljau step (each coefficient is a
+    // convex combination, so absolute errors do not grow beyond a small multiple of eps * scale).
+    const double eps = std::numeric_limits<double>::epsilon();
+    const double tol = 8.0 * (deg + 1) * (deg + 1) * eps * scale;
+
+    // Depth-first stack of pending intervals [t0, t0 + width] with their Bernstein coefficients.
+    struct Item {
+        double t0, width;
+        double b[MaxDeg + 1];
+    };
+    constexpr int kStack = 64;
+    Item stack[kStack];
+    int top = 0;
+    stack[top].t0 = 0.0;
+    stack[top].width = 1.0;
+    std::copy(b0, b0 + deg + 1, stack[top].b);
+    ++top;
+
+    int examined = 0;
+    auto emit = [&](double x) {
+        if (st.count < max_out)
+            out[st.count++] = x;
+        else
+            st.truncated = true;
+    };
+    // Adjacent minimal intervals of one cluster would each report it: keep one per cluster.
+    const double cluster_gap = 4.0 * cfg.min_width * w;
+
+    while (top > 0) {
+        Item it = stack[--top];
+        if (++examined > cfg.max_intervals) {
+            st.truncated = true;
+            break;
+        }
+        int variations = 0, undecided = 0, last = 0;
+        for (int k = 0; k <= deg; ++k) {
+            const double bk = it.b[k];
+            if (std::fabs(bk) <= tol) {
+                ++undecided;
+                continue;
+            }
+            const int s = bk > 0.0 ? 1 : -1;
+            if (last != 0 && s != last) ++variations;
+            last = s;
+        }
+        if (undecided == 0 && variations == 0) continue;  // proven root-free
+        const double x0 = lo + w * it.t0, x1 = lo + w * (it.t0 + it.width);
+        if (undecided == 0 && variations == 1) {
+            // Exactly one simple root; b_0 and b_d are the endpoint values and differ in sign.
+            double a = x0, c = x1;
+            const double fa_sign = it.b[0] > 0.0 ? 1.0 : -1.0;
+            double x = 0.5 * (a + c);
+            for (int iter = 0; iter < 100; ++iter) {
+                // Horner on the original coefficients: |x| is O(1) in every caller's domain.
+                double f = 0.0, df = 0.0;
+                for (int i = deg; i >= 0; --i) {
+                    df = df * x + f;
+                    f = f * x + coef[i];
+                }
+                if (f == 0.0) break;
+                if ((f > 0.0) == (fa_sign > 0.0))
+                    a = x;
+                else
+                    c = x;
+                double xn = (df != 0.0) ? x - f / df : 0.5 * (a + c);
+                if (!(xn > std::min(a, c) && xn < std::max(a, c))) xn = 0.5 * (a + c);
+                const bool done = std::fabs(xn - x) <= cfg.x_tol * w || std::fabs(c - a) <= cfg.x_tol * w;
+                x = xn;
+                if (done) break;
+            }
+            emit(x);
+            continue;
+        }
+        if (it.width <= cfg.min_width) {
+            // Signs undecided at rounding level: a cluster of close roots, or a root touching
+            // zero. Report its midpoint; the caller's polish decides.
+            const double xm = 0.5 * (x0 + x1);
+            if (st.count == 0 || xm - out[st.count - 1] > cluster_gap) emit(xm);
+            continue;
+        }
+        if (top + 2 > kStack) {
+            st.truncated = true;
+            continue;
+        }
+        // de Casteljau at t = 1/2: left half in `left`, right half in place.
+        Item right;
+        Item &left = stack[top];
+        right.width = left.width = 0.5 * it.width;
+        left.t0 = it.t0;
+        right.t0 = it.t0 + 0.5 * it.width;
+        double tmp[MaxDeg + 1];
+        std::copy(it.b, it.b + deg + 1, tmp);
+        for (int r = 0; r <= deg; ++r) {
+            left.b[r] = tmp[0];
+            right.b[deg - r] = tmp[deg - r];
+            for (int k = 0; k < deg - r; ++k) tmp[k] = 0.5 * (tmp[k] + tmp[k + 1]);
+        }
+        // Push right first so that the left half is examined first: roots come out increasing.
+        stack[top + 1] = left;  // keep left on top
+        stack[top] = right;
+        top += 2;
+    }
+    std::sort(out, out + st.count);
+    return st;
+}
+
+}  // namespace specpoly

@@ -1,0 +1,110 @@
+#include "specpoly/solver/batch.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <stdexcept>
+#include <thread>
+
+#include "specpoly/geometry/triangle.hpp"
+#include "specpoly/solver/single.hpp"
+
+namespace specpoly {
+
+void check_chain(const std::string &chain) {
+    if (chain.empty()) throw std::invalid_argument("chain: must contain at least one of 'R', 'T'");
+    for (char c : chain)
+        if (c != 'R' && c != 'T')
+            throw std::invalid_argument(std::string("chain: unknown letter '") + c + "' (expected 'R' or 'T')");
+    if (chain.size() > 1)
+        throw std::domain_error("chain: '" + chain + "' has " + std::to_string(chain.size()) +
+                                " vertices; only single-vertex chains (R, T) are implemented so far");
+}
+
+namespace {
+
+Triangle load_triangle(const BatchInput &in, std::int64_t row, int i, int k) {
+    Triangle t;
+    const double *p = in.positions + (row * k + i) * 9;
+    const double *n = in.normals + (row * k + i) * 9;
+    for (int j = 0; j < 3; ++j) {
+        t.p[j] = {p[3 * j], p[3 * j + 1], p[3 * j + 2]};
+        t.n[j] = {n[3 * j], n[3 * j + 1], n[3 * j + 2]};
+    }
+    t.eta = in.eta ? in.eta[row * k + i] : 1.0;
+    return t;
+}
+
+void solve_rows(const BatchInput &in, const SolverConfig &cfg, std::int64_t begin, std::int64_t end, BatchOutput &out) {
+    const int k = static_cast<int>(in.chain.size());
+    VertexSolution sols[kMaxVertexSolutions];
+    for (std::int64_t r = begin; r < end; ++r) {
+        const Triangle tri = load_triangle(in, r, 0, k);
+        const char type = in.chain[0];
+        if (check_triangle(tri, type == 'T') != TriangleDefect::none) {
+            ++out.skipped;
+            continue;
+        }
+        const double *s = in.start + r * in.start_stride;
+        const double *e = in.end + r * in.end_stride;
+        const int m = solve_vertex(type, tri, {s[0], s[1], s[2]}, {e[0], e[1], e[2]}, cfg, sols,
+                                   kMaxVertexSolutions, &out.stats);
+        for (int j = 0; j < m; ++j) {
+            out.query.push_back(r);
+            out.uv.push_back(sols[j].u);
+            out.uv.push_back(sols[j].v);
+            out.points.push_back(sols[j].x.x);
+            out.points.push_back(sols[j].x.y);
+            out.points.push_back(sols[j].x.z);
+            out.residual.push_back(sols[j].residual);
+        }
+    }
+}
+
+}  // namespace
+
+BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threads) {
+    check_chain(in.chain);
+    if (in.rows < 0) throw std::invalid_argument("rows: must be non-negative");
+    if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    constexpr std::int64_t kBlock = 256;
+    const std::int64_t nblocks = (in.rows + kBlock - 1) / kBlock;
+    threads = static_cast<int>(std::min<std::int64_t>(threads, std::max<std::int64_t>(1, nblocks)));
+
+    std::vector<BatchOutput> blocks(static_cast<std::size_t>(nblocks));
+    std::atomic<std::int64_t> next{0};
+    auto worker = [&]() {
+        for (;;) {
+            const std::int64_t b = next.fetch_add(1);
+            if (b >= nblocks) break;
+            solve_rows(in, cfg, b * kBlock, std::min(in.rows, (b + 1) * kBlock), blocks[static_cast<std::size_t>(b)]);
+        }
+    };
+    if (threads == 1) {
+        worker();
+    } else {
+        std::vector<std::thread> pool;
+        pool.reserve(static_cast<std::size_t>(threads));
+        for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
+        for (auto &t : pool) t.join();
+    }
+    // Concatenate in block order so the output is identical for every thread count.
+    BatchOutput out;
+    std::size_t m = 0;
+    for (const auto &b : blocks) m += b.query.size();
+    out.query.reserve(m);
+    out.residual.reserve(m);
+    const std::size_t k = in.chain.size();
+    out.uv.reserve(m * k * 2);
+    out.points.reserve(m * k * 3);
+    for (auto &b : blocks) {
+        out.query.insert(out.query.end(), b.query.begin(), b.query.end());
+        out.uv.insert(out.uv.end(), b.uv.begin(), b.uv.end());
+        out.points.insert(out.points.end(), b.points.begin(), b.points.end());
+        out.residual.insert(out.residual.end(), b.residual.begin(), b.residual.end());
+        out.skipped += b.skipped;
+        out.stats += b.stats;
+    }
+    return out;
+}
+
+}  // namespace specpoly

@@ -1,0 +1,69 @@
+// Configuration and result records of the specular path solvers.
+#pragma once
+
+#include <cstdint>
+
+#include "specpoly/math/vec3.hpp"
+
+namespace specpoly {
+
+enum class Method : int {
+    polynomial = 0,  // elimination + certified root isolation (METHOD.md section 3)
+    newton = 1,      // the Path Cuts baseline: a fixed number of Newton steps from seeds
+};
+
+struct SolverConfig {
+    Method method = Method::polynomial;
+    // Newton baseline: iterations per seed, and seeds per triangle (1 = the centroid; more = the
+    // centroids of a regular subdivision of the triangle into at least that many pieces).
+    int newton_iterations = 5;
+    int newton_seeds = 1;
+    // Newton steps on the exact constraints after the polynomial solve (stops early on convergence).
+    int polish_iterations = 8;
+    // Admissibility (METHOD.md section 2): |normalize(h) x normalize(n)| below this ...
+    double residual_tolerance = 1e-9;
+    // ... and u, v >= -tol, u + v <= 1 + tol in barycentric units.
+    double inside_tolerance = 1e-12;
+    // Roots are searched on the triangle grown by this margin (barycentric), so that solutions
+    // on an edge whose root lands just outside it are still polished and tested.
+    double domain_margin = 1e-5;
+    // Two solutions closer than this (barycentric, max norm) are one.
+    double duplicate_distance = 1e-9;
+    // Benchmarks only: stop the polynomial pipeline after stage 1 (coefficients), 2 (elimination),
+    // 3 (roots) or run it whole (4). Results are empty unless 4.
+    int stop_after_stage = 4;
+};
+
+// One specular vertex of a solution.
+struct VertexSolution {
+    double u = 0.0, v = 0.0;
+    Vec3 x;
+    double residual = 0.0;
+};
+
+// Counters accumulated over solves (per thread, then summed).
+struct SolveStats {
+    std::uint64_t queries = 0;      // triangles (or tuples) given to the solver
+    std::uint64_t side_rejected = 0;  // rejected by the side test before any work
+    std::uint64_t candidates = 0;   // (u, v) candidates produced by elimination (or Newton seeds)
+    std::uint64_t accepted = 0;     // paths that passed validation after polishing
+    std::uint64_t degenerate = 0;   // elimination found a resultant that vanishes identically
+    std::uint64_t truncated = 0;    // root isolation ran out of output space or budget
+    double sink = 0.0;              // benchmarks: keeps partial pipelines from being optimised away
+
+    SolveStats &operator+=(const SolveStats &o) {
+        queries += o.queries;
+        side_rejected += o.side_rejected;
+        candidates += o.candidates;
+        accepted += o.accepted;
+        degenerate += o.degenerate;
+        truncated += o.truncated;
+        sink += o.sink;
+        return *this;
+    }
+};
+
+// Most solutions one vertex can have from one solve (an R resultant has degree 8, T degree 12).
+inline constexpr int kMaxVertexSolutions = 16;
+
+}  // namespace specpoly

@@ -1,0 +1,479 @@
+#include "specpoly/solver/single.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "specpoly/polynomial/bezout.hpp"
+#include "specpoly/polynomial/poly2.hpp"
+#include "specpoly/polynomial/roots.hpp"
+#include "specpoly/solver/law.hpp"
+
+namespace specpoly {
+namespace {
+
+struct Candidate {
+    double u, v;
+};
+
+// Upper bound on candidates collected per solve (roots of r times roots in u, over all passes
+// and sub-triangles).
+constexpr int kMaxCandidates = 256;
+
+struct CandidateList {
+    Candidate items[kMaxCandidates];
+    int count = 0;
+    bool overflow = false;
+    void push(double u, double v) {
+        if (count < kMaxCandidates)
+            items[count++] = {u, v};
+        else
+            overflow = true;
+    }
+};
+
+// The largest i such that the coefficient of u^i (a polynomial in v) has a term above tol.
+template <int D>
+int effective_u_degree(Poly2<D> &P, double tol) {
+    int d = -1;
+    for (int i = 0; i <= D; ++i)
+        for (int j = 0; j <= D - i; ++j)
+            if (std::fabs(P.c[i][j]) > tol) d = i;
+    for (int i = d + 1; i <= D; ++i)
+        for (int j = 0; j <= D - i; ++j) P.c[i][j] = 0.0;
+    return d;
+}
+
+// Eliminates u from {A = 0, B = 0}, isolates the roots v of r(v) = det Bezout(A, B) on the
+// triangle's v-range grown by `margin`, and for each root recovers u as a root of A(., v) that
+// B(., v) shares (the lower-degree A gives the candidates, B confirms them: METHOD.md 3.6).
+// Returns false when the resultant vanishes identically (the formulation is degenerate here).
+template <int DA, int DB>
+bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, CandidateList &cands, SolveStats &st) {
+    static_assert(DA <= DB);
+    constexpr int N = DB;                 // Bezout matrix size: the larger u-degree
+    constexpr int kEntryCap = DA + DB;    // entry degree <= DA + DB - 1
+    constexpr int kDetCap = bezout_capacity(DA, DB);
+    constexpr int kDeg = DA * DB;         // degree bound of r(v)
+
+    // Scale both polynomials to unit max coefficient so the resultant's size is predictable.
+    const double ma = A.max_abs_coefficient(), mb = B.max_abs_coefficient();
+    if (!(ma > 0.0) || !(mb > 0.0)) return false;
+    A *= 1.0 / ma;
+    B *= 1.0 / mb;
+    // Effective u-degrees. If both polynomials fall short of their formal degree (a flat
+    // mirror makes both linear in u) the formal Bezout matrix is singular for every v: the two
+    // curves share roots at infinity. Terms below kNegligible (relative) are dropped; that moves
+    // a solution by about that much, which the exact polish removes.
+    constexpr double kNegligible = 1e-11;
+    const int nA = effective_u_degree(A, kNegligible), nB = effective_u_degree(B, kNegligible);
+    const int n = std::max(nA, nB);
+    if (n < 1) return false;  // both independent of u: the solution set is not isolated
+
+    Poly1<DB + 1> a[N + 1], b[N + 1];
+    for (int i = 0; i <= n; ++i) {
+        if (i <= nA) a[i] = A.template coefficient_in_u<DB + 1>(i);
+        if (i <= nB) b[i] = B.template coefficient_in_u<DB + 1>(i);
+    }
+    // The hybrid matrix wants the lower-degree polynomial first (Res is symmetric up to sign).
+    Poly1<kEntryCap> R[N][N];
+    if (nA <= nB)
+        bezout_matrix<N, kEntryCap>(a, b, n, R, nA);
+    else
+        bezout_matrix<N, kEntryCap>(b, a, n, R, nB);
+    Poly1<kDetCap> r;
+    polynomial_determinant<N, kDetCap>(R, n, r);
+    r.deg = std::min(r.deg, kDeg);
+    if (stop_after <= 2) {
+        st.sink += r.c[0];
+        return true;
+    }
+    // |coefficients of det R| summed is at most the product of the rows' coefficient sums. A
+    // resultant below 1e-12 of that bound is zero to rounding: A and B (nearly) share a component
+    // and this formulation cannot separate the roots. It is counted, and its roots still tried.
+    double bound = 1.0, r_sum = 0.0;
+    for (int i = 0; i < n; ++i) {
+        double row = 0.0;
+        for (int j = 0; j < n; ++j)
+            for (int l = 0; l <= R[i][j].deg; ++l) row += std::fabs(R[i][j].c[l]);
+        bound *= row;
+    }
+    for (int l = 0; l <= r.deg; ++l) r_sum += std::fabs(r.c[l]);
+    const bool degenerate = !(r_sum > 1e-12 * bound);
+
+    double roots[kDeg];
+    const RootStatus rs = find_real_roots<kDeg>(r.c.data(), r.deg, -margin, 1.0 + margin, roots, kDeg);
+    if (rs.truncated) ++st.truncated;
+    if (stop_after <= 3) {
+        for (int i = 0; i < rs.count; ++i) st.sink += roots[i];
+        return true;
+    }
+    for (int k = 0; k < rs.count; ++k) {
+        const double v = roots[k];
+        const Poly1<DA + 1> au = A.template at_v<DA + 1>(v);
+        double us[DB];
+        int nu = 0;
+        if (au.max_abs_coefficient() > 1e-12) {
+            nu = find_real_roots<DA>(au.c.data(), au.deg, -margin, 1.0 - v + margin, us, DB).count;
+        } else {
+            // A vanishes along this whole line v = const: B alone decides u.
+            const Poly1<DB + 1> bu = B.template at_v<DB + 1>(v);
+            nu = find_real_roots<DB>(bu.c.data(), bu.deg, -margin, 1.0 - v + margin, us, DB).count;
+        }
+        for (int i = 0; i < nu; ++i) {
+            const double u = us[i];
+            // A common root: B must vanish too, relative to the size of its terms. The bound is
+            // loose on purpose (close roots make v less accurate); polish and validation decide.
+            if (std::fabs(B(u, v)) <= 1e-4 * B.abs_sum(u, v) + 1e-14) cands.push(u, v);
+        }
+    }
+    return !degenerate;
+}
+
+// Centroids of the k^2 congruent sub-triangles of a level-k subdivision, first `count` of them.
+int newton_seeds(int count, Candidate *seeds, int max_seeds) {
+    if (count <= 1) {
+        seeds[0] = {1.0 / 3.0, 1.0 / 3.0};
+        return 1;
+    }
+    int k = 1;
+    while (k * k < count) ++k;
+    int m = 0;
+    const double h = 1.0 / k;
+    for (int i = 0; i < k && m < std::min(count, max_seeds); ++i)
+        for (int j = 0; i + j < k && m < std::min(count, max_seeds); ++j) {
+            seeds[m++] = {(i + 1.0 / 3.0) * h, (j + 1.0 / 3.0) * h};  // upward sub-triangle
+            if (i + j + 1 < k && m < std::min(count, max_seeds))
+                seeds[m++] = {(i + 2.0 / 3.0) * h, (j + 2.0 / 3.0) * h};  // downward sub-triangle
+        }
+    return m;
+}
+
+// Polishes, validates and de-duplicates candidates into `out`.
+int finish(const LocalVertex &q, const CandidateList &cands, int iterations, const SolverConfig &cfg,
+           VertexSolution *out, int max_out, SolveStats &st) {
+    int count = 0;
+    st.candidates += cands.count;
+    for (int i = 0; i < cands.count; ++i) {
+        double u = cands.items[i].u, v = cands.items[i].v;
+        if (!newton_refine(q, u, v, iterations)) continue;
+        double res;
+        if (!admissible(q, u, v, cfg, res)) continue;
+        bool duplicate = false;
+        for (int j = 0; j < count; ++j) {
+            if (std::fmax(std::fabs(out[j].u - u), std::fabs(out[j].v - v)) <= cfg.duplicate_distance) {
+                if (res < out[j].residual) out[j] = {u, v, q.world_position(u, v), res};
+                duplicate = true;
+                break;
+            }
+        }
+        if (duplicate) continue;
+        if (count < max_out) out[count++] = {u, v, q.world_position(u, v), res};
+    }
+    std::sort(out, out + count, [](const VertexSolution &x, const VertexSolution &y) {
+        return x.v < y.v || (x.v == y.v && x.u < y.u);
+    });
+    st.accepted += count;
+    return count;
+}
+
+// Barycentric coordinates of the point where line a + t d meets the triangle's plane.
+bool line_plane_candidate(const LocalVertex &q, Candidate &c) {
+    const double denom = dot(q.d, q.g);
+    if (!(std::fabs(denom) > 0.0)) return false;
+    const double t = -dot(q.a, q.g) / denom;
+    const Vec3 x = q.a + t * q.d;
+    // Solve x = u e1 + v e2 in the least-squares sense (x lies in the plane).
+    const double e11 = dot(q.e1, q.e1), e12 = dot(q.e1, q.e2), e22 = dot(q.e2, q.e2);
+    const double r1 = dot(x, q.e1), r2 = dot(x, q.e2);
+    const double det = e11 * e22 - e12 * e12;
+    c = {(e22 * r1 - e12 * r2) / det, (e11 * r2 - e12 * r1) / det};
+    return std::isfinite(c.u) && std::isfinite(c.v);
+}
+
+// How the interpolated normal enters the polynomials (see choose_normal_models).
+enum class NormalModel {
+    exact,       // n(u, v) as given
+    projective,  // exact direction, through a projective change of barycentrics
+    unit,        // interpolated unit vertex normals: exact only for parallel normals
+};
+
+// Vertex normals of q, their lengths, and the largest distance between their unit directions.
+struct NormalSummary {
+    Vec3 n[3];
+    double length[3];
+    Vec3 unit[3];
+    double spread, lmin, lmax;
+};
+
+NormalSummary summarize_normals(const LocalVertex &q) {
+    NormalSummary s;
+    s.n[0] = q.n0;
+    s.n[1] = q.n0 + q.dn1;
+    s.n[2] = q.n0 + q.dn2;
+    for (int i = 0; i < 3; ++i) {
+        s.length[i] = norm(s.n[i]);
+        s.unit[i] = (1.0 / s.length[i]) * s.n[i];
+    }
+    s.spread = std::fmax(norm(s.unit[1] - s.unit[0]), std::fmax(norm(s.unit[2] - s.unit[0]), norm(s.unit[2] - s.unit[1])));
+    s.lmin = std::fmin(s.length[0], std::fmin(s.length[1], s.length[2]));
+    s.lmax = std::fmax(s.length[0], std::fmax(s.length[1], s.length[2]));
+    return s;
+}
+
+// Parallel normals of different lengths give n(u, v) = s(u, v) m with s linear: a factor shared
+// by every constraint, so the resultant vanishes identically, and nearly so for nearly parallel
+// normals. Equal lengths (the usual mesh) or clearly non-parallel normals: the exact model.
+// Exactly parallel: unit normals, which is then exact. Nearly parallel with unequal lengths:
+// both the projective model (exact, but for distant endpoints its position numerators are nearly
+// a s'(u', v'), a shared factor of the same kind) and the unit model (no shared factor; its
+// normal direction is off by about the spread, which the exact polish removes); the union of
+// their candidates is taken.
+int choose_normal_models(const NormalSummary &ns, NormalModel *models) {
+    if (ns.lmax <= ns.lmin * (1.0 + 1e-12) || ns.spread >= 1e-3) {
+        models[0] = NormalModel::exact;
+        return 1;
+    }
+    if (ns.spread <= 1e-12) {
+        models[0] = NormalModel::unit;
+        return 1;
+    }
+    models[0] = NormalModel::projective;
+    models[1] = NormalModel::unit;
+    return 2;
+}
+
+// Appends to `cands` the (u, v) candidates of the polynomial system of q, in q's barycentrics.
+void collect_candidates(const LocalVertex &q, const NormalSummary &ns, NormalModel model, const SolverConfig &cfg,
+                        CandidateList &cands, SolveStats &st) {
+    const Vec3 xc = q.position(1.0 / 3.0, 1.0 / 3.0);
+    const double la = norm(q.a - xc), lb = norm(q.b - xc);
+    const double ld = norm(q.d);
+    const double margin = cfg.domain_margin;
+    const int stage = cfg.stop_after_stage;
+
+    // The projective change of barycentrics (u, v) -> (u', v') has beta' proportional to
+    // diag(|n_i|) beta. It maps the triangle onto itself and the interpolated normal onto the one
+    // interpolated from unit vertex normals m_i, up to a positive factor (the law needs only its
+    // direction): sum n_i beta_i = sum m_i |n_i| beta_i ~ sum m_i beta'_i. Positions become
+    // x = sum p_i w_i beta'_i / sum w_i beta'_i with w_i = 1/|n_i|; every constraint is homogeneous
+    // in a - x and b - x, so their numerators (linear in u', v') serve.
+    const bool projective = model == NormalModel::projective;
+    const Vec3 *nv = ns.n;
+    double w[3] = {1.0, 1.0, 1.0};
+    Vec3 m[3] = {ns.n[0], ns.n[1], ns.n[2]};
+    if (model != NormalModel::exact)
+        for (int i = 0; i < 3; ++i) m[i] = ns.unit[i];
+    if (projective)
+        for (int i = 0; i < 3; ++i) w[i] = ns.lmin / ns.length[i];
+    const VPoly2<1> Nv = VPoly2<1>::affine(m[0], m[1] - m[0], m[2] - m[0]);
+    auto numerator = [&](const Vec3 &end, double scale) {
+        // sum_i (end - p_i) w_i beta'_i, divided by a constant so that coefficients stay O(1)
+        // whatever the endpoint distance.
+        const Vec3 c0 = w[0] * end, c1 = w[1] * (end - q.e1), c2 = w[2] * (end - q.e2);
+        VPoly2<1> d = VPoly2<1>::affine(c0, c1 - c0, c2 - c0);
+        d *= 1.0 / scale;
+        return d;
+    };
+    const VPoly2<1> dp = numerator(q.a, la), dn = numerator(q.b, lb);
+    const int first = cands.count;
+
+    if (q.reflect && ld <= 1e-7 * std::fmin(la, lb)) {
+        // Coincident endpoints (a light at the camera): the plane of incidence is undefined and
+        // coplanarity vanishes identically. Reflection back to the endpoint means n || (a - x),
+        // i.e. ((a - x) x n) . s = 0 for the two directions s spanning the plane normal to a - x_c.
+        Vec3 s1, s2;
+        orthonormal_basis(normalize(q.a - xc), s1, s2);
+        const VPoly2<2> c = cross(dp, Nv);
+        const Poly2<2> q1 = dot(c, s1), q2 = dot(c, s2);
+        if (stage <= 1) {
+            st.sink += q1.c[0][0] + q2.c[0][0];
+            return;
+        }
+        if (!eliminate(q1, q2, margin, stage, cands, st)) ++st.degenerate;
+    } else {
+        const Vec3 dhat = (1.0 / ld) * q.d;
+        // All vertex normals parallel to b - a: every point is coplanar with a, b and its normal,
+        // so coplanarity vanishes identically. The only solution is where line ab meets the plane
+        // (normal incidence along the shared normal, for R and T alike).
+        bool normals_along_d = true;
+        for (int i = 0; i < 3; ++i) normals_along_d = normals_along_d && norm(cross(nv[i], dhat)) <= 1e-12 * norm(nv[i]);
+        if (normals_along_d) {
+            Candidate c;
+            if (stage >= 4 && line_plane_candidate(q, c)) cands.push(c.u, c.v);
+            return;  // already in q's own barycentrics
+        }
+        // Coplanarity, endpoint difference form: ((a - x) x (b - a)) . n = 0 (degree 2).
+        const Poly2<2> C = dot(cross(dp, dhat), Nv);
+        if (q.reflect) {
+            // Product form (degree 4) with tangent t = n x e. On the coplanarity curve it equals
+            // (e . m(x)) times the in-plane law, where m(x) is the unit normal of the plane through
+            // a, b and x; every m(x) is perpendicular to b - a. So e is taken as m at the centroid,
+            // and when m swings too far over the triangle (|e . m| < 0.7 at a vertex, or line ab
+            // pierces the triangle's projection) a second pass uses e2 = dhat x e, which makes
+            // max(|e . m|, |e2 . m|) >= 1/sqrt(2) everywhere. The union of passes is complete.
+            Vec3 e1 = cross(q.a - xc, dhat);
+            bool two_pass = false;
+            if (norm(e1) <= 1e-9 * la) {
+                Vec3 t;
+                orthonormal_basis(dhat, e1, t);
+                two_pass = true;
+            } else {
+                e1 = normalize(e1);
+                const Vec3 pv[3] = {Vec3{}, q.e1, q.e2};
+                Vec3 s, t;
+                orthonormal_basis(dhat, s, t);
+                double px[3], py[3];
+                for (int j = 0; j < 3; ++j) {
+                    const Vec3 mj = cross(q.a - pv[j], dhat);
+                    const double ml = norm(mj);
+                    if (!(ml > 1e-9 * la) || std::fabs(dot(e1, mj)) < 0.7 * ml) two_pass = true;
+                    px[j] = dot(pv[j] - q.a, s);
+                    py[j] = dot(pv[j] - q.a, t);
+                }
+                // Does the projection of the triangle along b - a contain the line's trace?
+                double wz[3];
+                for (int j = 0; j < 3; ++j) {
+                    const int k = (j + 1) % 3;
+                    wz[j] = px[j] * py[k] - py[j] * px[k];
+                }
+                if ((wz[0] >= 0 && wz[1] >= 0 && wz[2] >= 0) || (wz[0] <= 0 && wz[1] <= 0 && wz[2] <= 0)) two_pass = true;
+            }
+            const int passes = two_pass ? 2 : 1;
+            for (int pass = 0; pass < passes; ++pass) {
+                const Vec3 e = pass == 0 ? e1 : normalize(cross(dhat, e1));
+                const VPoly2<1> t = cross(Nv, e);
+                const Poly2<4> P = dot(dp, Nv) * dot(dn, t) + dot(dp, t) * dot(dn, Nv);
+                if (stage <= 1) {
+                    st.sink += P.c[0][0] + C.c[0][0];
+                    continue;
+                }
+                if (!eliminate(C, P, margin, stage, cands, st)) ++st.degenerate;
+            }
+        } else {
+            // Square form summed over an orthonormal basis (METHOD.md 3.1, "combine choices"):
+            // eta_a^2 |d_b|^2 |d_a x n|^2 - eta_b^2 |d_a|^2 |d_b x n|^2 = 0 (degree 6). Summing the
+            // squared projections over all three axes makes it the squared Snell magnitude law,
+            // which never vanishes for the wrong reason (a single projection b does whenever b
+            // lies in the plane of incidence).
+            const VPoly2<2> an = cross(dp, Nv), bn = cross(dn, Nv);
+            const Poly2<6> S = (q.eta_a * q.eta_a) * (dot(dn, dn) * dot(an, an)) -
+                               (q.eta_b * q.eta_b) * (dot(dp, dp) * dot(bn, bn));
+            if (stage <= 1) {
+                st.sink += S.c[0][0] + C.c[0][0];
+                return;
+            }
+            if (!eliminate(C, S, margin, stage, cands, st)) ++st.degenerate;
+        }
+    }
+    if (projective)
+        for (int i = first; i < cands.count; ++i) {  // back to q's own barycentrics
+            Candidate &c = cands.items[i];
+            const double s = w[0] * (1.0 - c.u - c.v) + w[1] * c.u + w[2] * c.v;
+            c = {w[1] * c.u / s, w[2] * c.v / s};
+        }
+}
+
+// The same query restricted to the sub-triangle with corners c[0..2] (barycentrics of q). The
+// interpolated normal field restricted to a sub-triangle is the one interpolated from its corner
+// normals, so the sub-problem is exact; sides and indices are inherited, not recomputed.
+LocalVertex sub_vertex(const LocalVertex &q, const Candidate (&c)[3]) {
+    LocalVertex s = q;
+    const Vec3 p0 = q.position(c[0].u, c[0].v);
+    const Vec3 e1 = q.position(c[1].u, c[1].v) - p0, e2 = q.position(c[2].u, c[2].v) - p0;
+    const double scale = std::fmax(norm(e1), std::fmax(norm(e2), norm(e2 - e1)));
+    const double inv = 1.0 / scale;
+    s.origin = q.world_position(c[0].u, c[0].v);
+    s.scale = q.scale * scale;
+    s.e1 = inv * e1;
+    s.e2 = inv * e2;
+    const Vec3 n0 = q.normal(c[0].u, c[0].v);
+    s.n0 = n0;
+    s.dn1 = q.normal(c[1].u, c[1].v) - n0;
+    s.dn2 = q.normal(c[2].u, c[2].v) - n0;
+    s.a = inv * (q.a - p0);
+    s.b = inv * (q.b - p0);
+    s.d = inv * q.d;
+    return s;
+}
+
+// Endpoints much closer to the triangle than its size make the constraint polynomials vary over
+// a scale far below the domain's, and their roots lose every digit (measured: an endpoint 3e-3 of
+// the triangle's size away gave a root 0.03 off). Such triangles are split in four, recursively,
+// until every piece is at most kNearRatio times its distance from both endpoints (or the depth
+// limit is reached); pieces far from the endpoints stay large, so the count grows like the log of
+// the size ratio. Typical rendering queries never split.
+constexpr double kNearRatio = 4.0;
+constexpr int kMaxSplitDepth = 16;
+
+int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSolution *out, int max_out,
+                     SolveStats &st) {
+    CandidateList cands;
+    struct Piece {
+        Candidate c[3];
+        int depth;
+    };
+    Piece stack[3 * kMaxSplitDepth + 4];
+    int top = 0;
+    stack[top++] = {{{0.0, 0.0}, {1.0, 0.0}, {0.0, 1.0}}, 0};
+    while (top > 0) {
+        const Piece pc = stack[--top];
+        const bool root_piece = pc.depth == 0;
+        const Vec3 p[3] = {q.position(pc.c[0].u, pc.c[0].v), q.position(pc.c[1].u, pc.c[1].v),
+                           q.position(pc.c[2].u, pc.c[2].v)};
+        const Vec3 center = (1.0 / 3.0) * (p[0] + p[1] + p[2]);
+        const double radius = std::fmax(norm(p[0] - center), std::fmax(norm(p[1] - center), norm(p[2] - center)));
+        const double size = std::fmax(norm(p[1] - p[0]), std::fmax(norm(p[2] - p[0]), norm(p[2] - p[1])));
+        const double dist = std::fmin(norm(q.a - center), norm(q.b - center)) - radius;
+        if (pc.depth < kMaxSplitDepth && size > kNearRatio * std::fmax(dist, 0.0) && top + 4 <= 3 * kMaxSplitDepth + 4) {
+            const Candidate m01{0.5 * (pc.c[0].u + pc.c[1].u), 0.5 * (pc.c[0].v + pc.c[1].v)};
+            const Candidate m12{0.5 * (pc.c[1].u + pc.c[2].u), 0.5 * (pc.c[1].v + pc.c[2].v)};
+            const Candidate m02{0.5 * (pc.c[0].u + pc.c[2].u), 0.5 * (pc.c[0].v + pc.c[2].v)};
+            stack[top++] = {{pc.c[0], m01, m02}, pc.depth + 1};
+            stack[top++] = {{m01, pc.c[1], m12}, pc.depth + 1};
+            stack[top++] = {{m02, m12, pc.c[2]}, pc.depth + 1};
+            stack[top++] = {{m12, m02, m01}, pc.depth + 1};
+            continue;
+        }
+        const LocalVertex s = root_piece ? q : sub_vertex(q, pc.c);
+        const NormalSummary ns = summarize_normals(s);
+        NormalModel models[2];
+        const int nmodels = choose_normal_models(ns, models);
+        const int first = cands.count;
+        for (int k = 0; k < nmodels; ++k) collect_candidates(s, ns, models[k], cfg, cands, st);
+        if (root_piece) continue;
+        for (int i = first; i < cands.count; ++i) {  // sub-triangle barycentrics -> q's
+            Candidate &c = cands.items[i];
+            const double b0 = 1.0 - c.u - c.v;
+            c = {b0 * pc.c[0].u + c.u * pc.c[1].u + c.v * pc.c[2].u, b0 * pc.c[0].v + c.u * pc.c[1].v + c.v * pc.c[2].v};
+        }
+    }
+    if (cfg.stop_after_stage < 4) return 0;
+    if (cands.overflow) ++st.truncated;
+    return finish(q, cands, cfg.polish_iterations, cfg, out, max_out, st);
+}
+
+int solve_newton(const LocalVertex &q, const SolverConfig &cfg, VertexSolution *out, int max_out, SolveStats &st) {
+    Candidate seeds[kMaxCandidates];
+    const int ns = newton_seeds(cfg.newton_seeds, seeds, kMaxCandidates);
+    CandidateList cands;
+    for (int i = 0; i < ns; ++i) cands.push(seeds[i].u, seeds[i].v);
+    return finish(q, cands, cfg.newton_iterations, cfg, out, max_out, st);
+}
+
+}  // namespace
+
+int solve_vertex(char type, const Triangle &tri, const Vec3 &a, const Vec3 &b, const SolverConfig &cfg,
+                 VertexSolution *out, int max_out, SolveStats *stats) {
+    SolveStats local;
+    SolveStats &st = stats ? *stats : local;
+    ++st.queries;
+    LocalVertex q;
+    if (!make_local_vertex(type, tri, a, b, q)) {
+        ++st.side_rejected;
+        return 0;
+    }
+    if (cfg.method == Method::newton) return solve_newton(q, cfg, out, max_out, st);
+    return solve_polynomial(q, cfg, out, max_out, st);
+}
+
+}  // namespace specpoly
