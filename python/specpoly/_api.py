@@ -16,7 +16,9 @@ _IMPLEMENTED_LENGTHS = (1,)
 
 def _finite_array(x, name, shape=None):
     try:
-        arr = np.ascontiguousarray(x, dtype=np.float64)
+        arr = np.asarray(x, dtype=np.float64)
+        if arr.ndim:
+            arr = np.ascontiguousarray(arr)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name}: expected an array of numbers ({exc})") from None
     if shape is not None and arr.shape != shape:
@@ -49,7 +51,7 @@ def _config(method, config) -> SolverConfig:
         if not isinstance(config, SolverConfig):
             raise ValueError("config: expected a specpoly.SolverConfig")
         for name in ("newton_iterations", "newton_seeds", "polish_iterations", "residual_tolerance",
-                     "inside_tolerance", "domain_margin", "duplicate_distance", "stop_after_stage"):
+                     "inside_tolerance", "domain_margin", "duplicate_distance", "exclusion_test", "stop_after_stage"):
             setattr(cfg, name, getattr(config, name))
     cfg.method = _METHODS[method]
     if cfg.newton_iterations < 0 or cfg.newton_seeds < 1 or cfg.polish_iterations < 0:
@@ -112,7 +114,8 @@ class BatchResult:
     """Paths of a batch solve, in input-row order. ``query`` (M,) is the input row of each path,
     ``uv`` (M, k, 2), ``points`` (M, k, 3), ``residual`` (M,). ``skipped`` counts rows whose
     triangles were degenerate (zero area, zero or unorientable normals, bad eta): they yield no path.
-    ``stats``: solver counters (queries, side_rejected, candidates, accepted, degenerate, truncated)."""
+    ``stats``: solver counters (queries, side_rejected, excluded, candidates,
+    accepted, degenerate, truncated)."""
 
     query: np.ndarray
     uv: np.ndarray

@@ -37,6 +37,7 @@ void def_solver(nb::module_ &m) {
         .def_rw("inside_tolerance", &SolverConfig::inside_tolerance, "Barycentric inside tolerance (1e-12).")
         .def_rw("domain_margin", &SolverConfig::domain_margin, "Root search margin around the triangle (1e-5).")
         .def_rw("duplicate_distance", &SolverConfig::duplicate_distance, "Barycentric merge distance (1e-9).")
+        .def_rw("exclusion_test", &SolverConfig::exclusion_test, "Certified early exit by coplanarity sign (True).")
         .def_rw("stop_after_stage", &SolverConfig::stop_after_stage, "Benchmarks: 1-3 stop early, 4 = full.");
 
     m.def(
@@ -71,6 +72,7 @@ void def_solver(nb::module_ &m) {
             nb::dict stats;
             stats["queries"] = out.stats.queries;
             stats["side_rejected"] = out.stats.side_rejected;
+            stats["excluded"] = out.stats.excluded;
             stats["candidates"] = out.stats.candidates;
             stats["accepted"] = out.stats.accepted;
             stats["degenerate"] = out.stats.degenerate;

@@ -16,7 +16,9 @@ template <int Cap>
 struct Poly1 {
     static_assert(Cap >= 1);
     static constexpr int capacity = Cap;
-    std::array<double, Cap> c{};
+    // Only c[0..deg] is meaningful; the rest is left uninitialised on purpose (the solver builds
+    // thousands of these per query, and zero-filling them was measurable).
+    std::array<double, Cap> c;
     int deg = -1;  // -1: the zero polynomial
 
     [[nodiscard]] static constexpr Poly1 zero() { return Poly1{}; }

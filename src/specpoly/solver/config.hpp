@@ -29,6 +29,9 @@ struct SolverConfig {
     double domain_margin = 1e-5;
     // Two solutions closer than this (barycentric, max norm) are one.
     double duplicate_distance = 1e-9;
+    // Certified early exit (both methods): a query whose coplanarity polynomial keeps one sign
+    // over the triangle has no solution and is skipped. Results are identical with it off.
+    bool exclusion_test = true;
     // Benchmarks only: stop the polynomial pipeline after stage 1 (coefficients), 2 (elimination),
     // 3 (roots) or run it whole (4). Results are empty unless 4.
     int stop_after_stage = 4;
@@ -45,6 +48,7 @@ struct VertexSolution {
 struct SolveStats {
     std::uint64_t queries = 0;      // triangles (or tuples) given to the solver
     std::uint64_t side_rejected = 0;  // rejected by the side test before any work
+    std::uint64_t excluded = 0;     // proven empty by the exclusion test
     std::uint64_t candidates = 0;   // (u, v) candidates produced by elimination (or Newton seeds)
     std::uint64_t accepted = 0;     // paths that passed validation after polishing
     std::uint64_t degenerate = 0;   // elimination found a resultant that vanishes identically
@@ -54,6 +58,7 @@ struct SolveStats {
     SolveStats &operator+=(const SolveStats &o) {
         queries += o.queries;
         side_rejected += o.side_rejected;
+        excluded += o.excluded;
         candidates += o.candidates;
         accepted += o.accepted;
         degenerate += o.degenerate;

@@ -5,6 +5,7 @@
 
 #include "specpoly/polynomial/bezout.hpp"
 #include "specpoly/polynomial/poly2.hpp"
+#include "specpoly/polynomial/resultant.hpp"
 #include "specpoly/polynomial/roots.hpp"
 #include "specpoly/solver/law.hpp"
 
@@ -54,6 +55,7 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
     constexpr int kEntryCap = DA + DB;    // entry degree <= DA + DB - 1
     constexpr int kDetCap = bezout_capacity(DA, DB);
     constexpr int kDeg = DA * DB;         // degree bound of r(v)
+    constexpr double kQuadraticRoute = 1e-3;
 
     // Scale both polynomials to unit max coefficient so the resultant's size is predictable.
     const double ma = A.max_abs_coefficient(), mb = B.max_abs_coefficient();
@@ -74,29 +76,44 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
         if (i <= nA) a[i] = A.template coefficient_in_u<DB + 1>(i);
         if (i <= nB) b[i] = B.template coefficient_in_u<DB + 1>(i);
     }
-    // The hybrid matrix wants the lower-degree polynomial first (Res is symmetric up to sign).
-    Poly1<kEntryCap> R[N][N];
-    if (nA <= nB)
-        bezout_matrix<N, kEntryCap>(a, b, n, R, nA);
-    else
-        bezout_matrix<N, kEntryCap>(b, a, n, R, nB);
+    // Route: the resultant by division when A is linear, or quadratic in u with a leading
+    // coefficient that is not small (the quotient then stays O(1)); otherwise the hybrid Bezout
+    // determinant, which needs no division. Measured on the issue-2 mix: the division route is
+    // ~10x cheaper for T and gives the same roots.
     Poly1<kDetCap> r;
-    polynomial_determinant<N, kDetCap>(R, n, r);
+    double bound = 0.0;  // magnitude of the terms r was summed from, for the degeneracy check
+    if (DA == 2 && nA == 2 && nA <= nB && std::fabs(A.c[2][0]) >= kQuadraticRoute) {
+        resultant_quadratic<kDetCap>(a, b, nB, r);
+        bound = 1.0 / std::pow(std::fabs(A.c[2][0]), nB - 1);
+    } else if (nA == 1 && nA <= nB) {
+        resultant_linear<kDetCap>(a, b, nB, r);
+        bound = 1.0;
+    } else {
+        // The hybrid matrix wants the lower-degree polynomial first (Res is symmetric up to sign).
+        Poly1<kEntryCap> R[N][N];
+        if (nA <= nB)
+            bezout_matrix<N, kEntryCap>(a, b, n, R, nA);
+        else
+            bezout_matrix<N, kEntryCap>(b, a, n, R, nB);
+        polynomial_determinant<N, kDetCap>(R, n, r);
+        // |coefficients of det R| summed is at most the product of the rows' coefficient sums.
+        bound = 1.0;
+        for (int i = 0; i < n; ++i) {
+            double row = 0.0;
+            for (int j = 0; j < n; ++j)
+                for (int l = 0; l <= R[i][j].deg; ++l) row += std::fabs(R[i][j].c[l]);
+            bound *= row;
+        }
+    }
     r.deg = std::min(r.deg, kDeg);
     if (stop_after <= 2) {
         st.sink += r.c[0];
         return true;
     }
-    // |coefficients of det R| summed is at most the product of the rows' coefficient sums. A
-    // resultant below 1e-12 of that bound is zero to rounding: A and B (nearly) share a component
-    // and this formulation cannot separate the roots. It is counted, and its roots still tried.
-    double bound = 1.0, r_sum = 0.0;
-    for (int i = 0; i < n; ++i) {
-        double row = 0.0;
-        for (int j = 0; j < n; ++j)
-            for (int l = 0; l <= R[i][j].deg; ++l) row += std::fabs(R[i][j].c[l]);
-        bound *= row;
-    }
+    // A resultant below 1e-12 of the size of its terms is zero to rounding: A and B (nearly)
+    // share a component and this formulation cannot separate the roots. It is counted, and its
+    // roots are still tried.
+    double r_sum = 0.0;
     for (int l = 0; l <= r.deg; ++l) r_sum += std::fabs(r.c[l]);
     const bool degenerate = !(r_sum > 1e-12 * bound);
 
@@ -210,6 +227,13 @@ NormalSummary summarize_normals(const LocalVertex &q) {
     s.n[0] = q.n0;
     s.n[1] = q.n0 + q.dn1;
     s.n[2] = q.n0 + q.dn2;
+    const double l0 = dot(s.n[0], s.n[0]), l1 = dot(s.n[1], s.n[1]), l2 = dot(s.n[2], s.n[2]);
+    if (std::fmax(l0, std::fmax(l1, l2)) <= std::fmin(l0, std::fmin(l1, l2)) * (1.0 + 1e-12)) {
+        // Equal lengths (every mesh with unit normals): the exact model; nothing else is needed.
+        s.spread = 0.0;
+        s.lmin = s.lmax = 1.0;
+        return s;
+    }
     for (int i = 0; i < 3; ++i) {
         s.length[i] = norm(s.n[i]);
         s.unit[i] = (1.0 / s.length[i]) * s.n[i];
@@ -285,6 +309,11 @@ void collect_candidates(const LocalVertex &q, const NormalSummary &ns, NormalMod
         orthonormal_basis(normalize(q.a - xc), s1, s2);
         const VPoly2<2> c = cross(dp, Nv);
         const Poly2<2> q1 = dot(c, s1), q2 = dot(c, s2);
+        // Both must vanish at a solution: a sign-definite one excludes the triangle.
+        if (cfg.exclusion_test && (sign_certain_on_triangle(q1, margin) || sign_certain_on_triangle(q2, margin))) {
+            ++st.excluded;
+            return;
+        }
         if (stage <= 1) {
             st.sink += q1.c[0][0] + q2.c[0][0];
             return;
@@ -304,6 +333,13 @@ void collect_candidates(const LocalVertex &q, const NormalSummary &ns, NormalMod
         }
         // Coplanarity, endpoint difference form: ((a - x) x (b - a)) . n = 0 (degree 2).
         const Poly2<2> C = dot(cross(dp, dhat), Nv);
+        // Every admissible path is coplanar, so a coplanarity polynomial of one sign over the
+        // (grown) triangle proves there is none: about ten flops more than building C, and it
+        // ends most queries of a rendering mix before the expensive polynomial is formed.
+        if (cfg.exclusion_test && sign_certain_on_triangle(C, margin)) {
+            ++st.excluded;
+            return;
+        }
         if (q.reflect) {
             // Product form (degree 4) with tangent t = n x e. On the coplanarity curve it equals
             // (e . m(x)) times the in-plane law, where m(x) is the unit normal of the plane through
@@ -415,6 +451,21 @@ int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSoluti
     Piece stack[3 * kMaxSplitDepth + 4];
     int top = 0;
     stack[top++] = {{{0.0, 0.0}, {1.0, 0.0}, {0.0, 1.0}}, 0};
+    {
+        // Fast accept without square roots: the radius about the centroid is below the longest
+        // edge, so |end - centroid|^2 >= (1 + 1/kNearRatio)^2 |edge|^2 means no split.
+        const Vec3 c = q.position(1.0 / 3.0, 1.0 / 3.0);
+        const Vec3 e3 = q.e2 - q.e1;
+        const double size2 = std::fmax(dot(q.e1, q.e1), std::fmax(dot(q.e2, q.e2), dot(e3, e3)));
+        const double k = (1.0 + 1.0 / kNearRatio) * (1.0 + 1.0 / kNearRatio);
+        if (std::fmin(dot(q.a - c, q.a - c), dot(q.b - c, q.b - c)) >= k * size2) {
+            const NormalSummary ns = summarize_normals(q);
+            NormalModel models[2];
+            const int nmodels = choose_normal_models(ns, models);
+            for (int i = 0; i < nmodels; ++i) collect_candidates(q, ns, models[i], cfg, cands, st);
+            top = 0;
+        }
+    }
     while (top > 0) {
         const Piece pc = stack[--top];
         const bool root_piece = pc.depth == 0;
@@ -452,7 +503,30 @@ int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSoluti
     return finish(q, cands, cfg.polish_iterations, cfg, out, max_out, st);
 }
 
+// The exclusion test of collect_candidates for the Newton baseline (exact normal model, whole
+// triangle), so that both methods skip the same provably empty queries.
+bool proven_empty(const LocalVertex &q, const SolverConfig &cfg) {
+    const Vec3 xc = q.position(1.0 / 3.0, 1.0 / 3.0);
+    const double la = norm(q.a - xc), lb = norm(q.b - xc), ld = norm(q.d);
+    const VPoly2<1> X = VPoly2<1>::affine(Vec3{}, q.e1, q.e2);
+    const VPoly2<1> Nv = VPoly2<1>::affine(q.n0, q.dn1, q.dn2);
+    VPoly2<1> dp = constant_minus(q.a, X);
+    dp *= 1.0 / la;
+    if (q.reflect && ld <= 1e-7 * std::fmin(la, lb)) {
+        Vec3 s1, s2;
+        orthonormal_basis(normalize(q.a - xc), s1, s2);
+        const VPoly2<2> c = cross(dp, Nv);
+        return sign_certain_on_triangle(dot(c, s1), cfg.domain_margin) ||
+               sign_certain_on_triangle(dot(c, s2), cfg.domain_margin);
+    }
+    return sign_certain_on_triangle(dot(cross(dp, (1.0 / ld) * q.d), Nv), cfg.domain_margin);
+}
+
 int solve_newton(const LocalVertex &q, const SolverConfig &cfg, VertexSolution *out, int max_out, SolveStats &st) {
+    if (cfg.exclusion_test && proven_empty(q, cfg)) {
+        ++st.excluded;
+        return 0;
+    }
     Candidate seeds[kMaxCandidates];
     const int ns = newton_seeds(cfg.newton_seeds, seeds, kMaxCandidates);
     CandidateList cands;
