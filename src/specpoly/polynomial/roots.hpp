@@ -10,9 +10,10 @@
 // intervals hold no root, which is the common case in rendering (one O(d^2) conversion, then exit).
 //
 // Floating point: a Bernstein coefficient whose magnitude is below the rounding bound `tol` has
-// an unknown sign. Such coefficients never prove absence; intervals holding them are split down
-// to `min_width`, where the interval's midpoint is reported as a candidate (a cluster of close or
-// multiple roots). A root is therefore never dropped because of a rounding-level sign error;
+// an unknown sign and counts as a wildcard: an interval is dismissed only if no choice of those
+// signs gives a variation, and declared to hold one root only if every choice gives exactly one.
+// Otherwise it is split, down to `min_width`, where one point of it is reported as a candidate
+// (a cluster of close or multiple roots). A root is therefore never dropped because of a rounding-level sign error;
 // candidates that are not roots are removed by the caller's polish and validation.
 // No allocation, no exceptions: work space lives on the stack, sized by MaxDeg.
 #pragma once
@@ -115,8 +116,10 @@ RootStatus find_real_roots(const double *coef, int deg, double lo, double hi, do
         else
             st.truncated = true;
     };
-    // Adjacent minimal intervals of one cluster would each report it: keep one per cluster.
+    // Adjacent cluster intervals (see below) are reported once.
     const double cluster_gap = 4.0 * cfg.min_width * w;
+    bool cluster_open = false;
+    double cluster_end = 0.0, cluster_f = 0.0;
 
     while (top > 0) {
         Item it = stack[--top];
@@ -124,20 +127,38 @@ RootStatus find_real_roots(const double *coef, int deg, double lo, double hi, do
             st.truncated = true;
             break;
         }
-        int variations = 0, undecided = 0, last = 0;
+        // Sign variations with undecided coefficients as wildcards: the fewest and the most
+        // over every sign they could have (a two-state scan: the sign of the last coefficient).
+        // A small coefficient inside a run that changes sign once, (-, -, ?, +), cannot change
+        // the count, so ordinary roots are still isolated when coefficients get small.
+        constexpr int kNone = 1 << 20;
+        int vmin[2] = {0, 0}, vmax[2] = {0, 0};  // index 0: last sign negative, 1: positive
         for (int k = 0; k <= deg; ++k) {
             const double bk = it.b[k];
-            if (std::fabs(bk) <= tol) {
-                ++undecided;
-                continue;
+            const bool can_neg = bk < tol, can_pos = bk > -tol;
+            int nmin[2] = {kNone, kNone}, nmax[2] = {-kNone, -kNone};
+            for (int s = 0; s < 2; ++s) {
+                if (!(s ? can_pos : can_neg)) continue;
+                if (k == 0) {
+                    nmin[s] = nmax[s] = 0;
+                    continue;
+                }
+                for (int p = 0; p < 2; ++p) {
+                    if (vmin[p] == kNone) continue;
+                    nmin[s] = std::min(nmin[s], vmin[p] + (p != s));
+                    nmax[s] = std::max(nmax[s], vmax[p] + (p != s));
+                }
             }
-            const int s = bk > 0.0 ? 1 : -1;
-            if (last != 0 && s != last) ++variations;
-            last = s;
+            for (int s = 0; s < 2; ++s) {
+                vmin[s] = nmin[s] == kNone ? kNone : nmin[s];
+                vmax[s] = nmax[s];
+            }
         }
-        if (undecided == 0 && variations == 0) continue;  // proven root-free
+        const int lo_var = std::min(vmin[0], vmin[1]);
+        const int hi_var = std::max(vmax[0], vmax[1]);
+        if (hi_var == 0) continue;  // proven root-free
         const double x0 = lo + w * it.t0, x1 = lo + w * (it.t0 + it.width);
-        if (undecided == 0 && variations == 1) {
+        if (lo_var == 1 && hi_var == 1) {
             // Exactly one simple root; b_0 and b_d are the endpoint values and differ in sign.
             double a = x0, c = x1;
             const double fa_sign = it.b[0] > 0.0 ? 1.0 : -1.0;
@@ -161,13 +182,38 @@ RootStatus find_real_roots(const double *coef, int deg, double lo, double hi, do
                 if (done) break;
             }
             emit(x);
+            cluster_open = false;
             continue;
         }
-        if (it.width <= cfg.min_width) {
-            // Signs undecided at rounding level: a cluster of close roots, or a root touching
-            // zero. Report its midpoint; the caller's polish decides.
-            const double xm = 0.5 * (x0 + x1);
-            if (st.count == 0 || xm - out[st.count - 1] > cluster_gap) emit(xm);
+        bool all_undecided = true;
+        for (int k = 0; k <= deg && all_undecided; ++k) all_undecided = std::fabs(it.b[k]) <= tol;
+        if (all_undecided || it.width <= cfg.min_width) {
+            // p is zero to working precision over the whole interval (splitting cannot resolve
+            // anything more), or the interval is as narrow as allowed: a cluster of close or
+            // multiple roots. Report one point: of the interval's ends and midpoint, the one where
+            // |p| is smallest (an exact root at an end, such as p(x) = x on [0, 1], is then
+            // reported exactly). Consecutive such intervals form one cluster, reported once.
+            const double xs[3] = {x0, 0.5 * (x0 + x1), x1};
+            double best = xs[1], fbest = std::numeric_limits<double>::infinity();
+            for (double x : xs) {
+                double f = 0.0;
+                for (int i = deg; i >= 0; --i) f = f * x + coef[i];
+                if (std::fabs(f) < fbest) {
+                    fbest = std::fabs(f);
+                    best = x;
+                }
+            }
+            if (cluster_open && x0 <= cluster_end + cluster_gap) {
+                if (fbest < cluster_f) {
+                    out[st.count - 1] = best;
+                    cluster_f = fbest;
+                }
+            } else {
+                emit(best);
+                cluster_open = st.count > 0;
+                cluster_f = fbest;
+            }
+            cluster_end = x1;
             continue;
         }
         if (top + 2 > kStack) {
