@@ -2,47 +2,17 @@
 // single-vertex system (coplanarity is quadratic in u). Much cheaper than a Bezout determinant
 // (no n x n expansion) and exact in the same sense: coefficient arithmetic only.
 //
-// F(u, v) = sum_{i<=nF} f_i(v) u^i, G(u, v) = g2 u^2 + g1(v) u + g0(v).
-// Quadratic G with a constant, nonzero g2 (so division needs no fractions in v): reduce F modulo
-// G to R1(v) u + R0(v); at the roots u1, u2 of G, F(u_k) = R1 u_k + R0, so
-//     Res(G, F) = g2^nF F(u1) F(u2) = g2^(nF-1) (g2 R0^2 - g1 R0 R1 + g0 R1^2)
-// using u1 u2 = g0/g2 and u1 + u2 = -g1/g2. The constant g2^(nF-1) does not move roots and is
-// dropped. Linear G: Res(G, F) = sum_i f_i (-g0)^i g1^(nF-i), evaluated by homogeneous Horner.
+// F(u, v) = sum_{i<=nF} f_i(v) u^i, G(u, v) = g2 u^2 + g1(v) u + g0(v) or g1(v) u + g0(v).
+// Linear G: Res(G, F) = sum_i f_i (-g0)^i g1^(nF-i), by homogeneous Horner (exact arithmetic on
+// coefficients). Quadratic G with constant g2: by interpolation, see below.
 #pragma once
 
 #include <algorithm>
+#include <cmath>
 
 #include "specpoly/polynomial/poly1.hpp"
 
 namespace specpoly {
-
-// r(v) proportional to Res_u(G, F) (by the positive or negative constant g2^(nF-1)).
-// g[0..2] with g[2].deg == 0 (a constant) and g[2].c[0] != 0; f[0..nF]. Requires the degrees of
-// all products to fit in Cap.
-template <int Cap, int CapIn>
-constexpr void resultant_quadratic(const Poly1<CapIn> *g, const Poly1<CapIn> *f_in, int nF, Poly1<Cap> &r) {
-    // nF <= 15
-    Poly1<Cap> f[16];
-    for (int i = 0; i <= nF; ++i) {
-        f[i].deg = -1;
-        add_product(f[i], 1.0, f_in[i], Poly1<1>::constant(1.0));
-    }
-    const double inv = 1.0 / g[2].c[0];
-    for (int i = nF; i >= 2; --i) {
-        // f -= (f_i / g2) u^(i-2) G
-        add_product(f[i - 1], -inv, f[i], g[1]);
-        add_product(f[i - 2], -inv, f[i], g[0]);
-    }
-    const Poly1<Cap> &R1 = f[1], &R0 = f[0];
-    Poly1<Cap> t;  // R0 * R1 first, then scaled by g1
-    add_product(t, 1.0, R0, R1);
-    r.deg = -1;
-    add_product(r, g[2].c[0], R0, R0);
-    add_product(r, -1.0, g[1], t);
-    Poly1<Cap> s;
-    add_product(s, 1.0, R1, R1);
-    add_product(r, 1.0, g[0], s);
-}
 
 // r(v) = Res_u(G, F) for G = g[1] u + g[0].
 template <int Cap, int CapIn>
@@ -60,6 +30,110 @@ constexpr void resultant_linear(const Poly1<CapIn> *g, const Poly1<CapIn> *f, in
         add_product(next, 1.0, r, minus_g0);
         add_product(next, 1.0, f[i], pw);
         r = next;
+    }
+}
+
+}  // namespace specpoly
+
+namespace specpoly {
+
+namespace detail {
+
+// Monomial coefficients of T_j(2v - 1), the Chebyshev polynomials shifted to [0, 1], and the
+// cosines of the Chebyshev nodes, for interpolation up to degree 31.
+struct ShiftedChebyshev {
+    static constexpr int kMax = 32;
+    double mono[kMax][kMax] = {};  // mono[j][i]: coefficient of v^i in T_j(2v - 1)
+    constexpr ShiftedChebyshev() {
+        mono[0][0] = 1.0;
+        mono[1][0] = -1.0;
+        mono[1][1] = 2.0;
+        for (int j = 1; j + 1 < kMax; ++j)
+            for (int i = 0; i <= j + 1; ++i) {
+                // T_{j+1} = 2 (2v - 1) T_j - T_{j-1}
+                double t = -2.0 * mono[j][i] - mono[j - 1][i];
+                if (i > 0) t += 4.0 * mono[j][i - 1];
+                mono[j + 1][i] = t;
+            }
+    }
+};
+inline constexpr ShiftedChebyshev shifted_chebyshev{};
+
+}  // namespace detail
+
+// Res_u(G, F) for G = g2 u^2 + g1(v) u + g0(v) (g2 constant, any size, nonzero), by evaluation at
+// deg + 1 Chebyshev nodes of [0, 1] and interpolation. At each node the value is formed without
+// cancellation: with q = -(g1 + sign(g1) sqrt(disc)) / 2 the roots are u1 = g0 / q (the small one)
+// and u2 = q / g2, and
+//     Res = g2^nF F(u1) F(u2) = F(u1) * sum_i f_i q^i g2^(nF - i)
+// (homogeneous form: no power of a large root appears); for complex roots Res = g2^nF |F(u)|^2.
+// Unlike reduction modulo G, nothing is divided by g2, which is small whenever the endpoints are
+// far from the triangle (measured: the reduction lost the root 0.998208 to 0.998768 at g2 = 0.02).
+// deg: the degree bound of the result (<= 31). Writes r.c[0..deg].
+template <int Cap, int CapIn>
+void resultant_quadratic_interpolated(const Poly1<CapIn> *g, const Poly1<CapIn> *f, int nF, int deg, Poly1<Cap> &r) {
+    constexpr double kPi = 3.14159265358979323846;
+    const int K = deg + 1;
+    const double g2 = g[2].c[0];
+    double g2pow[16];
+    g2pow[0] = 1.0;
+    for (int i = 1; i <= nF; ++i) g2pow[i] = g2pow[i - 1] * g2;
+    double values[32], cosines[32];
+    for (int k = 0; k < K; ++k) {
+        const double t = std::cos(kPi * (k + 0.5) / K);
+        cosines[k] = t;
+        const double v = 0.5 + 0.5 * t;
+        double fv[16];
+        for (int i = 0; i <= nF; ++i) fv[i] = f[i](v);
+        const double g1 = g[1](v), g0 = g[0](v);
+        const double disc = g1 * g1 - 4.0 * g2 * g0;
+        double res;
+        if (disc >= 0.0) {
+            const double q = -0.5 * (g1 + std::copysign(std::sqrt(disc), g1));
+            if (q == 0.0) {  // g1 = g0 = 0: a double root at u = 0
+                res = g2pow[nF] * fv[0] * fv[0];
+            } else {
+                const double u1 = g0 / q;
+                double fu1 = 0.0, h = 0.0;
+                for (int i = nF; i >= 0; --i) {
+                    fu1 = fu1 * u1 + fv[i];
+                    h = h * q + fv[i] * g2pow[nF - i];
+                }
+                res = fu1 * h;
+            }
+        } else {
+            // u = (-g1 + i sqrt(-disc)) / (2 g2); complex Horner
+            const double re = -g1 / (2.0 * g2), im = std::sqrt(-disc) / (2.0 * std::fabs(g2));
+            double br = 0.0, bi = 0.0;
+            for (int i = nF; i >= 0; --i) {
+                const double nr = br * re - bi * im + fv[i];
+                bi = br * im + bi * re;
+                br = nr;
+            }
+            res = g2pow[nF] * (br * br + bi * bi);
+        }
+        values[k] = res;
+    }
+    // Chebyshev coefficients (discrete cosine transform at the nodes), then monomials in v.
+    r.deg = deg;
+    for (int i = 0; i <= deg; ++i) r.c[i] = 0.0;
+    for (int j = 0; j < K; ++j) {
+        // T_j at the nodes by the three-term recurrence (cos(j theta) without cos calls)
+        double cj = 0.0;
+        for (int k = 0; k < K; ++k) {
+            const double t = cosines[k];
+            double tm1 = 1.0, tj = t;
+            double Tj = j == 0 ? 1.0 : t;
+            for (int l = 2; l <= j; ++l) {
+                const double tn = 2.0 * t * tj - tm1;
+                tm1 = tj;
+                tj = tn;
+                Tj = tn;
+            }
+            cj += values[k] * Tj;
+        }
+        cj *= (j == 0 ? 1.0 : 2.0) / K;
+        for (int i = 0; i <= j; ++i) r.c[i] += cj * detail::shifted_chebyshev.mono[j][i];
     }
 }
 

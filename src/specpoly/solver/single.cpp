@@ -55,7 +55,6 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
     constexpr int kEntryCap = DA + DB;    // entry degree <= DA + DB - 1
     constexpr int kDetCap = bezout_capacity(DA, DB);
     constexpr int kDeg = DA * DB;         // degree bound of r(v)
-    constexpr double kQuadraticRoute = 1e-3;
 
     // Scale both polynomials to unit max coefficient so the resultant's size is predictable.
     const double ma = A.max_abs_coefficient(), mb = B.max_abs_coefficient();
@@ -76,15 +75,18 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
         if (i <= nA) a[i] = A.template coefficient_in_u<DB + 1>(i);
         if (i <= nB) b[i] = B.template coefficient_in_u<DB + 1>(i);
     }
-    // Route: the resultant by division when A is linear, or quadratic in u with a leading
-    // coefficient that is not small (the quotient then stays O(1)); otherwise the hybrid Bezout
-    // determinant, which needs no division. Measured on the issue-2 mix: the division route is
-    // ~10x cheaper for T and gives the same roots.
+    // Route (METHOD.md 3.3, measured in benchmarks/RESULTS.md): coplanarity A is quadratic in u
+    // with a constant leading coefficient, so Res_u(A, B) is formed by interpolation at Chebyshev
+    // nodes from a cancellation-free formula (resultant.hpp): about 3x cheaper than the 6 x 6
+    // hybrid Bezout determinant for T, and as accurate on the oracle set. Reduction of B modulo A
+    // was cheaper still but divides by the leading coefficient, which is small whenever the
+    // endpoints are far, and lost roots there. A linear A is substituted exactly. Anything else
+    // (B of lower degree than A) takes the hybrid Bezout determinant, which needs no division.
     Poly1<kDetCap> r;
     double bound = 0.0;  // magnitude of the terms r was summed from, for the degeneracy check
-    if (DA == 2 && nA == 2 && nA <= nB && std::fabs(A.c[2][0]) >= kQuadraticRoute) {
-        resultant_quadratic<kDetCap>(a, b, nB, r);
-        bound = 1.0 / std::pow(std::fabs(A.c[2][0]), nB - 1);
+    if (DA == 2 && nA == 2 && nA <= nB) {
+        resultant_quadratic_interpolated<kDetCap>(a, b, nB, kDeg, r);
+        bound = 1.0;
     } else if (nA == 1 && nA <= nB) {
         resultant_linear<kDetCap>(a, b, nB, r);
         bound = 1.0;

@@ -1,0 +1,177 @@
+"""Cases with analytic answers: flat mirrors, flat interfaces (Snell), normal incidence,
+colocated endpoints, total internal reflection, and the side rules of METHOD.md section 2."""
+
+import numpy as np
+import pytest
+
+import specpoly
+from helpers import law_residual
+
+
+def _rigid(rng):
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    if np.linalg.det(q) < 0:
+        q[:, 0] *= -1
+    return q, rng.normal(size=3) * 10
+
+
+def _big_flat(scale, lengths=(1.0, 1.0, 1.0), eta=None):
+    p = scale * np.array([[-5.0, -5.0, 0.0], [10.0, -5.0, 0.0], [-5.0, 10.0, 0.0]])
+    n = np.array([[0.0, 0.0, l] for l in lengths])
+    return p, n, eta
+
+
+@pytest.mark.parametrize("scale", [1e-4, 1e-2, 1.0, 1e3])
+def test_flat_mirror_is_the_mirror_image_path(scale):
+    rng = np.random.default_rng(int(np.log10(scale)) + 10)
+    for trial in range(200):
+        lengths = (1.0, 1.0, 1.0) if trial % 2 else rng.uniform(0.3, 3.0, size=3)
+        p, n, _ = _big_flat(scale, lengths)
+        a = scale * np.r_[rng.uniform(-1, 1, 2), rng.uniform(0.1, 3)]
+        b = scale * np.r_[rng.uniform(-1, 1, 2), rng.uniform(0.1, 3)]
+        R, t = _rigid(rng)
+        # analytic: the line from a to the mirror image of b meets the plane z = 0
+        bm = b * np.array([1, 1, -1])
+        x = a + a[2] / (a[2] - bm[2]) * (bm - a)
+        paths = specpoly.solve("R", specpoly.Triangle(p @ R.T + t, n @ R.T), a @ R.T + t, b @ R.T + t)
+        assert len(paths) == 1
+        np.testing.assert_allclose(paths[0].points[0], x @ R.T + t, atol=1e-11 * max(scale, 10), rtol=0)
+        assert paths[0].residual < 1e-12
+
+
+def _snell_point(a, b, eta_a, eta_b):
+    """Point on z = 0 where the path a -> x -> b obeys Snell's law, by bisection along the
+    segment between the feet of a and b (numpy; independent of the solver)."""
+    fa, fb = a * [1, 1, 0], b * [1, 1, 0]
+
+    def f(s):
+        x = fa + s * (fb - fa)
+        da, db = np.linalg.norm(a - x), np.linalg.norm(b - x)
+        # eta_a sin(theta_a) - eta_b sin(theta_b), signed along the segment direction
+        return eta_a * s * np.linalg.norm(fb - fa) / da - eta_b * (1 - s) * np.linalg.norm(fb - fa) / db
+
+    lo, hi = 0.0, 1.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if f(mid) > 0:
+            hi = mid
+        else:
+            lo = mid
+    return fa + 0.5 * (lo + hi) * (fb - fa)
+
+
+@pytest.mark.parametrize("eta", [1.33, 1.5, 2.4, 0.75])
+@pytest.mark.parametrize("entering", [True, False])
+def test_flat_interface_is_the_snell_path(eta, entering):
+    rng = np.random.default_rng(int(eta * 100) + entering)
+    found = 0
+    for _ in range(100):
+        p, n, _ = _big_flat(1.0, eta=eta)
+        a = np.r_[rng.uniform(-1, 1, 2), rng.uniform(0.1, 3)]
+        b = np.r_[rng.uniform(-1, 1, 2), -rng.uniform(0.1, 3)]
+        if not entering:
+            a, b = b, a
+        eta_a, eta_b = (1.0, eta) if a[2] > 0 else (eta, 1.0)
+        x = _snell_point(a, b, eta_a, eta_b)
+        R, t = _rigid(rng)
+        paths = specpoly.solve("T", specpoly.Triangle(p @ R.T + t, n @ R.T, eta), a @ R.T + t, b @ R.T + t)
+        assert len(paths) == 1  # with both endpoints off the plane a Snell path always exists
+        np.testing.assert_allclose(paths[0].points[0], x @ R.T + t, atol=1e-10, rtol=0)
+        found += 1
+    assert found == 100
+
+
+def test_normal_incidence_on_the_normal_line():
+    # a and b on one normal line: coplanarity vanishes identically; the foot is the answer
+    p, n, _ = _big_flat(1.0)
+    for chain, b in (("R", [0.2, 0.1, 3.0]), ("T", [0.2, 0.1, -3.0])):
+        paths = specpoly.solve(chain, specpoly.Triangle(p, n, 1.5), [0.2, 0.1, 1.0], b)
+        assert len(paths) == 1
+        np.testing.assert_allclose(paths[0].points[0], [0.2, 0.1, 0.0], atol=1e-14)
+
+
+def test_colocated_endpoints_on_a_flat_mirror():
+    p, n, _ = _big_flat(1.0, lengths=(1.0, 2.0, 0.5))
+    paths = specpoly.solve("R", specpoly.Triangle(p, n), [0.3, -0.4, 2.0], [0.3, -0.4, 2.0])
+    assert len(paths) == 1
+    np.testing.assert_allclose(paths[0].points[0], [0.3, -0.4, 0.0], atol=1e-14)
+
+
+def test_colocated_endpoints_on_a_curved_mirror():
+    # Normals of a sphere of radius 2 around the origin, seen from its center: every point
+    # reflects back, but only where the interpolated normal points at the center; with
+    # interpolated normals the answer is where n(u, v) is parallel to x - a (checked directly).
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        p = rng.normal(size=(3, 3)) * 0.3 + [0, 0, -2]
+        n = -(p - rng.normal(size=3) * 0.2)  # roughly pointing at the origin
+        a = rng.normal(size=3) * 0.05
+        tri = specpoly.Triangle(p, n)
+        for path in specpoly.solve("R", tri, a, a):
+            u, v = path.uv[0]
+            x = (1 - u - v) * p[0] + u * p[1] + v * p[2]
+            nn = (1 - u - v) * n[0] + u * n[1] + v * n[2]
+            assert np.linalg.norm(np.cross(nn / np.linalg.norm(nn), (a - x) / np.linalg.norm(a - x))) < 1e-9
+
+
+def test_leaving_the_dense_side_stays_below_the_critical_angle():
+    """From inside glass every point above is reachable, but only through an inside angle below
+    the critical one; the squared form also admits the mirrored and over-critical branches,
+    which validation must reject. Exactly one path, with eta sin(theta_in) <= 1."""
+    p, n, _ = _big_flat(1.0, eta=1.5)
+    tri = specpoly.Triangle(p, n, 1.5)
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        a = np.r_[rng.uniform(-1, 1, 2), -rng.uniform(0.01, 1)]
+        b = np.r_[rng.uniform(-1, 1, 2) * 3, rng.uniform(1e-3, 1)]
+        paths = specpoly.solve("T", tri, a, b)
+        assert len(paths) == 1
+        x = paths[0].points[0]
+        s_in = np.linalg.norm((x - a)[:2]) / np.linalg.norm(x - a)
+        s_out = np.linalg.norm((b - x)[:2]) / np.linalg.norm(b - x)
+        assert 1.5 * s_in <= 1.0 + 1e-12
+        assert abs(1.5 * s_in - s_out) < 1e-9
+
+
+def test_curved_interface_beyond_the_critical_angle_has_no_path():
+    """Forward construction cannot reach it: an inside direction past the critical angle has no
+    transmitted ray, so an endpoint placed along its mirrored direction must give nothing."""
+    rng = np.random.default_rng(8)
+    p, n, _ = _big_flat(1.0, eta=1.5)
+    tri = specpoly.Triangle(p, n, 1.5)
+    for _ in range(100):
+        x = np.r_[rng.uniform(-1, 1, 2), 0.0]
+        ang = rng.uniform(np.arcsin(1 / 1.5) + 0.01, 1.5)
+        phi = rng.uniform(0, 2 * np.pi)
+        d = np.array([np.sin(ang) * np.cos(phi), np.sin(ang) * np.sin(phi), np.cos(ang)])
+        a = x - 0.5 * d  # inside, looking up at x beyond the critical angle
+        b = x + 0.5 * (d * [1, 1, 1])  # continuing straight: not a refraction
+        for path in specpoly.solve("T", tri, a, b):
+            assert np.linalg.norm(path.points[0] - x) > 1e-6  # x itself is not a solution
+
+
+def test_side_rules():
+    p, n, _ = _big_flat(1.0, eta=1.5)
+    assert specpoly.solve("R", specpoly.Triangle(p, n), [0, 0, 1], [0.5, 0, -1]) == []
+    assert specpoly.solve("T", specpoly.Triangle(p, n, 1.5), [0, 0, 1], [0.5, 0, 1]) == []
+    # reflection on the inside (both endpoints below) is allowed
+    paths = specpoly.solve("R", specpoly.Triangle(p, n), [0, 0, -1], [1, 0, -1])
+    assert len(paths) == 1
+    np.testing.assert_allclose(paths[0].points[0], [0.5, 0, 0], atol=1e-14)
+    # an endpoint on the plane has no side: no path
+    assert specpoly.solve("R", specpoly.Triangle(p, n), [0, 0, 0], [1, 0, 1]) == []
+
+
+def test_returned_paths_pass_an_independent_check():
+    rng = np.random.default_rng(21)
+    for _ in range(300):
+        p = rng.normal(size=(3, 3))
+        n = np.cross(p[1] - p[0], p[2] - p[0]) + rng.normal(size=(3, 3)) * 0.8
+        n = np.where((n @ np.cross(p[1] - p[0], p[2] - p[0]))[:, None] > 0, n, -n)
+        a, b = rng.normal(size=3) * 2, rng.normal(size=3) * 2
+        for chain in "RT":
+            for path in specpoly.solve(chain, specpoly.Triangle(p, n, 1.4), a, b):
+                assert path.residual <= 1e-9
+                assert law_residual(p, n, 1.4, chain, a, b, path.uv[0]) < 1e-9
+                u, v = path.uv[0]
+                assert u >= -1e-12 and v >= -1e-12 and u + v <= 1 + 1e-12
