@@ -175,3 +175,40 @@ def test_returned_paths_pass_an_independent_check():
                 assert law_residual(p, n, 1.4, chain, a, b, path.uv[0]) < 1e-9
                 u, v = path.uv[0]
                 assert u >= -1e-12 and v >= -1e-12 and u + v <= 1 + 1e-12
+
+
+@pytest.mark.parametrize("chain", ["R", "T"])
+def test_axis_aligned_and_shared_coordinates(chain):
+    """Endpoints sharing a coordinate with each other and with the triangle, triangle edges along
+    the axes, normals along an axis or tilted in one plane: forms that vanish identically or make
+    one polynomial independent of a variable. Compared with forward construction."""
+    from helpers import forward_path
+
+    rng = np.random.default_rng(77 + ord(chain))
+    tris = [
+        (np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float), np.array([[0, 0, 1]] * 3, float)),
+        (np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float), np.array([[0, 0, 1], [0.2, 0, 1], [0, 0, 1]], float)),
+        (np.array([[0, 0, 0], [2, 0, 0], [0, 0, 2]], float), np.array([[0, -1, 0]] * 3, float)),
+        (np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float), np.array([[0, 0, 1], [0, 0, 2], [0, 0, 0.5]], float)),
+    ]
+    checked = 0
+    for p, n in tris:
+        for _ in range(60):
+            out = forward_path(rng, p, n, chain, eta=1.5, dist=(0.3, 3.0), uv=rng.dirichlet([1, 1, 1])[1:])
+            if out is None:
+                continue
+            a, b, uv = out
+            # snap a coordinate of b (and of a) onto the other's, keeping the path exact: move
+            # the endpoints along their rays until they share the coordinate with the vertex
+            x = (1 - uv.sum()) * p[0] + uv[0] * p[1] + uv[1] * p[2]
+            k = rng.integers(0, 3)
+            wa, wb = a - x, b - x
+            if abs(wa[k]) > 1e-3 and abs(wb[k]) > 1e-3 and np.sign(wa[k]) == np.sign(wb[k]):
+                b = x + wb * (wa[k] / wb[k])  # now a[k] == b[k] (up to rounding)
+                b[k] = a[k]
+            paths = specpoly.solve(chain, specpoly.Triangle(p, n, 1.5), a, b)
+            d = [np.abs(path.uv[0] - uv).max() for path in paths]
+            if law_residual(p, n, 1.5, chain, a, b, uv) < 1e-12:
+                assert d and min(d) < 1e-7, (p, n, a, b, uv, paths)
+                checked += 1
+    assert checked > 100

@@ -84,7 +84,15 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
     // (B of lower degree than A) takes the hybrid Bezout determinant, which needs no division.
     Poly1<kDetCap> r;
     double bound = 0.0;  // magnitude of the terms r was summed from, for the degeneracy check
-    if (DA == 2 && nA == 2 && nA <= nB) {
+    // One polynomial independent of u (A = a0(v)): its own roots are the resultant's (the
+    // formal one is a0^nB, a multiple root that would lose most digits), and u comes from B.
+    const bool a_free = nA == 0, b_free = nB == 0 && !a_free;
+    if (a_free || b_free) {
+        const Poly1<DB + 1> &only = a_free ? a[0] : b[0];
+        r.deg = -1;
+        add_product(r, 1.0, only, Poly1<1>::constant(1.0));
+        bound = 1.0;
+    } else if (DA == 2 && nA == 2 && nA <= nB) {
         resultant_quadratic_interpolated<kDetCap>(a, b, nB, kDeg, r);
         bound = 1.0;
     } else if (nA == 1 && nA <= nB) {
@@ -131,7 +139,7 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
         const Poly1<DA + 1> au = A.template at_v<DA + 1>(v);
         double us[DB];
         int nu = 0;
-        if (au.max_abs_coefficient() > 1e-12) {
+        if (!a_free && au.max_abs_coefficient() > 1e-12) {
             nu = find_real_roots<DA>(au.c.data(), au.deg, -margin, 1.0 - v + margin, us, DB).count;
         } else {
             // A vanishes along this whole line v = const: B alone decides u.

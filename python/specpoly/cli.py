@@ -1,0 +1,111 @@
+"""The `specpoly` command line.
+
+    specpoly solve FILE.json [--method polynomial|newton] [--indent N]
+    specpoly solve --example NAME        (NAME: see `specpoly solve --list-examples`)
+
+FILE.json: {"chain": "R", "triangles": [{"p": [[x,y,z]*3], "n": [[x,y,z]*3], "eta": 1.5}],
+"start": [x,y,z], "end": [x,y,z]}. Prints {"chain", "count", "paths": [{"uv", "points",
+"residual"}]} as JSON. Errors print one line on stderr and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from . import __version__
+from ._api import Triangle, solve
+from .examples import EXAMPLES
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+def _load_case(args) -> dict:
+    if args.example is not None:
+        if args.example not in EXAMPLES:
+            raise CliError(f"unknown example {args.example!r}; choose one of: {', '.join(sorted(EXAMPLES))}")
+        return EXAMPLES[args.example]
+    if args.file is None:
+        raise CliError("give a case file (FILE.json) or --example NAME")
+    try:
+        with open(args.file, encoding="utf-8") as fh:
+            case = json.load(fh)
+    except FileNotFoundError:
+        raise CliError(f"{args.file}: no such file") from None
+    except json.JSONDecodeError as exc:
+        raise CliError(f"{args.file}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
+    except OSError as exc:
+        raise CliError(f"{args.file}: cannot read ({exc.strerror})") from None
+    if not isinstance(case, dict):
+        raise CliError(f"{args.file}: expected a JSON object with chain, triangles, start, end")
+    return case
+
+
+def _solve_case(case: dict, method: str) -> dict:
+    for key in ("chain", "triangles", "start", "end"):
+        if key not in case:
+            raise CliError(f"case: missing {key!r}")
+    if not isinstance(case["triangles"], list):
+        raise CliError("case: 'triangles' must be a list of {p, n, eta} objects")
+    triangles = []
+    for i, t in enumerate(case["triangles"]):
+        if not isinstance(t, dict) or "p" not in t or "n" not in t:
+            raise CliError(f"triangles[{i}]: expected an object with 'p' and 'n' (3x3 each)")
+        try:
+            triangles.append(Triangle(t["p"], t["n"], t.get("eta")))
+        except ValueError as exc:
+            raise CliError(f"triangles[{i}]: {exc}") from None
+    try:
+        paths = solve(case["chain"], triangles, case["start"], case["end"], method=method)
+    except (ValueError, NotImplementedError) as exc:
+        raise CliError(str(exc)) from None
+    return {
+        "chain": case["chain"],
+        "method": method,
+        "count": len(paths),
+        "paths": [{"uv": p.uv.tolist(), "points": p.points.tolist(), "residual": p.residual} for p in paths],
+    }
+
+
+def _cmd_solve(args) -> int:
+    if args.list_examples:
+        for name in sorted(EXAMPLES):
+            print(f"{name:10s} {EXAMPLES[name]['description']}")
+        return 0
+    result = _solve_case(_load_case(args), args.method)
+    print(json.dumps(result, indent=args.indent if args.indent > 0 else None))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="specpoly", description="Every specular light path, deterministically.")
+    parser.add_argument("--version", action="version", version=f"specpoly {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_solve = sub.add_parser("solve", help="solve one specular chain and print its paths as JSON")
+    p_solve.add_argument("file", nargs="?", help="case file (JSON): chain, triangles, start, end")
+    p_solve.add_argument("--example", metavar="NAME", help="solve a built-in case instead of a file")
+    p_solve.add_argument("--list-examples", action="store_true", help="list the built-in cases")
+    p_solve.add_argument("--method", choices=["polynomial", "newton"], default="polynomial")
+    p_solve.add_argument("--indent", type=int, default=2, help="JSON indentation (default 2; 0: one line)")
+    p_solve.set_defaults(func=_cmd_solve)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except CliError as exc:
+        print(f"specpoly: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("specpoly: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

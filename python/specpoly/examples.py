@@ -1,0 +1,45 @@
+"""Built-in solver cases for `specpoly solve --example NAME` (inputs only: the solver computes
+every answer). Each is a dict in the CLI's JSON input format."""
+
+EXAMPLES = {
+    "mirror": {
+        "description": "A flat mirror: exactly one path, the mirror-image construction.",
+        "chain": "R",
+        "triangles": [{"p": [[-2, -2, 0], [4, -2, 0], [-2, 4, 0]], "n": [[0, 0, 1], [0, 0, 1], [0, 0, 1]]}],
+        "start": [0.0, 0.0, 1.0],
+        "end": [1.0, 0.5, 2.0],
+    },
+    "concave": {
+        "description": "A concave mirror with endpoints near its focus: three reflection paths.",
+        "chain": "R",
+        "triangles": [
+            {
+                "p": [[-1.0, -0.81, 0.04], [1.12, -0.68, 0.02], [0.07, 1.16, -0.01]],
+                "n": [[1.07, 0.86, 0.96], [-1.2, 0.73, 0.98], [-0.07, -1.24, 1.01]],
+            }
+        ],
+        "start": [-0.48, 0.46, 0.57],
+        "end": [0.46, -0.15, 0.32],
+    },
+    "pool": {
+        "description": "A water surface (eta 1.33): the refracted path from a light to the pool floor.",
+        "chain": "T",
+        "triangles": [
+            {"p": [[-3, -3, 0], [3, -3, 0], [0, 3, 0]], "n": [[0.05, 0, 1], [-0.05, 0.02, 1], [0, -0.04, 1]], "eta": 1.33}
+        ],
+        "start": [0.5, 0.2, 2.0],
+        "end": [-0.3, 0.1, -1.0],
+    },
+    "flash": {
+        "description": "Camera and light at one point over a curved mirror (coincident endpoints).",
+        "chain": "R",
+        "triangles": [
+            {
+                "p": [[-1.0, -0.81, 0.04], [1.12, -0.68, 0.02], [0.07, 1.16, -0.01]],
+                "n": [[1.07, 0.86, 0.96], [-1.2, 0.73, 0.98], [-0.07, -1.24, 1.01]],
+            }
+        ],
+        "start": [0.1, 0.0, 0.8],
+        "end": [0.1, 0.0, 0.8],
+    },
+}

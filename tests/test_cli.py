@@ -1,0 +1,83 @@
+"""The command line: examples, files, and one-line errors with a non-zero status."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from specpoly.examples import EXAMPLES
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "specpoly", *args], capture_output=True, text=True, timeout=60)
+
+
+@pytest.mark.parametrize("name", sorted(EXAMPLES))
+def test_examples_solve(name):
+    out = run("solve", "--example", name)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["count"] == len(result["paths"]) >= 1
+    for path in result["paths"]:
+        assert path["residual"] < 1e-9
+
+
+def test_concave_example_has_three_paths_and_newton_finds_fewer():
+    poly = json.loads(run("solve", "--example", "concave").stdout)
+    newton = json.loads(run("solve", "--example", "concave", "--method", "newton").stdout)
+    assert poly["count"] == 3
+    assert newton["count"] < 3
+
+
+def test_mirror_example_matches_the_mirror_image():
+    result = json.loads(run("solve", "--example", "mirror").stdout)
+    # start (0,0,1), end (1,0.5,2): mirror image of end is (1,0.5,-2); the line meets z=0 at t=1/3
+    np.testing.assert_allclose(result["paths"][0]["points"][0], [1 / 3, 0.5 / 3, 0.0], atol=1e-14)
+
+
+def test_case_file(tmp_path):
+    case = dict(EXAMPLES["pool"])
+    f = tmp_path / "case.json"
+    f.write_text(json.dumps(case))
+    out = run("solve", str(f), "--indent", "0")
+    assert out.returncode == 0 and len(out.stdout.strip().splitlines()) == 1
+    assert json.loads(out.stdout)["count"] == 1
+
+
+@pytest.mark.parametrize(
+    "content,match",
+    [
+        (None, "no such file"),
+        ("{not json", "not valid JSON"),
+        ("[1, 2]", "expected a JSON object"),
+        ('{"chain": "R"}', "missing 'triangles'"),
+        ('{"chain": "Z", "triangles": [{"p": [[0,0,0],[1,0,0],[0,1,0]], "n": [[0,0,1],[0,0,1],[0,0,1]]}],'
+         ' "start": [0,0,1], "end": [0,0,2]}', "chain: unknown letter"),
+        ('{"chain": "R", "triangles": [{"p": [[0,0,0],[1,0,0],[2,0,0]], "n": [[0,0,1],[0,0,1],[0,0,1]]}],'
+         ' "start": [0,0,1], "end": [0,0,2]}', "triangles\\[0\\]: p: triangle has zero area"),
+        ('{"chain": "R", "triangles": [{"p": [[0,0,0],[1,0,0],[0,1,0]], "n": [[0,0,1],[0,0,1],[0,0,1]]}],'
+         ' "start": [0,0,"x"], "end": [0,0,2]}', "start"),
+        ('{"chain": "R", "triangles": [{"p": [[0,0,0],[1,0,0],[0,1,0]]}], "start": [0,0,1], "end": [0,0,2]}',
+         "triangles\\[0\\]: expected an object"),
+    ],
+)
+def test_bad_case_files(tmp_path, content, match):
+    f = tmp_path / "case.json"
+    if content is not None:
+        f.write_text(content)
+    out = run("solve", str(f))
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("specpoly: error:"), out.stderr
+    import re
+
+    assert re.search(match, lines[0]), lines[0]
+
+
+def test_unknown_example_and_missing_argument():
+    out = run("solve", "--example", "nope")
+    assert out.returncode == 2 and "unknown example" in out.stderr
+    out = run("solve")
+    assert out.returncode == 2 and "give a case file" in out.stderr
