@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "specpoly/polynomial/bezout.hpp"
 #include "specpoly/polynomial/poly2.hpp"
@@ -146,12 +147,26 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
             const Poly1<DB + 1> bu = B.template at_v<DB + 1>(v);
             nu = find_real_roots<DB>(bu.c.data(), bu.deg, -margin, 1.0 - v + margin, us, DB).count;
         }
+        // r(v) = 0 means A(., v) and B(., v) share a root; if A has real roots here, the shared
+        // one is among them. B picks it: every root where B vanishes to 1e-4 of the size of its
+        // terms (a double solution keeps both), else the one where B is smallest. Near-tangent
+        // systems (grazing refraction near the critical angle) put v off by ~1e-4, so B is not
+        // small at any candidate; the exact polish then recovers the path (measured on the
+        // oracle's grazing cases).
+        int kept = 0, best = -1;
+        double best_rel = std::numeric_limits<double>::infinity();
         for (int i = 0; i < nu; ++i) {
             const double u = us[i];
-            // A common root: B must vanish too, relative to the size of its terms. The bound is
-            // loose on purpose (close roots make v less accurate); polish and validation decide.
-            if (std::fabs(B(u, v)) <= 1e-4 * B.abs_sum(u, v) + 1e-14) cands.push(u, v);
+            const double rel = std::fabs(B(u, v)) / (B.abs_sum(u, v) + 1e-300);
+            if (rel <= 1e-4) {
+                cands.push(u, v);
+                ++kept;
+            } else if (rel < best_rel) {
+                best_rel = rel;
+                best = i;
+            }
         }
+        if (kept == 0 && best >= 0) cands.push(us[best], v);
     }
     return !degenerate;
 }
