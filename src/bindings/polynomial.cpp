@@ -64,7 +64,9 @@ void def_polynomial(nb::module_ &m) {
             RootStatus st;
             {
                 nb::gil_scoped_release release;
-                st = find_real_roots<63>(coef.data(), deg, lo, hi, roots.data(), 64);
+                RootConfig cfg;
+                cfg.x_tol = 1e-15;  // users get full precision; the solver polishes instead
+                st = find_real_roots<63>(coef.data(), deg, lo, hi, roots.data(), 64, cfg);
             }
             if (st.degenerate) throw std::invalid_argument("coefficients: the polynomial is identically zero");
             roots.resize(static_cast<size_t>(st.count));

@@ -115,22 +115,25 @@ void resultant_quadratic_interpolated(const Poly1<CapIn> *g, const Poly1<CapIn> 
         values[k] = res;
     }
     // Chebyshev coefficients (discrete cosine transform at the nodes), then monomials in v.
+    // T_j at every node comes from the three-term recurrence, carried across j: O(K^2) in all.
     r.deg = deg;
     for (int i = 0; i <= deg; ++i) r.c[i] = 0.0;
+    double t_prev[32], t_cur[32];
+    for (int k = 0; k < K; ++k) {
+        t_prev[k] = 1.0;        // T_0
+        t_cur[k] = cosines[k];  // T_1
+    }
     for (int j = 0; j < K; ++j) {
-        // T_j at the nodes by the three-term recurrence (cos(j theta) without cos calls)
         double cj = 0.0;
-        for (int k = 0; k < K; ++k) {
-            const double t = cosines[k];
-            double tm1 = 1.0, tj = t;
-            double Tj = j == 0 ? 1.0 : t;
-            for (int l = 2; l <= j; ++l) {
-                const double tn = 2.0 * t * tj - tm1;
-                tm1 = tj;
-                tj = tn;
-                Tj = tn;
+        if (j == 0) {
+            for (int k = 0; k < K; ++k) cj += values[k];
+        } else {
+            for (int k = 0; k < K; ++k) cj += values[k] * t_cur[k];
+            for (int k = 0; k < K; ++k) {  // advance to T_{j+1}
+                const double next = 2.0 * cosines[k] * t_cur[k] - t_prev[k];
+                t_prev[k] = t_cur[k];
+                t_cur[k] = next;
             }
-            cj += values[k] * Tj;
         }
         cj *= (j == 0 ? 1.0 : 2.0) / K;
         for (int i = 0; i <= j; ++i) r.c[i] += cj * detail::shifted_chebyshev.mono[j][i];

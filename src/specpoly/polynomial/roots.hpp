@@ -19,6 +19,7 @@
 #pragma once
 
 #include <algorithm>
+#include <utility>
 #include <cmath>
 #include <limits>
 
@@ -37,8 +38,9 @@ struct RootConfig {
     // Budget of subintervals examined; protects against a polynomial that is noise-level over a
     // wide range (a degenerate input), for which `degenerate` or `truncated` is reported.
     int max_intervals = 2048;
-    // Newton/bisection stops when the bracket is this narrow relative to (hi - lo).
-    double x_tol = 1e-15;
+    // Newton/bisection stops when a step or the bracket is this small relative to (hi - lo).
+    // The solver polishes every root on the exact law afterwards, so 1e-13 is plenty there.
+    double x_tol = 1e-13;
 };
 
 namespace detail {
@@ -240,6 +242,36 @@ RootStatus find_real_roots(const double *coef, int deg, double lo, double hi, do
     }
     std::sort(out, out + st.count);
     return st;
+}
+
+// Real roots of c0 + c1 x + c2 x^2 in [lo, hi], increasing, by the cancellation-free formula
+// q = -(c1 + sign(c1) sqrt(disc)) / 2, roots q / c2 and c0 / q. A discriminant that is negative
+// only at rounding level (a double root) gives the double root once. Returns the count (<= 2).
+inline int quadratic_roots(const double *c, double lo, double hi, double *out) {
+    const double a = c[2], b = c[1], k = c[0];
+    double r[2];
+    int n = 0;
+    if (a == 0.0) {
+        if (b != 0.0) r[n++] = -k / b;
+    } else {
+        double disc = b * b - 4.0 * a * k;
+        const double eps = std::numeric_limits<double>::epsilon();
+        if (disc < 0.0 && -disc <= 16.0 * eps * (b * b + std::fabs(4.0 * a * k))) disc = 0.0;
+        if (disc >= 0.0) {
+            const double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+            if (q == 0.0) {
+                r[n++] = 0.0;  // b = k = 0
+            } else {
+                r[n++] = q / a;
+                if (disc > 0.0) r[n++] = k / q;
+            }
+        }
+    }
+    int m = 0;
+    for (int i = 0; i < n; ++i)
+        if (r[i] >= lo && r[i] <= hi) out[m++] = r[i];
+    if (m == 2 && out[0] > out[1]) std::swap(out[0], out[1]);
+    return m;
 }
 
 }  // namespace specpoly

@@ -141,7 +141,8 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
         double us[DB];
         int nu = 0;
         if (!a_free && au.max_abs_coefficient() > 1e-12) {
-            nu = find_real_roots<DA>(au.c.data(), au.deg, -margin, 1.0 - v + margin, us, DB).count;
+            nu = DA == 2 ? quadratic_roots(au.c.data(), -margin, 1.0 - v + margin, us)
+                         : find_real_roots<DA>(au.c.data(), au.deg, -margin, 1.0 - v + margin, us, DB).count;
         } else {
             // A vanishes along this whole line v = const: B alone decides u.
             const Poly1<DB + 1> bu = B.template at_v<DB + 1>(v);
