@@ -212,3 +212,50 @@ def test_axis_aligned_and_shared_coordinates(chain):
                 assert d and min(d) < 1e-7, (p, n, a, b, uv, paths)
                 checked += 1
     assert checked > 100
+
+
+@pytest.mark.parametrize("chain", ["R", "T"])
+def test_edge_and_tangent_in_the_plane_of_incidence(chain):
+    """The plane of incidence contains a triangle edge (and so the tangent n x e of a fixed edge
+    or axis), where a product or square form with a fixed tangent or projection vanishes
+    identically. Normals tilt only within that plane."""
+    from helpers import forward_path
+
+    rng = np.random.default_rng(123 + ord(chain))
+    checked = 0
+    for _ in range(300):
+        s = 10 ** rng.uniform(-3, 1)
+        p = s * np.array([[0, 0, 0], [1, 0, 0], [rng.uniform(-0.5, 0.5), rng.uniform(0.5, 1.5), 0]])
+        tilt = rng.uniform(-0.5, 0.5, size=3)
+        n = np.c_[tilt, np.zeros(3), np.ones(3)]
+        # a point on the x-axis edge's line inside the triangle's strip: v small, incidence in xz
+        uv = np.array([rng.uniform(0.1, 0.8), rng.uniform(0.0, 0.1)])
+        x = (1 - uv.sum()) * p[0] + uv[0] * p[1] + uv[1] * p[2]
+        nn = (1 - uv.sum()) * n[0] + uv[0] * n[1] + uv[1] * n[2]
+        nn /= np.linalg.norm(nn)
+        # incoming direction in the plane spanned by nn and the x axis
+        t = np.array([1.0, 0, 0]) - nn[0] * nn
+        t /= np.linalg.norm(t)
+        c = rng.uniform(0.1, 1.0)
+        side = 1 if chain == "R" else rng.choice([-1, 1])
+        wa = side * c * nn + np.sqrt(1 - c * c) * t * rng.choice([-1, 1])
+        out = forward_path(rng, p, n, chain, eta=1.5, uv=uv, dist=(0.5 * s, 5 * s))
+        # forward_path draws its own direction; rebuild with ours for the degenerate geometry
+        if chain == "R":
+            wb = 2 * (wa @ nn) * nn - wa
+        else:
+            ea, eb = (1.0, 1.5) if side > 0 else (1.5, 1.0)
+            ci = wa @ nn
+            s2 = (ea / eb) ** 2 * (1 - ci * ci)
+            if s2 >= 1:
+                continue
+            wb = -(ea / eb) * (wa - ci * nn) - np.sign(ci) * np.sqrt(1 - s2) * nn
+        a, b = x + s * rng.uniform(0.3, 3) * wa, x + s * rng.uniform(0.3, 3) * wb
+        if (chain == "R") != ((a[2] > 0) == (b[2] > 0)) or abs(a[1]) > 1e-9 * s and False:
+            continue
+        if law_residual(p, n, 1.5, chain, a, b, uv) > 1e-12:
+            continue
+        paths = specpoly.solve(chain, specpoly.Triangle(p, n, 1.5), a, b)
+        assert any(np.abs(path.uv[0] - uv).max() < 1e-7 for path in paths), (p, n, a, b, uv)
+        checked += 1
+    assert checked > 150

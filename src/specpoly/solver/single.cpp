@@ -135,39 +135,57 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
         for (int i = 0; i < rs.count; ++i) st.sink += roots[i];
         return true;
     }
+    // r(v) = 0 means A(., v) and B(., v) share a root u. The roots of the lower-degree A give
+    // the candidates and B confirms them: every root where B vanishes to 1e-4 of the size of its
+    // terms (a double solution keeps both). If none is confirmed, or A is small along the whole
+    // line v = const (a plane of incidence that contains a triangle edge makes coplanarity hold
+    // nearly everywhere on it, and several solutions can share the line), the roots of B are
+    // tried too, with A as the judge. If still none, the
+    // single best root is kept: near-tangent systems (grazing refraction near the critical
+    // angle) put v off by ~1e-4, and the exact polish then recovers the path. All three cases
+    // were measured to lose paths when handled otherwise (tests/solver).
     for (int k = 0; k < rs.count; ++k) {
         const double v = roots[k];
-        const Poly1<DA + 1> au = A.template at_v<DA + 1>(v);
+        const double u_hi = 1.0 - v + margin;
+        int kept = 0;
+        double best_u = 0.0, best_rel = std::numeric_limits<double>::infinity();
+        auto judge = [&](const double *us, int nu, const auto &J) {
+            for (int i = 0; i < nu; ++i) {
+                const double rel = std::fabs(J(us[i], v)) / (J.abs_sum(us[i], v) + 1e-300);
+                if (rel <= 1e-4) {
+                    cands.push(us[i], v);
+                    ++kept;
+                } else if (rel < best_rel) {
+                    best_rel = rel;
+                    best_u = us[i];
+                }
+            }
+        };
         double us[DB];
-        int nu = 0;
-        if (!a_free && au.max_abs_coefficient() > 1e-12) {
-            nu = DA == 2 ? quadratic_roots(au.c.data(), -margin, 1.0 - v + margin, us)
-                         : find_real_roots<DA>(au.c.data(), au.deg, -margin, 1.0 - v + margin, us, DB).count;
-        } else {
-            // A vanishes along this whole line v = const: B alone decides u.
-            const Poly1<DB + 1> bu = B.template at_v<DB + 1>(v);
-            nu = find_real_roots<DB>(bu.c.data(), bu.deg, -margin, 1.0 - v + margin, us, DB).count;
+        bool a_small = a_free;
+        if (!a_free) {
+            const Poly1<DA + 1> au = A.template at_v<DA + 1>(v);
+            // A small on the whole line (its coefficients are O(1) elsewhere): it holds nearly
+            // everywhere there, so B's roots are needed even if one of A's is confirmed.
+            a_small = au.max_abs_coefficient() < 1e-2;
+            const int nu = DA == 2 ? quadratic_roots(au.c.data(), -margin, u_hi, us)
+                                   : find_real_roots<DA>(au.c.data(), au.deg, -margin, u_hi, us, DB).count;
+            judge(us, nu, B);
         }
-        // r(v) = 0 means A(., v) and B(., v) share a root; if A has real roots here, the shared
-        // one is among them. B picks it: every root where B vanishes to 1e-4 of the size of its
-        // terms (a double solution keeps both), else the one where B is smallest. Near-tangent
-        // systems (grazing refraction near the critical angle) put v off by ~1e-4, so B is not
-        // small at any candidate; the exact polish then recovers the path (measured on the
-        // oracle's grazing cases).
-        int kept = 0, best = -1;
-        double best_rel = std::numeric_limits<double>::infinity();
-        for (int i = 0; i < nu; ++i) {
-            const double u = us[i];
-            const double rel = std::fabs(B(u, v)) / (B.abs_sum(u, v) + 1e-300);
-            if (rel <= 1e-4) {
-                cands.push(u, v);
-                ++kept;
-            } else if (rel < best_rel) {
-                best_rel = rel;
-                best = i;
+        if (kept == 0 || a_small) {
+            const Poly1<DB + 1> bu = B.template at_v<DB + 1>(v);
+            const int nu = find_real_roots<DB>(bu.c.data(), bu.deg, -margin, u_hi, us, DB).count;
+            if (a_small) {
+                // A (nearly) vanishes on this line, which is then (nearly) a component of the
+                // coplanarity curve; its v is a multiple root of r, found only to ~eps^(1/n), so
+                // A cannot judge. Every root of B on it is a candidate.
+                for (int i = 0; i < nu; ++i) cands.push(us[i], v);
+                kept += nu;
+            } else {
+                judge(us, nu, A);
             }
         }
-        if (kept == 0 && best >= 0) cands.push(us[best], v);
+        if (kept == 0 && best_rel < std::numeric_limits<double>::infinity()) cands.push(best_u, v);
     }
     return !degenerate;
 }
