@@ -30,8 +30,8 @@ from multiprocessing import Pool
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "oracle"))
-from brute_force import admissible, residual_at, solve_batch  # noqa: E402
+sys.path.insert(0, os.path.join(HERE, ".."))  # tests/, as conftest.py does
+from oracle.brute_force import admissible, solve_batch  # noqa: E402
 
 OUT_PATH = os.path.join(HERE, "oracle_single.npz")
 
@@ -534,8 +534,8 @@ def gen_degenerate(rng, chain):
         # normals (0,0,1); a, b share z (R) or x (both chains)
         while True:
             q = rng.integers(-8, 9, size=(3, 2)) * 0.25
-            area = np.cross(q[1] - q[0], q[2] - q[0])
-            if abs(area) > 1.0:
+            e1, e2 = q[1] - q[0], q[2] - q[0]
+            if abs(e1[0] * e2[1] - e1[1] * e2[0]) > 1.0:
                 break
         p = np.c_[q, np.zeros(3)]
         n = np.tile([0.0, 0.0, 1.0], (3, 1)) * rng.uniform(0.5, 2, (3, 1))

@@ -40,6 +40,14 @@ INSIDE_TOL = 1e-12
 # Seeds wandering further than this outside the triangle are dropped: a root
 # there cannot be admissible and following it only costs time.
 DOMAIN_MARGIN = 0.6
+# Every STALL_EVERY iterations a seed must have cut its residual by STALL_FACTOR
+# (unless already below STALL_FLOOR), else it is dropped. This removes seeds
+# creeping along a ridge of |r| (h nearly perpendicular to n, where the
+# Gauss-Newton gradient vanishes); a seed heading for a root -- even a double
+# root, where convergence is only linear -- shrinks the residual far faster.
+STALL_EVERY = 15
+STALL_FACTOR = 0.5
+STALL_FLOOR = 1e-6
 # Longest allowed LM step in barycentric units; keeps seeds from jumping
 # between basins when the Jacobian is nearly singular (near folds).
 MAX_STEP = 0.25
@@ -195,30 +203,26 @@ def _seed_grid(grid, lo=-0.1, hi=1.1):
     return np.stack((u[keep], v[keep]), axis=1)
 
 
-def _lm(uv, P, max_iter=120):
+def _lm(uv, P, max_iter=120, stall_check=True):
     """Polish seeds; returns (uv, residual, converged) per seed.
 
     Each seed carries its own damping. Seeds finish when the residual reaches
-    FINISH_TOL, when they stall (no accepted step for many tries) -- which near
-    the rounding floor is the normal way to end -- or when max_iter runs out.
-    Seeds that leave the domain or hit a degenerate h/n are dropped.
+    FINISH_TOL, when no step is accepted for many tries below CONVERGED_TOL
+    (the rounding floor), or when max_iter runs out. Seeds that leave the
+    domain, hit a degenerate h/n, or stall far from any root are dropped.
     """
-    m = uv.shape[0]
     uv = uv.copy()
-    res = np.full(m, np.inf)
-    done = np.zeros(m, dtype=bool)
-    alive = np.ones(m, dtype=bool)
-
     r0, ok = _residual(uv, P)
     res = np.where(ok, _norm(r0), np.inf)
-    alive &= ok
+    alive = ok.copy()
 
     act = np.flatnonzero(alive)
     Pa = P.take(act)
     lam = np.full(act.size, 1e-3)
     fails = np.zeros(act.size, dtype=int)
+    checkpoint = res[act].copy()
 
-    for _ in range(max_iter):
+    for it in range(1, max_iter + 1):
         if act.size == 0:
             break
         x = uv[act]
@@ -266,12 +270,15 @@ def _lm(uv, P, max_iter=120):
             | ~np.isfinite(rn)
             | ((lam > 1e10) & (rn >= CONVERGED_TOL))
         )
-        done[act[finished & ~dropped]] = True
+        if stall_check and it % STALL_EVERY == 0:
+            dropped |= (rn > STALL_FLOOR) & (rn > STALL_FACTOR * checkpoint)
+            checkpoint = rn.copy()
         alive[act[dropped]] = False
         keep = ~(finished | dropped)
         act = act[keep]
         lam = lam[keep]
         fails = fails[keep]
+        checkpoint = checkpoint[keep]
         Pa = Pa.take(keep)
 
     converged = alive & (res < CONVERGED_TOL)
@@ -295,7 +302,7 @@ def _dedup(uv, res):
     return np.array(out_uv), np.array(out_res)
 
 
-def solve_batch(chain, p, n, eta, a, b, grid=50, max_iter=120):
+def solve_batch(chain, p, n, eta, a, b, grid=50, max_iter=120, stall_check=True):
     """Solve many cases at once.
 
     Returns one dict per case with
@@ -317,7 +324,7 @@ def solve_batch(chain, p, n, eta, a, b, grid=50, max_iter=120):
         return out
     case_of_seed = np.repeat(vidx, seeds.shape[0])
     uv0 = np.tile(seeds, (vidx.size, 1))
-    uv, res, conv = _lm(uv0, P.take(case_of_seed), max_iter=max_iter)
+    uv, res, conv = _lm(uv0, P.take(case_of_seed), max_iter=max_iter, stall_check=stall_check)
 
     case_of_seed, uv, res = case_of_seed[conv], uv[conv], res[conv]
     order = np.argsort(case_of_seed, kind="stable")
@@ -353,18 +360,26 @@ def solve_single_bruteforce(chain_letter, p, n, eta, a, b, grid=50):
     return [(float(u), float(v)) for u, v in res["uv"]]
 
 
-def residual_at(chain_letter, p, n, eta, a, b, u, v):
-    """|normalize(h) x normalize(n)| at (u, v) (inf if h or n vanish)."""
-    P, _, _, _ = _prepare(
-        np.array([chain_letter]),
+def _prepare_one(chain_letter, p, n, eta, a, b):
+    return _prepare(
+        np.array([str(chain_letter)]),
         np.asarray(p, dtype=float)[None],
         np.asarray(n, dtype=float)[None],
         np.array([float(eta)]),
         np.asarray(a, dtype=float)[None],
         np.asarray(b, dtype=float)[None],
     )
+
+
+def _residual_one(P, u, v):
     r, ok = _residual(np.array([[float(u), float(v)]]), P)
     return float(_norm(r)[0]) if ok[0] else float("inf")
+
+
+def residual_at(chain_letter, p, n, eta, a, b, u, v):
+    """|normalize(h) x normalize(n)| at (u, v) (inf if h or n vanish)."""
+    P, _, _, _ = _prepare_one(chain_letter, p, n, eta, a, b)
+    return _residual_one(P, u, v)
 
 
 def admissible(chain_letter, p, n, eta, a, b, u, v, tol=1e-9, inside_tol=INSIDE_TOL):
@@ -374,15 +389,8 @@ def admissible(chain_letter, p, n, eta, a, b, u, v, tol=1e-9, inside_tol=INSIDE_
     the side condition of the chain, and residual < tol, where residual is
     |normalize(h) x normalize(n(u,v))| (the sine of the angle between them).
     """
-    _, valid, _, _ = _prepare(
-        np.array([chain_letter]),
-        np.asarray(p, dtype=float)[None],
-        np.asarray(n, dtype=float)[None],
-        np.array([float(eta)]),
-        np.asarray(a, dtype=float)[None],
-        np.asarray(b, dtype=float)[None],
-    )
-    res = residual_at(chain_letter, p, n, eta, a, b, u, v)
+    P, valid, _, _ = _prepare_one(chain_letter, p, n, eta, a, b)
+    res = _residual_one(P, u, v)
     u, v = float(u), float(v)
     inside = u >= -inside_tol and v >= -inside_tol and (1.0 - u - v) >= -inside_tol
     ok = bool(valid[0]) and inside and res < tol

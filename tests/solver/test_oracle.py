@@ -71,3 +71,22 @@ def test_newton_baseline_recall_is_reported(cases, chain):
     recall = 1 - len(missed) / total
     print(f"newton recall {chain}: {recall:.4f} ({total - len(missed)}/{total})")
     assert recall < 1.0
+
+
+@pytest.mark.parametrize("chain", ["R", "T"])
+@pytest.mark.parametrize("method", ["polynomial", "newton"])
+def test_exclusion_tests_change_nothing(cases, chain, method):
+    """The certified exclusion tests (coplanarity sign, cone bound) are a fast path: with them
+    off the solver must return exactly the same paths."""
+    rows = np.flatnonzero(cases["chain"] == chain)
+    out = []
+    for excl in (True, False):
+        cfg = specpoly.SolverConfig()
+        cfg.exclusion_test = excl
+        out.append(specpoly.solve_batch(chain, cases["p"][rows, None], cases["n"][rows, None], cases["start"][rows],
+                                        cases["end"][rows], eta=cases["eta"][rows, None], method=method, config=cfg))
+    on, off = out
+    assert on.stats["excluded"] > 0 and off.stats["excluded"] == 0
+    np.testing.assert_array_equal(on.query, off.query)
+    # the same paths; near a double root they may come from another sub-triangle's candidate
+    np.testing.assert_allclose(on.uv, off.uv, atol=1e-7, rtol=0)

@@ -1,6 +1,7 @@
 // A specular triangle and the checks that make it usable (METHOD.md section 2).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 
 #include "specpoly/math/vec3.hpp"
@@ -41,7 +42,7 @@ enum class TriangleDefect {
     for (int i = 0; i < 3; ++i)
         if (!is_finite(t.p[i]) || !is_finite(t.n[i])) return TriangleDefect::non_finite;
     const Vec3 e1 = t.p[1] - t.p[0], e2 = t.p[2] - t.p[0], e3 = t.p[2] - t.p[1];
-    const double l2 = std::fmax(dot(e1, e1), std::fmax(dot(e2, e2), dot(e3, e3)));
+    const double l2 = std::max(dot(e1, e1), std::max(dot(e2, e2), dot(e3, e3)));
     const Vec3 g = cross(e1, e2);
     // sin of the smallest angle below ~1e-12 (or an exactly zero edge): no usable plane.
     if (!(l2 > 0.0) || !(norm(g) > 1e-12 * l2)) return TriangleDefect::zero_area;
@@ -49,7 +50,7 @@ enum class TriangleDefect {
     for (int i = 0; i < 3; ++i) {
         const double l = norm(t.n[i]);
         if (!(l > 0.0)) return TriangleDefect::zero_normal;
-        nmax = std::fmax(nmax, l);
+        nmax = std::max(nmax, l);
     }
     if (!(norm(t.n[0] + t.n[1] + t.n[2]) > 1e-12 * nmax)) return TriangleDefect::unorientable;
     if (refractive && !(std::isfinite(t.eta) && t.eta > 0.0 && t.eta != 1.0)) return TriangleDefect::bad_eta;

@@ -2,6 +2,7 @@
 // inline it; no allocation, no exceptions.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 
 namespace specpoly {
@@ -29,7 +30,7 @@ struct Vec3 {
 }
 [[nodiscard]] inline double norm(const Vec3 &a) { return std::sqrt(dot(a, a)); }
 [[nodiscard]] inline double max_abs(const Vec3 &a) {
-    return std::fmax(std::fabs(a.x), std::fmax(std::fabs(a.y), std::fabs(a.z)));
+    return std::max(std::fabs(a.x), std::max(std::fabs(a.y), std::fabs(a.z)));
 }
 // Returns the zero vector for a zero input instead of NaN; callers test the norm when it matters.
 [[nodiscard]] inline Vec3 normalize(const Vec3 &a) {

@@ -132,13 +132,15 @@ template <int D>
 // True when the quadratic P provably keeps one sign on the triangle u, v >= -margin,
 // u + v <= 1 + margin: its Bernstein coefficients there (vertex values, and 2 f(midpoint) minus
 // the mean of the edge's end values) all exceed the rounding bound with the same sign. By the
-// convex hull property P then has no zero on the triangle.
-[[nodiscard]] inline bool sign_certain_on_triangle(const Poly2<2> &P, double margin) {
+// convex hull property P then has no zero on the triangle. `term_scale` bounds the size of the
+// products P's coefficients were summed from: a P that should vanish identically has rounding
+// noise of that size, which must not pass for a sign.
+[[nodiscard]] inline bool sign_certain_on_triangle(const Poly2<2> &P, double margin, double term_scale) {
     const double lo = -margin, hi = 1.0 + 2.0 * margin;
     const double f0 = P(lo, lo), f1 = P(hi, lo), f2 = P(lo, hi);
     const double m01 = P(0.5 * (lo + hi), lo), m02 = P(lo, 0.5 * (lo + hi)), m12 = P(0.5 * (hi + lo), 0.5 * (hi + lo));
     const double b[6] = {f0, f1, f2, 2.0 * m01 - 0.5 * (f0 + f1), 2.0 * m02 - 0.5 * (f0 + f2), 2.0 * m12 - 0.5 * (f1 + f2)};
-    const double tol = 64.0 * 2.220446049250313e-16 * P.abs_sum(hi, hi);
+    const double tol = 64.0 * 2.220446049250313e-16 * std::max(P.abs_sum(hi, hi), term_scale);
     bool pos = true, neg = true;
     for (double x : b) {
         pos = pos && x > tol;

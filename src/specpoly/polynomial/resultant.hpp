@@ -44,7 +44,25 @@ namespace detail {
 struct ShiftedChebyshev {
     static constexpr int kMax = 32;
     double mono[kMax][kMax] = {};  // mono[j][i]: coefficient of v^i in T_j(2v - 1)
+    double node[kMax + 1][kMax] = {};  // node[K][k] = cos(pi (k + 1/2) / K), the K Chebyshev nodes
     constexpr ShiftedChebyshev() {
+        // cos by its Taylor series at compile time after reducing to [-pi/2, pi/2] (|error| < 1e-16)
+        constexpr double kPi = 3.14159265358979323846;
+        for (int K = 1; K <= kMax; ++K)
+            for (int k = 0; k < K; ++k) {
+                double x = kPi * (k + 0.5) / K;  // in (0, pi)
+                double sign = 1.0;
+                if (x > kPi / 2) {
+                    x = kPi - x;
+                    sign = -1.0;
+                }
+                double term = 1.0, sum = 1.0;
+                for (int i = 1; i < 30; ++i) {
+                    term *= -x * x / ((2 * i - 1) * (2 * i));
+                    sum += term;
+                }
+                node[K][k] = sign * sum;
+            }
         mono[0][0] = 1.0;
         mono[1][0] = -1.0;
         mono[1][1] = 2.0;
@@ -69,18 +87,20 @@ inline constexpr ShiftedChebyshev shifted_chebyshev{};
 // (homogeneous form: no power of a large root appears); for complex roots Res = g2^nF |F(u)|^2.
 // Unlike reduction modulo G, nothing is divided by g2, which is small whenever the endpoints are
 // far from the triangle (measured: the reduction lost the root 0.998208 to 0.998768 at g2 = 0.02).
-// deg: the degree bound of the result (<= 31). Writes r.c[0..deg].
+// deg: the degree bound of the result (<= 31). Writes r.c[0..deg]. Returns the largest |value|
+// at the nodes divided by the largest size of the terms it was formed from (1 for a well-scaled
+// resultant, rounding level for one that vanishes identically).
 template <int Cap, int CapIn>
-void resultant_quadratic_interpolated(const Poly1<CapIn> *g, const Poly1<CapIn> *f, int nF, int deg, Poly1<Cap> &r) {
-    constexpr double kPi = 3.14159265358979323846;
+double resultant_quadratic_interpolated(const Poly1<CapIn> *g, const Poly1<CapIn> *f, int nF, int deg, Poly1<Cap> &r) {
     const int K = deg + 1;
     const double g2 = g[2].c[0];
     double g2pow[16];
     g2pow[0] = 1.0;
     for (int i = 1; i <= nF; ++i) g2pow[i] = g2pow[i - 1] * g2;
     double values[32], cosines[32];
+    double vmax = 0.0, smax = 0.0;
     for (int k = 0; k < K; ++k) {
-        const double t = std::cos(kPi * (k + 0.5) / K);
+        const double t = detail::shifted_chebyshev.node[K][k];
         cosines[k] = t;
         const double v = 0.5 + 0.5 * t;
         double fv[16];
@@ -92,27 +112,35 @@ void resultant_quadratic_interpolated(const Poly1<CapIn> *g, const Poly1<CapIn> 
             const double q = -0.5 * (g1 + std::copysign(std::sqrt(disc), g1));
             if (q == 0.0) {  // g1 = g0 = 0: a double root at u = 0
                 res = g2pow[nF] * fv[0] * fv[0];
+                smax = std::max(smax, std::fabs(res));
             } else {
                 const double u1 = g0 / q;
-                double fu1 = 0.0, h = 0.0;
+                double fu1 = 0.0, h = 0.0, sa = 0.0, sb = 0.0;
                 for (int i = nF; i >= 0; --i) {
                     fu1 = fu1 * u1 + fv[i];
                     h = h * q + fv[i] * g2pow[nF - i];
+                    sa = sa * std::fabs(u1) + std::fabs(fv[i]);
+                    sb = sb * std::fabs(q) + std::fabs(fv[i] * g2pow[nF - i]);
                 }
                 res = fu1 * h;
+                smax = std::max(smax, sa * sb);
             }
         } else {
             // u = (-g1 + i sqrt(-disc)) / (2 g2); complex Horner
             const double re = -g1 / (2.0 * g2), im = std::sqrt(-disc) / (2.0 * std::fabs(g2));
-            double br = 0.0, bi = 0.0;
+            double br = 0.0, bi = 0.0, sa = 0.0;
+            const double mod = std::sqrt(re * re + im * im);
             for (int i = nF; i >= 0; --i) {
                 const double nr = br * re - bi * im + fv[i];
                 bi = br * im + bi * re;
                 br = nr;
+                sa = sa * mod + std::fabs(fv[i]);
             }
             res = g2pow[nF] * (br * br + bi * bi);
+            smax = std::max(smax, std::fabs(g2pow[nF]) * sa * sa);
         }
         values[k] = res;
+        vmax = std::max(vmax, std::fabs(res));
     }
     // Chebyshev coefficients (discrete cosine transform at the nodes), then monomials in v.
     // T_j at every node comes from the three-term recurrence, carried across j: O(K^2) in all.
@@ -138,6 +166,7 @@ void resultant_quadratic_interpolated(const Poly1<CapIn> *g, const Poly1<CapIn> 
         cj *= (j == 0 ? 1.0 : 2.0) / K;
         for (int i = 0; i <= j; ++i) r.c[i] += cj * detail::shifted_chebyshev.mono[j][i];
     }
+    return smax > 0.0 ? vmax / smax : 0.0;
 }
 
 }  // namespace specpoly

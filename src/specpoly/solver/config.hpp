@@ -27,8 +27,10 @@ struct SolverConfig {
     // Roots are searched on the triangle grown by this margin (barycentric), so that solutions
     // on an edge whose root lands just outside it are still polished and tested.
     double domain_margin = 1e-5;
-    // Two solutions closer than this (barycentric, max norm) are one.
-    double duplicate_distance = 1e-9;
+    // Two solutions closer than this (barycentric, max norm) are one. Near a double root (a
+    // caustic fold) Newton's method converges only to ~1e-8 from different starts, so a tighter
+    // value reports one solution twice (measured on the oracle's near-focus concave mirrors).
+    double duplicate_distance = 1e-7;
     // Certified early exit (both methods): a query whose coplanarity polynomial keeps one sign
     // over the triangle has no solution and is skipped. Results are identical with it off.
     bool exclusion_test = true;

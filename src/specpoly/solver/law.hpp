@@ -3,6 +3,7 @@
 // Newton baseline, so both are judged by exactly the same criterion.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -37,9 +38,9 @@ struct LocalVertex {
 [[nodiscard]] inline bool make_local_vertex(char type, const Triangle &tri, const Vec3 &a, const Vec3 &b,
                                             LocalVertex &q) {
     const Vec3 e1w = tri.p[1] - tri.p[0], e2w = tri.p[2] - tri.p[0];
-    const double scale = std::fmax(norm(e1w), std::fmax(norm(e2w), norm(tri.p[2] - tri.p[1])));
+    const double scale = std::max(norm(e1w), std::max(norm(e2w), norm(tri.p[2] - tri.p[1])));
     const double inv = 1.0 / scale;
-    const double nmax = std::fmax(norm(tri.n[0]), std::fmax(norm(tri.n[1]), norm(tri.n[2])));
+    const double nmax = std::max(norm(tri.n[0]), std::max(norm(tri.n[1]), norm(tri.n[2])));
     const double ninv = 1.0 / nmax;
     q.origin = tri.p[0];
     q.scale = scale;
@@ -118,9 +119,57 @@ inline bool newton_refine(const LocalVertex &q, double &u, double &v, int iterat
         if (!std::isfinite(du) || !std::isfinite(dv)) return false;
         u += du;
         v += dv;
-        if (std::fmax(std::fabs(du), std::fabs(dv)) < 1e-15) break;
+        if (std::max(std::fabs(du), std::fabs(dv)) < 1e-15) break;
     }
     return std::isfinite(u) && std::isfinite(v);
+}
+
+// Certified cone test (in the spirit of the Path Cuts bound, Wang et al. 2020). Directions from
+// an endpoint to the triangle lie in the spherical triangle of the directions to its vertices,
+// bounded by a cone (axis: their normalized sum, half-angle: the widest vertex), so
+// h = eta_a w_a + eta_b w_b lies in a ball around H = eta_a c_a + eta_b c_b of radius
+// eta_a |chord_a| + eta_b |chord_b|: within angle theta_h of H. The interpolated normal lies in the
+// convex cone of the vertex normals. The triangle holds no solution when, for each sign of H,
+// the cap of half-angle theta_h around +-H lies beyond one of that cone's three side planes.
+// Returns false (no claim) when a cone reaches 90 degrees or the normal cone is flat.
+[[nodiscard]] inline bool cone_excludes(const LocalVertex &q) {
+    const Vec3 pv[3] = {Vec3{}, q.e1, q.e2};
+    Vec3 wa[3], wb[3];
+    for (int j = 0; j < 3; ++j) {
+        wa[j] = normalize(q.a - pv[j]);
+        wb[j] = normalize(q.b - pv[j]);
+    }
+    auto cone = [](const Vec3 (&w)[3], Vec3 &axis, double &cos_half) {
+        axis = normalize(w[0] + w[1] + w[2]);
+        cos_half = std::min(dot(axis, w[0]), std::min(dot(axis, w[1]), dot(axis, w[2])));
+        return cos_half > 1e-6;
+    };
+    Vec3 ca, cb;
+    double cos_a, cos_b;
+    if (!cone(wa, ca, cos_a) || !cone(wb, cb, cos_b)) return false;
+    const Vec3 H = q.eta_a * ca + q.eta_b * cb;
+    const double radius = q.eta_a * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_a)) +
+                          q.eta_b * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_b));
+    const double hl = norm(H);
+    if (!(hl > radius)) return false;
+    const Vec3 hh = (1.0 / hl) * H;
+    const double sin_h = radius / hl;
+    // Side planes of the normal cone through (m_i, m_j), unit normals pointing inward.
+    const Vec3 nv[3] = {q.n0, q.n0 + q.dn1, q.n0 + q.dn2};
+    const Vec3 m[3] = {normalize(nv[0]), normalize(nv[1]), normalize(nv[2])};
+    const double vol = dot(m[0], cross(m[1], m[2]));
+    if (!(std::fabs(vol) > 1e-9)) return false;  // nearly flat cone: leave it to the solver
+    const double orient = vol > 0.0 ? 1.0 : -1.0;
+    double side_pos = 1.0, side_neg = 1.0;  // most negative signed distance of +H / -H
+    for (int i = 0; i < 3; ++i) {
+        const Vec3 e = normalize(orient * cross(m[i], m[(i + 1) % 3]));
+        const double d = dot(e, hh);
+        side_pos = std::min(side_pos, d);
+        side_neg = std::min(side_neg, -d);
+    }
+    // 1e-9: rounding of the normalizations above, far below any geometric margin that matters
+    const double limit = -sin_h - 1e-9;
+    return side_pos < limit && side_neg < limit;
 }
 
 // Inside (with tolerance) and law residual below tolerance; the side condition was applied by

@@ -94,8 +94,8 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
         add_product(r, 1.0, only, Poly1<1>::constant(1.0));
         bound = 1.0;
     } else if (DA == 2 && nA == 2 && nA <= nB) {
-        resultant_quadratic_interpolated<kDetCap>(a, b, nB, kDeg, r);
-        bound = 1.0;
+        const double ratio = resultant_quadratic_interpolated<kDetCap>(a, b, nB, kDeg, r);
+        bound = ratio > 0.0 ? r.max_abs_coefficient() / ratio : 0.0;
     } else if (nA == 1 && nA <= nB) {
         resultant_linear<kDetCap>(a, b, nB, r);
         bound = 1.0;
@@ -221,7 +221,7 @@ int finish(const LocalVertex &q, const CandidateList &cands, int iterations, con
         if (!admissible(q, u, v, cfg, res)) continue;
         bool duplicate = false;
         for (int j = 0; j < count; ++j) {
-            if (std::fmax(std::fabs(out[j].u - u), std::fabs(out[j].v - v)) <= cfg.duplicate_distance) {
+            if (std::max(std::fabs(out[j].u - u), std::fabs(out[j].v - v)) <= cfg.duplicate_distance) {
                 if (res < out[j].residual) out[j] = {u, v, q.world_position(u, v), res};
                 duplicate = true;
                 break;
@@ -272,7 +272,7 @@ NormalSummary summarize_normals(const LocalVertex &q) {
     s.n[1] = q.n0 + q.dn1;
     s.n[2] = q.n0 + q.dn2;
     const double l0 = dot(s.n[0], s.n[0]), l1 = dot(s.n[1], s.n[1]), l2 = dot(s.n[2], s.n[2]);
-    if (std::fmax(l0, std::fmax(l1, l2)) <= std::fmin(l0, std::fmin(l1, l2)) * (1.0 + 1e-12)) {
+    if (std::max(l0, std::max(l1, l2)) <= std::min(l0, std::min(l1, l2)) * (1.0 + 1e-12)) {
         // Equal lengths (every mesh with unit normals): the exact model; nothing else is needed.
         s.spread = 0.0;
         s.lmin = s.lmax = 1.0;
@@ -282,9 +282,9 @@ NormalSummary summarize_normals(const LocalVertex &q) {
         s.length[i] = norm(s.n[i]);
         s.unit[i] = (1.0 / s.length[i]) * s.n[i];
     }
-    s.spread = std::fmax(norm(s.unit[1] - s.unit[0]), std::fmax(norm(s.unit[2] - s.unit[0]), norm(s.unit[2] - s.unit[1])));
-    s.lmin = std::fmin(s.length[0], std::fmin(s.length[1], s.length[2]));
-    s.lmax = std::fmax(s.length[0], std::fmax(s.length[1], s.length[2]));
+    s.spread = std::max(norm(s.unit[1] - s.unit[0]), std::max(norm(s.unit[2] - s.unit[0]), norm(s.unit[2] - s.unit[1])));
+    s.lmin = std::min(s.length[0], std::min(s.length[1], s.length[2]));
+    s.lmax = std::max(s.length[0], std::max(s.length[1], s.length[2]));
     return s;
 }
 
@@ -345,7 +345,7 @@ void collect_candidates(const LocalVertex &q, const NormalSummary &ns, NormalMod
     const VPoly2<1> dp = numerator(q.a, la), dn = numerator(q.b, lb);
     const int first = cands.count;
 
-    if (q.reflect && ld <= 1e-7 * std::fmin(la, lb)) {
+    if (q.reflect && ld <= 1e-7 * std::min(la, lb)) {
         // Coincident endpoints (a light at the camera): the plane of incidence is undefined and
         // coplanarity vanishes identically. Reflection back to the endpoint means n || (a - x),
         // i.e. ((a - x) x n) . s = 0 for the two directions s spanning the plane normal to a - x_c.
@@ -354,7 +354,8 @@ void collect_candidates(const LocalVertex &q, const NormalSummary &ns, NormalMod
         const VPoly2<2> c = cross(dp, Nv);
         const Poly2<2> q1 = dot(c, s1), q2 = dot(c, s2);
         // Both must vanish at a solution: a sign-definite one excludes the triangle.
-        if (cfg.exclusion_test && (sign_certain_on_triangle(q1, margin) || sign_certain_on_triangle(q2, margin))) {
+        if (cfg.exclusion_test &&
+            (sign_certain_on_triangle(q1, margin, 1.0) || sign_certain_on_triangle(q2, margin, 1.0) || cone_excludes(q))) {
             ++st.excluded;
             return;
         }
@@ -379,8 +380,9 @@ void collect_candidates(const LocalVertex &q, const NormalSummary &ns, NormalMod
         const Poly2<2> C = dot(cross(dp, dhat), Nv);
         // Every admissible path is coplanar, so a coplanarity polynomial of one sign over the
         // (grown) triangle proves there is none: about ten flops more than building C, and it
-        // ends most queries of a rendering mix before the expensive polynomial is formed.
-        if (cfg.exclusion_test && sign_certain_on_triangle(C, margin)) {
+        // ends most caustic queries before the expensive polynomial is formed. The cone test
+        // (law.hpp) ends most of the remaining glint queries (tiny triangles, far endpoints).
+        if (cfg.exclusion_test && (sign_certain_on_triangle(C, margin, 1.0) || cone_excludes(q))) {
             ++st.excluded;
             return;
         }
@@ -460,7 +462,7 @@ LocalVertex sub_vertex(const LocalVertex &q, const Candidate (&c)[3]) {
     LocalVertex s = q;
     const Vec3 p0 = q.position(c[0].u, c[0].v);
     const Vec3 e1 = q.position(c[1].u, c[1].v) - p0, e2 = q.position(c[2].u, c[2].v) - p0;
-    const double scale = std::fmax(norm(e1), std::fmax(norm(e2), norm(e2 - e1)));
+    const double scale = std::max(norm(e1), std::max(norm(e2), norm(e2 - e1)));
     const double inv = 1.0 / scale;
     s.origin = q.world_position(c[0].u, c[0].v);
     s.scale = q.scale * scale;
@@ -500,9 +502,9 @@ int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSoluti
         // edge, so |end - centroid|^2 >= (1 + 1/kNearRatio)^2 |edge|^2 means no split.
         const Vec3 c = q.position(1.0 / 3.0, 1.0 / 3.0);
         const Vec3 e3 = q.e2 - q.e1;
-        const double size2 = std::fmax(dot(q.e1, q.e1), std::fmax(dot(q.e2, q.e2), dot(e3, e3)));
+        const double size2 = std::max(dot(q.e1, q.e1), std::max(dot(q.e2, q.e2), dot(e3, e3)));
         const double k = (1.0 + 1.0 / kNearRatio) * (1.0 + 1.0 / kNearRatio);
-        if (std::fmin(dot(q.a - c, q.a - c), dot(q.b - c, q.b - c)) >= k * size2) {
+        if (std::min(dot(q.a - c, q.a - c), dot(q.b - c, q.b - c)) >= k * size2) {
             const NormalSummary ns = summarize_normals(q);
             NormalModel models[2];
             const int nmodels = choose_normal_models(ns, models);
@@ -516,10 +518,10 @@ int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSoluti
         const Vec3 p[3] = {q.position(pc.c[0].u, pc.c[0].v), q.position(pc.c[1].u, pc.c[1].v),
                            q.position(pc.c[2].u, pc.c[2].v)};
         const Vec3 center = (1.0 / 3.0) * (p[0] + p[1] + p[2]);
-        const double radius = std::fmax(norm(p[0] - center), std::fmax(norm(p[1] - center), norm(p[2] - center)));
-        const double size = std::fmax(norm(p[1] - p[0]), std::fmax(norm(p[2] - p[0]), norm(p[2] - p[1])));
-        const double dist = std::fmin(norm(q.a - center), norm(q.b - center)) - radius;
-        if (pc.depth < kMaxSplitDepth && size > kNearRatio * std::fmax(dist, 0.0) && top + 4 <= 3 * kMaxSplitDepth + 4) {
+        const double radius = std::max(norm(p[0] - center), std::max(norm(p[1] - center), norm(p[2] - center)));
+        const double size = std::max(norm(p[1] - p[0]), std::max(norm(p[2] - p[0]), norm(p[2] - p[1])));
+        const double dist = std::min(norm(q.a - center), norm(q.b - center)) - radius;
+        if (pc.depth < kMaxSplitDepth && size > kNearRatio * std::max(dist, 0.0) && top + 4 <= 3 * kMaxSplitDepth + 4) {
             const Candidate m01{0.5 * (pc.c[0].u + pc.c[1].u), 0.5 * (pc.c[0].v + pc.c[1].v)};
             const Candidate m12{0.5 * (pc.c[1].u + pc.c[2].u), 0.5 * (pc.c[1].v + pc.c[2].v)};
             const Candidate m02{0.5 * (pc.c[0].u + pc.c[2].u), 0.5 * (pc.c[0].v + pc.c[2].v)};
@@ -556,14 +558,14 @@ bool proven_empty(const LocalVertex &q, const SolverConfig &cfg) {
     const VPoly2<1> Nv = VPoly2<1>::affine(q.n0, q.dn1, q.dn2);
     VPoly2<1> dp = constant_minus(q.a, X);
     dp *= 1.0 / la;
-    if (q.reflect && ld <= 1e-7 * std::fmin(la, lb)) {
+    if (q.reflect && ld <= 1e-7 * std::min(la, lb)) {
         Vec3 s1, s2;
         orthonormal_basis(normalize(q.a - xc), s1, s2);
         const VPoly2<2> c = cross(dp, Nv);
-        return sign_certain_on_triangle(dot(c, s1), cfg.domain_margin) ||
-               sign_certain_on_triangle(dot(c, s2), cfg.domain_margin);
+        return sign_certain_on_triangle(dot(c, s1), cfg.domain_margin, 1.0) ||
+               sign_certain_on_triangle(dot(c, s2), cfg.domain_margin, 1.0);
     }
-    return sign_certain_on_triangle(dot(cross(dp, (1.0 / ld) * q.d), Nv), cfg.domain_margin);
+    return sign_certain_on_triangle(dot(cross(dp, (1.0 / ld) * q.d), Nv), cfg.domain_margin, 1.0) || cone_excludes(q);
 }
 
 int solve_newton(const LocalVertex &q, const SolverConfig &cfg, VertexSolution *out, int max_out, SolveStats &st) {
