@@ -8,7 +8,8 @@ Mixes (every triangle of a mesh is a candidate for every query point, as before 
 prunes them, so most candidates have no solution):
   caustic-R : a wavy mirror height field (3200 triangles), a light above, receivers above it.
   caustic-T : a wavy water surface (3200 triangles), a light above, receivers on a floor below.
-  glint-R/T : 4096 tiny triangles (1e-3) with strongly varying normals, camera and light 5 away.
+  glint-R/T : 4096 tiny triangles (1e-3) with strongly varying normals, 16 cameras and a light
+              5 away (a quarter of the R candidates hold a glint: the hardest mix for the ratio).
 Medians of interleaved repeats; the machine is noisy, ratios are taken within one repeat.
 """
 
@@ -66,9 +67,12 @@ def make_mixes(rng):
         start = np.repeat(recv, len(p), axis=0)
         mixes[name] = dict(chain=chain, positions=P, normals=N, start=start, end=light, eta=1.33)
     gp, gn = glint_mesh(rng, 4096)
-    cam = np.array([0.0, -3.0, 4.0])
+    cams = np.c_[rng.uniform(-1, 1, (16, 2)) + [0.0, -3.0], np.full(16, 4.0)]
     for chain, light in (("R", np.array([1.0, 3.0, 4.0])), ("T", np.array([1.0, 3.0, -4.0]))):
-        mixes[f"glint-{chain}"] = dict(chain=chain, positions=gp[:, None], normals=gn[:, None], start=cam, end=light, eta=1.5)
+        P = np.tile(gp, (len(cams), 1, 1))[:, None]
+        N = np.tile(gn, (len(cams), 1, 1))[:, None]
+        mixes[f"glint-{chain}"] = dict(chain=chain, positions=P, normals=N, start=np.repeat(cams, len(gp), axis=0),
+                                       end=light, eta=1.5)
     return mixes
 
 
