@@ -1,6 +1,12 @@
 """Built-in solver cases for `specpoly solve --example NAME` (inputs only: the solver computes
 every answer). Each is a dict in the CLI's JSON input format."""
 
+# A concave mirror patch whose normals converge near (0, 0, 1); shared by two examples.
+_CONCAVE = {
+    "p": [[-1.0, -0.81, 0.04], [1.12, -0.68, 0.02], [0.07, 1.16, -0.01]],
+    "n": [[1.07, 0.86, 0.96], [-1.2, 0.73, 0.98], [-0.07, -1.24, 1.01]],
+}
+
 EXAMPLES = {
     "mirror": {
         "description": "A flat mirror: exactly one path, the mirror-image construction.",
@@ -12,12 +18,7 @@ EXAMPLES = {
     "concave": {
         "description": "A concave mirror with endpoints near its focus: three reflection paths.",
         "chain": "R",
-        "triangles": [
-            {
-                "p": [[-1.0, -0.81, 0.04], [1.12, -0.68, 0.02], [0.07, 1.16, -0.01]],
-                "n": [[1.07, 0.86, 0.96], [-1.2, 0.73, 0.98], [-0.07, -1.24, 1.01]],
-            }
-        ],
+        "triangles": [_CONCAVE],
         "start": [-0.48, 0.46, 0.57],
         "end": [0.46, -0.15, 0.32],
     },
@@ -33,12 +34,7 @@ EXAMPLES = {
     "flash": {
         "description": "Camera and light at one point over a curved mirror (coincident endpoints).",
         "chain": "R",
-        "triangles": [
-            {
-                "p": [[-1.0, -0.81, 0.04], [1.12, -0.68, 0.02], [0.07, 1.16, -0.01]],
-                "n": [[1.07, 0.86, 0.96], [-1.2, 0.73, 0.98], [-0.07, -1.24, 1.01]],
-            }
-        ],
+        "triangles": [_CONCAVE],
         "start": [0.1, 0.0, 0.8],
         "end": [0.1, 0.0, 0.8],
     },

@@ -15,7 +15,7 @@ TILTS = [0.0, 1e-6, 0.05, 0.5]
 DISTANCES = [(0.1, 1.0), (1.0, 10.0), (100.0, 1000.0)]
 
 
-def _draws(chain, seed, per_cell=12, cos_range=(0.05, 1.0), eta=1.5):
+def _draws(chain, seed, per_cell=30, cos_range=(0.05, 1.0), eta=1.5):
     rng = np.random.default_rng(seed)
     rows = []
     for size, tilt, (d0, d1) in itertools.product(SIZES, TILTS, DISTANCES):
