@@ -90,3 +90,20 @@ def test_exclusion_tests_change_nothing(cases, chain, method):
     np.testing.assert_array_equal(on.query, off.query)
     # the same paths; near a double root they may come from another sub-triangle's candidate
     np.testing.assert_allclose(on.uv, off.uv, atol=1e-7, rtol=0)
+
+
+def test_newton_seed_grid_raises_recall(cases):
+    """The baseline's seed grid (config.newton_seeds) recovers more of the oracle's solutions
+    than the centroid alone, and never returns an inadmissible path."""
+    recalls = []
+    for seeds in (1, 16):
+        cfg = specpoly.SolverConfig()
+        cfg.newton_seeds = seeds
+        rows = np.flatnonzero(cases["chain"] == "R")
+        res = specpoly.solve_batch("R", cases["p"][rows, None], cases["n"][rows, None], cases["start"][rows],
+                                   cases["end"][rows], method="newton", config=cfg)
+        assert np.all(res.residual <= 1e-9)
+        total, missed = _recall(cases, "R", rows, res)
+        recalls.append(1 - len(missed) / total)
+    print(f"newton recall R: 1 seed {recalls[0]:.4f}, 16 seeds {recalls[1]:.4f}")
+    assert recalls[1] > recalls[0]

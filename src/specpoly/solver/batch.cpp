@@ -46,8 +46,7 @@ void solve_rows(const BatchInput &in, const SolverConfig &cfg, std::int64_t begi
         }
         const double *s = in.start + r * in.start_stride;
         const double *e = in.end + r * in.end_stride;
-        const int m = solve_vertex(type, tri, {s[0], s[1], s[2]}, {e[0], e[1], e[2]}, cfg, sols,
-                                   kMaxVertexSolutions, &out.stats);
+        const int m = solve_vertex(type, tri, {s[0], s[1], s[2]}, {e[0], e[1], e[2]}, cfg, sols, &out.stats);
         for (int j = 0; j < m; ++j) {
             out.query.push_back(r);
             out.uv.push_back(sols[j].u);

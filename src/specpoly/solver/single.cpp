@@ -583,7 +583,9 @@ int solve_newton(const LocalVertex &q, const SolverConfig &cfg, VertexSolution *
 }  // namespace
 
 int solve_vertex(char type, const Triangle &tri, const Vec3 &a, const Vec3 &b, const SolverConfig &cfg,
-                 VertexSolution *out, int max_out, SolveStats *stats) {
+                 std::span<VertexSolution> out_span, SolveStats *stats) {
+    VertexSolution *out = out_span.data();
+    const int max_out = static_cast<int>(out_span.size());
     SolveStats local;
     SolveStats &st = stats ? *stats : local;
     ++st.queries;

@@ -2,6 +2,8 @@
 // one triangle (METHOD.md sections 2-3).
 #pragma once
 
+#include <span>
+
 #include "specpoly/geometry/triangle.hpp"
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/solver/config.hpp"
@@ -15,6 +17,6 @@ namespace specpoly {
 // The triangle must pass check_triangle; the kernel neither allocates nor throws.
 // With cfg.method == Method::newton this is the Path Cuts baseline (no completeness guarantee).
 [[nodiscard]] int solve_vertex(char type, const Triangle &tri, const Vec3 &a, const Vec3 &b, const SolverConfig &cfg,
-                               VertexSolution *out, int max_out, SolveStats *stats = nullptr);
+                               std::span<VertexSolution> out, SolveStats *stats = nullptr);
 
 }  // namespace specpoly
