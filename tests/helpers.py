@@ -82,3 +82,95 @@ def law_residual(p, n, eta, chain, a, b, uv):
     wb = (b - x) / np.linalg.norm(b - x)
     h = ea * wa + eb * wb
     return np.linalg.norm(np.cross(h / np.linalg.norm(h), nn / np.linalg.norm(nn)))
+
+
+def scatter(wa, nn, letter, eta_a, eta_b):
+    """Direction w_b (unit, from the vertex toward the next point) given w_a (unit, from the vertex
+    toward the previous point), the unit shading normal and the indices on both sides: the exact
+    mirror or Snell direction. None for total internal reflection."""
+    if letter == "R":
+        return 2 * (wa @ nn) * nn - wa
+    r = eta_a / eta_b
+    cos_i = wa @ nn
+    sin2_t = r * r * (1 - cos_i**2)
+    if sin2_t >= 1:
+        return None
+    return -r * (wa - cos_i * nn) - np.sign(cos_i) * np.sqrt(1 - sin2_t) * nn
+
+
+def interp(p, n, uv):
+    u, v = uv
+    x = (1 - u - v) * p[0] + u * p[1] + v * p[2]
+    nn = (1 - u - v) * n[0] + u * n[1] + v * n[2]
+    return x, nn / np.linalg.norm(nn)
+
+
+def side(p, n, q):
+    g = geometric_normal(p, n)
+    return np.sign((q - p[0]) @ g)
+
+
+def ray_triangle(o, d, p):
+    """Barycentrics (u, v) and distance t where the ray o + t d meets the plane of p (Cramer)."""
+    e1, e2 = p[1] - p[0], p[2] - p[0]
+    m = np.column_stack([-d, e1, e2])
+    t, u, v = np.linalg.solve(m, o - p[0])
+    return t, np.array([u, v])
+
+
+def forward_chain(rng, P, N, chain, eta, dist=(0.5, 5.0), cos_range=(0.1, 1.0)):
+    """A two-vertex path built forward (x1 on triangle 1, a direction, the exact scattered ray to
+    triangle 2, the exact scattered ray from there). Returns (start, end, uv (2, 2)) or None."""
+    uv1 = rng.dirichlet([1, 1, 1])[1:]
+    x1, n1 = interp(P[0], N[0], uv1)
+    s = 1 if chain[0] == "R" else rng.choice([-1, 1])
+    c = rng.uniform(*cos_range)
+    t = rng.normal(size=3)
+    t -= (t @ n1) * n1
+    t /= np.linalg.norm(t)
+    wa = s * c * n1 + np.sqrt(1 - c * c) * t
+    a = x1 + rng.uniform(*dist) * wa
+    sa = side(P[0], N[0], a)
+    ea = 1.0 if (chain[0] == "R" or sa > 0) else eta[0]
+    eb = 1.0 if (chain[0] == "R" or -sa > 0) else eta[0]
+    if chain[0] == "R":
+        ea = eb = 1.0
+    w1 = scatter(wa, n1, chain[0], ea, eb)
+    if w1 is None:
+        return None
+    tt, uv2 = ray_triangle(x1, w1, P[1])
+    if tt <= 1e-9 or uv2.min() < 0 or uv2.sum() > 1:
+        return None
+    x2, n2 = interp(P[1], N[1], uv2)
+    # sides at vertex 1: x2 must be on the required side of triangle 1
+    if side(P[0], N[0], x2) != (sa if chain[0] == "R" else -sa):
+        return None
+    wa2 = -w1
+    s1 = side(P[1], N[1], x1)
+    ea2 = 1.0 if (chain[1] == "R" or s1 > 0) else eta[1]
+    eb2 = 1.0 if (chain[1] == "R" or -s1 > 0) else eta[1]
+    if chain[1] == "R":
+        ea2 = eb2 = 1.0
+    w2 = scatter(wa2, n2, chain[1], ea2, eb2)
+    if w2 is None:
+        return None
+    b = x2 + rng.uniform(*dist) * w2
+    if side(P[1], N[1], b) != (s1 if chain[1] == "R" else -s1):
+        return None
+    return a, b, np.array([uv1, uv2])
+
+
+def chain_residual(P, N, eta, chain, a, b, uv):
+    """Largest |normalize(h) x normalize(n)| of a chain (numpy, independent of the solver)."""
+    xs = [a] + [interp(P[i], N[i], uv[i])[0] for i in range(len(chain))] + [b]
+    worst = 0.0
+    for i, letter in enumerate(chain):
+        x, nn = interp(P[i], N[i], uv[i])
+        sp, sn = side(P[i], N[i], xs[i]), side(P[i], N[i], xs[i + 2])
+        ep = 1.0 if (letter == "R" or sp > 0) else eta[i]
+        en = 1.0 if (letter == "R" or sn > 0) else eta[i]
+        wp = (xs[i] - x) / np.linalg.norm(xs[i] - x)
+        wn = (xs[i + 2] - x) / np.linalg.norm(xs[i + 2] - x)
+        h = ep * wp + en * wn
+        worst = max(worst, np.linalg.norm(np.cross(h / np.linalg.norm(h), nn)))
+    return worst

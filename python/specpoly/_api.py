@@ -11,7 +11,7 @@ from . import _core
 
 SolverConfig = _core.solver.SolverConfig
 _METHODS = {"polynomial": _core.solver.Method.polynomial, "newton": _core.solver.Method.newton}
-_IMPLEMENTED_LENGTHS = (1,)
+_IMPLEMENTED_LENGTHS = {"polynomial": 1, "newton": 2}  # longest chain per method
 
 
 def _finite_array(x, name, shape=None):
@@ -28,7 +28,7 @@ def _finite_array(x, name, shape=None):
     return arr
 
 
-def _check_chain(chain) -> str:
+def _check_chain(chain, method="polynomial") -> str:
     if not isinstance(chain, str):
         raise ValueError(f"chain: expected a string over 'R', 'T', got {type(chain).__name__}")
     if not chain:
@@ -36,9 +36,10 @@ def _check_chain(chain) -> str:
     bad = sorted(set(chain) - {"R", "T"})
     if bad:
         raise ValueError(f"chain: unknown letter(s) {', '.join(map(repr, bad))} (expected 'R' or 'T')")
-    if len(chain) not in _IMPLEMENTED_LENGTHS:
+    if len(chain) > _IMPLEMENTED_LENGTHS.get(method, 1):
         raise NotImplementedError(
-            f"chain: {chain!r} has {len(chain)} vertices; only single-vertex chains (R, T) are implemented so far"
+            f"chain: {chain!r} has {len(chain)} vertices; the polynomial solver handles single vertices "
+            "(R, T) so far, and the Newton baseline chains of up to two vertices"
         )
     return chain
 
@@ -134,7 +135,7 @@ def solve(chain, triangles, start, end, method="polynomial", config=None) -> lis
     "polynomial" (complete, deterministic) or "newton" (the Path Cuts baseline: Newton from the
     centroid, or from ``config.newton_seeds`` seeds, ``config.newton_iterations`` steps each).
     Returns paths sorted by the first vertex's (v, u)."""
-    chain = _check_chain(chain)
+    chain = _check_chain(chain, method)
     if isinstance(triangles, Triangle):
         triangles = [triangles]
     triangles = list(triangles)
@@ -163,7 +164,7 @@ def solve_batch(chain, positions, normals, start, end, eta=None, method="polynom
     chains without T), a scalar, or (N, k). ``threads``: 0 = all hardware threads; the result does
     not depend on it. Non-finite values or wrong shapes raise ValueError naming the argument;
     degenerate triangles are skipped and counted in ``skipped``. The GIL is released while solving."""
-    chain = _check_chain(chain)
+    chain = _check_chain(chain, method)
     k = len(chain)
     positions = _finite_array(positions, "positions")
     if positions.ndim != 4 or positions.shape[1:] != (k, 3, 3):

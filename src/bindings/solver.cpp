@@ -44,7 +44,7 @@ void def_solver(nb::module_ &m) {
         "solve_batch",
         [](const std::string &chain, const InArray &positions, const InArray &normals, const InArray &eta,
            const InArray &start, const InArray &end, const SolverConfig &cfg, int threads) {
-            check_chain(chain);
+            check_chain(chain, cfg.method);
             const size_t k = chain.size();
             if (positions.ndim() < 1) throw std::invalid_argument("positions: expected shape (N, k, 3, 3)");
             const size_t rows = positions.shape(0);

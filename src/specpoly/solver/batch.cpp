@@ -6,18 +6,20 @@
 #include <thread>
 
 #include "specpoly/geometry/triangle.hpp"
+#include "specpoly/solver/chain.hpp"
 #include "specpoly/solver/single.hpp"
 
 namespace specpoly {
 
-void check_chain(const std::string &chain) {
+void check_chain(const std::string &chain, Method method) {
     if (chain.empty()) throw std::invalid_argument("chain: must contain at least one of 'R', 'T'");
     for (char c : chain)
         if (c != 'R' && c != 'T')
             throw std::invalid_argument(std::string("chain: unknown letter '") + c + "' (expected 'R' or 'T')");
-    if (chain.size() > 1)
+    if (chain.size() > 2 || (chain.size() == 2 && method == Method::polynomial))
         throw std::domain_error("chain: '" + chain + "' has " + std::to_string(chain.size()) +
-                                " vertices; only single-vertex chains (R, T) are implemented so far");
+                                " vertices; the polynomial solver handles single vertices (R, T) so far, and"
+                                " the Newton baseline chains of up to two vertices");
 }
 
 namespace {
@@ -34,8 +36,51 @@ Triangle load_triangle(const BatchInput &in, std::int64_t row, int i, int k) {
     return t;
 }
 
+void solve_chain_rows(const BatchInput &in, const SolverConfig &cfg, std::int64_t begin, std::int64_t end,
+                      BatchOutput &out) {
+    const int k = static_cast<int>(in.chain.size());
+    ChainSolution sols[kMaxChainSolutions];
+    Triangle tris[kMaxChain];
+    for (std::int64_t r = begin; r < end; ++r) {
+        bool ok = true;
+        for (int i = 0; i < k; ++i) {
+            tris[i] = load_triangle(in, r, i, k);
+            ok = ok && check_triangle(tris[i], in.chain[i] == 'T') == TriangleDefect::none;
+        }
+        if (!ok) {
+            ++out.skipped;
+            continue;
+        }
+        const double *s = in.start + r * in.start_stride;
+        const double *e = in.end + r * in.end_stride;
+        ChainQuery q;
+        if (!make_chain_query(std::span<const char>(in.chain.data(), in.chain.size()), std::span<const Triangle>(tris, k),
+                              {s[0], s[1], s[2]}, {e[0], e[1], e[2]}, q)) {
+            ++out.stats.queries;
+            ++out.stats.side_rejected;
+            continue;
+        }
+        const int m = solve_chain_newton(q, cfg, sols, &out.stats);
+        for (int j = 0; j < m; ++j) {
+            out.query.push_back(r);
+            for (int i = 0; i < k; ++i) {
+                out.uv.push_back(sols[j].uv[i][0]);
+                out.uv.push_back(sols[j].uv[i][1]);
+                out.points.push_back(sols[j].x[i].x);
+                out.points.push_back(sols[j].x[i].y);
+                out.points.push_back(sols[j].x[i].z);
+            }
+            out.residual.push_back(sols[j].residual);
+        }
+    }
+}
+
 void solve_rows(const BatchInput &in, const SolverConfig &cfg, std::int64_t begin, std::int64_t end, BatchOutput &out) {
     const int k = static_cast<int>(in.chain.size());
+    if (k > 1) {
+        solve_chain_rows(in, cfg, begin, end, out);
+        return;
+    }
     VertexSolution sols[kMaxVertexSolutions];
     for (std::int64_t r = begin; r < end; ++r) {
         const Triangle tri = load_triangle(in, r, 0, k);
@@ -62,7 +107,7 @@ void solve_rows(const BatchInput &in, const SolverConfig &cfg, std::int64_t begi
 }  // namespace
 
 BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threads) {
-    check_chain(in.chain);
+    check_chain(in.chain, cfg.method);
     if (in.rows < 0) throw std::invalid_argument("rows: must be non-negative");
     if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     constexpr std::int64_t kBlock = 256;

@@ -37,11 +37,12 @@ struct BatchOutput {
 };
 
 // Throws std::invalid_argument for a chain that is empty or has letters other than R and T,
-// std::domain_error for chains not implemented yet (longer than one vertex).
+// std::domain_error for chains not implemented yet for the method (polynomial: one vertex;
+// Newton: up to two).
 // threads = 0 uses every hardware thread; results do not depend on the thread count.
 [[nodiscard]] BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threads);
 
-// Validates a chain string as solve_batch does (throws the same errors).
-void check_chain(const std::string &chain);
+// Validates a chain string for a method as solve_batch does (throws the same errors).
+void check_chain(const std::string &chain, Method method);
 
 }  // namespace specpoly

@@ -9,6 +9,7 @@
 #include "specpoly/polynomial/resultant.hpp"
 #include "specpoly/polynomial/roots.hpp"
 #include "specpoly/solver/law.hpp"
+#include "specpoly/solver/seeds.hpp"
 
 namespace specpoly {
 namespace {
@@ -188,25 +189,6 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
         if (kept == 0 && best_rel < std::numeric_limits<double>::infinity()) cands.push(best_u, v);
     }
     return !degenerate;
-}
-
-// Centroids of the k^2 congruent sub-triangles of a level-k subdivision, first `count` of them.
-int newton_seeds(int count, Candidate *seeds, int max_seeds) {
-    if (count <= 1) {
-        seeds[0] = {1.0 / 3.0, 1.0 / 3.0};
-        return 1;
-    }
-    int k = 1;
-    while (k * k < count) ++k;
-    int m = 0;
-    const double h = 1.0 / k;
-    for (int i = 0; i < k && m < std::min(count, max_seeds); ++i)
-        for (int j = 0; i + j < k && m < std::min(count, max_seeds); ++j) {
-            seeds[m++] = {(i + 1.0 / 3.0) * h, (j + 1.0 / 3.0) * h};  // upward sub-triangle
-            if (i + j + 1 < k && m < std::min(count, max_seeds))
-                seeds[m++] = {(i + 2.0 / 3.0) * h, (j + 2.0 / 3.0) * h};  // downward sub-triangle
-        }
-    return m;
 }
 
 // Polishes, validates and de-duplicates candidates into `out`.
@@ -573,10 +555,10 @@ int solve_newton(const LocalVertex &q, const SolverConfig &cfg, VertexSolution *
         ++st.excluded;
         return 0;
     }
-    Candidate seeds[kMaxCandidates];
+    double seeds[kMaxCandidates][2];
     const int ns = newton_seeds(cfg.newton_seeds, seeds, kMaxCandidates);
     CandidateList cands;
-    for (int i = 0; i < ns; ++i) cands.push(seeds[i].u, seeds[i].v);
+    for (int i = 0; i < ns; ++i) cands.push(seeds[i][0], seeds[i][1]);
     return finish(q, cands, cfg.newton_iterations, cfg, out, max_out, st);
 }
 

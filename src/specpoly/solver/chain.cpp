@@ -1,0 +1,230 @@
+#include "specpoly/solver/chain.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "specpoly/solver/seeds.hpp"
+
+namespace specpoly {
+
+bool make_chain_query(std::span<const char> types, std::span<const Triangle> tris, const Vec3 &a, const Vec3 &b,
+                      ChainQuery &q) {
+    const int k = static_cast<int>(types.size());
+    if (k < 1 || k > 2 || static_cast<int>(tris.size()) != k) return false;
+    q.k = k;
+    double scale = 0.0;
+    for (int i = 0; i < k; ++i)
+        for (int j = 0; j < 3; ++j) scale = std::max(scale, norm(tris[i].p[(j + 1) % 3] - tris[i].p[j]));
+    const double inv = 1.0 / scale;
+    q.origin = tris[0].p[0];
+    q.scale = scale;
+    for (int i = 0; i < k; ++i) {
+        const Triangle &t = tris[i];
+        const double nmax = std::max(norm(t.n[0]), std::max(norm(t.n[1]), norm(t.n[2])));
+        q.p0[i] = inv * (t.p[0] - q.origin);
+        q.e1[i] = inv * (t.p[1] - t.p[0]);
+        q.e2[i] = inv * (t.p[2] - t.p[0]);
+        q.n0[i] = (1.0 / nmax) * t.n[0];
+        q.dn1[i] = (1.0 / nmax) * (t.n[1] - t.n[0]);
+        q.dn2[i] = (1.0 / nmax) * (t.n[2] - t.n[0]);
+        Vec3 g = cross(q.e1[i], q.e2[i]);
+        if (dot(g, t.n[0] + t.n[1] + t.n[2]) < 0.0) g = -g;
+        q.g[i] = normalize(g);
+        q.reflect[i] = types[i] == 'R';
+    }
+    q.a = inv * (a - q.origin);
+    q.b = inv * (b - q.origin);
+    auto side_of = [&](int i, const Vec3 &x) {
+        const double s = dot(x - q.p0[i], q.g[i]);
+        return s > 0.0 ? 1 : (s < 0.0 ? -1 : 0);
+    };
+    const int s0 = side_of(0, q.a), s1 = side_of(k - 1, q.b);
+    if (s0 == 0 || s1 == 0) return false;
+    q.side_prev[0] = s0;
+    q.side_next[0] = q.reflect[0] ? s0 : -s0;
+    q.side_next[k - 1] = s1;
+    q.side_prev[k - 1] = q.reflect[k - 1] ? s1 : -s1;
+    if (k == 1 && q.side_next[0] != s1) return false;
+    for (int i = 0; i < k; ++i) {
+        const double eta = tris[i].eta;
+        q.eta_prev[i] = (q.reflect[i] || q.side_prev[i] > 0) ? 1.0 : eta;
+        q.eta_next[i] = (q.reflect[i] || q.side_next[i] > 0) ? 1.0 : eta;
+    }
+    return true;
+}
+
+namespace {
+
+// Positions x_0 .. x_{k+1} of a chain at uv.
+void chain_points(const ChainQuery &q, const double (*uv)[2], Vec3 *x) {
+    x[0] = q.a;
+    for (int i = 0; i < q.k; ++i) x[i + 1] = q.position(i, uv[i][0], uv[i][1]);
+    x[q.k + 1] = q.b;
+}
+
+}  // namespace
+
+double chain_residual(const ChainQuery &q, const double (*uv)[2]) {
+    Vec3 x[kMaxChain + 2];
+    chain_points(q, uv, x);
+    double worst = 0.0;
+    for (int i = 0; i < q.k; ++i) {
+        const Vec3 dp = x[i] - x[i + 1], dn = x[i + 2] - x[i + 1];
+        const double lp = norm(dp), ln = norm(dn);
+        const Vec3 h = (q.eta_prev[i] / lp) * dp + (q.eta_next[i] / ln) * dn;
+        const Vec3 n = q.normal(i, uv[i][0], uv[i][1]);
+        const double hl = norm(h), nl = norm(n);
+        if (!(lp > 0.0) || !(ln > 0.0) || !(hl > 0.0) || !(nl > 0.0)) return std::numeric_limits<double>::infinity();
+        worst = std::max(worst, norm(cross(h, n)) / (hl * nl));
+    }
+    return worst;
+}
+
+bool chain_newton(const ChainQuery &q, double (*uv)[2], int iterations) {
+    const int k = q.k, m = 2 * k;
+    Vec3 s1[kMaxChain], s2[kMaxChain];
+    for (int i = 0; i < k; ++i) {
+        const Vec3 n = normalize(q.normal(i, uv[i][0], uv[i][1]));
+        if (!(norm(n) > 0.0)) return false;
+        orthonormal_basis(n, s1[i], s2[i]);
+    }
+    for (int it = 0; it < iterations; ++it) {
+        Vec3 x[kMaxChain + 2];
+        chain_points(q, uv, x);
+        double J[2 * kMaxChain][2 * kMaxChain + 1] = {};  // augmented with -F
+        for (int i = 0; i < k; ++i) {
+            // h = eta_p w_p + eta_n w_n, w = normalize(neighbour - x_i). A neighbour moves with its
+            // own barycentrics (vertex i-1 or i+1), x_i with vertex i's: d w = (I - w w^T) d(neighbour - x_i) / l.
+            const Vec3 dp = x[i] - x[i + 1], dn = x[i + 2] - x[i + 1];
+            const double lp = norm(dp), ln = norm(dn);
+            if (!(lp > 0.0) || !(ln > 0.0)) return false;
+            const Vec3 wp = (1.0 / lp) * dp, wn = (1.0 / ln) * dn;
+            const Vec3 h = q.eta_prev[i] * wp + q.eta_next[i] * wn;
+            const Vec3 n = q.normal(i, uv[i][0], uv[i][1]);
+            const Vec3 c = cross(h, n);
+            J[2 * i][m] = -dot(c, s1[i]);
+            J[2 * i + 1][m] = -dot(c, s2[i]);
+            auto dw = [](const Vec3 &w, double l, const Vec3 &dir) { return (1.0 / l) * (dir - dot(w, dir) * w); };
+            for (int j = std::max(0, i - 1); j <= std::min(k - 1, i + 1); ++j) {
+                for (int c2 = 0; c2 < 2; ++c2) {
+                    const Vec3 e = c2 == 0 ? q.e1[j] : q.e2[j];
+                    Vec3 dh;  // derivative of h with respect to coordinate c2 of vertex j
+                    if (j == i) {
+                        dh = q.eta_prev[i] * dw(wp, lp, -e) + q.eta_next[i] * dw(wn, ln, -e);
+                    } else if (j == i - 1) {
+                        dh = q.eta_prev[i] * dw(wp, lp, e);
+                    } else {
+                        dh = q.eta_next[i] * dw(wn, ln, e);
+                    }
+                    Vec3 dc = cross(dh, n);
+                    if (j == i) dc += cross(h, c2 == 0 ? q.dn1[i] : q.dn2[i]);
+                    J[2 * i][2 * j + c2] = dot(dc, s1[i]);
+                    J[2 * i + 1][2 * j + c2] = dot(dc, s2[i]);
+                }
+            }
+        }
+        // Gaussian elimination with partial pivoting on the m x m system.
+        for (int col = 0; col < m; ++col) {
+            int piv = col;
+            for (int r = col + 1; r < m; ++r)
+                if (std::fabs(J[r][col]) > std::fabs(J[piv][col])) piv = r;
+            if (!(std::fabs(J[piv][col]) > 0.0)) return false;
+            if (piv != col)
+                for (int c = 0; c <= m; ++c) std::swap(J[piv][c], J[col][c]);
+            for (int r = col + 1; r < m; ++r) {
+                const double f = J[r][col] / J[col][col];
+                for (int c = col; c <= m; ++c) J[r][c] -= f * J[col][c];
+            }
+        }
+        double step[2 * kMaxChain];
+        double largest = 0.0;
+        for (int r = m - 1; r >= 0; --r) {
+            double s = J[r][m];
+            for (int c = r + 1; c < m; ++c) s -= J[r][c] * step[c];
+            step[r] = s / J[r][r];
+            if (!std::isfinite(step[r])) return false;
+            largest = std::max(largest, std::fabs(step[r]));
+        }
+        for (int i = 0; i < k; ++i) {
+            uv[i][0] += step[2 * i];
+            uv[i][1] += step[2 * i + 1];
+        }
+        if (largest < 1e-15) break;
+    }
+    for (int i = 0; i < k; ++i)
+        if (!std::isfinite(uv[i][0]) || !std::isfinite(uv[i][1])) return false;
+    return true;
+}
+
+bool chain_admissible(const ChainQuery &q, const double (*uv)[2], const SolverConfig &cfg, double &residual) {
+    const double tol = cfg.inside_tolerance;
+    for (int i = 0; i < q.k; ++i) {
+        const double u = uv[i][0], v = uv[i][1];
+        if (!(u >= -tol && v >= -tol && u + v <= 1.0 + tol)) return false;
+    }
+    Vec3 x[kMaxChain + 2];
+    chain_points(q, uv, x);
+    for (int i = 0; i < q.k; ++i) {
+        // each neighbour strictly on its required side of vertex i's geometric plane
+        const double sp = dot(x[i] - q.p0[i], q.g[i]), sn = dot(x[i + 2] - q.p0[i], q.g[i]);
+        if (!(sp * q.side_prev[i] > 0.0) || !(sn * q.side_next[i] > 0.0)) return false;
+    }
+    residual = chain_residual(q, uv);
+    return residual <= cfg.residual_tolerance;
+}
+
+int solve_chain_newton(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats) {
+    SolveStats local;
+    SolveStats &st = stats ? *stats : local;
+    ++st.queries;
+    constexpr int kMaxSeeds = 64;
+    double seeds[kMaxSeeds][2];
+    const int ns = newton_seeds(cfg.newton_seeds, seeds, kMaxSeeds);
+    int combos = 1;
+    for (int i = 0; i < q.k; ++i) combos *= ns;
+    int count = 0;
+    for (int c = 0; c < combos; ++c) {
+        double uv[kMaxChain][2];
+        for (int i = 0, rest = c; i < q.k; ++i, rest /= ns) {
+            uv[i][0] = seeds[rest % ns][0];
+            uv[i][1] = seeds[rest % ns][1];
+        }
+        ++st.candidates;
+        if (!chain_newton(q, uv, cfg.newton_iterations)) continue;
+        double res;
+        if (!chain_admissible(q, uv, cfg, res)) continue;
+        bool duplicate = false;
+        for (int s = 0; s < count && !duplicate; ++s) {
+            double d = 0.0;
+            for (int i = 0; i < q.k; ++i)
+                d = std::max(d, std::max(std::fabs(out[s].uv[i][0] - uv[i][0]), std::fabs(out[s].uv[i][1] - uv[i][1])));
+            if (d <= cfg.duplicate_distance) {
+                duplicate = true;
+                if (res < out[s].residual) {
+                    for (int i = 0; i < q.k; ++i) {
+                        out[s].uv[i][0] = uv[i][0];
+                        out[s].uv[i][1] = uv[i][1];
+                    }
+                    out[s].residual = res;
+                }
+            }
+        }
+        if (duplicate || count >= static_cast<int>(out.size())) continue;
+        ChainSolution &sol = out[count++];
+        for (int i = 0; i < q.k; ++i) {
+            sol.uv[i][0] = uv[i][0];
+            sol.uv[i][1] = uv[i][1];
+        }
+        sol.residual = res;
+    }
+    for (int s = 0; s < count; ++s)
+        for (int i = 0; i < q.k; ++i) out[s].x[i] = q.origin + q.scale * q.position(i, out[s].uv[i][0], out[s].uv[i][1]);
+    std::sort(out.begin(), out.begin() + count, [](const ChainSolution &x, const ChainSolution &y) {
+        return x.uv[0][1] < y.uv[0][1] || (x.uv[0][1] == y.uv[0][1] && x.uv[0][0] < y.uv[0][0]);
+    });
+    st.accepted += count;
+    return count;
+}
+
+}  // namespace specpoly
