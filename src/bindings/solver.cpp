@@ -9,6 +9,7 @@
 #include "common.hpp"
 #include "specpoly/solver/batch.hpp"
 #include "specpoly/solver/config.hpp"
+#include "specpoly/solver/mapping.hpp"
 
 namespace specpoly::bindings {
 
@@ -39,6 +40,51 @@ void def_solver(nb::module_ &m) {
         .def_rw("duplicate_distance", &SolverConfig::duplicate_distance, "Barycentric merge distance (1e-7).")
         .def_rw("exclusion_test", &SolverConfig::exclusion_test, "Certified early exit by coplanarity sign (True).")
         .def_rw("stop_after_stage", &SolverConfig::stop_after_stage, "Benchmarks: 1-3 stop early, 4 = full.");
+
+    m.def(
+        "evaluate_reflected_mapping",
+        [](const std::string &chain, const InArray &positions, const InArray &normals, const InArray &eta,
+           const InArray &start, const InArray &end, double u1, double v1) {
+            if (chain.size() != 2 || chain[0] != 'R' || (chain[1] != 'R' && chain[1] != 'T'))
+                throw std::invalid_argument("chain: expected 'RR' or 'RT'");
+            expect_size(positions, 18, "positions");
+            expect_size(normals, 18, "normals");
+            expect_size(eta, 2, "eta");
+            expect_size(start, 3, "start");
+            expect_size(end, 3, "end");
+            Triangle tris[2];
+            for (int i = 0; i < 2; ++i) {
+                for (int j = 0; j < 3; ++j) {
+                    const double *p = positions.data() + 9 * i + 3 * j, *n = normals.data() + 9 * i + 3 * j;
+                    tris[i].p[j] = {p[0], p[1], p[2]};
+                    tris[i].n[j] = {n[0], n[1], n[2]};
+                }
+                tris[i].eta = eta.data()[i];
+            }
+            const double *s = start.data(), *e = end.data();
+            ChainQuery q;
+            if (!make_chain_query(std::span<const char>(chain.data(), 2), tris, {s[0], s[1], s[2]}, {e[0], e[1], e[2]}, q))
+                throw std::invalid_argument("start, end: an endpoint lies on a triangle's plane");
+            const ReflectedMapping m = reflected_mapping(q);
+            const Poly2<8> C = coplanarity_at_second(q, m);
+            nb::dict out;
+            const double kappa = m.kappa(u1, v1);
+            out["u2"] = m.u2(u1, v1) / kappa;
+            out["v2"] = m.v2(u1, v1) / kappa;
+            out["coplanarity"] = C(u1, v1) / C.abs_sum(u1, v1);
+            if (chain[1] == 'R') {
+                const Poly2<15> P = product_law_at_second(m, normalize(Vec3{0.3, -0.5, 0.8}));
+                out["law"] = P(u1, v1) / P.abs_sum(u1, v1);
+            } else {
+                const Poly2<22> S = square_law_at_second(q, m);
+                out["law"] = S(u1, v1) / S.abs_sum(u1, v1);
+            }
+            return out;
+        },
+        nb::arg("chain"), nb::arg("positions"), nb::arg("normals"), nb::arg("eta"), nb::arg("start"), nb::arg("end"),
+        nb::arg("u1"), nb::arg("v1"),
+        "Tests only: the rational mapping (u2, v2) of an R-first chain at (u1, v1), and the vertex-2\n"
+        "polynomials there relative to the size of their terms.");
 
     m.def(
         "solve_batch",
