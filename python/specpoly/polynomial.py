@@ -6,13 +6,16 @@
   respect to ``u`` (METHOD.md section 3.3), expanded exactly.
 * ``real_roots(coefficients, lo, hi)``: every real root of ``sum c[i] x^i`` in ``[lo, hi]``,
   increasing (certified isolation: Bernstein subdivision with Descartes' rule of signs).
+* ``chebyshev_roots(coefficients, lo, hi, coefficient_error=0)``: the same for a Chebyshev series
+  ``sum c[j] T_j(t)`` on ``[lo, hi]`` (up to 128 terms; for high-degree resultants, which the
+  monomial basis cannot represent).
 """
 
 import numpy as np
 
 from . import _core
 
-__all__ = ["bezout_resultant", "real_roots"]
+__all__ = ["bezout_resultant", "real_roots", "chebyshev_roots"]
 
 
 def _coefficients(x, name, ndim):
@@ -35,3 +38,13 @@ def real_roots(coefficients, lo=0.0, hi=1.0):
     if not (np.isfinite(lo) and np.isfinite(hi)):
         raise ValueError("lo, hi: must be finite")
     return _core.polynomial.real_roots(c, float(lo), float(hi))
+
+
+def chebyshev_roots(coefficients, lo=0.0, hi=1.0, coefficient_error=0.0):
+    """Real roots on ``[lo, hi]`` of the Chebyshev series ``sum c[j] T_j((2x - lo - hi)/(hi - lo))``."""
+    c = _coefficients(coefficients, "coefficients", 1)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        raise ValueError("lo, hi: must be finite")
+    if not (np.isfinite(coefficient_error) and coefficient_error >= 0):
+        raise ValueError("coefficient_error: must be finite and >= 0")
+    return _core.polynomial.chebyshev_real_roots(c, float(lo), float(hi), float(coefficient_error))

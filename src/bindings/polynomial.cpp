@@ -4,6 +4,7 @@
 
 #include "common.hpp"
 #include "specpoly/polynomial/bezout.hpp"
+#include "specpoly/polynomial/chebyshev.hpp"
 #include "specpoly/polynomial/roots.hpp"
 
 namespace specpoly::bindings {
@@ -76,6 +77,30 @@ void def_polynomial(nb::module_ &m) {
         nb::arg("coefficients"), nb::arg("lo"), nb::arg("hi"),
         "Real roots in [lo, hi] of sum coefficients[i] x^i, increasing; certified isolation by\n"
         "Bernstein subdivision (close clusters below 1e-12 (hi-lo) are reported once).");
+    m.def(
+        "chebyshev_real_roots",
+        [](const InArray &coef, double lo, double hi, double coef_error) {
+            if (coef.ndim() != 1) throw std::invalid_argument("coefficients: expected a 1-D array");
+            const int n = static_cast<int>(coef.shape(0));
+            if (n < 1 || n > 128) throw std::invalid_argument("coefficients: need 1 to 128 Chebyshev coefficients");
+            if (!(lo < hi)) throw std::invalid_argument("lo, hi: need lo < hi");
+            std::vector<double> roots(128);
+            RootStatus st;
+            {
+                nb::gil_scoped_release release;
+                RootConfig cfg;
+                cfg.x_tol = 1e-15;
+                cfg.max_intervals = 100000;
+                st = chebyshev_real_roots<128>(coef.data(), n, lo, hi, coef_error, roots.data(), 128, cfg);
+            }
+            if (st.degenerate) throw std::invalid_argument("coefficients: the polynomial is identically zero");
+            roots.resize(static_cast<size_t>(st.count));
+            const size_t m = roots.size();
+            return to_numpy(std::move(roots), {m});
+        },
+        nb::arg("coefficients"), nb::arg("lo"), nb::arg("hi"), nb::arg("coefficient_error") = 0.0,
+        "Real roots in [lo, hi] of sum c_j T_j(t), t = (2x - lo - hi)/(hi - lo), increasing; certified\n"
+        "isolation by Chebyshev subdivision with coefficient bounds.");
 }
 
 }  // namespace specpoly::bindings
