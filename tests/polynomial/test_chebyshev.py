@@ -56,7 +56,8 @@ def test_random_series_against_colleague_eigenvalues(degree):
     resultants have) against numpy's colleague-matrix roots, where those are well separated."""
     rng = np.random.default_rng(1000 + degree)
     checked = 0
-    for _ in range(40):
+    draws = 40 if degree < 100 else 10  # numpy's 121 x 121 eigenproblem takes ~0.5 s here
+    for _ in range(draws):
         c = rng.normal(size=degree + 1) * 0.93 ** np.arange(degree + 1)
         ref = np.polynomial.chebyshev.chebroots(c)
         ref = np.sort(ref[(np.abs(ref.imag) < 1e-9) & (np.abs(ref.real) <= 1)].real)
@@ -66,7 +67,7 @@ def test_random_series_against_colleague_eigenvalues(degree):
         assert len(got) == len(ref), (got, ref)
         np.testing.assert_allclose(got, ref, atol=1e-8)
         checked += 1
-    assert checked > 20
+    assert checked > draws // 2
 
 
 @pytest.mark.parametrize("gap", [1e-3, 1e-4])

@@ -78,29 +78,24 @@ inline void chebyshev_from_values(const double *f, int n, double *c) {
     }
 }
 
-// Real roots in [lo, hi] of the Chebyshev series c[0..n) on [lo, hi], increasing. n <= MaxN.
-// `coef_error`: a bound on the absolute error of the given coefficients (0 if exact).
-//
-// Error control: every piece's coefficients are computed from the ORIGINAL series (its values at
-// the piece's n Chebyshev points by Clenshaw, then the cosine transform), so the error bound does
-// not grow with depth: values are off by at most e = coef_error + 4 n eps sum|c| (Clenshaw's
-// rounding bound with |T_j| <= 1), and the transform maps that to at most 2 e per coefficient,
-// plus its own rounding; then trailing coefficients below that bound are dropped, their size
-// added. This costs O(n^2) per piece, and is exact in the sense required: no root is dismissed
-// unless the bound proves it absent.
-template <int MaxN>
-RootStatus chebyshev_real_roots(const double *c_in, int n, double lo, double hi, double coef_error, double *out,
-                                int max_out, const RootConfig &cfg = {}) {
+// Real roots in [lo, hi] of a polynomial p of degree < n <= MaxN given as a function: f(x) returns
+// p(x). The error model: |f(x) - p(x)| <= abs_error + rel_error |p(x)| (evaluation rounding).
+// Each piece's Chebyshev coefficients come from f at that piece's n Chebyshev points (exact
+// interpolation of a degree < n polynomial), so the error bound is local: where p is small, so is
+// its error, whatever p's dynamic range over [lo, hi] (a resultant of degree 120 spans many orders
+// of magnitude; one global interpolant would bury its small regions in rounding). Values off by
+// at most e give coefficients off by at most 2 e, plus the transform's own rounding; then
+// trailing coefficients below that bound are dropped, their size added. O(n) evaluations of f
+// and O(n^2) flops per piece.
+template <int MaxN, class F>
+RootStatus chebyshev_function_roots(F &&f, int n, double lo, double hi, double abs_error, double rel_error, double *out,
+                                    int max_out, const RootConfig &cfg = {}) {
     const double eps = std::numeric_limits<double>::epsilon();
     RootStatus st;
-    while (n > 0 && c_in[n - 1] == 0.0) --n;
-    if (n == 0) {
+    if (n < 1 || n > MaxN) {
         st.degenerate = true;
         return st;
     }
-    double scale = 0.0;
-    for (int j = 0; j < n; ++j) scale += std::fabs(c_in[j]);
-    const double value_error = coef_error + 4.0 * n * eps * scale;
     struct Piece {
         double a, b;  // subinterval of [-1, 1]
     };
@@ -117,7 +112,7 @@ RootStatus chebyshev_real_roots(const double *c_in, int n, double lo, double hi,
             st.truncated = true;
     };
     double cluster_end = -2.0;
-    bool cluster_open = false;
+    bool cluster_open = false, any_nonzero = false;
     int examined = 0;
     double c[MaxN], d[MaxN], vals[MaxN];
     constexpr double kPi = 3.14159265358979323846;
@@ -127,15 +122,15 @@ RootStatus chebyshev_real_roots(const double *c_in, int n, double lo, double hi,
             st.truncated = true;
             break;
         }
-        // the piece's own Chebyshev coefficients, from the original series
         double vmax = 0.0;
         for (int k = 0; k < n; ++k) {
             const double tk = std::cos(kPi * (k + 0.5) / n);
-            vals[k] = chebyshev_eval(c_in, n, pc.a + 0.5 * (tk + 1.0) * (pc.b - pc.a));
+            vals[k] = f(to_x(pc.a + 0.5 * (tk + 1.0) * (pc.b - pc.a)));
             vmax = std::max(vmax, std::fabs(vals[k]));
         }
+        any_nonzero = any_nonzero || vmax > 0.0;
         chebyshev_from_values(vals, n, c);
-        double err = 2.0 * value_error + 4.0 * n * eps * vmax;
+        double err = 2.0 * (abs_error + rel_error * vmax) + 4.0 * n * eps * vmax;
         // trailing coefficients below the error are dropped, their size joins the error
         int m = n;
         double dropped = 0.0;
@@ -144,8 +139,7 @@ RootStatus chebyshev_real_roots(const double *c_in, int n, double lo, double hi,
         double rest = 0.0;
         for (int j = 1; j < m; ++j) rest += std::fabs(c[j]);
         if (std::fabs(c[0]) > rest + err) continue;  // no root on this piece
-        // Monotone? The derivative of the error part is bounded by Markov: (m - 1)^2 err; with
-        // the chopped length m this is tight on small pieces, where it matters.
+        // Monotone? The derivative of the error part is bounded by Markov: (m - 1)^2 err.
         chebyshev_derivative(c, m, d);
         double drest = 0.0;
         for (int j = 1; j < m - 1; ++j) drest += std::fabs(d[j]);
@@ -157,14 +151,14 @@ RootStatus chebyshev_real_roots(const double *c_in, int n, double lo, double hi,
             double l = -1.0, r = 1.0, t = 0.0;
             const bool left_pos = fa > 0.0;
             for (int iter = 0; iter < 100; ++iter) {
-                const double f = chebyshev_eval(c, m, t);
-                if (f == 0.0) break;
-                if ((f > 0.0) == left_pos)
+                const double fv = chebyshev_eval(c, m, t);
+                if (fv == 0.0) break;
+                if ((fv > 0.0) == left_pos)
                     l = t;
                 else
                     r = t;
                 const double df = chebyshev_eval(d, m - 1, t);
-                double tn = df != 0.0 ? t - f / df : 0.5 * (l + r);
+                double tn = df != 0.0 ? t - fv / df : 0.5 * (l + r);
                 if (!(tn > l && tn < r)) tn = 0.5 * (l + r);
                 const double span = pc.b - pc.a;
                 const bool done = std::fabs(tn - t) * span <= 2.0 * cfg.x_tol || (r - l) * span <= 2.0 * cfg.x_tol;
@@ -181,9 +175,9 @@ RootStatus chebyshev_real_roots(const double *c_in, int n, double lo, double hi,
             const double ts[3] = {-1.0, 0.0, 1.0};
             double best = 0.0, fbest = std::numeric_limits<double>::infinity();
             for (double t : ts) {
-                const double f = std::fabs(chebyshev_eval(c, m, t));
-                if (f < fbest) {
-                    fbest = f;
+                const double fv = std::fabs(chebyshev_eval(c, m, t));
+                if (fv < fbest) {
+                    fbest = fv;
                     best = t;
                 }
             }
@@ -199,8 +193,28 @@ RootStatus chebyshev_real_roots(const double *c_in, int n, double lo, double hi,
         stack[top++] = {mid, pc.b};  // right first: the left half is examined first
         stack[top++] = {pc.a, mid};
     }
+    st.degenerate = !any_nonzero;
     std::sort(out, out + st.count);
     return st;
+}
+
+// Real roots in [lo, hi] of the Chebyshev series c[0..n) on [lo, hi], increasing. n <= MaxN.
+// `coef_error`: a bound on the absolute error of the given coefficients (0 if exact). The series
+// is evaluated by Clenshaw, whose rounding is at most 4 n eps sum |c| (|T_j| <= 1).
+template <int MaxN>
+RootStatus chebyshev_real_roots(const double *c_in, int n, double lo, double hi, double coef_error, double *out,
+                                int max_out, const RootConfig &cfg = {}) {
+    while (n > 0 && c_in[n - 1] == 0.0) --n;
+    if (n == 0) {
+        RootStatus st;
+        st.degenerate = true;
+        return st;
+    }
+    double scale = 0.0;
+    for (int j = 0; j < n; ++j) scale += std::fabs(c_in[j]);
+    const double abs_error = coef_error + 4.0 * n * std::numeric_limits<double>::epsilon() * scale;
+    auto series = [&](double x) { return chebyshev_eval(c_in, n, (2.0 * x - lo - hi) / (hi - lo)); };
+    return chebyshev_function_roots<MaxN>(series, n, lo, hi, abs_error, 0.0, out, max_out, cfg);
 }
 
 }  // namespace specpoly
