@@ -414,9 +414,10 @@ def _trace(P, cidx, uv, forward):
             t = -_dot(X0, Gt) / den
         ok &= np.isfinite(t) & (t > 0)
         X = X0 + np.where(np.isfinite(t), t, 0.0)[:, None] * d
-        gg = _dot(Gt, Gt)
-        ut = _dot(_cross(X, Eb), Gt) / gg
-        vt = _dot(_cross(Ea, X), Gt) / gg
+        Gr = _cross(Ea, Eb)          # unoriented: the barycentric formulas need Ea x Eb
+        gg = _dot(Gr, Gr)
+        ut = _dot(_cross(X, Eb), Gr) / gg
+        vt = _dot(_cross(Ea, X), Gr) / gg
         ok &= (ut > -TRACE_MARGIN) & (vt > -TRACE_MARGIN) & (ut + vt < 1 + TRACE_MARGIN)
         if forward:
             qq = np.stack((uv[:, 0], uv[:, 1], ut, vt), axis=1)
