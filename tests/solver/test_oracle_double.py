@@ -49,3 +49,21 @@ def test_newton_baseline_on_the_two_vertex_oracle(cases, chain):
     hit, total = _recall(cases, chain, rows, res)
     print(f"newton (4 seeds per triangle) recall {chain}: {hit}/{total} = {hit / total:.3f}")
     assert total > 200 and 0 < hit < total
+
+
+@pytest.mark.parametrize("chain", ["RR", "RT", "TR", "TT"])
+def test_pair_exclusion_changes_nothing(cases, chain):
+    """The certified pair cone test only skips work: with it off the baseline returns the same."""
+    rows = np.flatnonzero(cases["chain"] == chain)
+    out = []
+    for excl in (True, False):
+        cfg = specpoly.SolverConfig()
+        cfg.exclusion_test = excl
+        cfg.newton_seeds = 4
+        out.append(specpoly.solve_batch(chain, cases["p"][rows], cases["n"][rows], cases["start"][rows],
+                                        cases["end"][rows], eta=cases["eta"][rows], method="newton", config=cfg))
+    on, off = out
+    assert off.stats["excluded"] == 0
+    np.testing.assert_array_equal(on.query, off.query)
+    np.testing.assert_array_equal(on.uv, off.uv)
+    print(f"{chain}: pair test excluded {on.stats['excluded']} of {on.stats['queries']} queries")

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "specpoly/solver/law.hpp"
 #include "specpoly/solver/seeds.hpp"
 
 namespace specpoly {
@@ -174,10 +175,38 @@ bool chain_admissible(const ChainQuery &q, const double (*uv)[2], const SolverCo
     return residual <= cfg.residual_tolerance;
 }
 
+bool chain_excluded(const ChainQuery &q) {
+    if (q.k != 2) return false;
+    Vec3 v1[3], v2[3];
+    for (int j = 0; j < 3; ++j) {
+        v1[j] = q.p0[0] + (j == 1 ? q.e1[0] : (j == 2 ? q.e2[0] : Vec3{}));
+        v2[j] = q.p0[1] + (j == 1 ? q.e1[1] : (j == 2 ? q.e2[1] : Vec3{}));
+    }
+    Vec3 to_start[3], to_end[3], forward[9], backward[9];
+    for (int j = 0; j < 3; ++j) {
+        to_start[j] = normalize(q.a - v1[j]);
+        to_end[j] = normalize(q.b - v2[j]);
+        for (int i = 0; i < 3; ++i) {
+            const Vec3 d = v2[i] - v1[j];
+            if (!(norm(d) > 0.0)) return false;  // the triangles touch: no claim
+            forward[3 * j + i] = normalize(d);
+            backward[3 * j + i] = -forward[3 * j + i];
+        }
+    }
+    const Vec3 n1[3] = {q.n0[0], q.n0[0] + q.dn1[0], q.n0[0] + q.dn2[0]};
+    const Vec3 n2[3] = {q.n0[1], q.n0[1] + q.dn1[1], q.n0[1] + q.dn2[1]};
+    return cone_excludes_directions(to_start, 3, forward, 9, q.eta_prev[0], q.eta_next[0], n1) ||
+           cone_excludes_directions(backward, 9, to_end, 3, q.eta_prev[1], q.eta_next[1], n2);
+}
+
 int solve_chain_newton(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats) {
     SolveStats local;
     SolveStats &st = stats ? *stats : local;
     ++st.queries;
+    if (cfg.exclusion_test && chain_excluded(q)) {
+        ++st.excluded;
+        return 0;
+    }
     constexpr int kMaxSeeds = 64;
     double seeds[kMaxSeeds][2];
     const int ns = newton_seeds(cfg.newton_seeds, seeds, kMaxSeeds);

@@ -65,9 +65,15 @@ bool chain_newton(const ChainQuery &q, double (*uv)[2], int iterations);
 [[nodiscard]] bool chain_admissible(const ChainQuery &q, const double (*uv)[2], const SolverConfig &cfg,
                                     double &residual);
 
+// Certified exclusion for a two-vertex query (k == 2): the cone test of law.hpp at each vertex,
+// with the directions between the two triangles bounded by those between their vertices (the
+// difference set T2 - T1 is the convex hull of the nine vertex differences). True proves that no
+// admissible path exists; false claims nothing.
+[[nodiscard]] bool chain_excluded(const ChainQuery &q);
+
 // The Newton baseline for a chain: cfg.newton_iterations steps from every combination of
 // per-triangle seeds (cfg.newton_seeds per triangle; 1 = the centroids), validated and
-// de-duplicated. Writes up to out.size() solutions and returns the count.
+// de-duplicated; with cfg.exclusion_test, queries proven empty by chain_excluded are skipped. Writes up to out.size() solutions and returns the count.
 [[nodiscard]] int solve_chain_newton(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out,
                                      SolveStats *stats = nullptr);
 

@@ -124,39 +124,36 @@ inline bool newton_refine(const LocalVertex &q, double &u, double &v, int iterat
     return std::isfinite(u) && std::isfinite(v);
 }
 
-// Certified cone test (in the spirit of the Path Cuts bound, Wang et al. 2020). Directions from
-// an endpoint to the triangle lie in the spherical triangle of the directions to its vertices,
-// bounded by a cone (axis: their normalized sum, half-angle: the widest vertex), so
-// h = eta_a w_a + eta_b w_b lies in a ball around H = eta_a c_a + eta_b c_b of radius
-// eta_a |chord_a| + eta_b |chord_b|: within angle theta_h of H. The interpolated normal lies in the
-// convex cone of the vertex normals. The triangle holds no solution when, for each sign of H,
-// the cap of half-angle theta_h around +-H lies beyond one of that cone's three side planes.
-// Returns false (no claim) when a cone reaches 90 degrees or the normal cone is flat.
-[[nodiscard]] inline bool cone_excludes(const LocalVertex &q) {
-    const Vec3 pv[3] = {Vec3{}, q.e1, q.e2};
-    Vec3 wa[3], wb[3];
-    for (int j = 0; j < 3; ++j) {
-        wa[j] = normalize(q.a - pv[j]);
-        wb[j] = normalize(q.b - pv[j]);
-    }
-    auto cone = [](const Vec3 (&w)[3], Vec3 &axis, double &cos_half) {
-        axis = normalize(w[0] + w[1] + w[2]);
-        cos_half = std::min(dot(axis, w[0]), std::min(dot(axis, w[1]), dot(axis, w[2])));
+// Certified cone test (in the spirit of the Path Cuts bound, Wang et al. 2020) for one vertex,
+// given unit directions whose convex cone contains every direction toward the previous
+// neighbour (wa[0..na)) and toward the next one (wb[0..nb)), the indices there, and the vertex
+// normals. Each set is bounded by a cone (axis: the normalized sum, half-angle: the widest
+// member), so h = eta_a w_a + eta_b w_b lies in a ball around H = eta_a c_a + eta_b c_b of
+// radius eta_a |chord_a| + eta_b |chord_b|: within angle theta_h of H. The interpolated normal
+// lies in the convex cone of the vertex normals. No solution when, for each sign of H, the cap of
+// half-angle theta_h around +-H lies beyond one of that cone's three side planes. Returns false
+// (no claim) when a cone reaches 90 degrees or the normal cone is flat.
+[[nodiscard]] inline bool cone_excludes_directions(const Vec3 *wa, int na, const Vec3 *wb, int nb, double eta_a,
+                                                   double eta_b, const Vec3 (&normals)[3]) {
+    auto cone = [](const Vec3 *w, int count, Vec3 &axis, double &cos_half) {
+        Vec3 sum;
+        for (int j = 0; j < count; ++j) sum += w[j];
+        axis = normalize(sum);
+        cos_half = 1.0;
+        for (int j = 0; j < count; ++j) cos_half = std::min(cos_half, dot(axis, w[j]));
         return cos_half > 1e-6;
     };
     Vec3 ca, cb;
     double cos_a, cos_b;
-    if (!cone(wa, ca, cos_a) || !cone(wb, cb, cos_b)) return false;
-    const Vec3 H = q.eta_a * ca + q.eta_b * cb;
-    const double radius = q.eta_a * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_a)) +
-                          q.eta_b * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_b));
+    if (!cone(wa, na, ca, cos_a) || !cone(wb, nb, cb, cos_b)) return false;
+    const Vec3 H = eta_a * ca + eta_b * cb;
+    const double radius =
+        eta_a * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_a)) + eta_b * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_b));
     const double hl = norm(H);
     if (!(hl > radius)) return false;
     const Vec3 hh = (1.0 / hl) * H;
     const double sin_h = radius / hl;
-    // Side planes of the normal cone through (m_i, m_j), unit normals pointing inward.
-    const Vec3 nv[3] = {q.n0, q.n0 + q.dn1, q.n0 + q.dn2};
-    const Vec3 m[3] = {normalize(nv[0]), normalize(nv[1]), normalize(nv[2])};
+    const Vec3 m[3] = {normalize(normals[0]), normalize(normals[1]), normalize(normals[2])};
     const double vol = dot(m[0], cross(m[1], m[2]));
     if (!(std::fabs(vol) > 1e-9)) return false;  // nearly flat cone: leave it to the solver
     const double orient = vol > 0.0 ? 1.0 : -1.0;
@@ -170,6 +167,19 @@ inline bool newton_refine(const LocalVertex &q, double &u, double &v, int iterat
     // 1e-9: rounding of the normalizations above, far below any geometric margin that matters
     const double limit = -sin_h - 1e-9;
     return side_pos < limit && side_neg < limit;
+}
+
+// The cone test for a single vertex: directions from the triangle to a point lie in the
+// spherical triangle of the directions to its vertices.
+[[nodiscard]] inline bool cone_excludes(const LocalVertex &q) {
+    const Vec3 pv[3] = {Vec3{}, q.e1, q.e2};
+    Vec3 wa[3], wb[3];
+    for (int j = 0; j < 3; ++j) {
+        wa[j] = normalize(q.a - pv[j]);
+        wb[j] = normalize(q.b - pv[j]);
+    }
+    const Vec3 nv[3] = {q.n0, q.n0 + q.dn1, q.n0 + q.dn2};
+    return cone_excludes_directions(wa, 3, wb, 3, q.eta_a, q.eta_b, nv);
 }
 
 // Inside (with tolerance) and law residual below tolerance; the side condition was applied by
