@@ -118,6 +118,14 @@ def ray_triangle(o, d, p):
     return t, np.array([u, v])
 
 
+def _indices(letter, side_prev, eta):
+    """Indices on the previous and next side of a vertex whose previous neighbour lies on
+    side_prev (+1 outside): R keeps one medium, T crosses to the other side."""
+    if letter == "R":
+        return 1.0, 1.0
+    return (1.0, eta) if side_prev > 0 else (eta, 1.0)
+
+
 def forward_chain(rng, P, N, chain, eta, dist=(0.5, 5.0), cos_range=(0.1, 1.0)):
     """A two-vertex path built forward (x1 on triangle 1, a direction, the exact scattered ray to
     triangle 2, the exact scattered ray from there). Returns (start, end, uv (2, 2)) or None."""
@@ -131,11 +139,7 @@ def forward_chain(rng, P, N, chain, eta, dist=(0.5, 5.0), cos_range=(0.1, 1.0)):
     wa = s * c * n1 + np.sqrt(1 - c * c) * t
     a = x1 + rng.uniform(*dist) * wa
     sa = side(P[0], N[0], a)
-    ea = 1.0 if (chain[0] == "R" or sa > 0) else eta[0]
-    eb = 1.0 if (chain[0] == "R" or -sa > 0) else eta[0]
-    if chain[0] == "R":
-        ea = eb = 1.0
-    w1 = scatter(wa, n1, chain[0], ea, eb)
+    w1 = scatter(wa, n1, chain[0], *_indices(chain[0], sa, eta[0]))
     if w1 is None:
         return None
     tt, uv2 = ray_triangle(x1, w1, P[1])
@@ -147,11 +151,7 @@ def forward_chain(rng, P, N, chain, eta, dist=(0.5, 5.0), cos_range=(0.1, 1.0)):
         return None
     wa2 = -w1
     s1 = side(P[1], N[1], x1)
-    ea2 = 1.0 if (chain[1] == "R" or s1 > 0) else eta[1]
-    eb2 = 1.0 if (chain[1] == "R" or -s1 > 0) else eta[1]
-    if chain[1] == "R":
-        ea2 = eb2 = 1.0
-    w2 = scatter(wa2, n2, chain[1], ea2, eb2)
+    w2 = scatter(wa2, n2, chain[1], *_indices(chain[1], s1, eta[1]))
     if w2 is None:
         return None
     b = x2 + rng.uniform(*dist) * w2
