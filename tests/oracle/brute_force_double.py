@@ -451,6 +451,10 @@ def _initial_seeds(P, cases, grid, product_grid, margin):
     return np.concatenate(cidx_all), np.concatenate(q_all)
 
 
+_PERTURB = 1e-3 * np.array([[1, 1, 1, 1], [1, -1, -1, 1], [-1, 1, -1, 1], [-1, -1, 1, 1],
+                            [1, 1, -1, -1], [1, -1, 1, -1], [-1, 1, 1, -1], [-1, -1, -1, -1]]) / 2.0
+
+
 def _refine_seeds(P, cidx, roots):
     """Traced seeds on small circles around each root, in (u1,v1) and (u2,v2)."""
     ang = np.arange(REFINE_DIRS) * (2 * np.pi / REFINE_DIRS) + 0.1
@@ -463,11 +467,10 @@ def _refine_seeds(P, cidx, roots):
         c, q = _trace(P, np.repeat(cidx, k), uv, forward)
         c_all.append(c)
         q_all.append(q)
-    # plus the plain 4D perturbation of each root (both coordinates moved)
-    rnd = np.random.default_rng(12345).normal(size=(roots.shape[0] * 8, 4))
-    rnd *= 1e-3 / np.linalg.norm(rnd, axis=1, keepdims=True)
-    c_all.append(np.repeat(cidx, 8))
-    q_all.append(np.repeat(roots, 8, axis=0) + rnd)
+    # plus plain 4D perturbations of each root (both vertices moved), along
+    # fixed directions so a case's result does not depend on its batch
+    c_all.append(np.repeat(cidx, _PERTURB.shape[0]))
+    q_all.append(np.repeat(roots, _PERTURB.shape[0], axis=0) + np.tile(_PERTURB, (roots.shape[0], 1)))
     return np.concatenate(c_all), np.concatenate(q_all)
 
 
@@ -610,7 +613,7 @@ def solve_double_batch(chain, p, n, eta, a, b, grid=40, product_grid=10, margin=
 def solve_double_bruteforce(chain, p, n, eta, a, b, **kw):
     """All admissible solutions of one case, as a list of (u1, v1, u2, v2)."""
     o = solve_double_batch(np.array([str(chain)]), np.asarray(p, float)[None],
-                           np.asarray(n, float)[None], np.asarray(eta, float).reshape(1, 2),
+                           np.asarray(n, float)[None], np.broadcast_to(np.asarray(eta, float), (2,))[None],
                            np.asarray(a, float)[None], np.asarray(b, float)[None], **kw)[0]
     return [tuple(float(x) for x in s.ravel()) for s in o["uv"]]
 
@@ -619,7 +622,7 @@ def residual_double(chain, p, n, eta, a, b, uv):
     """max over both vertices of |normalize(h) x normalize(n)| at uv (2, 2)
     (indices from the sides the chain requires; inf where h or n vanish)."""
     P, _ = _prepare(np.array([str(chain)]), np.asarray(p, float)[None], np.asarray(n, float)[None],
-                    np.asarray(eta, float).reshape(1, 2), np.asarray(a, float)[None],
+                    np.broadcast_to(np.asarray(eta, float), (2,))[None], np.asarray(a, float)[None],
                     np.asarray(b, float)[None])
     q = np.asarray(uv, float).reshape(1, 4)
     _, res, ok = _evaluate(q, P)
@@ -636,7 +639,7 @@ def admissible_double(chain, p, n, eta, a, b, uv, tol=1e-9, inside_tol=INSIDE_TO
     normalize(n_i)| with the indices of the sides the points lie on.
     """
     P, valid = _prepare(np.array([str(chain)]), np.asarray(p, float)[None], np.asarray(n, float)[None],
-                        np.asarray(eta, float).reshape(1, 2), np.asarray(a, float)[None],
+                        np.broadcast_to(np.asarray(eta, float), (2,))[None], np.asarray(a, float)[None],
                         np.asarray(b, float)[None])
     q = np.asarray(uv, float).reshape(1, 4)
     _, res, healthy = _evaluate(q, P)

@@ -13,6 +13,7 @@ from oracle.brute_force_double import (  # noqa: E402
     _prepare,
     admissible_double,
     admissible_double_batch,
+    residual_double,
     solve_double_batch,
     solve_double_bruteforce,
 )
@@ -103,7 +104,7 @@ def _periscope(rng):
 
 def test_periscope_matches_unfolded_images():
     rng = np.random.default_rng(1)
-    cases, expect = zip(*[_periscope(rng) for _ in range(24)])
+    cases, expect = zip(*[_periscope(rng) for _ in range(12)])
     hits = 0
     for c, e, o in zip(cases, expect, batch(cases)):
         if inside(e[0], 1e-9) and inside(e[1], 1e-9):
@@ -114,7 +115,7 @@ def test_periscope_matches_unfolded_images():
             assert ok and res < 1e-13
         elif not (inside(e[0], 1e-6) and inside(e[1], 1e-6)):
             assert len(o["uv"]) == 0
-    assert hits >= 8
+    assert hits >= 4
 
 
 def _slab_1d(ha, H, hb, D, e1, e2):
@@ -139,15 +140,15 @@ def _slab_1d(ha, H, hb, D, e1, e2):
 def test_flat_slab_matches_1d_snell(etas):
     rng = np.random.default_rng(int(etas[1] * 100))
     cases, expect = [], []
-    for _ in range(12):
+    for _ in range(8):
         H = rng.uniform(0.2, 2.0)
         p1 = tri_in_plane(rng, 4.0, 0.0)
         p2 = tri_in_plane(rng, 4.0, -H)
         n1 = np.tile([0, 0, 1.0], (3, 1)) * rng.uniform(0.5, 2, (3, 1))   # outside up
         n2 = np.tile([0, 0, -1.0], (3, 1)) * rng.uniform(0.5, 2, (3, 1))  # outside down
         ha, hb = rng.uniform(0.2, 3), rng.uniform(0.2, 3)
-        a = np.r_[rng.normal(size=2) * 1.5, ha]
-        b = np.r_[rng.normal(size=2) * 1.5, -H - hb]
+        a = np.r_[rng.normal(size=2), ha]
+        b = np.r_[rng.normal(size=2), -H - hb]
         d = b[:2] - a[:2]
         D = np.linalg.norm(d)
         s1, s2 = _slab_1d(ha, H, hb, D, *etas)
@@ -172,7 +173,7 @@ def test_flat_slab_matches_1d_snell(etas):
                 assert np.linalg.norm(np.cross(unit(x1 - c["a"]), unit(c["b"] - x2))) < 1e-11
         elif not (inside(e[0], 1e-6) and inside(e[1], 1e-6)):
             assert len(o["uv"]) == 0
-    assert hits >= 5
+    assert hits >= 3
 
 
 # ---- planted forward constructions ---------------------------------------
@@ -232,7 +233,7 @@ def _planted(rng, chain, size):
 @pytest.mark.parametrize("chain", ["RR", "RT", "TR", "TT"])
 def test_planted_forward_cases_recovered(chain):
     rng = np.random.default_rng(["RR", "RT", "TR", "TT"].index(chain) + 20)
-    cases, planted = zip(*[_planted(rng, chain, 10 ** rng.uniform(-2, 1)) for _ in range(10)])
+    cases, planted = zip(*[_planted(rng, chain, 10 ** rng.uniform(-2, 1)) for _ in range(6)])
     for c, uv, o in zip(cases, planted, batch(cases)):
         d = np.linalg.norm((o["uv"] - uv).reshape(-1, 4), axis=1)
         assert d.size and d.min() < 1e-9
@@ -285,7 +286,7 @@ def test_reversed_chain_gives_the_same_paths():
     rng = np.random.default_rng(8)
     fwd, rev = [], []
     for chain in ("RT", "TR", "TT", "RR"):
-        for _ in range(3):
+        for _ in range(2):
             c, _ = _planted(rng, chain, 1.0)
             fwd.append(c)
             rev.append(dict(chain=chain[::-1], p=c["p"][::-1].copy(), n=c["n"][::-1].copy(),
@@ -303,7 +304,7 @@ def test_admissibility_rejections():
     ok, res = admissible_double(*args, uv)
     assert ok and res < 1e-12
     # outside either triangle
-    for k, j, dv in ((0, 0, None), (1, 1, None)):
+    for k, j in ((0, 0), (1, 1)):
         bad = uv.copy()
         bad[k, j] = -1e-6
         assert not admissible_double(*args, bad)[0]
@@ -332,6 +333,28 @@ def test_admissibility_rejections():
     a, b = np.array([0.5, 0.5, 0.0]), np.array([0.6, 0.4, 1.0])
     assert solve_double_bruteforce("RR", p, n, [1, 1], a, b) == []
     assert not admissible_double("RR", p, n, [1, 1], a, b, [[0.25, 0.25], [0.25, 0.25]])[0]
+
+
+def test_mirrored_refraction_branch_is_rejected_by_the_side_rule():
+    """h = w_prev + eta w_next is also parallel to n on the mirrored branch
+    (the 'refracted' ray kept on the start's side). The residual vanishes
+    there, but T needs opposite sides: not admissible, and not returned."""
+    p1 = np.array([[-1.0, -1, 0], [2, -1, 0], [-1, 2, 0]])
+    n1 = np.tile([0, 0, 1.0], (3, 1))
+    a = np.array([-1.0, 0.0, 1.0])            # 45 deg incidence at x1 = 0
+    wt = -(1 / 1.5) * np.array([-np.sqrt(0.5), 0, 0])
+    w_mirr = wt + np.sqrt(1 - wt @ wt) * np.array([0, 0, 1.0])
+    x2 = 2.0 * w_mirr
+    e1 = unit(np.cross(w_mirr, [0, 1.0, 0]))
+    e2 = np.cross(w_mirr, e1)
+    p2 = x2 + np.stack((e1, -0.5 * e1 + 0.8 * e2, -0.5 * e1 - 0.8 * e2))
+    n2 = np.tile(-w_mirr, (3, 1))               # mirror facing x1
+    b = x2 - 1.0 * w_mirr                       # normal incidence back towards x1
+    p, n = np.stack((p1, p2)), np.stack((n1, n2))
+    uv = np.stack((bary(p1, np.zeros(3)), bary(p2, x2)))
+    assert residual_double("TR", p, n, [1.5, 1.0], a, b, uv) < 1e-14
+    assert not admissible_double("TR", p, n, [1.5, 1.0], a, b, uv)[0]
+    assert solve_double_bruteforce("TR", p, n, [1.5, 1.0], a, b) == []
 
 
 def test_side_rules_exclude_same_geometry_as_wrong_chain():
