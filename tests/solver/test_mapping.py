@@ -10,7 +10,7 @@ from helpers import forward_chain, interp, random_triangle, ray_triangle
 
 
 def _evaluate(chain, P, N, eta, a, b, uv1):
-    return _core.solver.evaluate_reflected_mapping(chain, np.ascontiguousarray(P, float), np.ascontiguousarray(N, float),
+    return _core.solver.evaluate_mapping(chain, np.ascontiguousarray(P, float), np.ascontiguousarray(N, float),
                                                    np.ascontiguousarray(eta, float), np.asarray(a, float),
                                                    np.asarray(b, float), float(uv1[0]), float(uv1[1]))
 

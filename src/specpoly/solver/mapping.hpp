@@ -21,33 +21,32 @@
 // Refraction at vertex 1 (TR, TT) needs the rational square root of the next step of issue 3.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
+
 #include "specpoly/polynomial/poly2.hpp"
 #include "specpoly/solver/chain.hpp"
 
 namespace specpoly {
 
-// The polynomials of an R-first two-vertex chain in (u1, v1), in q's local frame.
-struct ReflectedMapping {
-    VPoly2<3> dir;   // d~: the reflected direction at vertex 1 (unnormalized)
-    Poly2<3> kappa;  // denominator of (u2, v2)
-    Poly2<4> u2, v2; // numerators of (u2, v2)
-    VPoly2<4> n2;    // kappa n2(u2, v2)
-    VPoly2<4> next2; // kappa (x3 - x2)
+// The polynomials of a two-vertex chain in (u1, v1), in q's local frame, for a direction at
+// vertex 1 of degree DD (3 for reflection, 7 for one rational piece of refraction).
+template <int DD>
+struct Mapping {
+    VPoly2<DD> dir;       // d~: the scattered direction at vertex 1 (unnormalized)
+    Poly2<DD> kappa;      // denominator of (u2, v2)
+    Poly2<DD + 1> u2, v2; // numerators of (u2, v2)
+    VPoly2<DD + 1> n2;    // kappa n2(u2, v2)
+    VPoly2<DD + 1> next2; // kappa (x3 - x2)
 };
+using ReflectedMapping = Mapping<3>;
 
-// q.k == 2 and q.reflect[0]. Pure polynomial arithmetic: no allocation, no exceptions.
-[[nodiscard]] inline ReflectedMapping reflected_mapping(const ChainQuery &q) {
-    ReflectedMapping m;
+namespace detail {
+
+// Fills kappa, u2, v2, n2 and next2 of m from m.dir (Cramer's rule against triangle 2's plane).
+template <int DD>
+void trace_into_second(const ChainQuery &q, Mapping<DD> &m) {
     const VPoly2<1> x1 = VPoly2<1>::affine(q.p0[0], q.e1[0], q.e2[0]);
-    const VPoly2<1> n1 = VPoly2<1>::affine(q.n0[0], q.dn1[0], q.dn2[0]);
-    VPoly2<1> d = x1;  // x1 - x0
-    d.x.c[0][0] -= q.a.x;
-    d.y.c[0][0] -= q.a.y;
-    d.z.c[0][0] -= q.a.z;
-    const Poly2<2> nn = dot(n1, n1);
-    const Poly2<2> dn = dot(d, n1);
-    const Poly2<3> two_dn_x = (2.0 * dn) * n1.x, two_dn_y = (2.0 * dn) * n1.y, two_dn_z = (2.0 * dn) * n1.z;
-    m.dir = {d.x * nn - two_dn_x, d.y * nn - two_dn_y, d.z * nn - two_dn_z};
     const Vec3 &f1 = q.e1[1], &f2 = q.e2[1];
     VPoly2<1> r = x1;  // x1 - q0
     r.x.c[0][0] -= q.p0[1].x;
@@ -55,48 +54,129 @@ struct ReflectedMapping {
     r.z.c[0][0] -= q.p0[1].z;
     m.kappa = -1.0 * dot(m.dir, cross(f1, f2));
     m.u2 = -1.0 * dot(m.dir, cross(r, f2));
-    // f1 x r = -(r x f1)
-    m.v2 = dot(m.dir, cross(r, f1));
+    m.v2 = dot(m.dir, cross(r, f1));  // f1 x r = -(r x f1)
     auto affine_in = [&](const Vec3 &c0, const Vec3 &c1, const Vec3 &c2) {
         // kappa c0 + u~ c1 + v~ c2
-        VPoly2<4> out;
-        const Poly2<4> k4 = m.kappa + Poly2<4>{};
-        out.x = k4 * Poly2<0>::linear(c0.x, 0, 0) + m.u2 * Poly2<0>::linear(c1.x, 0, 0) + m.v2 * Poly2<0>::linear(c2.x, 0, 0);
-        out.y = k4 * Poly2<0>::linear(c0.y, 0, 0) + m.u2 * Poly2<0>::linear(c1.y, 0, 0) + m.v2 * Poly2<0>::linear(c2.y, 0, 0);
-        out.z = k4 * Poly2<0>::linear(c0.z, 0, 0) + m.u2 * Poly2<0>::linear(c1.z, 0, 0) + m.v2 * Poly2<0>::linear(c2.z, 0, 0);
+        const Poly2<DD + 1> k = m.kappa + Poly2<DD + 1>{};
+        VPoly2<DD + 1> out;
+        out.x = c0.x * k + c1.x * m.u2 + c2.x * m.v2;
+        out.y = c0.y * k + c1.y * m.u2 + c2.y * m.v2;
+        out.z = c0.z * k + c1.z * m.u2 + c2.z * m.v2;
         return out;
     };
     m.n2 = affine_in(q.n0[1], q.dn1[1], q.dn2[1]);
     m.next2 = affine_in(q.b - q.p0[1], -f1, -f2);
+}
+
+}  // namespace detail
+
+// q.k == 2 and q.reflect[0]. Pure polynomial arithmetic: no allocation, no exceptions.
+[[nodiscard]] inline ReflectedMapping reflected_mapping(const ChainQuery &q) {
+    ReflectedMapping m;
+    const VPoly2<1> x1 = VPoly2<1>::affine(q.p0[0], q.e1[0], q.e2[0]);
+    const VPoly2<1> n1 = VPoly2<1>::affine(q.n0[0], q.dn1[0], q.dn2[0]);
+    VPoly2<1> d = constant_minus(q.a, x1);  // x1 - x0
+    d *= -1.0;
+    const Poly2<2> nn = dot(n1, n1);
+    const Poly2<2> dn = dot(d, n1);
+    m.dir = {d.x * nn - (2.0 * dn) * n1.x, d.y * nn - (2.0 * dn) * n1.y, d.z * nn - (2.0 * dn) * n1.z};
+    detail::trace_into_second(q, m);
     return m;
+}
+
+// One piece of a rational approximation sqrt(x) ~ (c0 + c1 x) / (d0 + d1 x) on [left, right]
+// (data/sqrt_rational_pieces.csv: the six pieces of the slides, max abs error 5e-4..9e-4, except
+// 1.7e-2 near 0 on the first).
+struct SqrtPiece {
+    double left, right, c0, c1, d0, d1;
+};
+inline constexpr SqrtPiece kSqrtPieces[6] = {
+    {0.0, 0.005, 0.106939, 124.883, 6.44864, 779.412},  {0.005, 0.02, 0.105021, 31.2337, 3.20289, 97.8683},
+    {0.02, 0.08, 0.130984, 9.75997, 2.00015, 15.2961},  {0.08, 0.2, 0.376068, 8.89489, 3.19627, 8.11322},
+    {0.2, 0.5, 0.456906, 4.32322, 2.45619, 2.49402},    {0.5, 1.0, 0.938873, 4.10143, 3.41291, 1.62996},
+};
+
+// Refraction at vertex 1 (METHOD.md 3.2; slides "Refraction"): with d = x1 - x0, n = n1 and
+// eta' = eta_prev / eta_next at vertex 1, the refracted direction scaled by |d| |n|^2 is
+//     d~ = eta' (d |n|^2 - (d . n) n) + sigma sqrt(beta) n,
+//     beta = |d|^2 |n|^2 - eta'^2 (|d|^2 |n|^2 - (d . n)^2)          (degree 4),
+// sigma = sign(d . n) (taken at the centroid: the ray crosses the shading plane one way).
+// With beta' = beta / S in [0, 1] (S >= beta on the triangle) and one rational piece for
+// sqrt(beta'), multiplying through by its denominator keeps d~ polynomial (degree 7); the
+// approximation holds only where beta' lies in the piece's range, and the exact polish removes
+// its error. q.k == 2 and !q.reflect[0].
+[[nodiscard]] inline Mapping<7> refracted_mapping(const ChainQuery &q, const SqrtPiece &piece, double S, double sigma) {
+    Mapping<7> m;
+    const VPoly2<1> x1 = VPoly2<1>::affine(q.p0[0], q.e1[0], q.e2[0]);
+    const VPoly2<1> n1 = VPoly2<1>::affine(q.n0[0], q.dn1[0], q.dn2[0]);
+    VPoly2<1> d = constant_minus(q.a, x1);  // x1 - x0
+    d *= -1.0;
+    const double er = q.eta_prev[0] / q.eta_next[0];
+    const Poly2<2> nn = dot(n1, n1), dd = dot(d, d), dn = dot(d, n1);
+    const Poly2<4> dd_nn = dd * nn;
+    const Poly2<4> beta = dd_nn - (er * er) * (dd_nn - dn * dn);
+    const Poly2<4> bp = (1.0 / S) * beta;
+    const Poly2<4> num = Poly2<0>::linear(piece.c0, 0, 0) + piece.c1 * bp;  // c0 + c1 beta'
+    const Poly2<4> den = Poly2<0>::linear(piece.d0, 0, 0) + piece.d1 * bp;  // d0 + d1 beta'
+    const double root_s = sigma * std::sqrt(S);
+    // tangential part eta' (d |n|^2 - (d . n) n), degree 3
+    const VPoly2<3> tang = {er * (d.x * nn - dn * n1.x), er * (d.y * nn - dn * n1.y), er * (d.z * nn - dn * n1.z)};
+    m.dir.x = tang.x * den + (root_s * num) * n1.x;
+    m.dir.y = tang.y * den + (root_s * num) * n1.y;
+    m.dir.z = tang.z * den + (root_s * num) * n1.z;
+    detail::trace_into_second(q, m);
+    return m;
+}
+
+// beta / S at (u1, v1) and the bound S (the product of the largest |d|^2 and |n|^2 at the
+// vertices, which bound them on the triangle: both are convex).
+inline void refraction_beta(const ChainQuery &q, double u1, double v1, double &beta_scaled, double &S) {
+    double dmax = 0.0, nmax = 0.0;
+    const Vec3 pv[3] = {q.p0[0], q.p0[0] + q.e1[0], q.p0[0] + q.e2[0]};
+    const Vec3 nv[3] = {q.n0[0], q.n0[0] + q.dn1[0], q.n0[0] + q.dn2[0]};
+    for (int j = 0; j < 3; ++j) {
+        dmax = std::max(dmax, dot(pv[j] - q.a, pv[j] - q.a));
+        nmax = std::max(nmax, dot(nv[j], nv[j]));
+    }
+    S = dmax * nmax;
+    const Vec3 d = q.position(0, u1, v1) - q.a, n = q.normal(0, u1, v1);
+    const double er = q.eta_prev[0] / q.eta_next[0];
+    const double dn = dot(d, n), ddnn = dot(d, d) * dot(n, n);
+    beta_scaled = (ddnn - er * er * (ddnn - dn * dn)) / S;
 }
 
 }  // namespace specpoly
 
 namespace specpoly {
 
-// Coplanarity at vertex 2 in the endpoint-difference form, ((-d~) x (x3 - x1)) . N2 (degree 8).
-[[nodiscard]] inline Poly2<8> coplanarity_at_second(const ChainQuery &q, const ReflectedMapping &m) {
+// Coplanarity at vertex 2 in the endpoint-difference form, ((-d~) x (x3 - x1)) . N2
+// (degree 2 DD + 2: 8 after a reflection).
+template <int DD>
+[[nodiscard]] Poly2<2 * DD + 2> coplanarity_at_second(const ChainQuery &q, const Mapping<DD> &m) {
     const VPoly2<1> x1 = VPoly2<1>::affine(q.p0[0], q.e1[0], q.e2[0]);
     const VPoly2<1> span = constant_minus(q.b, x1);
-    VPoly2<4> c = cross(m.dir, span);
+    VPoly2<DD + 1> c = cross(m.dir, span);
     c *= -1.0;
     return dot(c, m.n2);
 }
 
-// Product-form reflection law at vertex 2 with tangent t = N2 x e (degree 15). As at a single
-// vertex (single.cpp), e should be close to the normal of the plane of incidence.
-[[nodiscard]] inline Poly2<15> product_law_at_second(const ReflectedMapping &m, const Vec3 &e) {
-    VPoly2<3> prev = m.dir;
+// Product-form reflection law at vertex 2 with tangent t = N2 x e (degree 4 DD + 3: 15 after a
+// reflection). As at a single vertex (single.cpp), e should be close to the normal of the plane
+// of incidence.
+template <int DD>
+[[nodiscard]] Poly2<4 * DD + 3> product_law_at_second(const Mapping<DD> &m, const Vec3 &e) {
+    VPoly2<DD> prev = m.dir;
     prev *= -1.0;
-    const VPoly2<4> t = cross(m.n2, e);
+    const VPoly2<DD + 1> t = cross(m.n2, e);
     return dot(prev, m.n2) * dot(m.next2, t) + dot(prev, t) * dot(m.next2, m.n2);
 }
 
-// Squared Snell magnitude law at vertex 2 (degree 22), eta on each side of triangle 2.
-[[nodiscard]] inline Poly2<22> square_law_at_second(const ChainQuery &q, const ReflectedMapping &m) {
-    const VPoly2<7> pn = cross(m.dir, m.n2);
-    const VPoly2<8> nn = cross(m.next2, m.n2);
+// Squared Snell magnitude law at vertex 2 (degree 6 DD + 4: 22 after a reflection), eta on
+// each side of triangle 2.
+template <int DD>
+[[nodiscard]] Poly2<6 * DD + 4> square_law_at_second(const ChainQuery &q, const Mapping<DD> &m) {
+    const VPoly2<2 * DD + 1> pn = cross(m.dir, m.n2);
+    const VPoly2<2 * DD + 2> nn = cross(m.next2, m.n2);
     const double ep = q.eta_prev[1], en = q.eta_next[1];
     return (ep * ep) * (dot(m.next2, m.next2) * dot(pn, pn)) - (en * en) * (dot(m.dir, m.dir) * dot(nn, nn));
 }
