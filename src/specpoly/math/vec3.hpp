@@ -29,9 +29,6 @@ struct Vec3 {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
 [[nodiscard]] inline double norm(const Vec3 &a) { return std::sqrt(dot(a, a)); }
-[[nodiscard]] inline double max_abs(const Vec3 &a) {
-    return std::max(std::fabs(a.x), std::max(std::fabs(a.y), std::fabs(a.z)));
-}
 // Returns the zero vector for a zero input instead of NaN; callers test the norm when it matters.
 [[nodiscard]] inline Vec3 normalize(const Vec3 &a) {
     const double l = norm(a);

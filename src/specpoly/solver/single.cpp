@@ -479,6 +479,13 @@ int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSoluti
     Piece stack[3 * kMaxSplitDepth + 4];
     int top = 0;
     stack[top++] = {{{0.0, 0.0}, {1.0, 0.0}, {0.0, 1.0}}, 0};
+    // Candidates of one piece, under every normal model it needs, in the piece's barycentrics.
+    auto collect_piece = [&](const LocalVertex &s) {
+        const NormalSummary ns = summarize_normals(s);
+        NormalModel models[2];
+        const int nmodels = choose_normal_models(ns, models);
+        for (int k = 0; k < nmodels; ++k) collect_candidates(s, ns, models[k], cfg, cands, st);
+    };
     {
         // Fast accept without square roots: the radius about the centroid is below the longest
         // edge, so |end - centroid|^2 >= (1 + 1/kNearRatio)^2 |edge|^2 means no split.
@@ -487,10 +494,7 @@ int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSoluti
         const double size2 = std::max(dot(q.e1, q.e1), std::max(dot(q.e2, q.e2), dot(e3, e3)));
         const double k = (1.0 + 1.0 / kNearRatio) * (1.0 + 1.0 / kNearRatio);
         if (std::min(dot(q.a - c, q.a - c), dot(q.b - c, q.b - c)) >= k * size2) {
-            const NormalSummary ns = summarize_normals(q);
-            NormalModel models[2];
-            const int nmodels = choose_normal_models(ns, models);
-            for (int i = 0; i < nmodels; ++i) collect_candidates(q, ns, models[i], cfg, cands, st);
+            collect_piece(q);
             top = 0;
         }
     }
@@ -513,13 +517,12 @@ int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSoluti
             stack[top++] = {{m12, m02, m01}, pc.depth + 1};
             continue;
         }
-        const LocalVertex s = root_piece ? q : sub_vertex(q, pc.c);
-        const NormalSummary ns = summarize_normals(s);
-        NormalModel models[2];
-        const int nmodels = choose_normal_models(ns, models);
+        if (root_piece) {
+            collect_piece(q);
+            continue;
+        }
         const int first = cands.count;
-        for (int k = 0; k < nmodels; ++k) collect_candidates(s, ns, models[k], cfg, cands, st);
-        if (root_piece) continue;
+        collect_piece(sub_vertex(q, pc.c));
         for (int i = first; i < cands.count; ++i) {  // sub-triangle barycentrics -> q's
             Candidate &c = cands.items[i];
             const double b0 = 1.0 - c.u - c.v;
