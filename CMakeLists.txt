@@ -19,6 +19,7 @@ find_package(Threads REQUIRED)
 add_library(specpoly_core STATIC
   src/specpoly/solver/single.cpp
   src/specpoly/solver/chain.cpp
+  src/specpoly/solver/pair.cpp
   src/specpoly/solver/batch.cpp)
 target_include_directories(specpoly_core PUBLIC src)
 target_link_libraries(specpoly_core PUBLIC Threads::Threads)

@@ -48,8 +48,8 @@ def test_solve_rejects():
         specpoly.solve("", [], [0, 0, 1], [0, 0, 2])
     with pytest.raises(ValueError, match="chain: expected a string"):
         specpoly.solve(["R"], [t], [0, 0, 1], [0, 0, 2])
-    with pytest.raises(NotImplementedError, match="chain: 'RR'"):
-        specpoly.solve("RR", [t, t], [0, 0, 1], [0, 0, 2])
+    with pytest.raises(NotImplementedError, match="chain: 'RRR'"):
+        specpoly.solve("RRR", [t, t, t], [0, 0, 1], [0, 0, 2])
     with pytest.raises(ValueError, match="triangles: chain 'R' needs 1"):
         specpoly.solve("R", [t, t], [0, 0, 1], [0, 0, 2])
     with pytest.raises(ValueError, match="triangles\\[0\\]: a refractive"):

@@ -11,7 +11,7 @@ from . import _core
 
 SolverConfig = _core.solver.SolverConfig
 _METHODS = {"polynomial": _core.solver.Method.polynomial, "newton": _core.solver.Method.newton}
-_IMPLEMENTED_LENGTHS = {"polynomial": 1, "newton": 2}  # longest chain per method
+_IMPLEMENTED_LENGTHS = {"polynomial": 2, "newton": 2}  # longest chain per method
 
 
 def _finite_array(x, name, shape=None):
@@ -38,8 +38,8 @@ def _check_chain(chain, method="polynomial") -> str:
         raise ValueError(f"chain: unknown letter(s) {', '.join(map(repr, bad))} (expected 'R' or 'T')")
     if len(chain) > _IMPLEMENTED_LENGTHS.get(method, 1):
         raise NotImplementedError(
-            f"chain: {chain!r} has {len(chain)} vertices; the polynomial solver handles single vertices "
-            "(R, T) so far, and the Newton baseline chains of up to two vertices"
+            f"chain: {chain!r} has {len(chain)} vertices; both solvers handle chains of up to two "
+            "vertices so far"
         )
     return chain
 

@@ -137,6 +137,7 @@ void def_solver(nb::module_ &m) {
             stats["accepted"] = out.stats.accepted;
             stats["degenerate"] = out.stats.degenerate;
             stats["truncated"] = out.stats.truncated;
+            stats["pieces"] = out.stats.pieces;
             stats["sink"] = out.stats.sink;
             return nb::make_tuple(to_numpy(std::move(out.query), {mcount}), to_numpy(std::move(out.uv), {mcount, k, 2}),
                                   to_numpy(std::move(out.points), {mcount, k, 3}),

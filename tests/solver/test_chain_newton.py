@@ -115,8 +115,8 @@ def test_forward_chains_and_independent_check(chain):
 
 def test_chain_errors():
     t = specpoly.Triangle([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 0, 1]] * 3, 1.5)
-    with pytest.raises(NotImplementedError, match="polynomial solver handles single vertices"):
-        specpoly.solve("RR", [t, t], [0, 0, 1], [0, 0, 2])
+    with pytest.raises(NotImplementedError, match="up to two vertices"):
+        specpoly.solve("TRT", [t, t, t], [0, 0, 1], [0, 0, 2])
     with pytest.raises(NotImplementedError):
         specpoly.solve("RRR", [t, t, t], [0, 0, 1], [0, 0, 2], method="newton")
     with pytest.raises(ValueError, match="triangles: chain 'RT' needs 2"):

@@ -55,6 +55,7 @@ struct SolveStats {
     std::uint64_t accepted = 0;     // paths that passed validation after polishing
     std::uint64_t degenerate = 0;   // elimination found a resultant that vanishes identically
     std::uint64_t truncated = 0;    // root isolation ran out of output space or budget
+    std::uint64_t pieces = 0;       // two-vertex chains: pieces of triangle 1 examined by subdivision
     double sink = 0.0;              // benchmarks: keeps partial pipelines from being optimised away
 
     SolveStats &operator+=(const SolveStats &o) {
@@ -65,6 +66,7 @@ struct SolveStats {
         accepted += o.accepted;
         degenerate += o.degenerate;
         truncated += o.truncated;
+        pieces += o.pieces;
         sink += o.sink;
         return *this;
     }

@@ -1,0 +1,702 @@
+#include "specpoly/solver/pair.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <type_traits>
+#include <cstdio>
+#include <cstdlib>
+static const bool kDbg = std::getenv("SPECPOLY_DEBUG") != nullptr;
+
+#include "specpoly/polynomial/bernstein.hpp"
+#include "specpoly/solver/mapping.hpp"
+
+namespace specpoly {
+
+namespace {
+
+constexpr double kEps = 2.220446049250313e-16;
+// Each child piece is tested on its triangle grown by this fraction about its centroid.
+constexpr double kGrow = 0.25;
+
+// A bound on the rounding error of the Bernstein coefficients of a degree-D polynomial built
+// from products whose absolute terms sum to at most `scale` on the unit triangle (the products
+// and the conversion, D + 1 terms of weight <= 1, each with a few roundings). `scale` comes from
+// products of the factors' absolute coefficient sums, which already overestimates the terms.
+
+
+double l1(const Vec3 &v) { return std::fabs(v.x) + std::fabs(v.y) + std::fabs(v.z); }
+template <int D>
+double l1(const Poly2<D> &p) {
+    return p.abs_sum(1.0, 1.0);
+}
+template <int D>
+double l1(const VPoly2<D> &p) {
+    return l1(p.x) + l1(p.y) + l1(p.z);
+}
+
+// Certain sign of p / q on the piece: +1, -1, or 0 when either may vanish.
+int ratio_sign(Range p, double tp, Range q, double tq) {
+    if (!p.excludes_zero(tp) || !q.excludes_zero(tq)) return 0;
+    return ((p.lo > 0.0) == (q.lo > 0.0)) ? 1 : -1;
+}
+
+// The regular-interval-Jacobian test: det [fu fv; gu gv] keeps one sign for every choice of
+// entries in their ranges (each entry appears once, so interval arithmetic is exact here).
+bool jacobian_regular(Range fu, Range fv, Range gu, Range gv) {
+    const Range det = fu * gv - fv * gu;
+    return det.lo > 0.0 || det.hi < 0.0;
+}
+
+Range widen(Range r, double d) { return {r.lo - d, r.hi + d}; }
+
+// Bounds of the Jacobian of (C, L) in a piece's coordinates over the piece.
+struct JacobianBounds {
+    Range cu, cv, lu, lv;
+};
+
+// The interval Newton test (Moore 1966; Neumaier, "Interval methods for systems of equations",
+// 1990, ch. 5) on a piece with a regular interval Jacobian: every root x of F in the piece
+// satisfies x - c in -[J]^-1 F(c) by the mean value theorem (the piece is convex), enclosed here
+// by Cramer's rule in interval arithmetic. Returns -1 when that enclosure misses the piece (no
+// root), 1 when it lies inside it (exactly one root: Brouwer), 0 otherwise.
+int interval_newton(const JacobianBounds &J, const double f[2]) {
+    const Range det = J.cu * J.lv - J.cv * J.lu;
+    const Range inv{1.0 / det.hi, 1.0 / det.lo};
+    const Range f0{f[0], f[0]}, f1{f[1], f[1]};
+    const Range x1 = (J.lv * f0 - J.cv * f1) * inv, x2 = (J.cu * f1 - J.lu * f0) * inv;
+    const double c = 1.0 / 3.0, slack = 1e-9;
+    const double alo = c - x1.hi, ahi = c - x1.lo, blo = c - x2.hi, bhi = c - x2.lo;
+    if (!(ahi >= -slack && bhi >= -slack && alo + blo <= 1.0 + slack)) return -1;
+    return (alo > 0.0 && blo > 0.0 && ahi + bhi < 1.0) ? 1 : 0;
+}
+
+// A piece of triangle 1: corners in (u1, v1) and its depth.
+struct Piece {
+    double c[3][2];
+    int depth;
+};
+
+// q with triangle 1 replaced by the piece with corners c (positions and normals are affine in
+// the barycentrics, so this is exact): its polynomials in the piece's own coordinates.
+ChainQuery sub_query(const ChainQuery &q, const double (&c)[3][2]) {
+    ChainQuery s = q;
+    const double du1 = c[1][0] - c[0][0], dv1 = c[1][1] - c[0][1];
+    const double du2 = c[2][0] - c[0][0], dv2 = c[2][1] - c[0][1];
+    s.p0[0] = q.position(0, c[0][0], c[0][1]);
+    s.e1[0] = du1 * q.e1[0] + dv1 * q.e2[0];
+    s.e2[0] = du2 * q.e1[0] + dv2 * q.e2[0];
+    s.n0[0] = q.normal(0, c[0][0], c[0][1]);
+    s.dn1[0] = du1 * q.dn1[0] + dv1 * q.dn2[0];
+    s.dn2[0] = du2 * q.dn1[0] + dv2 * q.dn2[0];
+    return s;
+}
+
+// The exactly scattered direction at vertex 1 of q at (u1, v1), traced into triangle 2's plane:
+// (u2, v2) and whether the ray runs forwards. False where it is undefined (total internal
+// reflection, a ray parallel to the plane).
+bool trace_second(const ChainQuery &q, double u1, double v1, double &u2, double &v2) {
+    const Vec3 x1 = q.position(0, u1, v1), n = q.normal(0, u1, v1);
+    const Vec3 d = x1 - q.a;
+    Vec3 dir;
+    if (q.reflect[0]) {
+        dir = dot(n, n) * d - 2.0 * dot(d, n) * n;
+    } else {
+        const Vec3 i = normalize(d), m = normalize(n);
+        const double c = dot(i, m), er = q.eta_prev[0] / q.eta_next[0];
+        const double k = 1.0 - er * er * (1.0 - c * c);
+        if (!(k >= 0.0)) return false;
+        dir = er * i + ((c >= 0.0 ? 1.0 : -1.0) * std::sqrt(k) - er * c) * m;
+    }
+    const Vec3 f1 = q.e1[1], f2 = q.e2[1];
+    const double kappa = -dot(dir, cross(f1, f2));
+    if (!(std::fabs(kappa) > 0.0)) return false;
+    const Vec3 r = x1 - q.p0[1];
+    u2 = -dot(dir, cross(r, f2)) / kappa;
+    v2 = dot(dir, cross(r, f1)) / kappa;
+    return std::isfinite(u2) && std::isfinite(v2);
+}
+
+// First-order running error bounds (Wilkinson, "Rounding errors in algebraic processes", 1963)
+// for the polynomials of a piece: for each quantity its size m (the absolute coefficient sum of
+// the computed polynomial where it is at hand, which bounds its values on the piece, else a
+// bound) and a bound e on the absolute coefficient sum of its rounding error. Sizes taken from
+// the computed intermediates keep the bound tight where an intermediate is small by
+// cancellation (a ray nearly parallel to triangle 2 makes kappa, N2 and x3 - x2 small together,
+// and the laws scale with their fourth power). The rounding of the inputs (positions, normals,
+// the square root's argument) is a relative perturbation of the query, not of the solve.
+struct ME {
+    double m = 0.0, e = 0.0;
+};
+constexpr double kGamma = 128.0 * kEps;  // longest dot product of coefficients, times eps
+ME mul(ME x, ME y) { return {x.m * y.m, x.m * y.e + y.m * x.e + kGamma * x.m * y.m}; }
+ME add(ME x, ME y) { return {x.m + y.m, x.e + y.e + kGamma * (x.m + y.m)}; }
+ME sized(ME x, double m) { return {m, x.e}; }
+ME exact(double m) { return {m, 0.0}; }
+
+// The sign-test tolerance of a degree-D polynomial P with error bound e (and the conversion to
+// Bernstein form: D + 1 terms of weight <= 1), with a factor of two to spare.
+double tolerance(int D, ME err, double size) { return 2.0 * (err.e + (D + 1) * kEps * size); }
+
+// Errors of the mapping from the direction's: kappa, u~, v~, N2 and x3 - x2 (times kappa), given
+// the computed sizes of kappa, u~, v~, N2, x3 - x2.
+struct MapErrors {
+    ME kappa, u, v, n2, next2;
+};
+MapErrors map_errors(const ChainQuery &qs, ME dir, double mk, double mu, double mv, double mn, double mx) {
+    MapErrors r;
+    const VPoly2<1> rr = VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]);
+    const double lr = l1(rr);
+    r.kappa = sized(mul(dir, exact(l1(cross(qs.e1[1], qs.e2[1])))), mk);
+    r.u = sized(mul(dir, exact(lr * l1(qs.e2[1]))), mu);
+    r.v = sized(mul(dir, exact(lr * l1(qs.e1[1]))), mv);
+    r.n2 = sized(add(add(mul(r.kappa, exact(l1(qs.n0[1]))), mul(r.u, exact(l1(qs.dn1[1])))),
+                     mul(r.v, exact(l1(qs.dn2[1])))),
+                 mn);
+    r.next2 = sized(add(add(mul(r.kappa, exact(l1(qs.b - qs.p0[1]))), mul(r.u, exact(l1(qs.e1[1])))),
+                        mul(r.v, exact(l1(qs.e2[1])))),
+                    mx);
+    return r;
+}
+
+// Error of C2 = ((-d~) x (x3 - x1)) . N2.
+ME coplanarity_error(ME dir, ME span, ME n2) { return mul(mul(dir, span), n2); }
+
+// Error of the product law (prev . N)(X . t) + (prev . t)(X . N), t = N x e, |e| = 1.
+ME product_law_error(ME dir, ME n2, ME x2, double le) {
+    const ME t = mul(n2, exact(le));
+    return add(mul(mul(dir, n2), mul(x2, t)), mul(mul(dir, t), mul(x2, n2)));
+}
+
+// Error of the squared law ep^2 |X|^2 |d~ x N|^2 - en^2 |d~|^2 |X x N|^2.
+ME square_law_error(ME dir, ME n2, ME x2, double ep, double en) {
+    const ME pn = mul(dir, n2), xn = mul(x2, n2);
+    return add(mul(exact(ep * ep), mul(mul(x2, x2), mul(pn, pn))), mul(exact(en * en), mul(mul(dir, dir), mul(xn, xn))));
+}
+
+// --- Reflection at vertex 1 (RR, RT): the mapping is exactly rational. ---------------------------
+
+template <bool ReflectSecond>
+struct ReflectFirst {
+    static constexpr int LD = ReflectSecond ? 15 : 22;
+    Poly2<8> C;
+    Poly2<LD> L;
+    JacobianBounds J;
+
+    // False when the piece (qs's triangle 1) provably holds no chain; `unique` when it holds at
+    // most one common root of C and L.
+    bool examine(const ChainQuery &qs, double margin, bool &unique) {
+        unique = false;
+        const ReflectedMapping m = reflected_mapping(qs);
+        const VPoly2<1> x1 = VPoly2<1>::affine(qs.p0[0], qs.e1[0], qs.e2[0]);
+        const VPoly2<1> n1 = VPoly2<1>::affine(qs.n0[0], qs.dn1[0], qs.dn2[0]);
+        const ME d = exact(l1(constant_minus(qs.a, x1))), n = exact(l1(n1));
+        // d~ = d |n|^2 - 2 (d . n) n
+        const ME dir = sized(add(mul(d, mul(n, n)), mul(exact(2.0), mul(mul(d, n), n))), l1(m.dir));
+        const MapErrors me = map_errors(qs, dir, l1(m.kappa), l1(m.u2), l1(m.v2), l1(m.n2), l1(m.next2));
+        // the image must reach triangle 2 (grown by margin), forwards
+        const Range rk = Bernstein2<3>(m.kappa).range();
+        const double tk = tolerance(3, me.kappa, l1(m.kappa));
+        const Poly2<4> gu = m.u2 + margin * m.kappa, gv = m.v2 + margin * m.kappa;
+        const Poly2<4> gw = (1.0 + margin) * m.kappa - m.u2 - m.v2;
+        if (ratio_sign(Bernstein2<4>(gu).range(), tolerance(4, add(me.u, me.kappa), l1(gu)), rk, tk) < 0) return false;
+        if (ratio_sign(Bernstein2<4>(gv).range(), tolerance(4, add(me.v, me.kappa), l1(gv)), rk, tk) < 0) return false;
+        if (ratio_sign(Bernstein2<4>(gw).range(), tolerance(4, add(add(me.u, me.v), me.kappa), l1(gw)), rk, tk) < 0)
+            return false;
+        {
+            // t = ((x1 - q0) . (f1 x f2)) / kappa must be positive
+            const Poly2<1> tn = dot(VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]), cross(qs.e1[1], qs.e2[1]));
+            if (ratio_sign(Bernstein2<1>(tn).range(), tolerance(1, ME{}, 4.0 * l1(tn)), rk, tk) < 0) return false;
+        }
+        C = coplanarity_at_second(qs, m);
+        const Bernstein2<8> bc(C);
+        const double tc = tolerance(8, coplanarity_error(dir, exact(l1(constant_minus(qs.b, x1))), me.n2), l1(C));
+        if (bc.range().excludes_zero(tc)) return false;
+        ME el;
+        if constexpr (ReflectSecond) {
+            // tangent from the plane of incidence at the centroid (any tangent is certified; this one
+            // keeps the product law's root regular)
+            Vec3 e{0.0, 0.0, 1.0};
+            double u2, v2;
+            const Vec3 xc = qs.position(0, 1.0 / 3.0, 1.0 / 3.0);
+            if (trace_second(qs, 1.0 / 3.0, 1.0 / 3.0, u2, v2)) {
+                const Vec3 x2 = qs.position(1, u2, v2);
+                e = cross(xc - x2, qs.b - x2);
+                const Vec3 n2 = qs.normal(1, u2, v2);
+                if (!(norm(e) > 1e-8 * norm(xc - x2) * norm(qs.b - x2))) {
+                    Vec3 t1, t2;
+                    orthonormal_basis(normalize(n2), t1, t2);
+                    e = t1;
+                }
+            }
+            e = normalize(e);
+            L = product_law_at_second(m, e);
+            el = product_law_error(dir, me.n2, me.next2, l1(e));
+        } else {
+            L = square_law_at_second(qs, m);
+            el = square_law_error(dir, me.n2, me.next2, qs.eta_prev[1], qs.eta_next[1]);
+        }
+        const Bernstein2<LD> bl(L);
+        const double tl = tolerance(LD, el, l1(L));
+        if (kDbg) std::fprintf(stderr, "  C [%g %g] tol %g  L [%g %g] tol %g\n", bc.range().lo, bc.range().hi, tc, bl.range().lo, bl.range().hi, tl);
+        if (bl.range().excludes_zero(tl)) return false;
+        Range cu, cv, lu, lv;
+        bc.derivative_ranges(cu, cv);
+        bl.derivative_ranges(lu, lv);
+        // A derivative's Bernstein coefficients are differences, which cancel the constant
+        // term's rounding: their error is that of the conversion, relative to the polynomial.
+        const double dc = 2.0 * 8 * tolerance(8, ME{}, l1(C)), dl = 2.0 * LD * tolerance(LD, ME{}, l1(L));
+        J = {widen(cu, dc), widen(cv, dc), widen(lu, dl), widen(lv, dl)};
+        unique = jacobian_regular(J.cu, J.cv, J.lu, J.lv);
+        return true;
+    }
+
+    // (C, L) and their Jacobian at local (al, be) of the last piece examined.
+    bool eval(double al, double be, double f[2], double J[2][2]) const {
+        eval_with_gradient(C, al, be, f[0], J[0][0], J[0][1]);
+        eval_with_gradient(L, al, be, f[1], J[1][0], J[1][1]);
+        return true;
+    }
+};
+
+// --- Refraction at vertex 1 (TT): one square root, kept exact. -----------------------------------
+//
+// With d = x1 - x0, n = n1 and eta' = eta_prev / eta_next at vertex 1, the refracted direction
+// scaled by |d| |n|^2 is d~ = eta' (d |n|^2 - (d . n) n) + sigma s n with s = sqrt(beta),
+// beta = |d|^2 |n|^2 - eta'^2 (|d|^2 |n|^2 - (d . n)^2), sigma = sign(d . n) (mapping.hpp).
+// Every later quantity is then a + s b with polynomials a, b (s^2 = beta reduces higher powers):
+// the same degrees as after a reflection, counting s as degree 2.
+
+template <int D>
+struct SPoly {
+    static constexpr int degree = D;
+    Poly2<D> a;
+    Poly2<(D >= 2 ? D - 2 : 0)> b;
+};
+template <int D>
+struct SVec {
+    SPoly<D> x, y, z;
+};
+
+template <int A, int B>
+SPoly<A + B> smul(const SPoly<A> &x, const SPoly<B> &y, const Poly2<4> &beta) {
+    SPoly<A + B> r;
+    r.a = x.a * y.a + beta * (x.b * y.b);
+    r.b = x.a * y.b + x.b * y.a;
+    return r;
+}
+template <int P, int B>
+SPoly<P + B> pmul(const Poly2<P> &p, const SPoly<B> &y) {
+    return {p * y.a, p * y.b};
+}
+template <int A, int B>
+SPoly<std::max(A, B)> operator+(const SPoly<A> &x, const SPoly<B> &y) {
+    return {x.a + y.a, x.b + y.b};
+}
+template <int A, int B>
+SPoly<std::max(A, B)> operator-(const SPoly<A> &x, const SPoly<B> &y) {
+    return {x.a - y.a, x.b - y.b};
+}
+template <int A>
+SPoly<A> operator*(double c, SPoly<A> x) {
+    x.a *= c;
+    x.b *= c;
+    return x;
+}
+template <int A, int B>
+SPoly<A + B> sdot(const SVec<A> &x, const SVec<B> &y, const Poly2<4> &beta) {
+    return smul(x.x, y.x, beta) + smul(x.y, y.y, beta) + smul(x.z, y.z, beta);
+}
+template <int A, int B>
+SVec<A + B> scross(const SVec<A> &x, const SVec<B> &y, const Poly2<4> &beta) {
+    return {smul(x.y, y.z, beta) - smul(x.z, y.y, beta), smul(x.z, y.x, beta) - smul(x.x, y.z, beta),
+            smul(x.x, y.y, beta) - smul(x.y, y.x, beta)};
+}
+template <int A, int P>
+SVec<A + P> scross(const SVec<A> &x, const VPoly2<P> &y) {
+    return {pmul(y.z, x.y) - pmul(y.y, x.z), pmul(y.x, x.z) - pmul(y.z, x.x), pmul(y.y, x.x) - pmul(y.x, x.y)};
+}
+template <int A, int P>
+SPoly<A + P> sdot(const SVec<A> &x, const VPoly2<P> &y) {
+    return pmul(y.x, x.x) + pmul(y.y, x.y) + pmul(y.z, x.z);
+}
+template <int A>
+SPoly<A> sdot(const SVec<A> &x, const Vec3 &c) {
+    return c.x * x.x + c.y * x.y + c.z * x.z;
+}
+
+// Bounds of a + s b on the unit triangle, s in sr.
+template <int D>
+struct SBounds {
+    Bernstein2<D> a;
+    Bernstein2<(D >= 2 ? D - 2 : 0)> b;
+    explicit SBounds(const SPoly<D> &p) : a(p.a), b(p.b) {}
+    [[nodiscard]] Range range(Range sr) const { return a.range() + b.range() * sr; }
+};
+
+// Bounds of a + s b through the tangent of the square root at the piece's centroid: with
+// l = s_c + (beta - beta_c) / (2 s_c) (a polynomial), a + s b = (a + l b) + (s - l) b, and the
+// first term's Bernstein range is free of the cancellation between a and s b that makes
+// interval arithmetic on a + [s] [b] useless where both are large; the remainder s - l is
+// O(h^2) on a piece of size h (Taylor: sqrt(1 + x) - 1 - x / 2 in [-x^2 / (8 (1 + x_lo)^1.5), 0]).
+template <int D>
+struct LinBounds {
+    Bernstein2<D + 2> g;
+    Bernstein2<(D >= 2 ? D - 2 : 0)> b;
+    LinBounds(const SPoly<D> &p, const Poly2<4> &ell) : g(p.a + ell * p.b), b(p.b) {}
+    [[nodiscard]] Range range(Range rs) const { return g.range() + b.range() * rs; }
+};
+
+// Range of a + s b on the piece: through the tangent l when beta > 0 there, else by intervals.
+template <int D>
+Range srange(const SPoly<D> &p, bool lin, const Poly2<4> &ell, Range rs, Range sr) {
+    if (lin) return LinBounds<D>(p, ell).range(rs);
+    return SBounds<D>(p).range(sr);
+}
+
+struct RefractFirst {
+    SPoly<8> C;
+    SPoly<22> L;
+    Poly2<4> beta;
+    JacobianBounds J;
+
+    // The crossing signs sigma that may occur on the piece: bit 0 for +1, bit 1 for -1.
+    static int sigmas(const ChainQuery &qs) {
+        const VPoly2<1> n1 = VPoly2<1>::affine(qs.n0[0], qs.dn1[0], qs.dn2[0]);
+        VPoly2<1> d = constant_minus(qs.a, VPoly2<1>::affine(qs.p0[0], qs.e1[0], qs.e2[0]));
+        d *= -1.0;
+        const Range r = Bernstein2<2>(dot(d, n1)).range();
+        const double t = tolerance(2, ME{}, 4.0 * l1(d) * l1(n1));
+        if (r.lo > t) return 1;
+        if (r.hi < -t) return 2;
+        return 3;
+    }
+
+    bool examine(const ChainQuery &qs, double margin, double sigma, bool &unique) {
+        unique = false;
+        const VPoly2<1> x1 = VPoly2<1>::affine(qs.p0[0], qs.e1[0], qs.e2[0]);
+        const VPoly2<1> n1 = VPoly2<1>::affine(qs.n0[0], qs.dn1[0], qs.dn2[0]);
+        VPoly2<1> d = constant_minus(qs.a, x1);
+        d *= -1.0;
+        const double er = qs.eta_prev[0] / qs.eta_next[0];
+        const Poly2<2> nn = dot(n1, n1), dd = dot(d, d), dn = dot(d, n1);
+        const Poly2<4> ddnn = dd * nn;
+        beta = ddnn - (er * er) * (ddnn - dn * dn);
+        const double ld = l1(d), ln = l1(n1);
+        const Range rb = Bernstein2<4>(beta).range();
+        const double tb = tolerance(4, ME{}, 8.0 * (1.0 + 2.0 * er * er) * ld * ld * ln * ln);
+        if (rb.hi < -tb) return false;  // total internal reflection on the whole piece
+        const Range sr{std::sqrt(std::max(rb.lo, 0.0)), std::sqrt(std::max(rb.hi, 0.0))};
+        const bool lin = rb.lo > tb;
+        Poly2<4> ell;
+        Range rs{0.0, 0.0};
+        double sc = 0.0;
+        if (lin) {
+            double b0, bu0, bv0;
+            eval_with_gradient(beta, 1.0 / 3.0, 1.0 / 3.0, b0, bu0, bv0);
+            b0 = std::clamp(b0, rb.lo, rb.hi);
+            sc = std::sqrt(b0);
+            ell = (0.5 / sc) * beta;
+            ell.c[0][0] += sc - 0.5 * b0 / sc;
+            const double xlo = (rb.lo - b0) / b0, xhi = (rb.hi - b0) / b0;
+            const double xm = std::max(std::fabs(xlo), std::fabs(xhi));
+            rs = {-sc * xm * xm / (8.0 * std::pow(1.0 + xlo, 1.5)), 0.0};
+        }
+        auto rng = [&](const auto &P) { return srange(P, lin, ell, rs, sr); };
+        // sizes of a + s b on the piece
+        auto size = [&](const auto &P) { return l1(P.a) + sr.hi * l1(P.b); };
+
+        SVec<3> dir;
+        const VPoly2<3> tang = {er * (d.x * nn - dn * n1.x), er * (d.y * nn - dn * n1.y), er * (d.z * nn - dn * n1.z)};
+        dir.x = {tang.x, sigma * n1.x};
+        dir.y = {tang.y, sigma * n1.y};
+        dir.z = {tang.z, sigma * n1.z};
+        const double ldir = size(dir.x) + size(dir.y) + size(dir.z);
+        const ME edir = sized(add(mul(exact(er * ld), mul(exact(ln), exact(ln))), mul(exact(er * ld * ln), exact(ln))), ldir);
+        const Vec3 &f1 = qs.e1[1], &f2 = qs.e2[1];
+        VPoly2<1> r = x1;
+        r.x.c[0][0] -= qs.p0[1].x;
+        r.y.c[0][0] -= qs.p0[1].y;
+        r.z.c[0][0] -= qs.p0[1].z;
+        const SPoly<3> kappa = -1.0 * sdot(dir, cross(f1, f2));
+        const SPoly<4> u2 = -1.0 * sdot(dir, cross(r, f2));
+        const SPoly<4> v2 = sdot(dir, cross(r, f1));
+        const SPoly<4> k4 = kappa + SPoly<4>{};
+        auto affine_in = [&](const Vec3 &c0, const Vec3 &c1, const Vec3 &c2) {
+            SVec<4> out;
+            out.x = c0.x * k4 + c1.x * u2 + c2.x * v2;
+            out.y = c0.y * k4 + c1.y * u2 + c2.y * v2;
+            out.z = c0.z * k4 + c1.z * u2 + c2.z * v2;
+            return out;
+        };
+        const SVec<4> N2 = affine_in(qs.n0[1], qs.dn1[1], qs.dn2[1]);
+        const SVec<4> X2 = affine_in(qs.b - qs.p0[1], -1.0 * f1, -1.0 * f2);
+        const MapErrors me = map_errors(qs, edir, size(kappa), size(u2), size(v2),
+                                        size(N2.x) + size(N2.y) + size(N2.z), size(X2.x) + size(X2.y) + size(X2.z));
+        const Range rk = rng(kappa);
+        const double tk = tolerance(3, me.kappa, size(kappa));
+        {
+            const SPoly<4> gu = u2 + margin * k4, gv = v2 + margin * k4, gw = (1.0 + margin) * k4 - u2 - v2;
+            if (ratio_sign(rng(gu), tolerance(4, add(me.u, me.kappa), size(gu)), rk, tk) < 0) return false;
+            if (ratio_sign(rng(gv), tolerance(4, add(me.v, me.kappa), size(gv)), rk, tk) < 0) return false;
+            if (ratio_sign(rng(gw), tolerance(4, add(add(me.u, me.v), me.kappa), size(gw)), rk, tk) < 0)
+                return false;
+            const Poly2<1> tn = dot(VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]), cross(f1, f2));
+            if (ratio_sign(Bernstein2<1>(tn).range(), tolerance(1, ME{}, 4.0 * l1(tn)), rk, tk) < 0) return false;
+        }
+        // C2 = ((-d~) x (x3 - x1)) . N2
+        SVec<3> neg = dir;
+        neg.x = -1.0 * neg.x;
+        neg.y = -1.0 * neg.y;
+        neg.z = -1.0 * neg.z;
+        const VPoly2<1> span = constant_minus(qs.b, x1);
+        C = sdot(scross(neg, span), N2, beta);
+        const double tc = tolerance(8, coplanarity_error(edir, exact(l1(span)), me.n2), size(C));
+        if (rng(C).excludes_zero(tc)) return false;
+        // S2 = eta_p^2 |X2|^2 |d~ x N2|^2 - eta_n^2 |d~|^2 |X2 x N2|^2
+        const SVec<7> pn = scross(dir, N2, beta);
+        const SVec<8> xn = scross(X2, N2, beta);
+        const double ep = qs.eta_prev[1], en = qs.eta_next[1];
+        L = (ep * ep) * smul(sdot(X2, X2, beta), sdot(pn, pn, beta), beta) -
+            (en * en) * smul(sdot(dir, dir, beta), sdot(xn, xn, beta), beta);
+        const double tl = tolerance(22, square_law_error(edir, me.n2, me.next2, ep, en), size(L));
+        if (kDbg) std::fprintf(stderr, "  sig %g beta [%g %g] kappa [%g %g] tk %g C [%g %g] tol %g  L [%g %g] tol %g\n", sigma, rb.lo, rb.hi, rk.lo, rk.hi, tk, rng(C).lo, rng(C).hi, tc, rng(L).lo, rng(L).hi, tl);
+        if (rng(L).excludes_zero(tl)) return false;
+        if (lin) {
+            // d(a + s b) = d(a + l b) + b d(s - l) + (s - l) db, d(s - l) = dbeta (1 / (2 s) - 1 / (2 s_c))
+            Range bu, bv;
+            Bernstein2<4>(beta).derivative_ranges(bu, bv);
+            const Range k = Range{0.5 / sr.hi, 0.5 / sr.lo} - Range{0.5 / sc, 0.5 / sc};
+            auto grad = [&](const auto &P, int deg, Range &gu, Range &gv) {
+                const auto lb = LinBounds<std::remove_cvref_t<decltype(P)>::degree>(P, ell);
+                Range au, av, cu, cv;
+                lb.g.derivative_ranges(au, av);
+                lb.b.derivative_ranges(cu, cv);
+                const Range br = lb.b.range();
+                const double w = 2.0 * (deg + 2) * tolerance(deg + 2, ME{}, size(P));
+                gu = widen(au + br * (bu * k) + rs * cu, w);
+                gv = widen(av + br * (bv * k) + rs * cv, w);
+            };
+            grad(C, 8, J.cu, J.cv);
+            grad(L, 22, J.lu, J.lv);
+            unique = jacobian_regular(J.cu, J.cv, J.lu, J.lv);
+        }
+        return true;
+    }
+
+    bool eval(double al, double be, double f[2], double J[2][2]) const {
+        double b0, bu, bv;
+        eval_with_gradient(beta, al, be, b0, bu, bv);
+        if (!(b0 > 0.0)) return false;
+        const double s = std::sqrt(b0);
+        auto one = [&](const auto &P, double &v, double &gu, double &gv) {
+            double a0, au, av, c0, cu, cv;
+            eval_with_gradient(P.a, al, be, a0, au, av);
+            eval_with_gradient(P.b, al, be, c0, cu, cv);
+            v = a0 + s * c0;
+            gu = au + s * cu + c0 * bu / (2.0 * s);
+            gv = av + s * cv + c0 * bv / (2.0 * s);
+        };
+        one(C, f[0], J[0][0], J[0][1]);
+        one(L, f[1], J[1][0], J[1][1]);
+        return true;
+    }
+};
+
+// Newton's method on (C, L) in a piece's coordinates from its centroid. True when it converges
+// inside the piece (rounding slack 1e-9); (al, be) is then the root.
+template <class System>
+bool piece_newton(const System &sys, double &al, double &be) {
+    al = be = 1.0 / 3.0;
+    for (int it = 0; it < 40; ++it) {
+        double f[2], J[2][2];
+        if (!sys.eval(al, be, f, J)) return false;
+        const double det = J[0][0] * J[1][1] - J[0][1] * J[1][0];
+        if (!(std::fabs(det) > 0.0)) return false;
+        const double da = (f[0] * J[1][1] - f[1] * J[0][1]) / det;
+        const double db = (J[0][0] * f[1] - J[1][0] * f[0]) / det;
+        al -= da;
+        be -= db;
+        if (!std::isfinite(al) || !std::isfinite(be) || al < -2.0 || be < -2.0 || al + be > 3.0) return false;
+        if (std::fabs(da) + std::fabs(db) < 1e-14) break;
+    }
+    const double slack = 1e-9;
+    return al >= -slack && be >= -slack && al + be <= 1.0 + slack;
+}
+
+// A piece with a regular Jacobian: excluded by the interval Newton test (false), or its root
+// located by Newton's method (found = 1), or neither (found = -1: subdivide further).
+template <class System>
+bool resolve(const System &sys, double &al, double &be, int &found) {
+    double f[2], Jc[2][2];
+    if (sys.eval(1.0 / 3.0, 1.0 / 3.0, f, Jc) && interval_newton(sys.J, f) < 0) return false;
+    found = piece_newton(sys, al, be) ? 1 : -1;
+    return true;
+}
+
+// Solutions collected over the pieces, de-duplicated.
+struct Collector {
+    const ChainQuery &q;
+    const SolverConfig &cfg;
+    std::span<ChainSolution> out;
+    SolveStats &st;
+    int count = 0;
+
+    // Polish (u1, v1) on the exact law of both vertices and keep it if admissible.
+    void offer(double u1, double v1) {
+        double uv[kMaxChain][2];
+        uv[0][0] = u1;
+        uv[0][1] = v1;
+        if (!trace_second(q, u1, v1, uv[1][0], uv[1][1])) return;
+        ++st.candidates;
+        if (!chain_newton(q, uv, cfg.polish_iterations)) return;
+        double res;
+        if (!chain_admissible(q, uv, cfg, res)) return;
+        for (int s = 0; s < count; ++s) {
+            double d = 0.0;
+            for (int i = 0; i < 2; ++i)
+                d = std::max(d, std::max(std::fabs(out[s].uv[i][0] - uv[i][0]), std::fabs(out[s].uv[i][1] - uv[i][1])));
+            if (d <= cfg.duplicate_distance) {
+                if (res < out[s].residual) {
+                    for (int i = 0; i < 2; ++i) {
+                        out[s].uv[i][0] = uv[i][0];
+                        out[s].uv[i][1] = uv[i][1];
+                    }
+                    out[s].residual = res;
+                }
+                return;
+            }
+        }
+        if (count >= static_cast<int>(out.size())) {
+            ++st.truncated;
+            return;
+        }
+        ChainSolution &sol = out[count++];
+        for (int i = 0; i < 2; ++i) {
+            sol.uv[i][0] = uv[i][0];
+            sol.uv[i][1] = uv[i][1];
+        }
+        sol.residual = res;
+    }
+};
+
+// Corners of the piece grown by kGrow about its centroid (the root piece is not grown).
+void grown(const Piece &p, double (&c)[3][2]) {
+    const double g = p.depth == 0 ? 0.0 : kGrow;
+    for (int k = 0; k < 2; ++k) {
+        const double m = (p.c[0][k] + p.c[1][k] + p.c[2][k]) / 3.0;
+        for (int j = 0; j < 3; ++j) c[j][k] = m + (1.0 + g) * (p.c[j][k] - m);
+    }
+}
+
+// The subdivision search (see pair.hpp). `examine(qs, unique, sys)` returns false when the
+// piece is excluded and points `sys` at the system holding the piece's polynomials.
+template <class Examine>
+void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examine &&examine) {
+    constexpr int kStack = 3 * kPairMaxDepth + 8;
+    Piece stack[kStack];
+    int top = 0;
+    const double m = cfg.domain_margin;
+    stack[top++] = Piece{{{-m, -m}, {1.0 + 2.0 * m, -m}, {-m, 1.0 + 2.0 * m}}, 0};
+    std::uint64_t pieces = 0;
+    while (top > 0) {
+        const Piece p = stack[--top];
+        if (++pieces > static_cast<std::uint64_t>(kPairMaxPieces)) {
+            ++col.st.truncated;
+            break;
+        }
+        double c[3][2];
+        grown(p, c);
+        const ChainQuery qs = sub_query(q, c);
+        bool unique = false;
+        double al = 0.0, be = 0.0;
+        int found = -1;  // 1: root located, 0: none in the piece, -1: unknown
+        const bool keep = examine(qs, unique, al, be, found);
+        if (kDbg) std::fprintf(stderr, "piece d=%d keep=%d unique=%d found=%d c=(%.9g,%.9g)\n", p.depth, keep, unique, found, c[0][0], c[0][1]);
+        if (!keep) continue;
+        auto to_uv = [&](double a, double b, double &u, double &v) {
+            u = c[0][0] + a * (c[1][0] - c[0][0]) + b * (c[2][0] - c[0][0]);
+            v = c[0][1] + a * (c[1][1] - c[0][1]) + b * (c[2][1] - c[0][1]);
+        };
+        if (found == 1) {
+            double u, v;
+            to_uv(al, be, u, v);
+            col.offer(u, v);
+            continue;
+        }
+        if (p.depth >= kPairMaxDepth || top + 4 > kStack) {
+            // not separated at the finest level (a fold): try the centroid
+            double u, v;
+            to_uv(1.0 / 3.0, 1.0 / 3.0, u, v);
+            col.offer(u, v);
+            continue;
+        }
+        const double(&k)[3][2] = p.c;
+        double mid[3][2];
+        for (int j = 0; j < 2; ++j) {
+            mid[0][j] = 0.5 * (k[0][j] + k[1][j]);
+            mid[1][j] = 0.5 * (k[1][j] + k[2][j]);
+            mid[2][j] = 0.5 * (k[2][j] + k[0][j]);
+        }
+        const int d = p.depth + 1;
+        stack[top++] = Piece{{{k[0][0], k[0][1]}, {mid[0][0], mid[0][1]}, {mid[2][0], mid[2][1]}}, d};
+        stack[top++] = Piece{{{mid[0][0], mid[0][1]}, {k[1][0], k[1][1]}, {mid[1][0], mid[1][1]}}, d};
+        stack[top++] = Piece{{{mid[2][0], mid[2][1]}, {mid[1][0], mid[1][1]}, {k[2][0], k[2][1]}}, d};
+        stack[top++] = Piece{{{mid[1][0], mid[1][1]}, {mid[2][0], mid[2][1]}, {mid[0][0], mid[0][1]}}, d};
+    }
+    col.st.pieces += pieces;
+}
+
+}  // namespace
+
+int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats) {
+    SolveStats local;
+    SolveStats &st = stats ? *stats : local;
+    ++st.queries;
+    if (q.k != 2 || (!q.reflect[0] && q.reflect[1])) return 0;
+    if (cfg.exclusion_test && chain_excluded(q)) {
+        ++st.excluded;
+        return 0;
+    }
+    Collector col{q, cfg, out, st};
+    const double margin = cfg.domain_margin;
+    if (q.reflect[0]) {
+        auto run = [&](auto &sys) {
+            search(q, cfg, col, [&](const ChainQuery &qs, bool &unique, double &al, double &be, int &found) {
+                if (!sys.examine(qs, margin, unique)) return false;
+                return !unique || resolve(sys, al, be, found);
+            });
+        };
+        if (q.reflect[1]) {
+            ReflectFirst<true> sys;
+            run(sys);
+        } else {
+            ReflectFirst<false> sys;
+            run(sys);
+        }
+    } else {
+        RefractFirst plus, minus;
+        search(q, cfg, col, [&](const ChainQuery &qs, bool &unique, double &al, double &be, int &found) {
+            const int which = RefractFirst::sigmas(qs);
+            bool up = false, um = false;
+            const bool sp = (which & 1) && plus.examine(qs, margin, 1.0, up);
+            const bool sm = (which & 2) && minus.examine(qs, margin, -1.0, um);
+            if (!sp && !sm) return false;
+            if (sp != sm) {
+                // one crossing sign on the piece's surviving part
+                unique = sp ? up : um;
+                if (unique) return resolve(sp ? plus : minus, al, be, found);
+            }
+            return true;
+        });
+    }
+    const int count = col.count;
+    for (int s = 0; s < count; ++s)
+        for (int i = 0; i < 2; ++i) out[s].x[i] = q.origin + q.scale * q.position(i, out[s].uv[i][0], out[s].uv[i][1]);
+    std::sort(out.begin(), out.begin() + count, [](const ChainSolution &x, const ChainSolution &y) {
+        return x.uv[0][1] < y.uv[0][1] || (x.uv[0][1] == y.uv[0][1] && x.uv[0][0] < y.uv[0][0]);
+    });
+    st.accepted += count;
+    return count;
+}
+
+}  // namespace specpoly

@@ -1,0 +1,47 @@
+// The polynomial solver for two-vertex chains RR, RT, TR and TT (issue 3; METHOD.md section 3.2).
+//
+// Vertex 1's law holds by construction of the rational coordinate mapping (mapping.hpp): from
+// (u1, v1) the exactly reflected or refracted direction is traced into triangle 2's plane. What
+// is left are two bivariate polynomials in (u1, v1), coplanarity C2 and the law at vertex 2, L2,
+// whose common roots inside triangle 1 with an image inside triangle 2 are the chains.
+//
+// Their degrees (8 and 15, 22 for a refraction at vertex 2; refraction at vertex 1 adds a square
+// root s = sqrt(beta) that enters linearly, handled exactly as a + s b) make a resultant in v1 of
+// degree 120 to 176. Measured on forward-built RR pairs, that determinant spans more orders of
+// magnitude over [0, 1] than a double holds: a global Chebyshev interpolant recalled 83% of the
+// roots, per-piece interpolation 91% at 0.86 s per pair (benchmarks/RESULTS.md). The roots are
+// therefore isolated in two dimensions instead, by certified subdivision of triangle 1:
+//   * exclusion: a piece goes when a Bernstein bound (bernstein.hpp) proves that C2 or L2 keeps
+//     one sign on it, or that its image misses triangle 2 (a barycentric of vertex 2 below
+//     -domain_margin, or the ray runs backwards), or that refraction at vertex 1 is total;
+//   * uniqueness: when the interval Jacobian of (C2, L2) on the piece is regular (its
+//     determinant's bounds exclude zero), the piece holds at most one root (mean value theorem
+//     on a convex set), and Newton's method on (C2, L2) from its centroid finds it or shows it
+//     is elsewhere (the piece is then subdivided further);
+//   * each child is tested on its triangle grown by 25% about its centroid, so a root near a
+//     shared edge is certified by one piece instead of chased to the depth limit by all of them.
+// Every root found is polished by Newton on the exact law of both vertices (chain_newton) and
+// validated (chain_admissible): inside both triangles, sides, residual. TR is solved as the
+// reversed RT (the law is reciprocal), so refraction at vertex 1 is needed only for TT.
+#pragma once
+
+#include <span>
+
+#include "specpoly/solver/chain.hpp"
+#include "specpoly/solver/config.hpp"
+
+namespace specpoly {
+
+// Deepest subdivision (pieces of 2^-kPairMaxDepth of triangle 1's size) and most pieces per
+// query before the search stops and counts the query in SolveStats::truncated.
+inline constexpr int kPairMaxDepth = 32;
+inline constexpr int kPairMaxPieces = 20000;
+
+// Every admissible chain of q (q.k == 2, q.reflect[0] or both vertices T: build a TR query
+// reversed, as RT). Solutions are de-duplicated (cfg.duplicate_distance), sorted by the first
+// vertex's (v, u); at most out.size() are written and the count is returned. No allocation, no
+// exceptions.
+[[nodiscard]] int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out,
+                                         SolveStats *stats = nullptr);
+
+}  // namespace specpoly
