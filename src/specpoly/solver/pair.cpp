@@ -54,6 +54,20 @@ struct JacobianBounds {
     Range cu, cv, lu, lv;
 };
 
+// M = J^-1 (false when J is singular or not finite).
+bool precondition(const double (&J)[2][2], double (&M)[2][2]) {
+    const double det = J[0][0] * J[1][1] - J[0][1] * J[1][0];
+    if (!(std::fabs(det) > 0.0) || !std::isfinite(det)) return false;
+    M[0][0] = J[1][1] / det;
+    M[0][1] = -J[0][1] / det;
+    M[1][0] = -J[1][0] / det;
+    M[1][1] = J[0][0] / det;
+    for (auto &row : M)
+        for (double x : row)
+            if (!std::isfinite(x)) return false;
+    return true;
+}
+
 // The interval Newton test (Moore 1966; Neumaier, "Interval methods for systems of equations",
 // 1990, ch. 5) on a piece with a regular interval Jacobian: every root x of F in the piece
 // satisfies x - c in -[J]^-1 F(c) by the mean value theorem (the piece is convex), enclosed here
@@ -180,7 +194,8 @@ struct ReflectFirst {
     static constexpr int LD = ReflectSecond ? 15 : 22;
     Poly2<8> C;
     Poly2<LD> L;
-    JacobianBounds J;
+    JacobianBounds J;  // of M (C, L)
+    double M[2][2];
 
     // False when the piece (qs's triangle 1) provably holds no chain; `unique` when it holds at
     // most one common root of C and L.
@@ -239,13 +254,27 @@ struct ReflectFirst {
         const double tl = tolerance(LD, el, l1(L));
         if (kDbg) std::fprintf(stderr, "  C [%g %g] tol %g  L [%g %g] tol %g\n", bc.range().lo, bc.range().hi, tc, bl.range().lo, bl.range().hi, tl);
         if (bl.range().excludes_zero(tl)) return false;
-        Range cu, cv, lu, lv;
-        bc.derivative_ranges(cu, cv);
-        bl.derivative_ranges(lu, lv);
+        // Precondition by the inverse Jacobian at the centroid (G = M (C, L) has the same roots):
+        // near a root G is close to the identity map, so pieces beside the root are excluded as
+        // soon as the quadratic terms are smaller than their distance, instead of surviving along
+        // both curves; the Jacobian bounds of G are nearly diagonal, so uniqueness comes early.
+        double f0[2], Jc[2][2];
+        eval(1.0 / 3.0, 1.0 / 3.0, f0, Jc);
+        if (!precondition(Jc, M)) return true;
+        const Poly2<LD> G1 = M[0][0] * C + M[0][1] * L, G2 = M[1][0] * C + M[1][1] * L;
+        const Bernstein2<LD> b1(G1), b2(G2);
+        const double l1g1 = l1(G1), l1g2 = l1(G2);
+        if (b1.range().excludes_zero(std::fabs(M[0][0]) * tc + std::fabs(M[0][1]) * tl + tolerance(LD, ME{}, l1g1)))
+            return false;
+        if (b2.range().excludes_zero(std::fabs(M[1][0]) * tc + std::fabs(M[1][1]) * tl + tolerance(LD, ME{}, l1g2)))
+            return false;
         // A derivative's Bernstein coefficients are differences, which cancel the constant
         // term's rounding: their error is that of the conversion, relative to the polynomial.
-        const double dc = 2.0 * 8 * tolerance(8, ME{}, l1(C)), dl = 2.0 * LD * tolerance(LD, ME{}, l1(L));
-        J = {widen(cu, dc), widen(cv, dc), widen(lu, dl), widen(lv, dl)};
+        Range cu, cv, lu, lv;
+        b1.derivative_ranges(cu, cv);
+        b2.derivative_ranges(lu, lv);
+        const double d1 = 2.0 * LD * tolerance(LD, ME{}, l1g1), d2 = 2.0 * LD * tolerance(LD, ME{}, l1g2);
+        J = {widen(cu, d1), widen(cv, d1), widen(lu, d2), widen(lv, d2)};
         unique = jacobian_regular(J.cu, J.cv, J.lu, J.lv);
         return true;
     }
@@ -357,7 +386,8 @@ struct RefractFirst {
     SPoly<8> C;
     SPoly<22> L;
     Poly2<4> beta;
-    JacobianBounds J;
+    JacobianBounds J;  // of M (C, L)
+    double M[2][2];
 
     // The crossing signs sigma that may occur on the piece: bit 0 for +1, bit 1 for -1.
     static int sigmas(const ChainQuery &qs) {
@@ -462,6 +492,14 @@ struct RefractFirst {
         if (kDbg) std::fprintf(stderr, "  sig %g beta [%g %g] kappa [%g %g] tk %g C [%g %g] tol %g  L [%g %g] tol %g\n", sigma, rb.lo, rb.hi, rk.lo, rk.hi, tk, rng(C).lo, rng(C).hi, tc, rng(L).lo, rng(L).hi, tl);
         if (rng(L).excludes_zero(tl)) return false;
         if (lin) {
+            double f0[2], Jc[2][2];
+            if (!eval(1.0 / 3.0, 1.0 / 3.0, f0, Jc) || !precondition(Jc, M)) return true;
+            // G = M (C, L), as for a reflection first
+            const SPoly<22> G1 = M[0][0] * C + M[0][1] * L, G2 = M[1][0] * C + M[1][1] * L;
+            if (rng(G1).excludes_zero(std::fabs(M[0][0]) * tc + std::fabs(M[0][1]) * tl + tolerance(22, ME{}, size(G1))))
+                return false;
+            if (rng(G2).excludes_zero(std::fabs(M[1][0]) * tc + std::fabs(M[1][1]) * tl + tolerance(22, ME{}, size(G2))))
+                return false;
             // d(a + s b) = d(a + l b) + b d(s - l) + (s - l) db, d(s - l) = dbeta (1 / (2 s) - 1 / (2 s_c))
             Range bu, bv;
             Bernstein2<4>(beta).derivative_ranges(bu, bv);
@@ -476,8 +514,8 @@ struct RefractFirst {
                 gu = widen(au + br * (bu * k) + rs * cu, w);
                 gv = widen(av + br * (bv * k) + rs * cv, w);
             };
-            grad(C, 8, J.cu, J.cv);
-            grad(L, 22, J.lu, J.lv);
+            grad(G1, 22, J.cu, J.cv);
+            grad(G2, 22, J.lu, J.lv);
             unique = jacobian_regular(J.cu, J.cv, J.lu, J.lv);
         }
         return true;
@@ -528,7 +566,10 @@ bool piece_newton(const System &sys, double &al, double &be) {
 template <class System>
 bool resolve(const System &sys, double &al, double &be, int &found) {
     double f[2], Jc[2][2];
-    if (sys.eval(1.0 / 3.0, 1.0 / 3.0, f, Jc) && interval_newton(sys.J, f) < 0) return false;
+    if (sys.eval(1.0 / 3.0, 1.0 / 3.0, f, Jc)) {
+        const double g[2] = {sys.M[0][0] * f[0] + sys.M[0][1] * f[1], sys.M[1][0] * f[0] + sys.M[1][1] * f[1]};
+        if (interval_newton(sys.J, g) < 0) return false;
+    }
     found = piece_newton(sys, al, be) ? 1 : -1;
     return true;
 }
