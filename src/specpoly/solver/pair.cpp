@@ -181,9 +181,10 @@ ME product_law_error(ME dir, ME n2, ME x2, double le) {
     return add(mul(mul(dir, n2), mul(x2, t)), mul(mul(dir, t), mul(x2, n2)));
 }
 
-// Error of the squared law ep^2 |X|^2 |d~ x N|^2 - en^2 |d~|^2 |X x N|^2.
-ME square_law_error(ME dir, ME n2, ME x2, double ep, double en) {
-    const ME pn = mul(dir, n2), xn = mul(x2, n2);
+// Error of the squared law ep^2 |X|^2 |d~ x N|^2 - en^2 |d~|^2 |X x N|^2, given the computed
+// sizes of the cross products (small near normal incidence, and the law with them).
+ME square_law_error(ME dir, ME n2, ME x2, double ep, double en, double mpn, double mxn) {
+    const ME pn = sized(mul(dir, n2), mpn), xn = sized(mul(x2, n2), mxn);
     return add(mul(exact(ep * ep), mul(mul(x2, x2), mul(pn, pn))), mul(exact(en * en), mul(mul(dir, dir), mul(xn, xn))));
 }
 
@@ -248,7 +249,8 @@ struct ReflectFirst {
             el = product_law_error(dir, me.n2, me.next2, l1(e));
         } else {
             L = square_law_at_second(qs, m);
-            el = square_law_error(dir, me.n2, me.next2, qs.eta_prev[1], qs.eta_next[1]);
+            el = square_law_error(dir, me.n2, me.next2, qs.eta_prev[1], qs.eta_next[1], l1(cross(m.dir, m.n2)),
+                                  l1(cross(m.next2, m.n2)));
         }
         const Bernstein2<LD> bl(L);
         const double tl = tolerance(LD, el, l1(L));
@@ -488,7 +490,8 @@ struct RefractFirst {
         const double ep = qs.eta_prev[1], en = qs.eta_next[1];
         L = (ep * ep) * smul(sdot(X2, X2, beta), sdot(pn, pn, beta), beta) -
             (en * en) * smul(sdot(dir, dir, beta), sdot(xn, xn, beta), beta);
-        const double tl = tolerance(22, square_law_error(edir, me.n2, me.next2, ep, en), size(L));
+        const double tl = tolerance(22, square_law_error(edir, me.n2, me.next2, ep, en, size(pn.x) + size(pn.y) + size(pn.z),
+                                                             size(xn.x) + size(xn.y) + size(xn.z)), size(L));
         if (kDbg) std::fprintf(stderr, "  sig %g beta [%g %g] kappa [%g %g] tk %g C [%g %g] tol %g  L [%g %g] tol %g\n", sigma, rb.lo, rb.hi, rk.lo, rk.hi, tk, rng(C).lo, rng(C).hi, tc, rng(L).lo, rng(L).hi, tl);
         if (rng(L).excludes_zero(tl)) return false;
         if (lin) {
@@ -574,6 +577,10 @@ bool resolve(const System &sys, double &al, double &be, int &found) {
     return true;
 }
 
+// Where no root was certified, a point is kept only when the exact polish converged to rounding
+// (near a fold Newton's method stalls at residuals of 1e-10 at distinct points).
+constexpr double kStrictResidual = 1e-13;
+
 // Solutions collected over the pieces, de-duplicated.
 struct Collector {
     const ChainQuery &q;
@@ -582,8 +589,9 @@ struct Collector {
     SolveStats &st;
     int count = 0;
 
-    // Polish (u1, v1) on the exact law of both vertices and keep it if admissible.
-    void offer(double u1, double v1) {
+    // Polish (u1, v1) on the exact law of both vertices and keep it if admissible (and its
+    // residual is at most max_residual).
+    void offer(double u1, double v1, double max_residual = 1.0) {
         double uv[kMaxChain][2];
         uv[0][0] = u1;
         uv[0][1] = v1;
@@ -591,7 +599,7 @@ struct Collector {
         ++st.candidates;
         if (!chain_newton(q, uv, cfg.polish_iterations)) return;
         double res;
-        if (!chain_admissible(q, uv, cfg, res)) return;
+        if (!chain_admissible(q, uv, cfg, res) || res > max_residual) return;
         for (int s = 0; s < count; ++s) {
             double d = 0.0;
             for (int i = 0; i < 2; ++i)
@@ -639,10 +647,11 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
     const double m = cfg.domain_margin;
     stack[top++] = Piece{{{-m, -m}, {1.0 + 2.0 * m, -m}, {-m, 1.0 + 2.0 * m}}, 0};
     std::uint64_t pieces = 0;
+    bool unresolved = false;
     while (top > 0) {
         const Piece p = stack[--top];
         if (++pieces > static_cast<std::uint64_t>(kPairMaxPieces)) {
-            ++col.st.truncated;
+            unresolved = true;
             break;
         }
         double c[3][2];
@@ -651,7 +660,9 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
         bool unique = false;
         double al = 0.0, be = 0.0;
         int found = -1;  // 1: root located, 0: none in the piece, -1: unknown
-        const bool keep = examine(qs, unique, al, be, found);
+        // At the finest level Newton's method is tried even without a uniqueness certificate.
+        const bool finest = p.depth >= kPairMaxDepth || top + 4 > kStack;
+        const bool keep = examine(qs, finest, unique, al, be, found);
         if (kDbg) std::fprintf(stderr, "piece d=%d keep=%d unique=%d found=%d c=(%.9g,%.9g)\n", p.depth, keep, unique, found, c[0][0], c[0][1]);
         if (!keep) continue;
         auto to_uv = [&](double a, double b, double &u, double &v) {
@@ -665,10 +676,13 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
             continue;
         }
         if (p.depth >= kPairMaxDepth || top + 4 > kStack) {
-            // not separated at the finest level (a fold): try the centroid
+            // Not separated at the finest level (a fold, where two roots merge, or a law that
+            // vanishes to rounding along a curve), and Newton's method on (C, L) found no root
+            // here: the exact law's Newton from the centroid, kept only if it converges fully.
             double u, v;
             to_uv(1.0 / 3.0, 1.0 / 3.0, u, v);
-            col.offer(u, v);
+            col.offer(u, v, kStrictResidual);
+            unresolved = true;
             continue;
         }
         const double(&k)[3][2] = p.c;
@@ -685,6 +699,7 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
         stack[top++] = Piece{{{mid[1][0], mid[1][1]}, {mid[2][0], mid[2][1]}, {mid[0][0], mid[0][1]}}, d};
     }
     col.st.pieces += pieces;
+    if (unresolved) ++col.st.truncated;
 }
 
 }  // namespace
@@ -702,9 +717,11 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
     const double margin = cfg.domain_margin;
     if (q.reflect[0]) {
         auto run = [&](auto &sys) {
-            search(q, cfg, col, [&](const ChainQuery &qs, bool &unique, double &al, double &be, int &found) {
+            search(q, cfg, col, [&](const ChainQuery &qs, bool finest, bool &unique, double &al, double &be, int &found) {
                 if (!sys.examine(qs, margin, unique)) return false;
-                return !unique || resolve(sys, al, be, found);
+                if (unique) return resolve(sys, al, be, found);
+                if (finest && piece_newton(sys, al, be)) found = 1;
+                return true;
             });
         };
         if (q.reflect[1]) {
@@ -716,7 +733,7 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
         }
     } else {
         RefractFirst plus, minus;
-        search(q, cfg, col, [&](const ChainQuery &qs, bool &unique, double &al, double &be, int &found) {
+        search(q, cfg, col, [&](const ChainQuery &qs, bool finest, bool &unique, double &al, double &be, int &found) {
             const int which = RefractFirst::sigmas(qs);
             bool up = false, um = false;
             const bool sp = (which & 1) && plus.examine(qs, margin, 1.0, up);
@@ -727,6 +744,7 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
                 unique = sp ? up : um;
                 if (unique) return resolve(sp ? plus : minus, al, be, found);
             }
+            if (finest && (piece_newton(plus, al, be) || piece_newton(minus, al, be))) found = 1;
             return true;
         });
     }
