@@ -1,6 +1,6 @@
-"""The Newton baseline for two-vertex chains (the comparison issue 3's polynomial solver is
-measured against): analytic periscope and glass-slab paths, forward-built paths, and an
-independent admissibility check of everything it returns."""
+"""Two-vertex chains: analytic periscope and glass-slab paths for both methods; the Newton
+baseline (the comparison issue 3's polynomial solver is measured against) on forward-built paths,
+with an independent admissibility check of everything it returns."""
 
 import numpy as np
 import pytest
@@ -23,7 +23,8 @@ def _patch(center, normal, rng, size=0.6):
     return p, np.tile(normal, (3, 1))
 
 
-def test_parallel_mirrors_unfold():
+@pytest.mark.parametrize("method", ["polynomial", "newton"])
+def test_parallel_mirrors_unfold(method):
     # bottom mirror z = 0 facing up, top mirror z = 1 facing down
     rng = np.random.default_rng(4)
     for _ in range(50):
@@ -36,7 +37,7 @@ def test_parallel_mirrors_unfold():
         x2 = x1 + ((1 - x1[2]) / (b1[2] - x1[2])) * (b1 - x1)
         p1, n1 = _patch(x1 + [0.05, -0.03, 0], np.array([0, 0, 1.0]), rng)
         p2, n2 = _patch(x2 + [-0.04, 0.02, 0], np.array([0, 0, -1.0]), rng)
-        paths = specpoly.solve("RR", [specpoly.Triangle(p1, n1), specpoly.Triangle(p2, n2)], a, b, method="newton")
+        paths = specpoly.solve("RR", [specpoly.Triangle(p1, n1), specpoly.Triangle(p2, n2)], a, b, method=method)
         assert len(paths) == 1
         np.testing.assert_allclose(paths[0].points, [x1, x2], atol=1e-10)
 
@@ -64,7 +65,8 @@ def _slab_exit(a, b, eta, top=0.0, bottom=-1.0):
     return x1, x2
 
 
-def test_glass_slab():
+@pytest.mark.parametrize("method", ["polynomial", "newton"])
+def test_glass_slab(method):
     eta = 1.5
     rng = np.random.default_rng(6)
     for _ in range(50):
@@ -75,7 +77,7 @@ def test_glass_slab():
         p1, n1 = _patch(x1 + [0.03, 0.02, 0], np.array([0, 0, 1.0]), rng)
         p2, n2 = _patch(x2 + [-0.02, 0.04, 0], np.array([0, 0, -1.0]), rng)
         tris = [specpoly.Triangle(p1, n1, eta), specpoly.Triangle(p2, n2, eta)]
-        paths = specpoly.solve("TT", tris, a, b, method="newton")
+        paths = specpoly.solve("TT", tris, a, b, method=method)
         assert len(paths) == 1
         np.testing.assert_allclose(paths[0].points, [x1, x2], atol=1e-9)
 

@@ -1,0 +1,103 @@
+"""The polynomial solver for two-vertex chains (src/specpoly/solver/pair.cpp) against the
+independent two-vertex oracle (tests/oracle/brute_force_double.py, 1000 precomputed cases), on
+forward-built round trips, and its fast paths against their reference paths (threads, batches,
+the pair exclusion test)."""
+
+import os
+
+import numpy as np
+import pytest
+
+import specpoly
+from helpers import chain_residual, forward_chain, random_triangle
+from oracle.brute_force_double import admissible_double
+from solver.test_oracle_double import _recall
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data", "oracle_double.npz")
+CHAINS = ["RR", "RT", "TR", "TT"]
+
+
+@pytest.fixture(scope="module")
+def cases():
+    return dict(np.load(DATA))
+
+
+def _solve(cases, chain, method="polynomial", config=None, threads=1):
+    rows = np.flatnonzero(cases["chain"] == chain)
+    res = specpoly.solve_batch(chain, cases["p"][rows], cases["n"][rows], cases["start"][rows], cases["end"][rows],
+                               eta=cases["eta"][rows], method=method, config=config, threads=threads)
+    return rows, res
+
+
+@pytest.mark.parametrize("chain", CHAINS)
+def test_polynomial_recall_on_the_two_vertex_oracle(cases, chain):
+    rows, res = _solve(cases, chain)
+    assert np.all(res.residual <= 1e-9)
+    for q, uv in zip(res.query, res.uv):
+        c = rows[q]
+        ok, residual = admissible_double(chain, cases["p"][c], cases["n"][c], cases["eta"][c], cases["start"][c],
+                                         cases["end"][c], uv)
+        assert ok and residual < 1e-9, (c, uv, residual)
+    hit, total = _recall(cases, chain, rows, res)
+    cfg = specpoly.SolverConfig()
+    cfg.newton_seeds = 4
+    _, newton = _solve(cases, chain, "newton", cfg)
+    nhit, _ = _recall(cases, chain, rows, newton)
+    st = res.stats
+    print(f"\n{chain}: polynomial recall {hit}/{total} = {hit / total:.4f}; candidates {st['candidates']}, "
+          f"accepted {st['accepted']}, pieces {st['pieces']}, pair-excluded {st['excluded']}, "
+          f"unresolved {st['truncated']} of {st['queries']} queries; newton (4 seeds) recall {nhit / total:.3f}")
+    assert total > 200
+    assert hit >= 0.995 * total
+
+
+@pytest.mark.parametrize("chain", CHAINS)
+def test_round_trips(chain):
+    """Paths built forward through random triangles (sizes 1e-3 to 10, tilted normals, endpoints
+    near and far) are all recovered."""
+    rng = np.random.default_rng(100 + sum(map(ord, chain)))
+    eta = np.array([1.5, 1.33])
+    rows = []
+    while len(rows) < 240:
+        size = 10.0 ** rng.uniform(-3, 1)
+        tilt = rng.choice([0.0, 0.05, 0.3])
+        p1, n1 = random_triangle(rng, size=size, tilt=tilt)
+        p2, n2 = random_triangle(rng, size=size, tilt=tilt, center=rng.normal(size=3) * size * rng.uniform(0.5, 4))
+        P, N = np.array([p1, p2]), np.array([n1, n2])
+        out = forward_chain(rng, P, N, chain, eta, dist=(0.3 * size, 30 * size))
+        if out is not None:
+            rows.append((P, N, *out))
+    P, N = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+    A, B, UV = np.array([r[2] for r in rows]), np.array([r[3] for r in rows]), np.array([r[4] for r in rows])
+    res = specpoly.solve_batch(chain, P, N, A, B, eta=np.tile(eta, (len(rows), 1)))
+    for q, uv in zip(res.query, res.uv):
+        assert chain_residual(P[q], N[q], eta, chain, A[q], B[q], uv) < 1e-9
+    found = np.zeros(len(rows), bool)
+    for q, uv in zip(res.query, res.uv):
+        found[q] |= np.abs(uv - UV[q]).max() < 1e-7
+    assert found.all(), np.flatnonzero(~found)
+
+
+@pytest.mark.parametrize("chain", CHAINS)
+def test_threads_batches_and_exclusion_change_nothing(cases, chain):
+    rows = np.flatnonzero(cases["chain"] == chain)[::5]
+    sub = {k: v[rows] for k, v in cases.items() if len(v) == len(cases["chain"])}
+    ref = specpoly.solve_batch(chain, sub["p"], sub["n"], sub["start"], sub["end"], eta=sub["eta"], threads=1)
+    par = specpoly.solve_batch(chain, sub["p"], sub["n"], sub["start"], sub["end"], eta=sub["eta"], threads=3)
+    np.testing.assert_array_equal(ref.query, par.query)
+    np.testing.assert_array_equal(ref.uv, par.uv)
+    cfg = specpoly.SolverConfig()
+    cfg.exclusion_test = False
+    off = specpoly.solve_batch(chain, sub["p"], sub["n"], sub["start"], sub["end"], eta=sub["eta"], threads=1,
+                               config=cfg)
+    assert off.stats["excluded"] == 0
+    np.testing.assert_array_equal(ref.query, off.query)
+    np.testing.assert_allclose(ref.uv, off.uv, atol=1e-12)
+    for i in range(0, len(rows), 7):
+        tris = [specpoly.Triangle(sub["p"][i, j], sub["n"][i, j], float(sub["eta"][i, j]) if c == "T" else None)
+                for j, c in enumerate(chain)]
+        single = specpoly.solve(chain, tris, sub["start"][i], sub["end"][i])
+        mine = ref.uv[ref.query == i]
+        assert len(single) == len(mine)
+        for path, uv in zip(single, mine):
+            np.testing.assert_array_equal(path.uv, uv)
