@@ -35,7 +35,8 @@ struct SolverConfig {
     // over the triangle has no solution and is skipped. Results are identical with it off.
     bool exclusion_test = true;
     // Benchmarks only: stop the polynomial pipeline after stage 1 (coefficients), 2 (elimination),
-    // 3 (roots) or run it whole (4). Results are empty unless 4.
+    // 3 (roots) or run it whole (4). Results are empty unless 4. Two-vertex chains: stage 1 is
+    // the pair exclusion test, later stages run the whole subdivision.
     int stop_after_stage = 4;
 };
 

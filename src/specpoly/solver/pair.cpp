@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <cstdlib>
 static const bool kDbg = std::getenv("SPECPOLY_DEBUG") != nullptr;
+static long gCount[8];
+struct Dump { ~Dump() { if (std::getenv("SPECPOLY_COUNTS")) std::fprintf(stderr, "image %ld C %ld L %ld G %ld newton %ld kept %ld\n", gCount[0], gCount[1], gCount[2], gCount[3], gCount[4], gCount[5]); } } gDump;
 
 #include "specpoly/polynomial/bernstein.hpp"
 #include "specpoly/solver/mapping.hpp"
@@ -16,7 +18,7 @@ namespace {
 
 constexpr double kEps = 2.220446049250313e-16;
 // Each child piece is tested on its triangle grown by this fraction about its centroid.
-constexpr double kGrow = 0.25;
+constexpr double kGrow = 0.1;
 
 // A bound on the rounding error of the Bernstein coefficients of a degree-D polynomial built
 // from products whose absolute terms sum to at most `scale` on the unit triangle (the products
@@ -214,19 +216,19 @@ struct ReflectFirst {
         const double tk = tolerance(3, me.kappa, l1(m.kappa));
         const Poly2<4> gu = m.u2 + margin * m.kappa, gv = m.v2 + margin * m.kappa;
         const Poly2<4> gw = (1.0 + margin) * m.kappa - m.u2 - m.v2;
-        if (ratio_sign(Bernstein2<4>(gu).range(), tolerance(4, add(me.u, me.kappa), l1(gu)), rk, tk) < 0) return false;
-        if (ratio_sign(Bernstein2<4>(gv).range(), tolerance(4, add(me.v, me.kappa), l1(gv)), rk, tk) < 0) return false;
+        if (ratio_sign(Bernstein2<4>(gu).range(), tolerance(4, add(me.u, me.kappa), l1(gu)), rk, tk) < 0) return ++gCount[0], false;
+        if (ratio_sign(Bernstein2<4>(gv).range(), tolerance(4, add(me.v, me.kappa), l1(gv)), rk, tk) < 0) return ++gCount[0], false;
         if (ratio_sign(Bernstein2<4>(gw).range(), tolerance(4, add(add(me.u, me.v), me.kappa), l1(gw)), rk, tk) < 0)
-            return false;
+            return ++gCount[0], false;
         {
             // t = ((x1 - q0) . (f1 x f2)) / kappa must be positive
             const Poly2<1> tn = dot(VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]), cross(qs.e1[1], qs.e2[1]));
-            if (ratio_sign(Bernstein2<1>(tn).range(), tolerance(1, ME{}, 4.0 * l1(tn)), rk, tk) < 0) return false;
+            if (ratio_sign(Bernstein2<1>(tn).range(), tolerance(1, ME{}, 4.0 * l1(tn)), rk, tk) < 0) return ++gCount[0], false;
         }
         C = coplanarity_at_second(qs, m);
         const Bernstein2<8> bc(C);
         const double tc = tolerance(8, coplanarity_error(dir, exact(l1(constant_minus(qs.b, x1))), me.n2), l1(C));
-        if (bc.range().excludes_zero(tc)) return false;
+        if (bc.range().excludes_zero(tc)) return ++gCount[1], false;
         ME el;
         if constexpr (ReflectSecond) {
             // tangent from the plane of incidence at the centroid (any tangent is certified; this one
@@ -255,7 +257,7 @@ struct ReflectFirst {
         const Bernstein2<LD> bl(L);
         const double tl = tolerance(LD, el, l1(L));
         if (kDbg) std::fprintf(stderr, "  C [%g %g] tol %g  L [%g %g] tol %g\n", bc.range().lo, bc.range().hi, tc, bl.range().lo, bl.range().hi, tl);
-        if (bl.range().excludes_zero(tl)) return false;
+        if (bl.range().excludes_zero(tl)) return ++gCount[2], false;
         // Precondition by the inverse Jacobian at the centroid (G = M (C, L) has the same roots):
         // near a root G is close to the identity map, so pieces beside the root are excluded as
         // soon as the quadratic terms are smaller than their distance, instead of surviving along
@@ -267,9 +269,9 @@ struct ReflectFirst {
         const Bernstein2<LD> b1(G1), b2(G2);
         const double l1g1 = l1(G1), l1g2 = l1(G2);
         if (b1.range().excludes_zero(std::fabs(M[0][0]) * tc + std::fabs(M[0][1]) * tl + tolerance(LD, ME{}, l1g1)))
-            return false;
+            return ++gCount[3], false;
         if (b2.range().excludes_zero(std::fabs(M[1][0]) * tc + std::fabs(M[1][1]) * tl + tolerance(LD, ME{}, l1g2)))
-            return false;
+            return ++gCount[3], false;
         // A derivative's Bernstein coefficients are differences, which cancel the constant
         // term's rounding: their error is that of the conversion, relative to the polynomial.
         Range cu, cv, lu, lv;
@@ -278,6 +280,7 @@ struct ReflectFirst {
         const double d1 = 2.0 * LD * tolerance(LD, ME{}, l1g1), d2 = 2.0 * LD * tolerance(LD, ME{}, l1g2);
         J = {widen(cu, d1), widen(cv, d1), widen(lu, d2), widen(lv, d2)};
         unique = jacobian_regular(J.cu, J.cv, J.lu, J.lv);
+        ++gCount[5];
         return true;
     }
 
@@ -571,7 +574,7 @@ bool resolve(const System &sys, double &al, double &be, int &found) {
     double f[2], Jc[2][2];
     if (sys.eval(1.0 / 3.0, 1.0 / 3.0, f, Jc)) {
         const double g[2] = {sys.M[0][0] * f[0] + sys.M[0][1] * f[1], sys.M[1][0] * f[0] + sys.M[1][1] * f[1]};
-        if (interval_newton(sys.J, g) < 0) return false;
+        if (interval_newton(sys.J, g) < 0) return ++gCount[4], false;
     }
     found = piece_newton(sys, al, be) ? 1 : -1;
     return true;
@@ -713,6 +716,7 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
         ++st.excluded;
         return 0;
     }
+    if (cfg.stop_after_stage <= 1) return 0;  // benchmarks: the pair test alone
     Collector col{q, cfg, out, st};
     const double margin = cfg.domain_margin;
     if (q.reflect[0]) {
