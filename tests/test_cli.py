@@ -37,6 +37,36 @@ def test_mirror_example_matches_the_mirror_image():
     np.testing.assert_allclose(result["paths"][0]["points"][0], [1 / 3, 0.5 / 3, 0.0], atol=1e-14)
 
 
+def test_periscope_example_matches_the_unfolded_construction():
+    result = json.loads(run("solve", "--example", "periscope").stdout)
+    a, b = np.array(EXAMPLES["periscope"]["start"]), np.array(EXAMPLES["periscope"]["end"])
+    b1 = b * [1, 1, -1] + [0, 0, 2]  # b mirrored in the top mirror z = 1, then in the bottom z = 0
+    b2 = b1 * [1, 1, -1]
+    x1 = a + a[2] / (a[2] - b2[2]) * (b2 - a)
+    x2 = x1 + (1 - x1[2]) / (b1[2] - x1[2]) * (b1 - x1)
+    assert result["count"] == 1
+    np.testing.assert_allclose(result["paths"][0]["points"], [x1, x2], atol=1e-12)
+
+
+def test_slab_example_obeys_snell_at_both_faces():
+    result = json.loads(run("solve", "--example", "slab").stdout)
+    a, b = np.array(EXAMPLES["slab"]["start"]), np.array(EXAMPLES["slab"]["end"])
+    assert result["count"] == 1
+    x1, x2 = np.array(result["paths"][0]["points"])
+    def sin_to_vertical(d):
+        d = d / np.linalg.norm(d)
+        return np.hypot(d[0], d[1])
+    # sin(incidence) = 1.5 sin(inside) at both faces, and the exit ray is parallel to the entry ray
+    np.testing.assert_allclose(sin_to_vertical(x1 - a), 1.5 * sin_to_vertical(x2 - x1), rtol=1e-12)
+    np.testing.assert_allclose((x1 - a) / np.linalg.norm(x1 - a), (b - x2) / np.linalg.norm(b - x2), atol=1e-12)
+
+
+def test_curved_pair_example_has_four_paths_newton_none():
+    poly = json.loads(run("solve", "--example", "curved-pair").stdout)
+    newton = json.loads(run("solve", "--example", "curved-pair", "--method", "newton").stdout)
+    assert poly["count"] == 4 and newton["count"] == 0
+
+
 def test_case_file(tmp_path):
     case = dict(EXAMPLES["pool"])
     f = tmp_path / "case.json"

@@ -72,8 +72,9 @@ def _solve_case(case: dict, method: str) -> dict:
 
 def _cmd_solve(args) -> int:
     if args.list_examples:
+        width = max(map(len, EXAMPLES))
         for name in sorted(EXAMPLES):
-            print(f"{name:10s} {EXAMPLES[name]['description']}")
+            print(f"{name:{width}s}  {EXAMPLES[name]['description']}")
         return 0
     result = _solve_case(_load_case(args), args.method)
     print(json.dumps(result, indent=args.indent if args.indent > 0 else None))
@@ -102,6 +103,9 @@ def main(argv=None) -> int:
     except CliError as exc:
         print(f"specpoly: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into a reader that stopped early (| head)
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("specpoly: interrupted", file=sys.stderr)
         return 130
