@@ -10,6 +10,9 @@
 #include "specpoly/solver/batch.hpp"
 #include "specpoly/solver/config.hpp"
 #include "specpoly/solver/mapping.hpp"
+#include "specpoly/solver/pair.hpp"
+
+#include <chrono>
 
 namespace specpoly::bindings {
 
@@ -40,6 +43,43 @@ void def_solver(nb::module_ &m) {
         .def_rw("duplicate_distance", &SolverConfig::duplicate_distance, "Barycentric merge distance (1e-7).")
         .def_rw("exclusion_test", &SolverConfig::exclusion_test, "Certified early exit by coplanarity sign (True).")
         .def_rw("stop_after_stage", &SolverConfig::stop_after_stage, "Benchmarks: 1-3 stop early, 4 = full.");
+
+    m.def(
+        "bezout_sampling_reference",
+        [](const InArray &positions, const InArray &normals, const InArray &start, const InArray &end, int samples) {
+            const size_t rows = start.size() / 3;
+            expect_size(positions, rows * 18, "positions");
+            expect_size(normals, rows * 18, "normals");
+            expect_size(end, rows * 3, "end");
+            double sink = 0.0;
+            std::int64_t used = 0;
+            const auto t0 = std::chrono::steady_clock::now();
+            {
+                nb::gil_scoped_release release;
+                for (size_t r = 0; r < rows; ++r) {
+                    Triangle tris[2];
+                    for (int i = 0; i < 2; ++i)
+                        for (int j = 0; j < 3; ++j) {
+                            const double *p = positions.data() + 18 * r + 9 * i + 3 * j;
+                            const double *n = normals.data() + 18 * r + 9 * i + 3 * j;
+                            tris[i].p[j] = {p[0], p[1], p[2]};
+                            tris[i].n[j] = {n[0], n[1], n[2]};
+                        }
+                    const double *s = start.data() + 3 * r, *e = end.data() + 3 * r;
+                    ChainQuery q;
+                    const char rr[2] = {'R', 'R'};
+                    if (!make_chain_query(std::span<const char>(rr, 2), tris, {s[0], s[1], s[2]}, {e[0], e[1], e[2]}, q))
+                        continue;
+                    sink += bezout_sampling_reference(q, samples);
+                    ++used;
+                }
+            }
+            const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            return nb::make_tuple(seconds, used, sink);
+        },
+        nb::arg("positions"), nb::arg("normals"), nb::arg("start"), nb::arg("end"), nb::arg("samples") = 101,
+        "Benchmarks only: time the authors' RR elimination design (numeric 15x15 Bezout determinant at `samples` "
+        "values of v1) over rows of (2, 3, 3) positions and normals. Returns (seconds, rows used, sink).");
 
     m.def(
         "evaluate_mapping",

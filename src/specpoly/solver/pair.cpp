@@ -3,11 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <type_traits>
-#include <cstdio>
-#include <cstdlib>
-static const bool kDbg = std::getenv("SPECPOLY_DEBUG") != nullptr;
-static long gCount[8];
-struct Dump { ~Dump() { if (std::getenv("SPECPOLY_COUNTS")) std::fprintf(stderr, "image %ld C %ld L %ld G %ld newton %ld kept %ld\n", gCount[0], gCount[1], gCount[2], gCount[3], gCount[4], gCount[5]); } } gDump;
 
 #include "specpoly/polynomial/bernstein.hpp"
 #include "specpoly/solver/mapping.hpp"
@@ -216,19 +211,19 @@ struct ReflectFirst {
         const double tk = tolerance(3, me.kappa, l1(m.kappa));
         const Poly2<4> gu = m.u2 + margin * m.kappa, gv = m.v2 + margin * m.kappa;
         const Poly2<4> gw = (1.0 + margin) * m.kappa - m.u2 - m.v2;
-        if (ratio_sign(Bernstein2<4>(gu).range(), tolerance(4, add(me.u, me.kappa), l1(gu)), rk, tk) < 0) return ++gCount[0], false;
-        if (ratio_sign(Bernstein2<4>(gv).range(), tolerance(4, add(me.v, me.kappa), l1(gv)), rk, tk) < 0) return ++gCount[0], false;
+        if (ratio_sign(Bernstein2<4>(gu).range(), tolerance(4, add(me.u, me.kappa), l1(gu)), rk, tk) < 0) return false;
+        if (ratio_sign(Bernstein2<4>(gv).range(), tolerance(4, add(me.v, me.kappa), l1(gv)), rk, tk) < 0) return false;
         if (ratio_sign(Bernstein2<4>(gw).range(), tolerance(4, add(add(me.u, me.v), me.kappa), l1(gw)), rk, tk) < 0)
-            return ++gCount[0], false;
+            return false;
         {
             // t = ((x1 - q0) . (f1 x f2)) / kappa must be positive
             const Poly2<1> tn = dot(VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]), cross(qs.e1[1], qs.e2[1]));
-            if (ratio_sign(Bernstein2<1>(tn).range(), tolerance(1, ME{}, 4.0 * l1(tn)), rk, tk) < 0) return ++gCount[0], false;
+            if (ratio_sign(Bernstein2<1>(tn).range(), tolerance(1, ME{}, 4.0 * l1(tn)), rk, tk) < 0) return false;
         }
         C = coplanarity_at_second(qs, m);
         const Bernstein2<8> bc(C);
         const double tc = tolerance(8, coplanarity_error(dir, exact(l1(constant_minus(qs.b, x1))), me.n2), l1(C));
-        if (bc.range().excludes_zero(tc)) return ++gCount[1], false;
+        if (bc.range().excludes_zero(tc)) return false;
         ME el;
         if constexpr (ReflectSecond) {
             // tangent from the plane of incidence at the centroid (any tangent is certified; this one
@@ -256,8 +251,7 @@ struct ReflectFirst {
         }
         const Bernstein2<LD> bl(L);
         const double tl = tolerance(LD, el, l1(L));
-        if (kDbg) std::fprintf(stderr, "  C [%g %g] tol %g  L [%g %g] tol %g\n", bc.range().lo, bc.range().hi, tc, bl.range().lo, bl.range().hi, tl);
-        if (bl.range().excludes_zero(tl)) return ++gCount[2], false;
+        if (bl.range().excludes_zero(tl)) return false;
         // Precondition by the inverse Jacobian at the centroid (G = M (C, L) has the same roots):
         // near a root G is close to the identity map, so pieces beside the root are excluded as
         // soon as the quadratic terms are smaller than their distance, instead of surviving along
@@ -269,9 +263,9 @@ struct ReflectFirst {
         const Bernstein2<LD> b1(G1), b2(G2);
         const double l1g1 = l1(G1), l1g2 = l1(G2);
         if (b1.range().excludes_zero(std::fabs(M[0][0]) * tc + std::fabs(M[0][1]) * tl + tolerance(LD, ME{}, l1g1)))
-            return ++gCount[3], false;
+            return false;
         if (b2.range().excludes_zero(std::fabs(M[1][0]) * tc + std::fabs(M[1][1]) * tl + tolerance(LD, ME{}, l1g2)))
-            return ++gCount[3], false;
+            return false;
         // A derivative's Bernstein coefficients are differences, which cancel the constant
         // term's rounding: their error is that of the conversion, relative to the polynomial.
         Range cu, cv, lu, lv;
@@ -280,7 +274,6 @@ struct ReflectFirst {
         const double d1 = 2.0 * LD * tolerance(LD, ME{}, l1g1), d2 = 2.0 * LD * tolerance(LD, ME{}, l1g2);
         J = {widen(cu, d1), widen(cv, d1), widen(lu, d2), widen(lv, d2)};
         unique = jacobian_regular(J.cu, J.cv, J.lu, J.lv);
-        ++gCount[5];
         return true;
     }
 
@@ -495,7 +488,6 @@ struct RefractFirst {
             (en * en) * smul(sdot(dir, dir, beta), sdot(xn, xn, beta), beta);
         const double tl = tolerance(22, square_law_error(edir, me.n2, me.next2, ep, en, size(pn.x) + size(pn.y) + size(pn.z),
                                                              size(xn.x) + size(xn.y) + size(xn.z)), size(L));
-        if (kDbg) std::fprintf(stderr, "  sig %g beta [%g %g] kappa [%g %g] tk %g C [%g %g] tol %g  L [%g %g] tol %g\n", sigma, rb.lo, rb.hi, rk.lo, rk.hi, tk, rng(C).lo, rng(C).hi, tc, rng(L).lo, rng(L).hi, tl);
         if (rng(L).excludes_zero(tl)) return false;
         if (lin) {
             double f0[2], Jc[2][2];
@@ -574,7 +566,7 @@ bool resolve(const System &sys, double &al, double &be, int &found) {
     double f[2], Jc[2][2];
     if (sys.eval(1.0 / 3.0, 1.0 / 3.0, f, Jc)) {
         const double g[2] = {sys.M[0][0] * f[0] + sys.M[0][1] * f[1], sys.M[1][0] * f[0] + sys.M[1][1] * f[1]};
-        if (interval_newton(sys.J, g) < 0) return ++gCount[4], false;
+        if (interval_newton(sys.J, g) < 0) return false;
     }
     found = piece_newton(sys, al, be) ? 1 : -1;
     return true;
@@ -665,9 +657,7 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
         int found = -1;  // 1: root located, 0: none in the piece, -1: unknown
         // At the finest level Newton's method is tried even without a uniqueness certificate.
         const bool finest = p.depth >= kPairMaxDepth || top + 4 > kStack;
-        const bool keep = examine(qs, finest, unique, al, be, found);
-        if (kDbg) std::fprintf(stderr, "piece d=%d keep=%d unique=%d found=%d c=(%.9g,%.9g)\n", p.depth, keep, unique, found, c[0][0], c[0][1]);
-        if (!keep) continue;
+        if (!examine(qs, finest, unique, al, be, found)) continue;
         auto to_uv = [&](double a, double b, double &u, double &v) {
             u = c[0][0] + a * (c[1][0] - c[0][0]) + b * (c[2][0] - c[0][0]);
             v = c[0][1] + a * (c[1][1] - c[0][1]) + b * (c[2][1] - c[0][1]);
@@ -760,6 +750,47 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
     });
     st.accepted += count;
     return count;
+}
+
+double bezout_sampling_reference(const ChainQuery &q, int samples) {
+    if (q.k != 2 || !q.reflect[0] || !q.reflect[1] || samples < 2) return 0.0;
+    const ReflectedMapping m = reflected_mapping(q);
+    const Poly2<8> C = coplanarity_at_second(q, m);
+    const Poly2<15> P = product_law_at_second(m, normalize(Vec3{0.3, -0.5, 0.8}));
+    constexpr int n = 15;
+    double sink = 0.0;
+    for (int k = 0; k < samples; ++k) {
+        const double v = static_cast<double>(k) / (samples - 1);
+        double a[n + 1] = {}, b[n + 1] = {};
+        const Poly1<16> ca = C.at_v<16>(v), cb = P.at_v<16>(v);
+        for (int i = 0; i <= 8; ++i) a[i] = ca.c[i];
+        for (int i = 0; i <= n; ++i) b[i] = cb.c[i];
+        double R[n][n];
+        for (int i = 0; i < n; ++i)
+            for (int j = 0; j < n; ++j) {
+                double s = 0.0;
+                for (int l = 0; l <= std::min(i, n - 1 - j); ++l) s += a[i - l] * b[j + 1 + l] - b[i - l] * a[j + 1 + l];
+                R[i][j] = s;
+            }
+        double det = 1.0;
+        for (int c = 0; c < n; ++c) {
+            int piv = c;
+            for (int r = c + 1; r < n; ++r)
+                if (std::fabs(R[r][c]) > std::fabs(R[piv][c])) piv = r;
+            if (piv != c) {
+                for (int j = 0; j < n; ++j) std::swap(R[c][j], R[piv][j]);
+                det = -det;
+            }
+            det *= R[c][c];
+            if (R[c][c] == 0.0) break;
+            for (int r = c + 1; r < n; ++r) {
+                const double f = R[r][c] / R[c][c];
+                for (int j = c + 1; j < n; ++j) R[r][j] -= f * R[c][j];
+            }
+        }
+        sink += std::fabs(det) > 0.0 ? std::log(std::fabs(det)) : 0.0;
+    }
+    return sink;
 }
 
 }  // namespace specpoly
