@@ -49,7 +49,7 @@ struct Bernstein2 {
         double a[D + 1][D + 1];
         for (int k = 0; k <= D; ++k)
             for (int l = 0; l <= D - k; ++l) a[k][l] = p.c[k][l] / (C[D][k] * C[D - k][l]);
-        double t[D + 1][D + 1];  // t[k][j] = sum_{l <= j} C(j, l) a[k][l]
+        double t[D + 1][D + 1] = {};  // t[k][j] = sum_{l <= j} C(j, l) a[k][l]
         for (int k = 0; k <= D; ++k)
             for (int j = 0; j <= D - k; ++j) {
                 double s = 0.0;

@@ -132,7 +132,9 @@ BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threa
     check_chain(in.chain, cfg.method);
     if (in.rows < 0) throw std::invalid_argument("rows: must be non-negative");
     if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    constexpr std::int64_t kBlock = 256;
+    // Blocks of rows per task: two-vertex queries cost up to milliseconds each, so their blocks
+    // are small enough to spread a few hundred rows over the threads.
+    const std::int64_t kBlock = in.chain.size() == 1 ? 256 : 8;
     const std::int64_t nblocks = (in.rows + kBlock - 1) / kBlock;
     threads = static_cast<int>(std::min<std::int64_t>(threads, std::max<std::int64_t>(1, nblocks)));
 
