@@ -42,6 +42,8 @@ void def_solver(nb::module_ &m) {
         .def_rw("domain_margin", &SolverConfig::domain_margin, "Root search margin around the triangle (1e-5).")
         .def_rw("duplicate_distance", &SolverConfig::duplicate_distance, "Barycentric merge distance (1e-7).")
         .def_rw("exclusion_test", &SolverConfig::exclusion_test, "Certified early exit by coplanarity sign (True).")
+        .def_rw("pair_reference", &SolverConfig::pair_reference,
+                "Tests: rebuild each piece's polynomials (reference path) instead of subdividing nets (False).")
         .def_rw("stop_after_stage", &SolverConfig::stop_after_stage, "Benchmarks: 1-3 stop early, 4 = full.");
 
     m.def(

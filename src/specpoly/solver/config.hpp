@@ -34,6 +34,9 @@ struct SolverConfig {
     // Certified early exit (both methods): a query whose coplanarity polynomial keeps one sign
     // over the triangle has no solution and is skipped. Results are identical with it off.
     bool exclusion_test = true;
+    // Tests only: two-vertex chains with a reflection first rebuild every piece's polynomials from
+    // the geometry (the reference path) instead of subdividing the root piece's Bernstein nets.
+    bool pair_reference = false;
     // Benchmarks only: stop the polynomial pipeline after stage 1 (coefficients), 2 (elimination),
     // 3 (roots) or run it whole (4). Results are empty unless 4. Two-vertex chains: stage 1 is
     // the pair exclusion test, later stages run the whole subdivision.

@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <type_traits>
+#include <vector>
+#include <cstdio>
+#include <cstdlib>
+static const bool kDbg = std::getenv("SPECPOLY_DEBUG") != nullptr;
 
 #include "specpoly/polynomial/bernstein.hpp"
 #include "specpoly/solver/mapping.hpp"
@@ -187,6 +191,24 @@ ME square_law_error(ME dir, ME n2, ME x2, double ep, double en, double mpn, doub
 
 // --- Reflection at vertex 1 (RR, RT): the mapping is exactly rational. ---------------------------
 
+// A tangent for the product law at vertex 2: the normal of the plane of incidence at the piece's
+// centroid (any tangent is certified; this one keeps the law's root regular).
+Vec3 centroid_tangent(const ChainQuery &qs) {
+    Vec3 e{0.0, 0.0, 1.0};
+    double u2, v2;
+    const Vec3 xc = qs.position(0, 1.0 / 3.0, 1.0 / 3.0);
+    if (trace_second(qs, 1.0 / 3.0, 1.0 / 3.0, u2, v2)) {
+        const Vec3 x2 = qs.position(1, u2, v2);
+        e = cross(xc - x2, qs.b - x2);
+        if (!(norm(e) > 1e-8 * norm(xc - x2) * norm(qs.b - x2))) {
+            Vec3 t1, t2;
+            orthonormal_basis(normalize(qs.normal(1, u2, v2)), t1, t2);
+            e = t1;
+        }
+    }
+    return normalize(e);
+}
+
 template <bool ReflectSecond>
 struct ReflectFirst {
     static constexpr int LD = ReflectSecond ? 15 : 22;
@@ -226,22 +248,7 @@ struct ReflectFirst {
         if (bc.range().excludes_zero(tc)) return false;
         ME el;
         if constexpr (ReflectSecond) {
-            // tangent from the plane of incidence at the centroid (any tangent is certified; this one
-            // keeps the product law's root regular)
-            Vec3 e{0.0, 0.0, 1.0};
-            double u2, v2;
-            const Vec3 xc = qs.position(0, 1.0 / 3.0, 1.0 / 3.0);
-            if (trace_second(qs, 1.0 / 3.0, 1.0 / 3.0, u2, v2)) {
-                const Vec3 x2 = qs.position(1, u2, v2);
-                e = cross(xc - x2, qs.b - x2);
-                const Vec3 n2 = qs.normal(1, u2, v2);
-                if (!(norm(e) > 1e-8 * norm(xc - x2) * norm(qs.b - x2))) {
-                    Vec3 t1, t2;
-                    orthonormal_basis(normalize(n2), t1, t2);
-                    e = t1;
-                }
-            }
-            e = normalize(e);
+            const Vec3 e = centroid_tangent(qs);
             L = product_law_at_second(m, e);
             el = product_law_error(dir, me.n2, me.next2, l1(e));
         } else {
@@ -695,6 +702,262 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
     if (unresolved) ++col.st.truncated;
 }
 
+
+// --- Reflection first by subdivision of Bernstein nets (the fast path) ---------------------------
+//
+// The polynomials of the root piece are computed once from the geometry (as ReflectFirst does for
+// every piece, the reference path) and converted to Bernstein nets; each piece then splits its
+// nets at the midpoint of its longest edge (split_net), which costs a small fraction of
+// rebuilding them. Both laws use the squared form (degree 22, no tangent to choose), so one net
+// degree serves RR and RT. Rounding: each net carries its root error bound, plus one rounding
+// per blend and split (relative to its largest coefficient), plus, for derivatives, the root
+// error's own derivative on the piece (Markov: at most 2 N^2 times the bound, scaled by the
+// piece's size relative to the root).
+
+// Nets are rebuilt from the geometry when their inherited rounding bound exceeds this fraction
+// of their largest coefficient.
+constexpr double kRebuild = 1e-3;
+
+struct NetTolerances {
+    double K, U, V, W, T, C, L;
+    double dC, dL;  // error bounds of the nets' derivative coefficients, in the build piece's coordinates
+};
+
+template <int ND>
+struct NetPiece {
+    double c[3][2];
+    int depth;
+    int splits;   // since the nets were last built from the geometry
+    double size;  // longest edge relative to that piece's
+    NetTolerances tol;
+    double K[kTriSize<3>], U[kTriSize<4>], V[kTriSize<4>], W[kTriSize<4>], T[kTriSize<1>];
+    double C[kTriSize<ND>], L[kTriSize<ND>];
+};
+
+double max_abs(Range r) { return std::max(std::fabs(r.lo), std::fabs(r.hi)); }
+
+// The nets of piece qs (triangle 1 replaced by the piece) and their error bounds, for a
+// reflection (ND = 15: the product law, with the tangent of the piece's centroid) or a
+// refraction (ND = 22: the squared law) at vertex 2.
+template <int ND>
+void build_nets(const ChainQuery &qs, double margin, NetPiece<ND> &p, NetTolerances &tol) {
+    constexpr int kNetDegree = ND;
+    const ReflectedMapping m = reflected_mapping(qs);
+    const VPoly2<1> x1 = VPoly2<1>::affine(qs.p0[0], qs.e1[0], qs.e2[0]);
+    const VPoly2<1> n1 = VPoly2<1>::affine(qs.n0[0], qs.dn1[0], qs.dn2[0]);
+    const ME d = exact(l1(constant_minus(qs.a, x1))), n = exact(l1(n1));
+    const ME dir = sized(add(mul(d, mul(n, n)), mul(exact(2.0), mul(mul(d, n), n))), l1(m.dir));
+    const MapErrors me = map_errors(qs, dir, l1(m.kappa), l1(m.u2), l1(m.v2), l1(m.n2), l1(m.next2));
+    const Poly2<4> gu = m.u2 + margin * m.kappa, gv = m.v2 + margin * m.kappa;
+    const Poly2<4> gw = (1.0 + margin) * m.kappa - m.u2 - m.v2;
+    const Poly2<1> tn = dot(VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]), cross(qs.e1[1], qs.e2[1]));
+    pack(Bernstein2<3>(m.kappa), p.K);
+    pack(Bernstein2<4>(gu), p.U);
+    pack(Bernstein2<4>(gv), p.V);
+    pack(Bernstein2<4>(gw), p.W);
+    pack(Bernstein2<1>(tn), p.T);
+    tol.K = tolerance(3, me.kappa, l1(m.kappa));
+    tol.U = tolerance(4, add(me.u, me.kappa), l1(gu));
+    tol.V = tolerance(4, add(me.v, me.kappa), l1(gv));
+    tol.W = tolerance(4, add(add(me.u, me.v), me.kappa), l1(gw));
+    tol.T = tolerance(1, ME{}, 4.0 * l1(tn));
+    const Poly2<8> C = coplanarity_at_second(qs, m);
+    tol.C = tolerance(kNetDegree, coplanarity_error(dir, exact(l1(constant_minus(qs.b, x1))), me.n2), l1(C));
+    pack(Bernstein2<kNetDegree>(C + Poly2<kNetDegree>{}), p.C);
+    // A derivative's coefficients are differences, which cancel the constant term's rounding:
+    // their error is that of the conversion, relative to the polynomial (as in ReflectFirst).
+    tol.dC = 2.0 * kNetDegree * tolerance(kNetDegree, ME{}, l1(C));
+    if constexpr (ND == 15) {
+        const Vec3 e = centroid_tangent(qs);
+        const Poly2<15> L = product_law_at_second(m, e);
+        tol.L = tolerance(15, product_law_error(dir, me.n2, me.next2, l1(e)), l1(L));
+        pack(Bernstein2<15>(L), p.L);
+        tol.dL = 2.0 * 15 * tolerance(15, ME{}, l1(L));
+    } else {
+        static_assert(ND == 22);
+        const Poly2<22> L = square_law_at_second(qs, m);
+        tol.L = tolerance(22, square_law_error(dir, me.n2, me.next2, qs.eta_prev[1], qs.eta_next[1],
+                                               l1(cross(m.dir, m.n2)), l1(cross(m.next2, m.n2))),
+                          l1(L));
+        pack(Bernstein2<22>(L), p.L);
+        tol.dL = 2.0 * 22 * tolerance(22, ME{}, l1(L));
+    }
+}
+
+// (C, L) of a piece in monomial form, for Newton's method in its coordinates.
+template <int ND>
+struct NetSystem {
+    Poly2<ND> C, L;
+    JacobianBounds J;
+    double M[2][2];
+    bool eval(double al, double be, double f[2], double J2[2][2]) const {
+        eval_with_gradient(C, al, be, f[0], J2[0][0], J2[0][1]);
+        eval_with_gradient(L, al, be, f[1], J2[1][0], J2[1][1]);
+        return true;
+    }
+};
+
+template <int ND>
+void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
+    constexpr int N = ND, NS = kTriSize<N>;
+    constexpr int kMaxDepth = 2 * kPairMaxDepth;  // two bisections halve a piece like one 4-split
+    constexpr int kStack = kMaxDepth + 4;
+    thread_local std::vector<NetPiece<ND>> stack(kStack);  // allocated once per thread
+    thread_local NetSystem<ND> sys;
+    const double m = cfg.domain_margin;
+    NetPiece<ND> &root = stack[0];
+    root = NetPiece<ND>{};
+    const double rc[3][2] = {{-m, -m}, {1.0 + 2.0 * m, -m}, {-m, 1.0 + 2.0 * m}};
+    for (int j = 0; j < 3; ++j) {
+        root.c[j][0] = rc[j][0];
+        root.c[j][1] = rc[j][1];
+    }
+    root.depth = 0;
+    root.splits = 0;
+    root.size = 1.0;
+    build_nets(sub_query(q, root.c), m, root, root.tol);
+    auto edge2 = [&](const double *a, const double *b) {
+        const Vec3 e = (b[0] - a[0]) * q.e1[0] + (b[1] - a[1]) * q.e2[0];
+        return dot(e, e);
+    };
+    auto longest_edge = [&](const double (&c)[3][2]) {
+        return std::sqrt(std::max(edge2(c[0], c[1]), std::max(edge2(c[1], c[2]), edge2(c[2], c[0]))));
+    };
+    int top = 1;
+    std::uint64_t pieces = 0;
+    bool unresolved = false;
+    NetPiece<ND> cur;
+    double G1[NS], G2[NS];
+    while (top > 0) {
+        cur = stack[--top];
+        if (++pieces > 2 * static_cast<std::uint64_t>(kPairMaxPieces)) {
+            unresolved = true;
+            break;
+        }
+        NetPiece<ND> &p = cur;
+        if (p.splits > 0) {
+            // Rebuild from the geometry where the inherited rounding bound has grown against the
+            // values (the polynomial is much smaller here than over the piece the nets came from):
+            // rebuilt nets carry the local error, subdivided ones the far larger inherited one.
+            const double mc = max_abs(net_range<N>(p.C)), ml = max_abs(net_range<N>(p.L));
+            if (p.tol.C > kRebuild * mc || p.tol.L > kRebuild * ml) {
+                build_nets(sub_query(q, p.c), m, p, p.tol);
+                p.splits = 0;
+                p.size = 1.0;
+            }
+        }
+        const NetTolerances &tol = p.tol;
+        const double splits = p.splits;
+        auto tol_of = [&](double root_tol, Range r, int deg) { return root_tol + splits * (deg + 1) * kEps * max_abs(r); };
+        // the image must reach triangle 2 (grown by margin), forwards
+        const Range rk = net_range<3>(p.K);
+        const double tk = tol_of(tol.K, rk, 3);
+        auto image_misses = [&](const double *net, double t0) {
+            const Range r = net_range<4>(net);
+            return ratio_sign(r, tol_of(t0, r, 4), rk, tk) < 0;
+        };
+        if (image_misses(p.U, tol.U) || image_misses(p.V, tol.V) || image_misses(p.W, tol.W)) continue;
+        {
+            const Range r = net_range<1>(p.T);
+            if (ratio_sign(r, tol_of(tol.T, r, 1), rk, tk) < 0) continue;
+        }
+        const Range rcn = net_range<N>(p.C), rln = net_range<N>(p.L);
+        const double tc = tol_of(tol.C, rcn, N), tl = tol_of(tol.L, rln, N);
+        if (kDbg) std::fprintf(stderr, "d=%d size %.3g K[%g %g] C[%g %g] tc %g L[%g %g] tl %g\n", p.depth, p.size, rk.lo, rk.hi, rcn.lo, rcn.hi, tc, rln.lo, rln.hi, tl);
+        if (rcn.excludes_zero(tc) || rln.excludes_zero(tl)) continue;
+        // precondition by the inverse of the mean Jacobian over the piece (any invertible matrix
+        // keeps the roots; this one makes G close to the identity map near a root)
+        Range cu, cv, lu, lv;
+        net_derivative_ranges<N>(p.C, cu, cv);
+        net_derivative_ranges<N>(p.L, lu, lv);
+        const double Jm[2][2] = {{0.5 * (cu.lo + cu.hi), 0.5 * (cv.lo + cv.hi)},
+                                 {0.5 * (lu.lo + lu.hi), 0.5 * (lv.lo + lv.hi)}};
+        bool unique = false;
+        int found = -1;
+        double al = 0.0, be = 0.0;
+        const bool finest = p.depth >= kMaxDepth || top + 2 > kStack;
+        if (precondition(Jm, sys.M)) {
+            const double(&M)[2][2] = sys.M;
+            for (int k = 0; k < NS; ++k) {
+                G1[k] = M[0][0] * p.C[k] + M[0][1] * p.L[k];
+                G2[k] = M[1][0] * p.C[k] + M[1][1] * p.L[k];
+            }
+            const Range r1 = net_range<N>(G1), r2 = net_range<N>(G2);
+            const double t1 = std::fabs(M[0][0]) * tc + std::fabs(M[0][1]) * tl + 4.0 * kEps * max_abs(r1);
+            const double t2 = std::fabs(M[1][0]) * tc + std::fabs(M[1][1]) * tl + 4.0 * kEps * max_abs(r2);
+            if (r1.excludes_zero(t1) || r2.excludes_zero(t2)) continue;
+            Range g1u, g1v, g2u, g2v;
+            net_derivative_ranges<N>(G1, g1u, g1v);
+            net_derivative_ranges<N>(G2, g2u, g2v);
+            // derivative errors: the build piece's, scaled to this piece, and the splits' roundings
+            const double dc = p.size * tol.dC + 2.0 * N * splits * (N + 1) * kEps * max_abs(rcn);
+            const double dl = p.size * tol.dL + 2.0 * N * splits * (N + 1) * kEps * max_abs(rln);
+            const double w1 = std::fabs(M[0][0]) * dc + std::fabs(M[0][1]) * dl + 2.0 * N * 4.0 * kEps * max_abs(r1);
+            const double w2 = std::fabs(M[1][0]) * dc + std::fabs(M[1][1]) * dl + 2.0 * N * 4.0 * kEps * max_abs(r2);
+            sys.J = {widen(g1u, w1), widen(g1v, w1), widen(g2u, w2), widen(g2v, w2)};
+            unique = jacobian_regular(sys.J.cu, sys.J.cv, sys.J.lu, sys.J.lv);
+            if (kDbg) std::fprintf(stderr, "   G1[%g %g] t1 %g G2[%g %g] t2 %g J [%g %g][%g %g][%g %g][%g %g] w %g %g unique %d\n", r1.lo, r1.hi, t1, r2.lo, r2.hi, t2, sys.J.cu.lo, sys.J.cu.hi, sys.J.cv.lo, sys.J.cv.hi, sys.J.lu.lo, sys.J.lu.hi, sys.J.lv.lo, sys.J.lv.hi, w1, w2, unique);
+        }
+        if (unique || finest) {
+            net_to_monomial<N>(p.C, sys.C);
+            net_to_monomial<N>(p.L, sys.L);
+            if (unique) {
+                if (!resolve(sys, al, be, found)) continue;
+            } else if (piece_newton(sys, al, be)) {
+                found = 1;
+            }
+        }
+        auto to_uv = [&](double a, double b, double &u, double &v) {
+            u = p.c[0][0] + a * (p.c[1][0] - p.c[0][0]) + b * (p.c[2][0] - p.c[0][0]);
+            v = p.c[0][1] + a * (p.c[1][1] - p.c[0][1]) + b * (p.c[2][1] - p.c[0][1]);
+        };
+        if (found == 1) {
+            double u, v;
+            to_uv(al, be, u, v);
+            col.offer(u, v);
+            continue;
+        }
+        if (finest) {
+            double u, v;
+            to_uv(1.0 / 3.0, 1.0 / 3.0, u, v);
+            col.offer(u, v, kStrictResidual);
+            unresolved = true;
+            continue;
+        }
+        // bisect the longest edge (in space), keeping pieces well shaped
+        const double e01 = edge2(p.c[0], p.c[1]), e12 = edge2(p.c[1], p.c[2]), e20 = edge2(p.c[2], p.c[0]);
+        const int e = (e01 >= e12 && e01 >= e20) ? 0 : (e12 >= e20 ? 1 : 2);
+        const int ea = e, eb = (e + 1) % 3, ec = (e + 2) % 3;
+        NetPiece<ND> &a = stack[top++];
+        NetPiece<ND> &b = stack[top++];
+        const double mid[2] = {0.5 * (p.c[ea][0] + p.c[eb][0]), 0.5 * (p.c[ea][1] + p.c[eb][1])};
+        auto set = [](NetPiece<ND> &x, const double *c0, const double *c1, const double *c2) {
+            for (int k = 0; k < 2; ++k) {
+                x.c[0][k] = c0[k];
+                x.c[1][k] = c1[k];
+                x.c[2][k] = c2[k];
+            }
+        };
+        set(a, p.c[ea], mid, p.c[ec]);
+        set(b, mid, p.c[eb], p.c[ec]);
+        a.depth = b.depth = p.depth + 1;
+        a.splits = b.splits = p.splits + 1;
+        a.tol = b.tol = p.tol;
+        const double from = longest_edge(p.c) / p.size;  // longest edge of the piece the nets were built on
+        a.size = longest_edge(a.c) / from;
+        b.size = longest_edge(b.c) / from;
+        split_net<3>(p.K, e, a.K, b.K);
+        split_net<4>(p.U, e, a.U, b.U);
+        split_net<4>(p.V, e, a.V, b.V);
+        split_net<4>(p.W, e, a.W, b.W);
+        split_net<1>(p.T, e, a.T, b.T);
+        split_net<N>(p.C, e, a.C, b.C);
+        split_net<N>(p.L, e, a.L, b.L);
+    }
+    col.st.pieces += pieces;
+    if (unresolved) ++col.st.truncated;
+}
+
 }  // namespace
 
 int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats) {
@@ -709,7 +972,12 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
     if (cfg.stop_after_stage <= 1) return 0;  // benchmarks: the pair test alone
     Collector col{q, cfg, out, st};
     const double margin = cfg.domain_margin;
-    if (q.reflect[0]) {
+    if (q.reflect[0] && !cfg.pair_reference) {
+        if (q.reflect[1])
+            search_nets<15>(q, cfg, col);
+        else
+            search_nets<22>(q, cfg, col);
+    } else if (q.reflect[0]) {
         auto run = [&](auto &sys) {
             search(q, cfg, col, [&](const ChainQuery &qs, bool finest, bool &unique, double &al, double &be, int &found) {
                 if (!sys.examine(qs, margin, unique)) return false;
