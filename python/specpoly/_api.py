@@ -52,7 +52,8 @@ def _config(method, config) -> SolverConfig:
         if not isinstance(config, SolverConfig):
             raise ValueError("config: expected a specpoly.SolverConfig")
         for name in ("newton_iterations", "newton_seeds", "polish_iterations", "residual_tolerance",
-                     "inside_tolerance", "domain_margin", "duplicate_distance", "exclusion_test", "stop_after_stage"):
+                     "inside_tolerance", "domain_margin", "duplicate_distance", "exclusion_test", "stop_after_stage",
+                     "pair_reference"):
             setattr(cfg, name, getattr(config, name))
     cfg.method = _METHODS[method]
     if cfg.newton_iterations < 0 or cfg.newton_seeds < 1 or cfg.polish_iterations < 0:

@@ -101,3 +101,16 @@ def test_threads_batches_and_exclusion_change_nothing(cases, chain):
         assert len(single) == len(mine)
         for path, uv in zip(single, mine):
             np.testing.assert_array_equal(path.uv, uv)
+
+
+@pytest.mark.parametrize("chain", ["RR", "RT", "TR"])
+def test_net_subdivision_matches_the_rebuild_reference(cases, chain):
+    """The fast path (subdividing the root piece's Bernstein nets) against the reference path
+    (rebuilding every piece's polynomials from the geometry): the same paths on the oracle cases."""
+    _, fast = _solve(cases, chain)
+    cfg = specpoly.SolverConfig()
+    cfg.pair_reference = True
+    _, ref = _solve(cases, chain, config=cfg)
+    np.testing.assert_array_equal(fast.query, ref.query)
+    np.testing.assert_allclose(fast.uv, ref.uv, atol=1e-9)
+    print(f"\n{chain}: pieces {fast.stats['pieces']} (nets) vs {ref.stats['pieces']} (rebuilt)")

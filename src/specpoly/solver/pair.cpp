@@ -973,10 +973,33 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
     Collector col{q, cfg, out, st};
     const double margin = cfg.domain_margin;
     if (q.reflect[0] && !cfg.pair_reference) {
-        if (q.reflect[1])
-            search_nets<15>(q, cfg, col);
-        else
-            search_nets<22>(q, cfg, col);
+        // Most pairs a renderer hands over are settled by the root piece (excluded, or one
+        // certified root): examine it directly, and build nets only when it must be split.
+        auto root_then_nets = [&](auto &sys, auto nets) {
+            const double mg = cfg.domain_margin;
+            const double c[3][2] = {{-mg, -mg}, {1.0 + 2.0 * mg, -mg}, {-mg, 1.0 + 2.0 * mg}};
+            bool unique = false;
+            double al = 0.0, be = 0.0;
+            int found = -1;
+            if (!sys.examine(sub_query(q, c), margin, unique) || (unique && !resolve(sys, al, be, found))) {
+                ++st.pieces;
+                return;
+            }
+            if (found == 1) {
+                ++st.pieces;
+                col.offer(c[0][0] + al * (c[1][0] - c[0][0]) + be * (c[2][0] - c[0][0]),
+                          c[0][1] + al * (c[1][1] - c[0][1]) + be * (c[2][1] - c[0][1]));
+                return;
+            }
+            nets(q, cfg, col);
+        };
+        if (q.reflect[1]) {
+            ReflectFirst<true> sys;
+            root_then_nets(sys, search_nets<15>);
+        } else {
+            ReflectFirst<false> sys;
+            root_then_nets(sys, search_nets<22>);
+        }
     } else if (q.reflect[0]) {
         auto run = [&](auto &sys) {
             search(q, cfg, col, [&](const ChainQuery &qs, bool finest, bool &unique, double &al, double &be, int &found) {
