@@ -35,7 +35,7 @@ namespace specpoly {
 // Deepest subdivision (pieces of 2^-kPairMaxDepth of triangle 1's size) and most pieces per
 // query before the search stops and counts the query in SolveStats::truncated.
 inline constexpr int kPairMaxDepth = 28;
-inline constexpr int kPairMaxPieces = 20000;
+inline constexpr int kPairMaxPieces = 4096;
 
 // Every admissible chain of q (q.k == 2, q.reflect[0] or both vertices T: build a TR query
 // reversed, as RT). Solutions are de-duplicated (cfg.duplicate_distance), sorted by the first
