@@ -245,29 +245,6 @@ void net_to_monomial(const double *b, Poly2<N> &p) {
     }
 }
 
-// The net of the product of two nets (degrees A and B): with multinomial weights
-// M(n; i, j) = n! / (i! j! (n - i - j)!), out_I = sum_{J + K = I} M(A; J) M(B; K) / M(A + B; I) a_J b_K.
-template <int A, int B>
-void net_multiply(const double *a, const double *b, double *out) {
-    constexpr int N = A + B;
-    const auto &C = detail::kBinomial.c;
-    double bw[kTriSize<B>];
-    for (int j = 0; j <= B; ++j)
-        for (int i = 0; i <= B - j; ++i) bw[tri_index<B>(i, j)] = C[B][j] * C[B - j][i] * b[tri_index<B>(i, j)];
-    for (int k = 0; k < kTriSize<N>; ++k) out[k] = 0.0;
-    for (int ja = 0; ja <= A; ++ja)
-        for (int ia = 0; ia <= A - ja; ++ia) {
-            const double wa = C[A][ja] * C[A - ja][ia] * a[tri_index<A>(ia, ja)];
-            for (int jb = 0; jb <= B; ++jb) {
-                double *row = out + tri_index<N>(ia, ja + jb);
-                const double *brow = bw + tri_index<B>(0, jb);
-                for (int ib = 0; ib <= B - jb; ++ib) row[ib] += wa * brow[ib];
-            }
-        }
-    for (int j = 0; j <= N; ++j)
-        for (int i = 0; i <= N - j; ++i) out[tri_index<N>(i, j)] /= C[N][j] * C[N - j][i];
-}
-
 // The value of a net at local (u, v) by de Casteljau's algorithm (convex combinations only: as
 // accurate as the net itself, unlike the monomial form at high degree).
 template <int N>

@@ -391,89 +391,6 @@ Range srange(const SPoly<D> &p, bool lin, const Poly2<4> &ell, Range rs, Range s
     return SBounds<D>(p).range(sr);
 }
 
-// The polynomials of a piece with a refraction first (crossing sign sigma) and their rounding
-// bounds (see RefractFirst): beta, the image numerators, C2 and the squared law as a + s b.
-struct RefractPolys {
-    Poly2<4> beta;
-    SPoly<3> kappa;
-    SPoly<4> gu, gv, gw;
-    Poly2<1> tn;
-    SPoly<8> C;
-    SPoly<22> L;
-    double tb, tk, tu, tv, tw, tt, tc, tl;
-    double s_hi;  // bound of s on the piece the sizes were taken on
-};
-
-void build_refract(const ChainQuery &qs, double margin, double sigma, RefractPolys &P) {
-    const VPoly2<1> x1 = VPoly2<1>::affine(qs.p0[0], qs.e1[0], qs.e2[0]);
-    const VPoly2<1> n1 = VPoly2<1>::affine(qs.n0[0], qs.dn1[0], qs.dn2[0]);
-    VPoly2<1> d = constant_minus(qs.a, x1);
-    d *= -1.0;
-    const double er = qs.eta_prev[0] / qs.eta_next[0];
-    const Poly2<2> nn = dot(n1, n1), dd = dot(d, d), dn = dot(d, n1);
-    const Poly2<4> ddnn = dd * nn;
-    const Poly2<4> &beta = P.beta = ddnn - (er * er) * (ddnn - dn * dn);
-    const double ld = l1(d), ln = l1(n1);
-    const Range rb = Bernstein2<4>(beta).range();
-    P.tb = tolerance(4, ME{}, 8.0 * (1.0 + 2.0 * er * er) * ld * ld * ln * ln);
-    const double s_hi = P.s_hi = std::sqrt(std::max(rb.hi, 0.0));
-    // sizes of a + s b on the piece
-    auto size = [&](const auto &Q) { return l1(Q.a) + s_hi * l1(Q.b); };
-    SVec<3> dir;
-    const VPoly2<3> tang = {er * (d.x * nn - dn * n1.x), er * (d.y * nn - dn * n1.y), er * (d.z * nn - dn * n1.z)};
-    dir.x = {tang.x, sigma * n1.x};
-    dir.y = {tang.y, sigma * n1.y};
-    dir.z = {tang.z, sigma * n1.z};
-    const double ldir = size(dir.x) + size(dir.y) + size(dir.z);
-    const ME edir = sized(add(mul(exact(er * ld), mul(exact(ln), exact(ln))), mul(exact(er * ld * ln), exact(ln))), ldir);
-    const Vec3 &f1 = qs.e1[1], &f2 = qs.e2[1];
-    VPoly2<1> r = x1;
-    r.x.c[0][0] -= qs.p0[1].x;
-    r.y.c[0][0] -= qs.p0[1].y;
-    r.z.c[0][0] -= qs.p0[1].z;
-    P.kappa = -1.0 * sdot(dir, cross(f1, f2));
-    const SPoly<4> u2 = -1.0 * sdot(dir, cross(r, f2));
-    const SPoly<4> v2 = sdot(dir, cross(r, f1));
-    const SPoly<4> k4 = P.kappa + SPoly<4>{};
-    auto affine_in = [&](const Vec3 &c0, const Vec3 &c1, const Vec3 &c2) {
-        SVec<4> out;
-        out.x = c0.x * k4 + c1.x * u2 + c2.x * v2;
-        out.y = c0.y * k4 + c1.y * u2 + c2.y * v2;
-        out.z = c0.z * k4 + c1.z * u2 + c2.z * v2;
-        return out;
-    };
-    const SVec<4> N2 = affine_in(qs.n0[1], qs.dn1[1], qs.dn2[1]);
-    const SVec<4> X2 = affine_in(qs.b - qs.p0[1], -1.0 * f1, -1.0 * f2);
-    const MapErrors me = map_errors(qs, edir, size(P.kappa), size(u2), size(v2),
-                                    size(N2.x) + size(N2.y) + size(N2.z), size(X2.x) + size(X2.y) + size(X2.z));
-    P.tk = tolerance(3, me.kappa, size(P.kappa));
-    P.gu = u2 + margin * k4;
-    P.gv = v2 + margin * k4;
-    P.gw = (1.0 + margin) * k4 - u2 - v2;
-    P.tu = tolerance(4, add(me.u, me.kappa), size(P.gu));
-    P.tv = tolerance(4, add(me.v, me.kappa), size(P.gv));
-    P.tw = tolerance(4, add(add(me.u, me.v), me.kappa), size(P.gw));
-    P.tn = dot(VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]), cross(f1, f2));
-    P.tt = tolerance(1, ME{}, 4.0 * l1(P.tn));
-    // C2 = ((-d~) x (x3 - x1)) . N2
-    SVec<3> neg = dir;
-    neg.x = -1.0 * neg.x;
-    neg.y = -1.0 * neg.y;
-    neg.z = -1.0 * neg.z;
-    const VPoly2<1> span = constant_minus(qs.b, x1);
-    P.C = sdot(scross(neg, span), N2, beta);
-    P.tc = tolerance(8, coplanarity_error(edir, exact(l1(span)), me.n2), size(P.C));
-    // S2 = eta_p^2 |X2|^2 |d~ x N2|^2 - eta_n^2 |d~|^2 |X2 x N2|^2
-    const SVec<7> pn = scross(dir, N2, beta);
-    const SVec<8> xn = scross(X2, N2, beta);
-    const double ep = qs.eta_prev[1], en = qs.eta_next[1];
-    P.L = (ep * ep) * smul(sdot(X2, X2, beta), sdot(pn, pn, beta), beta) -
-          (en * en) * smul(sdot(dir, dir, beta), sdot(xn, xn, beta), beta);
-    P.tl = tolerance(22, square_law_error(edir, me.n2, me.next2, ep, en, size(pn.x) + size(pn.y) + size(pn.z),
-                                          size(xn.x) + size(xn.y) + size(xn.z)),
-                     size(P.L));
-}
-
 struct RefractFirst {
     SPoly<8> C;
     SPoly<22> L;
@@ -495,11 +412,17 @@ struct RefractFirst {
 
     bool examine(const ChainQuery &qs, double margin, double sigma, bool &unique) {
         unique = false;
-        thread_local RefractPolys P;
-        build_refract(qs, margin, sigma, P);
-        beta = P.beta;
+        const VPoly2<1> x1 = VPoly2<1>::affine(qs.p0[0], qs.e1[0], qs.e2[0]);
+        const VPoly2<1> n1 = VPoly2<1>::affine(qs.n0[0], qs.dn1[0], qs.dn2[0]);
+        VPoly2<1> d = constant_minus(qs.a, x1);
+        d *= -1.0;
+        const double er = qs.eta_prev[0] / qs.eta_next[0];
+        const Poly2<2> nn = dot(n1, n1), dd = dot(d, d), dn = dot(d, n1);
+        const Poly2<4> ddnn = dd * nn;
+        beta = ddnn - (er * er) * (ddnn - dn * dn);
+        const double ld = l1(d), ln = l1(n1);
         const Range rb = Bernstein2<4>(beta).range();
-        const double tb = P.tb;
+        const double tb = tolerance(4, ME{}, 8.0 * (1.0 + 2.0 * er * er) * ld * ld * ln * ln);
         if (rb.hi < -tb) return false;  // total internal reflection on the whole piece
         const Range sr{std::sqrt(std::max(rb.lo, 0.0)), std::sqrt(std::max(rb.hi, 0.0))};
         const bool lin = rb.lo > tb;
@@ -517,17 +440,66 @@ struct RefractFirst {
             const double xm = std::max(std::fabs(xlo), std::fabs(xhi));
             rs = {-sc * xm * xm / (8.0 * std::pow(1.0 + xlo, 1.5)), 0.0};
         }
-        auto rng = [&](const auto &Q) { return srange(Q, lin, ell, rs, sr); };
-        auto size = [&](const auto &Q) { return l1(Q.a) + sr.hi * l1(Q.b); };
-        const Range rk = rng(P.kappa);
-        const double tk = P.tk;
-        if (ratio_sign(rng(P.gu), P.tu, rk, tk) < 0 || ratio_sign(rng(P.gv), P.tv, rk, tk) < 0 ||
-            ratio_sign(rng(P.gw), P.tw, rk, tk) < 0 || ratio_sign(Bernstein2<1>(P.tn).range(), P.tt, rk, tk) < 0)
-            return false;
-        C = P.C;
-        L = P.L;
-        const double tc = P.tc, tl = P.tl;
-        if (rng(C).excludes_zero(tc) || rng(L).excludes_zero(tl)) return false;
+        auto rng = [&](const auto &P) { return srange(P, lin, ell, rs, sr); };
+        // sizes of a + s b on the piece
+        auto size = [&](const auto &P) { return l1(P.a) + sr.hi * l1(P.b); };
+
+        SVec<3> dir;
+        const VPoly2<3> tang = {er * (d.x * nn - dn * n1.x), er * (d.y * nn - dn * n1.y), er * (d.z * nn - dn * n1.z)};
+        dir.x = {tang.x, sigma * n1.x};
+        dir.y = {tang.y, sigma * n1.y};
+        dir.z = {tang.z, sigma * n1.z};
+        const double ldir = size(dir.x) + size(dir.y) + size(dir.z);
+        const ME edir = sized(add(mul(exact(er * ld), mul(exact(ln), exact(ln))), mul(exact(er * ld * ln), exact(ln))), ldir);
+        const Vec3 &f1 = qs.e1[1], &f2 = qs.e2[1];
+        VPoly2<1> r = x1;
+        r.x.c[0][0] -= qs.p0[1].x;
+        r.y.c[0][0] -= qs.p0[1].y;
+        r.z.c[0][0] -= qs.p0[1].z;
+        const SPoly<3> kappa = -1.0 * sdot(dir, cross(f1, f2));
+        const SPoly<4> u2 = -1.0 * sdot(dir, cross(r, f2));
+        const SPoly<4> v2 = sdot(dir, cross(r, f1));
+        const SPoly<4> k4 = kappa + SPoly<4>{};
+        auto affine_in = [&](const Vec3 &c0, const Vec3 &c1, const Vec3 &c2) {
+            SVec<4> out;
+            out.x = c0.x * k4 + c1.x * u2 + c2.x * v2;
+            out.y = c0.y * k4 + c1.y * u2 + c2.y * v2;
+            out.z = c0.z * k4 + c1.z * u2 + c2.z * v2;
+            return out;
+        };
+        const SVec<4> N2 = affine_in(qs.n0[1], qs.dn1[1], qs.dn2[1]);
+        const SVec<4> X2 = affine_in(qs.b - qs.p0[1], -1.0 * f1, -1.0 * f2);
+        const MapErrors me = map_errors(qs, edir, size(kappa), size(u2), size(v2),
+                                        size(N2.x) + size(N2.y) + size(N2.z), size(X2.x) + size(X2.y) + size(X2.z));
+        const Range rk = rng(kappa);
+        const double tk = tolerance(3, me.kappa, size(kappa));
+        {
+            const SPoly<4> gu = u2 + margin * k4, gv = v2 + margin * k4, gw = (1.0 + margin) * k4 - u2 - v2;
+            if (ratio_sign(rng(gu), tolerance(4, add(me.u, me.kappa), size(gu)), rk, tk) < 0) return false;
+            if (ratio_sign(rng(gv), tolerance(4, add(me.v, me.kappa), size(gv)), rk, tk) < 0) return false;
+            if (ratio_sign(rng(gw), tolerance(4, add(add(me.u, me.v), me.kappa), size(gw)), rk, tk) < 0)
+                return false;
+            const Poly2<1> tn = dot(VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]), cross(f1, f2));
+            if (ratio_sign(Bernstein2<1>(tn).range(), tolerance(1, ME{}, 4.0 * l1(tn)), rk, tk) < 0) return false;
+        }
+        // C2 = ((-d~) x (x3 - x1)) . N2
+        SVec<3> neg = dir;
+        neg.x = -1.0 * neg.x;
+        neg.y = -1.0 * neg.y;
+        neg.z = -1.0 * neg.z;
+        const VPoly2<1> span = constant_minus(qs.b, x1);
+        C = sdot(scross(neg, span), N2, beta);
+        const double tc = tolerance(8, coplanarity_error(edir, exact(l1(span)), me.n2), size(C));
+        if (rng(C).excludes_zero(tc)) return false;
+        // S2 = eta_p^2 |X2|^2 |d~ x N2|^2 - eta_n^2 |d~|^2 |X2 x N2|^2
+        const SVec<7> pn = scross(dir, N2, beta);
+        const SVec<8> xn = scross(X2, N2, beta);
+        const double ep = qs.eta_prev[1], en = qs.eta_next[1];
+        L = (ep * ep) * smul(sdot(X2, X2, beta), sdot(pn, pn, beta), beta) -
+            (en * en) * smul(sdot(dir, dir, beta), sdot(xn, xn, beta), beta);
+        const double tl = tolerance(22, square_law_error(edir, me.n2, me.next2, ep, en, size(pn.x) + size(pn.y) + size(pn.z),
+                                                             size(xn.x) + size(xn.y) + size(xn.z)), size(L));
+        if (rng(L).excludes_zero(tl)) return false;
         if (lin) {
             double f0[2], Jc[2][2];
             if (!eval(1.0 / 3.0, 1.0 / 3.0, f0, Jc) || !precondition(Jc, M)) return true;
