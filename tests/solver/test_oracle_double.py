@@ -2,7 +2,7 @@
 numpy, dense traced seeds and Levenberg-Marquardt on the exact law of both vertices; 1000 cases
 precomputed by tests/data/make_oracle_double.py). For now the Newton baseline is checked here:
 everything it returns is admissible by the oracle's own test, and its recall is reported. The
-polynomial two-vertex solver (issue 3) will be held to 99.5% of these solutions."""
+polynomial two-vertex solver is held to 99.5% of these solutions in test_pair.py."""
 
 import os
 
@@ -33,6 +33,16 @@ def _recall(cases, chain, rows, res, min_edge=1e-5):
     return hit, int(want.sum())
 
 
+def _check_admissible(cases, rows, chain, res):
+    """Every returned path passes the oracle's own admissibility test, residual below 1e-9."""
+    assert np.all(res.residual <= 1e-9)
+    for q, uv in zip(res.query, res.uv):
+        c = rows[q]
+        ok, residual = admissible_double(chain, cases["p"][c], cases["n"][c], cases["eta"][c], cases["start"][c],
+                                         cases["end"][c], uv)
+        assert ok and residual < 1e-9, (c, uv, residual)
+
+
 @pytest.mark.parametrize("chain", ["RR", "RT", "TR", "TT"])
 def test_newton_baseline_on_the_two_vertex_oracle(cases, chain):
     rows = np.flatnonzero(cases["chain"] == chain)
@@ -40,12 +50,7 @@ def test_newton_baseline_on_the_two_vertex_oracle(cases, chain):
     cfg.newton_seeds = 4
     res = specpoly.solve_batch(chain, cases["p"][rows], cases["n"][rows], cases["start"][rows], cases["end"][rows],
                                eta=cases["eta"][rows], method="newton", config=cfg)
-    assert np.all(res.residual <= 1e-9)
-    for q, uv in zip(res.query, res.uv):
-        c = rows[q]
-        ok, residual = admissible_double(chain, cases["p"][c], cases["n"][c], cases["eta"][c], cases["start"][c],
-                                         cases["end"][c], uv)
-        assert ok and residual < 1e-9, (c, uv, residual)
+    _check_admissible(cases, rows, chain, res)
     hit, total = _recall(cases, chain, rows, res)
     print(f"newton (4 seeds per triangle) recall {chain}: {hit}/{total} = {hit / total:.3f}")
     assert total > 200 and 0 < hit < total

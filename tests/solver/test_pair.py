@@ -10,8 +10,7 @@ import pytest
 
 import specpoly
 from helpers import chain_residual, forward_chain, random_triangle
-from oracle.brute_force_double import admissible_double
-from solver.test_oracle_double import _recall
+from solver.test_oracle_double import _check_admissible, _recall
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data", "oracle_double.npz")
 CHAINS = ["RR", "RT", "TR", "TT"]
@@ -32,12 +31,7 @@ def _solve(cases, chain, method="polynomial", config=None, threads=1):
 @pytest.mark.parametrize("chain", CHAINS)
 def test_polynomial_recall_on_the_two_vertex_oracle(cases, chain):
     rows, res = _solve(cases, chain)
-    assert np.all(res.residual <= 1e-9)
-    for q, uv in zip(res.query, res.uv):
-        c = rows[q]
-        ok, residual = admissible_double(chain, cases["p"][c], cases["n"][c], cases["eta"][c], cases["start"][c],
-                                         cases["end"][c], uv)
-        assert ok and residual < 1e-9, (c, uv, residual)
+    _check_admissible(cases, rows, chain, res)
     hit, total = _recall(cases, chain, rows, res)
     cfg = specpoly.SolverConfig()
     cfg.newton_seeds = 4

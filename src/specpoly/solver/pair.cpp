@@ -209,6 +209,37 @@ Vec3 centroid_tangent(const ChainQuery &qs) {
     return normalize(e);
 }
 
+// The mapping of a piece with a reflection first, the numerators of its image's barycentrics
+// (grown by margin) and of the ray parameter, and their rounding bounds.
+struct ReflectedPiece {
+    ReflectedMapping m;
+    ME dir;
+    MapErrors me;
+    Poly2<4> gu, gv, gw;
+    Poly2<1> tn;
+    double tk, tu, tv, tw, tt, lspan;
+
+    ReflectedPiece(const ChainQuery &qs, double margin) : m(reflected_mapping(qs)) {
+        const VPoly2<1> x1 = VPoly2<1>::affine(qs.p0[0], qs.e1[0], qs.e2[0]);
+        const VPoly2<1> n1 = VPoly2<1>::affine(qs.n0[0], qs.dn1[0], qs.dn2[0]);
+        const ME d = exact(l1(constant_minus(qs.a, x1))), n = exact(l1(n1));
+        // d~ = d |n|^2 - 2 (d . n) n
+        dir = sized(add(mul(d, mul(n, n)), mul(exact(2.0), mul(mul(d, n), n))), l1(m.dir));
+        me = map_errors(qs, dir, l1(m.kappa), l1(m.u2), l1(m.v2), l1(m.n2), l1(m.next2));
+        gu = m.u2 + margin * m.kappa;
+        gv = m.v2 + margin * m.kappa;
+        gw = (1.0 + margin) * m.kappa - m.u2 - m.v2;
+        // t = ((x1 - q0) . (f1 x f2)) / kappa must be positive
+        tn = dot(VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]), cross(qs.e1[1], qs.e2[1]));
+        tk = tolerance(3, me.kappa, l1(m.kappa));
+        tu = tolerance(4, add(me.u, me.kappa), l1(gu));
+        tv = tolerance(4, add(me.v, me.kappa), l1(gv));
+        tw = tolerance(4, add(add(me.u, me.v), me.kappa), l1(gw));
+        tt = tolerance(1, ME{}, 4.0 * l1(tn));
+        lspan = l1(constant_minus(qs.b, x1));
+    }
+};
+
 template <bool ReflectSecond>
 struct ReflectFirst {
     static constexpr int LD = ReflectSecond ? 15 : 22;
@@ -221,30 +252,20 @@ struct ReflectFirst {
     // most one common root of C and L.
     bool examine(const ChainQuery &qs, double margin, bool &unique) {
         unique = false;
-        const ReflectedMapping m = reflected_mapping(qs);
-        const VPoly2<1> x1 = VPoly2<1>::affine(qs.p0[0], qs.e1[0], qs.e2[0]);
-        const VPoly2<1> n1 = VPoly2<1>::affine(qs.n0[0], qs.dn1[0], qs.dn2[0]);
-        const ME d = exact(l1(constant_minus(qs.a, x1))), n = exact(l1(n1));
-        // d~ = d |n|^2 - 2 (d . n) n
-        const ME dir = sized(add(mul(d, mul(n, n)), mul(exact(2.0), mul(mul(d, n), n))), l1(m.dir));
-        const MapErrors me = map_errors(qs, dir, l1(m.kappa), l1(m.u2), l1(m.v2), l1(m.n2), l1(m.next2));
+        const ReflectedPiece R(qs, margin);
+        const ReflectedMapping &m = R.m;
+        const ME &dir = R.dir;
+        const MapErrors &me = R.me;
         // the image must reach triangle 2 (grown by margin), forwards
         const Range rk = Bernstein2<3>(m.kappa).range();
-        const double tk = tolerance(3, me.kappa, l1(m.kappa));
-        const Poly2<4> gu = m.u2 + margin * m.kappa, gv = m.v2 + margin * m.kappa;
-        const Poly2<4> gw = (1.0 + margin) * m.kappa - m.u2 - m.v2;
-        if (ratio_sign(Bernstein2<4>(gu).range(), tolerance(4, add(me.u, me.kappa), l1(gu)), rk, tk) < 0) return false;
-        if (ratio_sign(Bernstein2<4>(gv).range(), tolerance(4, add(me.v, me.kappa), l1(gv)), rk, tk) < 0) return false;
-        if (ratio_sign(Bernstein2<4>(gw).range(), tolerance(4, add(add(me.u, me.v), me.kappa), l1(gw)), rk, tk) < 0)
+        if (ratio_sign(Bernstein2<4>(R.gu).range(), R.tu, rk, R.tk) < 0 ||
+            ratio_sign(Bernstein2<4>(R.gv).range(), R.tv, rk, R.tk) < 0 ||
+            ratio_sign(Bernstein2<4>(R.gw).range(), R.tw, rk, R.tk) < 0 ||
+            ratio_sign(Bernstein2<1>(R.tn).range(), R.tt, rk, R.tk) < 0)
             return false;
-        {
-            // t = ((x1 - q0) . (f1 x f2)) / kappa must be positive
-            const Poly2<1> tn = dot(VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]), cross(qs.e1[1], qs.e2[1]));
-            if (ratio_sign(Bernstein2<1>(tn).range(), tolerance(1, ME{}, 4.0 * l1(tn)), rk, tk) < 0) return false;
-        }
         C = coplanarity_at_second(qs, m);
         const Bernstein2<8> bc(C);
-        const double tc = tolerance(8, coplanarity_error(dir, exact(l1(constant_minus(qs.b, x1))), me.n2), l1(C));
+        const double tc = tolerance(8, coplanarity_error(dir, exact(R.lspan), me.n2), l1(C));
         if (bc.range().excludes_zero(tc)) return false;
         ME el;
         if constexpr (ReflectSecond) {
@@ -750,27 +771,22 @@ double max_abs(Range r) { return std::max(std::fabs(r.lo), std::fabs(r.hi)); }
 template <int ND>
 void build_nets(const ChainQuery &qs, double margin, NetPiece<ND> &p, NetTolerances &tol) {
     constexpr int kNetDegree = ND;
-    const ReflectedMapping m = reflected_mapping(qs);
-    const VPoly2<1> x1 = VPoly2<1>::affine(qs.p0[0], qs.e1[0], qs.e2[0]);
-    const VPoly2<1> n1 = VPoly2<1>::affine(qs.n0[0], qs.dn1[0], qs.dn2[0]);
-    const ME d = exact(l1(constant_minus(qs.a, x1))), n = exact(l1(n1));
-    const ME dir = sized(add(mul(d, mul(n, n)), mul(exact(2.0), mul(mul(d, n), n))), l1(m.dir));
-    const MapErrors me = map_errors(qs, dir, l1(m.kappa), l1(m.u2), l1(m.v2), l1(m.n2), l1(m.next2));
-    const Poly2<4> gu = m.u2 + margin * m.kappa, gv = m.v2 + margin * m.kappa;
-    const Poly2<4> gw = (1.0 + margin) * m.kappa - m.u2 - m.v2;
-    const Poly2<1> tn = dot(VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]), cross(qs.e1[1], qs.e2[1]));
+    const ReflectedPiece R(qs, margin);
+    const ReflectedMapping &m = R.m;
+    const ME &dir = R.dir;
+    const MapErrors &me = R.me;
     pack(Bernstein2<3>(m.kappa), p.K);
-    pack(Bernstein2<4>(gu), p.U);
-    pack(Bernstein2<4>(gv), p.V);
-    pack(Bernstein2<4>(gw), p.W);
-    pack(Bernstein2<1>(tn), p.T);
-    tol.K = tolerance(3, me.kappa, l1(m.kappa));
-    tol.U = tolerance(4, add(me.u, me.kappa), l1(gu));
-    tol.V = tolerance(4, add(me.v, me.kappa), l1(gv));
-    tol.W = tolerance(4, add(add(me.u, me.v), me.kappa), l1(gw));
-    tol.T = tolerance(1, ME{}, 4.0 * l1(tn));
+    pack(Bernstein2<4>(R.gu), p.U);
+    pack(Bernstein2<4>(R.gv), p.V);
+    pack(Bernstein2<4>(R.gw), p.W);
+    pack(Bernstein2<1>(R.tn), p.T);
+    tol.K = R.tk;
+    tol.U = R.tu;
+    tol.V = R.tv;
+    tol.W = R.tw;
+    tol.T = R.tt;
     const Poly2<8> C = coplanarity_at_second(qs, m);
-    tol.C = tolerance(kNetDegree, coplanarity_error(dir, exact(l1(constant_minus(qs.b, x1))), me.n2), l1(C));
+    tol.C = tolerance(kNetDegree, coplanarity_error(dir, exact(R.lspan), me.n2), l1(C));
     pack(Bernstein2<kNetDegree>(C + Poly2<kNetDegree>{}), p.C);
     // A derivative's coefficients are differences, which cancel the constant term's rounding:
     // their error is that of the conversion, relative to the polynomial (as in ReflectFirst).
