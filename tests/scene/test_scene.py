@@ -1,0 +1,120 @@
+"""Scenes (python/specpoly/scene.py): the procedural scenes, their export to Mitsuba 3 and the
+Mitsuba loader (a round trip through the independent parser), and one-line errors for bad
+scene files."""
+
+import os
+
+import numpy as np
+import pytest
+
+from specpoly import scene as S
+
+mi = pytest.importorskip("mitsuba")
+
+
+@pytest.mark.parametrize("name", sorted(S.BUILTIN))
+@pytest.mark.parametrize("triangles", [1000, 10000, 100000])
+def test_builtin_sizes_and_normals(name, triangles):
+    sc = S.builtin(name, triangles)
+    spec = sum(len(m.faces) for m in sc.meshes if m.specular)
+    assert 0.9 * triangles <= spec <= 1.1 * triangles, spec
+    for m in sc.meshes:
+        np.testing.assert_allclose(np.linalg.norm(m.normals, axis=1), 1.0, atol=1e-12)
+        # normals agree with the faces' orientation (winding)
+        p, f = m.positions, m.faces
+        fn = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+        assert np.all(np.einsum("ij,ij->i", fn, m.normals[f].mean(axis=1)) > 0)
+
+
+def test_height_field_normals_are_exact():
+    h, g = S._waves(0.05, 3.0, 2.0, 0.4)
+    m = S.height_field(16, 2.0, h, g)
+    x, y = m.positions[:, 0], m.positions[:, 1]
+    eps = 1e-6
+    dzdx = (h(x + eps, y) - h(x - eps, y)) / (2 * eps)
+    dzdy = (h(x, y + eps) - h(x, y - eps)) / (2 * eps)
+    n = np.stack([-dzdx, -dzdy, np.ones_like(x)], 1)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    np.testing.assert_allclose(m.normals, n, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", sorted(S.BUILTIN))
+def test_export_and_load_round_trip(tmp_path, name):
+    sc = S.builtin(name, 2000, 64, 48)
+    path = str(tmp_path / f"{name}.xml")
+    S.export_mitsuba(sc, path)
+    back = S.load_mitsuba(path)
+    # Mitsuba may merge meshes that share a material: compare the triangle soups per material
+    def soup(meshes):
+        out = {}
+        for m in meshes:
+            key = repr(tuple(np.round(np.ravel(list(vars(m.material).values())), 5)))
+            tri = np.concatenate([m.positions[m.faces].reshape(-1, 9), m.normals[m.faces].reshape(-1, 9)], 1)
+            out.setdefault((type(m.material).__name__, key), []).append(tri)
+        return {k: np.concatenate(v)[np.lexsort(np.concatenate(v).T[::-1])] for k, v in out.items()}
+    a, b = soup(sc.meshes), soup(back.meshes)
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_allclose(a[k], b[k], atol=1e-6)  # PLY stores float32
+    assert len(back.lights) == 1
+    np.testing.assert_allclose(back.lights[0].position, sc.lights[0].position, atol=1e-6)
+    np.testing.assert_allclose(back.lights[0].intensity, sc.lights[0].intensity, rtol=1e-6)
+    cam, cb = sc.camera, back.camera
+    fwd = (cam.target - cam.origin) / np.linalg.norm(cam.target - cam.origin)
+    np.testing.assert_allclose(cb.origin, cam.origin, atol=1e-6)
+    np.testing.assert_allclose(cb.target - cb.origin, fwd, atol=1e-6)
+    assert (cb.width, cb.height) == (64, 48) and cb.fov == pytest.approx(cam.fov)
+    # the exported file renders in Mitsuba (light tracer) and the caustic receiver is lit
+    img = np.array(mi.render(mi.load_file(path), spp=4))
+    assert img.shape == (48, 64, 3) and np.isfinite(img).all() and img.mean() > 0
+
+
+def _write(tmp_path, body, name="bad.xml"):
+    path = tmp_path / name
+    path.write_text(body)
+    return str(path)
+
+
+SENSOR = ('<sensor type="perspective"><float name="fov" value="40"/><film type="hdrfilm">'
+          '<integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>')
+LIGHT = '<emitter type="point"><point name="position" value="0, 0, 2"/></emitter>'
+
+
+@pytest.mark.parametrize("body,match", [
+    ("<scene version='3.0.0'><shape type='rectangle'", "could not load"),
+    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='roughconductor'/></shape></scene>",
+     "unsupported BSDF plugin RoughConductor"),
+    (f"<scene version='3.0.0'>{SENSOR}<emitter type='spot'/><shape type='rectangle'/></scene>",
+     "unsupported emitter plugin"),
+    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='sphere'/></scene>", "unsupported shape plugin"),
+    (f"<scene version='3.0.0'>{LIGHT}<shape type='rectangle'/></scene>", "no sensor"),
+    (f"<scene version='3.0.0'>{SENSOR}<shape type='rectangle'/></scene>", "no light"),
+])
+def test_bad_scene_files(tmp_path, body, match):
+    with pytest.raises(S.SceneError, match=match) as exc:
+        S.load_mitsuba(_write(tmp_path, body))
+    assert "\n" not in str(exc.value)
+
+
+def test_missing_file_bad_indices_and_nan_vertices(tmp_path):
+    with pytest.raises(S.SceneError, match="no such file"):
+        S.load_mitsuba(str(tmp_path / "nope.xml"))
+    obj = tmp_path / "bad.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n")
+    with pytest.raises(S.SceneError, match="could not load|out of range"):
+        S.load_mitsuba(_write(tmp_path, f"<scene version='3.0.0'>{SENSOR}{LIGHT}"
+                                         f"<shape type='obj'><string name='filename' value='{obj}'/></shape></scene>"))
+    sc = S.builtin("plane", 200)
+    sc.meshes[0].positions[3, 1] = np.nan
+    with pytest.raises(S.SceneError, match="NaN"):
+        sc.validate()
+    sc = S.builtin("plane", 200)
+    sc.meshes[0].faces[0, 0] = 10**6
+    with pytest.raises(S.SceneError, match="out of range"):
+        sc.validate()
+    sc = S.builtin("plane", 200)
+    sc.camera = None
+    with pytest.raises(S.SceneError, match="no camera"):
+        sc.validate()
+    with pytest.raises(S.SceneError, match="unknown built-in scene"):
+        S.builtin("nope")
