@@ -111,3 +111,24 @@ def test_unknown_example_and_missing_argument():
     assert out.returncode == 2 and "unknown example" in out.stderr
     out = run("solve")
     assert out.returncode == 2 and "give a case file" in out.stderr
+
+
+def test_export_builtin_and_reload(tmp_path):
+    pytest.importorskip("mitsuba")
+    out = run("export", "pool", "-o", str(tmp_path / "pool.xml"), "--triangles", "500", "--size", "32x24")
+    assert out.returncode == 0, out.stderr
+    assert "wrote" in out.stdout and (tmp_path / "pool.mesh0.ply").exists()
+    again = run("export", str(tmp_path / "pool.xml"), "-o", str(tmp_path / "again.xml"))
+    assert again.returncode == 0, again.stderr
+
+
+@pytest.mark.parametrize("args,match", [
+    (["nope"], "neither a built-in scene"),
+    (["missing.xml"], "no such file"),
+    (["plane", "--size", "12"], "--size: expected WxH"),
+    (["plane", "--triangles", "1"], "--triangles"),
+])
+def test_export_errors(tmp_path, args, match):
+    pytest.importorskip("mitsuba")
+    out = run("export", *args, "-o", str(tmp_path / "x.xml"))
+    assert out.returncode == 2 and match in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr

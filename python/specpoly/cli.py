@@ -2,6 +2,9 @@
 
     specpoly solve FILE.json [--method polynomial|newton] [--indent N]
     specpoly solve --example NAME        (NAME: see `specpoly solve --list-examples`)
+    specpoly export SCENE -o out.xml [--triangles N] [--size WxH] [--spp N]
+        SCENE: a built-in scene (plane, pool, slab) or a Mitsuba 3 XML file; writes a Mitsuba 3
+        scene (XML + PLY meshes) that renders the same scene with Mitsuba's light tracer.
 
 FILE.json: {"chain": "R", "triangles": [{"p": [[x,y,z]*3], "n": [[x,y,z]*3], "eta": 1.5}],
 "start": [x,y,z], "end": [x,y,z]}. Prints {"chain", "count", "paths": [{"uv", "points",
@@ -12,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from . import __version__
@@ -81,6 +85,54 @@ def _cmd_solve(args) -> int:
     return 0
 
 
+def _size(text: str):
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise CliError(f"--size: expected WxH (e.g. 512x512), got {text!r}") from None
+    if w < 1 or h < 1 or w * h > 16384 * 16384:
+        raise CliError(f"--size: {w}x{h} is out of range")
+    return w, h
+
+
+def load_scene(spec: str, triangles: int = 2048, size=None):
+    """A built-in scene by name, or a Mitsuba 3 XML file (SceneError becomes a CliError)."""
+    from . import scene as S
+
+    try:
+        if spec in S.BUILTIN:
+            w, h = size or (256, 256)
+            return S.builtin(spec, triangles, w, h)
+        if not spec.lower().endswith(".xml"):
+            raise CliError(f"{spec}: neither a built-in scene ({', '.join(sorted(S.BUILTIN))}) nor a .xml file")
+        sc = S.load_mitsuba(spec)
+        if size:
+            sc.camera.width, sc.camera.height = size
+        return sc
+    except S.SceneError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _cmd_export(args) -> int:
+    from . import scene as S
+
+    if args.triangles < 2:
+        raise CliError("--triangles: must be at least 2")
+    if args.spp < 1:
+        raise CliError("--spp: must be at least 1")
+    sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None)
+    out_dir = os.path.dirname(os.path.abspath(args.output))
+    if not os.path.isdir(out_dir):
+        raise CliError(f"{args.output}: directory {out_dir} does not exist")
+    try:
+        S.export_mitsuba(sc, args.output, spp=args.spp)
+    except (OSError, S.SceneError) as exc:
+        raise CliError(f"{args.output}: {exc}") from None
+    tris = sum(len(m.faces) for m in sc.meshes if m.specular)
+    print(f"wrote {args.output} ({len(sc.meshes)} meshes, {tris} specular triangles)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="specpoly", description="Every specular light path, deterministically.")
     parser.add_argument("--version", action="version", version=f"specpoly {__version__}")
@@ -92,6 +144,13 @@ def build_parser() -> argparse.ArgumentParser:
     p_solve.add_argument("--method", choices=["polynomial", "newton"], default="polynomial")
     p_solve.add_argument("--indent", type=int, default=2, help="JSON indentation (default 2; 0: one line)")
     p_solve.set_defaults(func=_cmd_solve)
+    p_export = sub.add_parser("export", help="write a scene as a Mitsuba 3 scene (XML + PLY)")
+    p_export.add_argument("scene", help="built-in scene (plane, pool, slab) or a Mitsuba 3 XML file")
+    p_export.add_argument("-o", "--output", required=True, help="the XML file to write")
+    p_export.add_argument("--triangles", type=int, default=2048, help="specular triangles of a built-in scene")
+    p_export.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
+    p_export.add_argument("--spp", type=int, default=64, help="samples per pixel written to the sensor")
+    p_export.set_defaults(func=_cmd_export)
     return parser
 
 
