@@ -30,7 +30,8 @@ if(SKBUILD)
   nanobind_add_module(_core NB_STATIC
     src/bindings/module.cpp
     src/bindings/polynomial.cpp
-    src/bindings/solver.cpp)
+    src/bindings/solver.cpp
+    src/bindings/render.cpp)
   target_link_libraries(_core PRIVATE specpoly_core)
   install(TARGETS _core LIBRARY DESTINATION specpoly)
 endif()

@@ -22,5 +22,6 @@ using InArray = nb::ndarray<const double, nb::c_contig, nb::device::cpu>;
 
 void def_polynomial(nb::module_ &m);
 void def_solver(nb::module_ &m);
+void def_render(nb::module_ &m);
 
 }  // namespace specpoly::bindings

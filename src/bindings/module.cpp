@@ -7,4 +7,6 @@ NB_MODULE(_core, m) {
     specpoly::bindings::def_polynomial(poly);
     auto solver = m.def_submodule("solver", "Specular path solvers");
     specpoly::bindings::def_solver(solver);
+    auto render = m.def_submodule("render", "Path contributions: light Jacobians and Fresnel factors");
+    specpoly::bindings::def_render(render);
 }
