@@ -2,10 +2,12 @@
 // Python (specpoly/contribution.py); sizes are re-checked here.
 #include <nanobind/stl/string.h>
 
+#include <limits>
 #include <stdexcept>
 #include <string>
 
 #include "common.hpp"
+#include "specpoly/geometry/bvh.hpp"
 #include "specpoly/render/contribution.hpp"
 
 namespace specpoly::bindings {
@@ -50,6 +52,46 @@ void def_render(nb::module_ &m) {
         nb::arg("chain"), nb::arg("light"), nb::arg("dir"), nb::arg("positions"), nb::arg("normals"), nb::arg("eta"),
         nb::arg("receiver"), nb::arg("receiver_normal"),
         "|dA/domega| of the chain (vertices in trace order, the light's side first): see contribution.hpp.");
+    using IndexArray = nb::ndarray<const std::int64_t, nb::c_contig, nb::device::cpu>;
+    nb::class_<Bvh>(m, "Bvh", "A BVH over triangles (binned SAH); see geometry/bvh.hpp.")
+        .def(
+            "__init__",
+            [](Bvh *self, const InArray &positions, const IndexArray &faces) {
+                if (positions.size() % 3 != 0 || faces.size() % 3 != 0)
+                    throw std::invalid_argument("positions, faces: expected (V, 3) and (F, 3)");
+                const std::int64_t nv = static_cast<std::int64_t>(positions.size() / 3);
+                for (size_t i = 0; i < faces.size(); ++i)
+                    if (faces.data()[i] < 0 || faces.data()[i] >= nv)
+                        throw std::invalid_argument("faces: index " + std::to_string(faces.data()[i]) + " out of range");
+                new (self) Bvh(positions.data(), nv, faces.data(), static_cast<std::int64_t>(faces.size() / 3));
+            },
+            nb::arg("positions"), nb::arg("faces"))
+        .def("node_count", &Bvh::node_count)
+        .def(
+            "intersect",
+            [](const Bvh &bvh, const InArray &origins, const InArray &dirs, double t_min, double t_max, bool any) {
+                if (origins.size() % 3 != 0 || dirs.size() != origins.size())
+                    throw std::invalid_argument("origins, dirs: expected two (N, 3) arrays");
+                const size_t n = origins.size() / 3;
+                std::vector<double> t(n), uv(2 * n);
+                std::vector<std::int64_t> face(n);
+                {
+                    nb::gil_scoped_release release;
+                    for (size_t i = 0; i < n; ++i) {
+                        const double *o = origins.data() + 3 * i, *d = dirs.data() + 3 * i;
+                        const Hit h = bvh.intersect({o[0], o[1], o[2]}, {d[0], d[1], d[2]}, t_min, t_max, any);
+                        t[i] = h.t;
+                        face[i] = h.face;
+                        uv[2 * i] = h.u;
+                        uv[2 * i + 1] = h.v;
+                    }
+                }
+                return nb::make_tuple(to_numpy(std::move(t), {n}), to_numpy(std::move(face), {n}),
+                                      to_numpy(std::move(uv), {n, 2}));
+            },
+            nb::arg("origins"), nb::arg("dirs"), nb::arg("t_min") = 0.0,
+            nb::arg("t_max") = std::numeric_limits<double>::infinity(), nb::arg("any") = false,
+            "Nearest hits (t, face, uv) per ray, t = inf and face = -1 for a miss; `any`: some hit (shadow rays).");
     m.def("fresnel_dielectric", &fresnel_dielectric, nb::arg("cos_i"), nb::arg("eta_i"), nb::arg("eta_t"));
     m.def("fresnel_conductor", &fresnel_conductor, nb::arg("cos_i"), nb::arg("eta"), nb::arg("k"));
 }
