@@ -9,6 +9,9 @@
 #include "common.hpp"
 #include "specpoly/geometry/bvh.hpp"
 #include "specpoly/render/contribution.hpp"
+#include "specpoly/render/renderer.hpp"
+
+#include <nanobind/stl/vector.h>
 
 namespace specpoly::bindings {
 
@@ -92,6 +95,77 @@ void def_render(nb::module_ &m) {
             nb::arg("origins"), nb::arg("dirs"), nb::arg("t_min") = 0.0,
             nb::arg("t_max") = std::numeric_limits<double>::infinity(), nb::arg("any") = false,
             "Nearest hits (t, face, uv) per ray, t = inf and face = -1 for a miss; `any`: some hit (shadow rays).");
+    nb::class_<Renderer>(m, "Renderer", "The caustics renderer (render/renderer.hpp); built by specpoly.render.")
+        .def(
+            "__init__",
+            [](Renderer *self, const InArray &positions, const InArray &normals, const IndexArray &faces,
+               const IndexArray &face_material, const InArray &materials, const InArray &lights, const InArray &camera) {
+                RenderScene sc;
+                const size_t nv = positions.size() / 3, nf = faces.size() / 3;
+                if (positions.size() != 3 * nv || normals.size() != positions.size() || faces.size() != 3 * nf ||
+                    face_material.size() != nf || materials.size() % 14 != 0 || lights.size() % 6 != 0 ||
+                    camera.size() != 12)
+                    throw std::invalid_argument("scene arrays: inconsistent sizes");
+                for (size_t i = 0; i < nv; ++i) {
+                    const double *p = positions.data() + 3 * i, *n = normals.data() + 3 * i;
+                    sc.positions.push_back({p[0], p[1], p[2]});
+                    sc.normals.push_back({n[0], n[1], n[2]});
+                }
+                for (size_t f = 0; f < nf; ++f) {
+                    const std::int64_t *t = faces.data() + 3 * f;
+                    for (int k = 0; k < 3; ++k)
+                        if (t[k] < 0 || t[k] >= static_cast<std::int64_t>(nv)) throw std::invalid_argument("faces: index out of range");
+                    sc.faces.push_back({t[0], t[1], t[2]});
+                    sc.face_material.push_back(static_cast<int>(face_material.data()[f]));
+                }
+                for (size_t i = 0; i < materials.size() / 14; ++i) {
+                    const double *q = materials.data() + 14 * i;
+                    RenderMaterial mt;
+                    mt.type = static_cast<int>(q[0]);
+                    for (int k = 0; k < 3; ++k) {
+                        mt.albedo[k] = q[1 + k];
+                        mt.eta3[k] = q[4 + k];
+                        mt.k3[k] = q[7 + k];
+                        mt.specular[k] = q[10 + k];
+                    }
+                    mt.eta = q[13];
+                    sc.materials.push_back(mt);
+                }
+                for (size_t i = 0; i < lights.size() / 6; ++i) {
+                    const double *q = lights.data() + 6 * i;
+                    sc.light_position.push_back({q[0], q[1], q[2]});
+                    sc.light_intensity.push_back({q[3], q[4], q[5]});
+                }
+                const double *c = camera.data();
+                sc.camera = {{c[0], c[1], c[2]}, {c[3], c[4], c[5]}, {c[6], c[7], c[8]}, c[9], static_cast<int>(c[10]),
+                             static_cast<int>(c[11])};
+                new (self) Renderer(std::move(sc));
+            })
+        .def(
+            "render_region",
+            [](const Renderer &r, int x0, int y0, int x1, int y1, int spp, const std::vector<std::string> &chains,
+               int max_delta, std::uint64_t seed, int threads) {
+                RenderConfig cfg;
+                cfg.spp = spp;
+                cfg.chains = chains;
+                cfg.max_delta = max_delta;
+                cfg.seed = seed;
+                RenderStats st;
+                std::vector<double> img;
+                {
+                    nb::gil_scoped_release release;
+                    img = r.render_region(x0, y0, x1, y1, cfg, threads, &st);
+                }
+                nb::dict stats;
+                stats["camera_rays"] = st.camera_rays;
+                stats["shading_points"] = st.shading_points;
+                stats["candidates"] = st.candidates;
+                stats["paths"] = st.paths;
+                stats["shadow_rays"] = st.shadow_rays;
+                stats["solve_seconds"] = st.solve_seconds;
+                const size_t w = static_cast<size_t>(std::max(0, x1 - x0)), h = static_cast<size_t>(std::max(0, y1 - y0));
+                return nb::make_tuple(to_numpy(std::move(img), {h, w, 3}), stats);
+            });
     m.def("fresnel_dielectric", &fresnel_dielectric, nb::arg("cos_i"), nb::arg("eta_i"), nb::arg("eta_t"));
     m.def("fresnel_conductor", &fresnel_conductor, nb::arg("cos_i"), nb::arg("eta"), nb::arg("k"));
 }

@@ -67,6 +67,7 @@ struct LightJacobian {
     Vec3 landing;         // where the traced ray meets the receiver plane
     double area = 0.0;    // |dA / domega| on the receiver plane (area per steradian)
     double cos_in[8] = {};  // |cos| of incidence at each vertex, in trace order (light first)
+    double eta_i[8] = {}, eta_t[8] = {};  // indices before and after each refraction (1, 1 for R)
 };
 
 // Traces from `light` along `dir` (unit, towards the first vertex) through vertices[0..k-1] in
@@ -97,6 +98,7 @@ struct LightJacobian {
         DVec n = constant(tv.n0) + uu * constant(tv.dn1) + vv * constant(tv.dn2);
         n = normalize(n);
         Dual2 c = -1.0 * dot(d, n);  // cos of incidence against n
+        out.eta_i[i] = out.eta_t[i] = 1.0;
         if (tv.reflect) {
             d = d + (2.0 * c) * n;
         } else {
@@ -107,6 +109,8 @@ struct LightJacobian {
                 eta_i = tv.eta;
                 eta_t = 1.0;
             }
+            out.eta_i[i] = eta_i;
+            out.eta_t[i] = eta_t;
             const double ratio = eta_i / eta_t;
             const Dual2 k2 = Dual2{1.0} - (ratio * ratio) * (Dual2{1.0} - c * c);
             if (!(k2.v >= 0.0)) return out;  // total internal reflection

@@ -54,34 +54,13 @@ void solve_chain_rows(const BatchInput &in, const SolverConfig &cfg, std::int64_
         }
         const double *s = in.start + r * in.start_stride;
         const double *e = in.end + r * in.end_stride;
-        Vec3 a{s[0], s[1], s[2]}, b{e[0], e[1], e[2]};
-        // The polynomial solver maps from a reflection or through TT; TR is solved as the
-        // reversed RT (the law at every vertex is reciprocal) and its vertices swapped back.
-        const bool reverse = cfg.method == Method::polynomial && k == 2 && in.chain == "TR";
-        char types[kMaxChain];
-        for (int i = 0; i < k; ++i) types[i] = in.chain[static_cast<std::size_t>(i)];
-        if (reverse) {
-            std::swap(tris[0], tris[1]);
-            std::swap(types[0], types[1]);
-            std::swap(a, b);
-        }
-        ChainQuery q;
-        if (!make_chain_query(std::span<const char>(types, k), std::span<const Triangle>(tris, k), a, b, q)) {
+        const char types[2] = {in.chain[0], in.chain[1]};
+        bool side = false;
+        const int m = solve_two_vertex(types, tris, {s[0], s[1], s[2]}, {e[0], e[1], e[2]}, cfg, sols, &out.stats, &side);
+        if (side) {
             ++out.stats.queries;
             ++out.stats.side_rejected;
             continue;
-        }
-        const int m = cfg.method == Method::polynomial ? solve_chain_polynomial(q, cfg, sols, &out.stats)
-                                                       : solve_chain_newton(q, cfg, sols, &out.stats);
-        if (reverse) {
-            for (int j = 0; j < m; ++j) {
-                std::swap(sols[j].uv[0][0], sols[j].uv[1][0]);
-                std::swap(sols[j].uv[0][1], sols[j].uv[1][1]);
-                std::swap(sols[j].x[0], sols[j].x[1]);
-            }
-            std::sort(sols, sols + m, [](const ChainSolution &x, const ChainSolution &y) {
-                return x.uv[0][1] < y.uv[0][1] || (x.uv[0][1] == y.uv[0][1] && x.uv[0][0] < y.uv[0][0]);
-            });
         }
         for (int j = 0; j < m; ++j) {
             out.query.push_back(r);

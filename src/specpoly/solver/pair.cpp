@@ -1075,6 +1075,40 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
     return count;
 }
 
+int solve_two_vertex(const char types_in[2], const Triangle tris_in[2], const Vec3 &a_in, const Vec3 &b_in,
+                     const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats, bool *side_rejected) {
+    // The polynomial solver maps from a reflection or through TT; TR is solved as the reversed
+    // RT (the law at every vertex is reciprocal) and its vertices swapped back.
+    const bool reverse = cfg.method == Method::polynomial && types_in[0] == 'T' && types_in[1] == 'R';
+    char types[2] = {types_in[0], types_in[1]};
+    Triangle tris[2] = {tris_in[0], tris_in[1]};
+    Vec3 a = a_in, b = b_in;
+    if (reverse) {
+        std::swap(tris[0], tris[1]);
+        std::swap(types[0], types[1]);
+        std::swap(a, b);
+    }
+    ChainQuery q;
+    if (side_rejected) *side_rejected = false;
+    if (!make_chain_query(std::span<const char>(types, 2), std::span<const Triangle>(tris, 2), a, b, q)) {
+        if (side_rejected) *side_rejected = true;
+        return 0;
+    }
+    const int m = cfg.method == Method::polynomial ? solve_chain_polynomial(q, cfg, out, stats)
+                                                   : solve_chain_newton(q, cfg, out, stats);
+    if (reverse) {
+        for (int j = 0; j < m; ++j) {
+            std::swap(out[j].uv[0][0], out[j].uv[1][0]);
+            std::swap(out[j].uv[0][1], out[j].uv[1][1]);
+            std::swap(out[j].x[0], out[j].x[1]);
+        }
+        std::sort(out.begin(), out.begin() + m, [](const ChainSolution &x, const ChainSolution &y) {
+            return x.uv[0][1] < y.uv[0][1] || (x.uv[0][1] == y.uv[0][1] && x.uv[0][0] < y.uv[0][0]);
+        });
+    }
+    return m;
+}
+
 double bezout_sampling_reference(const ChainQuery &q, int samples) {
     if (q.k != 2 || !q.reflect[0] || !q.reflect[1] || samples < 2) return 0.0;
     const ReflectedMapping m = reflected_mapping(q);

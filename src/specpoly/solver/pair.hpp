@@ -44,6 +44,14 @@ inline constexpr int kPairMaxPieces = 4096;
 [[nodiscard]] int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out,
                                          SolveStats *stats = nullptr);
 
+// A two-vertex chain from world inputs with either method (cfg.method): builds the query (false
+// when no path can exist, e.g. an endpoint on a triangle's plane), solves TR as the reversed RT
+// for the polynomial method, and returns the count of solutions written, vertices counted from
+// a. types: two letters; tris: the two triangles, counted from a.
+[[nodiscard]] int solve_two_vertex(const char types[2], const Triangle tris[2], const Vec3 &a, const Vec3 &b,
+                                   const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats,
+                                   bool *side_rejected = nullptr);
+
 // Benchmarks only: the elimination the authors' RR release performs per pair, as a cost
 // reference (issue 3: "a 15x15 determinant at 101 points"): the numeric Bezout matrix in u of
 // coplanarity (degree 8) and the product law (degree 15) at `samples` values of v1 in [0, 1],

@@ -1,0 +1,86 @@
+"""The caustics renderer (issue 4, first version): noise-free point-light caustics on diffuse
+surfaces through every specular chain the solver finds (see src/specpoly/render/renderer.hpp for
+the path space). Deterministic: the image does not depend on the thread count or the tiling.
+
+    image, stats = render(scene, spp=1, chains=("R", "T"), threads=0)
+
+`image`: (height, width, 3) linear RGB radiance. Ctrl-C stops after the current band of rows and
+returns what is finished (`stats["interrupted"]`, unfinished rows are NaN).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+from .scene import Conductor, Dielectric, Diffuse, PointLight, Scene, SceneError
+
+
+def _arrays(scene: Scene):
+    scene.validate()
+    P, N, F, M = [], [], [], []
+    mats = []
+    off = 0
+    for i, m in enumerate(scene.meshes):
+        P.append(np.asarray(m.positions, float))
+        N.append(np.asarray(m.normals, float))
+        F.append(np.asarray(m.faces, np.int64) + off)
+        M.append(np.full(len(m.faces), i, np.int64))
+        off += len(m.positions)
+        mat = m.material
+        row = np.zeros(14)
+        if isinstance(mat, Diffuse):
+            row[0], row[1:4] = 0, mat.albedo
+        elif isinstance(mat, Conductor):
+            row[0], row[4:7], row[7:10], row[10:13] = 1, mat.eta, mat.k, mat.specular_reflectance
+        elif isinstance(mat, Dielectric):
+            row[0], row[13] = 2, mat.eta
+        else:
+            raise SceneError(f"mesh {m.name!r}: unsupported material {type(mat).__name__}")
+        mats.append(row)
+    lights = []
+    for light in scene.lights:
+        if not isinstance(light, PointLight):
+            raise SceneError(f"{type(light).__name__}: the renderer handles point lights only so far")
+        lights.append(np.r_[np.asarray(light.position, float), light.intensity])
+    cam = scene.camera
+    camera = np.r_[np.asarray(cam.origin, float), np.subtract(cam.target, cam.origin), np.asarray(cam.up, float),
+                   cam.fov, cam.width, cam.height]
+    c = np.ascontiguousarray
+    return (c(np.concatenate(P)), c(np.concatenate(N)), c(np.concatenate(F)), c(np.concatenate(M)),
+            c(np.array(mats)), c(np.array(lights)), c(camera))
+
+
+class Renderer:
+    """A scene prepared for rendering (BVH built once)."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self._r = _core.render.Renderer(*_arrays(scene))
+
+    def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None):
+        chains = list(chains)
+        for c in chains:
+            if not c or len(c) > 2 or set(c) - {"R", "T"}:
+                raise ValueError(f"chains: {c!r} is not a chain of 1 or 2 letters 'R', 'T'")
+        if spp < 1:
+            raise ValueError("spp: must be at least 1")
+        w, h = self.scene.camera.width, self.scene.camera.height
+        image = np.full((h, w, 3), np.nan)
+        total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0,
+                 "solve_seconds": 0.0, "interrupted": False}
+        try:
+            for y in range(0, h, band):
+                img, st = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed, threads)
+                image[y:y + band] = img
+                for k in st:
+                    total[k] += st[k]
+                if progress is not None:
+                    progress(min(h, y + band) - y)
+        except KeyboardInterrupt:
+            total["interrupted"] = True
+        return image, total
+
+
+def render(scene: Scene, **kwargs):
+    return Renderer(scene).render(**kwargs)

@@ -1,0 +1,261 @@
+#include "specpoly/render/renderer.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+#include <thread>
+
+#include "specpoly/geometry/triangle.hpp"
+#include "specpoly/render/contribution.hpp"
+#include "specpoly/solver/chain.hpp"
+#include "specpoly/solver/pair.hpp"
+#include "specpoly/solver/single.hpp"
+
+namespace specpoly {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::vector<double> flat_positions(const RenderScene &s) {
+    std::vector<double> p;
+    p.reserve(3 * s.positions.size());
+    for (const Vec3 &v : s.positions) p.insert(p.end(), {v.x, v.y, v.z});
+    return p;
+}
+std::vector<std::int64_t> flat_faces(const RenderScene &s) {
+    std::vector<std::int64_t> f;
+    f.reserve(3 * s.faces.size());
+    for (const auto &t : s.faces) f.insert(f.end(), {t[0], t[1], t[2]});
+    return f;
+}
+
+// A well-mixed 64-bit hash (splitmix64) for seeded, thread-independent jitter.
+std::uint64_t mix(std::uint64_t x) {
+    x += 0x9e3779b97f4a7c15ULL;
+    x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+    return x ^ (x >> 31);
+}
+double unit(std::uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
+
+}  // namespace
+
+Renderer::Renderer(RenderScene scene)
+    : s_(std::move(scene)),
+      bvh_(flat_positions(s_).data(), static_cast<std::int64_t>(s_.positions.size()), flat_faces(s_).data(),
+           static_cast<std::int64_t>(s_.faces.size())) {
+    if (s_.normals.size() != s_.positions.size()) throw std::invalid_argument("normals: one per vertex");
+    if (s_.face_material.size() != s_.faces.size()) throw std::invalid_argument("face_material: one per face");
+    if (s_.light_position.size() != s_.light_intensity.size()) throw std::invalid_argument("lights: mismatched");
+    Box box;
+    for (const Vec3 &p : s_.positions) box.grow(p);
+    for (const Vec3 &p : s_.light_position) box.grow(p);
+    box.grow(s_.camera.origin);
+    scale_ = std::max(1e-300, norm(box.hi - box.lo));
+    for (std::size_t f = 0; f < s_.faces.size(); ++f) {
+        const int m = s_.face_material[f];
+        if (m < 0 || m >= static_cast<int>(s_.materials.size())) throw std::invalid_argument("face_material: out of range");
+        if (s_.materials[static_cast<std::size_t>(m)].type == 1) conductor_faces_.push_back(static_cast<std::int64_t>(f));
+        if (s_.materials[static_cast<std::size_t>(m)].type == 2) dielectric_faces_.push_back(static_cast<std::int64_t>(f));
+    }
+}
+
+bool Renderer::visible(const Vec3 &a, const Vec3 &b) const {
+    const Vec3 d = b - a;
+    const double eps = 1e-7 * scale_ / std::max(norm(d), 1e-300) + 1e-9;
+    if (eps >= 0.5) return true;
+    return bvh_.intersect(a, d, eps, 1.0 - eps, true).face < 0;
+}
+
+void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, const RenderMaterial &m,
+                             const RenderConfig &cfg, double out[3], RenderStats &st) const {
+    ++st.shading_points;
+    const Vec3 ng = dot(ng_in, wo) >= 0.0 ? ng_in : -ng_in;
+    double e[3] = {0, 0, 0};  // irradiance
+    for (std::size_t li = 0; li < s_.light_position.size(); ++li) {
+        const Vec3 &L = s_.light_position[li];
+        const double *I = s_.light_intensity[li].data();
+        // direct light
+        const Vec3 l = L - x;
+        const double r2 = dot(l, l), c = dot(l, ng) / std::sqrt(r2);
+        if (c > 0.0) {
+            ++st.shadow_rays;
+            if (visible(x, L))
+                for (int k = 0; k < 3; ++k) e[k] += I[k] * c / r2;
+        }
+        // caustics: every specular chain to the light
+        const auto t0 = std::chrono::steady_clock::now();
+        for (const std::string &chain : cfg.chains) {
+            const int kv = static_cast<int>(chain.size());
+            auto faces_for = [&](char t) -> const std::vector<std::int64_t> & {
+                return t == 'R' ? conductor_faces_ : dielectric_faces_;
+            };
+            auto triangle = [&](std::int64_t f) {
+                Triangle t;
+                for (int j = 0; j < 3; ++j) {
+                    t.p[j] = s_.positions[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][j])];
+                    t.n[j] = s_.normals[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][j])];
+                }
+                const RenderMaterial &mm = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
+                t.eta = mm.type == 2 ? mm.eta : 1.0;
+                return t;
+            };
+            // the weight of one path through faces fs (counted from x) with vertices xs
+            auto add_path = [&](const std::int64_t *fs, const Vec3 *xs) {
+                if (!(dot(xs[0] - x, ng) > 0.0)) return;  // the path must arrive from the lit side
+                Vec3 prev = x;
+                for (int i = 0; i < kv; ++i) {
+                    ++st.shadow_rays;
+                    if (!visible(prev, xs[i])) return;
+                    prev = xs[i];
+                }
+                ++st.shadow_rays;
+                if (!visible(prev, L)) return;
+                TraceVertex tv[8];
+                for (int i = 0; i < kv; ++i) {  // trace order: from the light
+                    const Triangle t = triangle(fs[kv - 1 - i]);
+                    tv[i] = {t.p[0], t.p[1] - t.p[0], t.p[2] - t.p[0], t.n[0], t.n[1] - t.n[0], t.n[2] - t.n[0], t.eta,
+                             chain[static_cast<std::size_t>(kv - 1 - i)] == 'R'};
+                }
+                const LightJacobian J = light_jacobian(L, normalize(xs[kv - 1] - L), tv, kv, x, ng);
+                if (!J.valid || !(J.area > 0.0) || norm(J.landing - x) > 1e-6 * scale_) return;
+                double T[3] = {1, 1, 1};
+                for (int i = 0; i < kv; ++i) {
+                    const std::int64_t f = fs[kv - 1 - i];
+                    const RenderMaterial &mm = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
+                    for (int k = 0; k < 3; ++k) {
+                        if (tv[i].reflect)
+                            T[k] *= fresnel_conductor(J.cos_in[i], mm.eta3[k], mm.k3[k]) * mm.specular[k];
+                        else
+                            T[k] *= 1.0 - fresnel_dielectric(J.cos_in[i], J.eta_i[i], J.eta_t[i]);
+                    }
+                }
+                ++st.paths;
+                for (int k = 0; k < 3; ++k) e[k] += I[k] * T[k] / J.area;
+            };
+            if (kv == 1) {
+                VertexSolution sols[kMaxVertexSolutions];
+                for (std::int64_t f : faces_for(chain[0])) {
+                    ++st.candidates;
+                    const int n = solve_vertex(chain[0], triangle(f), x, L, cfg.solver, sols);
+                    for (int j = 0; j < n; ++j) add_path(&f, &sols[j].x);
+                }
+            } else if (kv == 2) {
+                ChainSolution sols[kMaxChainSolutions];
+                for (std::int64_t f0 : faces_for(chain[0]))
+                    for (std::int64_t f1 : faces_for(chain[1])) {
+                        if (f0 == f1) continue;
+                        ++st.candidates;
+                        const Triangle tris[2] = {triangle(f0), triangle(f1)};
+                        const int n = solve_two_vertex(chain.data(), tris, x, L, cfg.solver, sols, nullptr);
+                        const std::int64_t fs[2] = {f0, f1};
+                        for (int j = 0; j < n; ++j) add_path(fs, sols[j].x);
+                    }
+            }
+        }
+        st.solve_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+    for (int k = 0; k < 3; ++k) out[k] += m.albedo[k] / kPi * e[k];
+}
+
+void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
+                        double out[3], RenderStats &st) const {
+    const Hit h = bvh_.intersect(o, d, 1e-9 * scale_ / std::max(norm(d), 1e-300), std::numeric_limits<double>::infinity());
+    if (h.face < 0) return;
+    const auto &fc = s_.faces[static_cast<std::size_t>(h.face)];
+    const Vec3 &p0 = s_.positions[static_cast<std::size_t>(fc[0])], &p1 = s_.positions[static_cast<std::size_t>(fc[1])],
+               &p2 = s_.positions[static_cast<std::size_t>(fc[2])];
+    const Vec3 x = o + h.t * d;
+    Vec3 ng = normalize(cross(p1 - p0, p2 - p0));
+    const Vec3 ns = normalize((1.0 - h.u - h.v) * s_.normals[static_cast<std::size_t>(fc[0])] +
+                              h.u * s_.normals[static_cast<std::size_t>(fc[1])] + h.v * s_.normals[static_cast<std::size_t>(fc[2])]);
+    if (dot(ng, ns) < 0.0) ng = -ng;  // orient like the normals (outside)
+    const RenderMaterial &m = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(h.face)])];
+    const Vec3 wd = normalize(d);
+    if (m.type == 0) {
+        double c[3] = {0, 0, 0};
+        shade_diffuse(x, ng, -wd, m, cfg, c, st);
+        for (int k = 0; k < 3; ++k) out[k] += weight[k] * c[k];
+        return;
+    }
+    if (depth >= cfg.max_delta) return;
+    const double cos_i = -dot(wd, ns);
+    const Vec3 refl = wd + (2.0 * cos_i) * ns;
+    if (m.type == 1) {
+        double w[3];
+        for (int k = 0; k < 3; ++k) w[k] = weight[k] * fresnel_conductor(cos_i, m.eta3[k], m.k3[k]) * m.specular[k];
+        radiance(x, refl, depth + 1, w, cfg, out, st);
+        return;
+    }
+    // dielectric: both branches (deterministic); radiance scales by (eta_i / eta_t)^2 across
+    const bool entering = dot(wd, ng) < 0.0;
+    const double eta_i = entering ? 1.0 : m.eta, eta_t = entering ? m.eta : 1.0;
+    const Vec3 n = cos_i >= 0.0 ? ns : -ns;
+    const double c = std::fabs(cos_i);
+    const double F = fresnel_dielectric(c, eta_i, eta_t);
+    double wr[3];
+    for (int k = 0; k < 3; ++k) wr[k] = weight[k] * F;
+    radiance(x, wd + (2.0 * c) * n, depth + 1, wr, cfg, out, st);
+    const double r = eta_i / eta_t, k2 = 1.0 - r * r * (1.0 - c * c);
+    if (k2 >= 0.0 && F < 1.0) {
+        const Vec3 t = r * wd + (r * c - std::sqrt(k2)) * n;
+        double wt[3];
+        for (int k = 0; k < 3; ++k) wt[k] = weight[k] * (1.0 - F) * r * r;
+        radiance(x, t, depth + 1, wt, cfg, out, st);
+    }
+}
+
+std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads,
+                                            RenderStats *stats) const {
+    const RenderCamera &cam = s_.camera;
+    x0 = std::clamp(x0, 0, cam.width);
+    x1 = std::clamp(x1, x0, cam.width);
+    y0 = std::clamp(y0, 0, cam.height);
+    y1 = std::clamp(y1, y0, cam.height);
+    const int w = x1 - x0, h = y1 - y0;
+    std::vector<double> img(static_cast<std::size_t>(w) * h * 3, 0.0);
+    const Vec3 f = normalize(cam.forward);
+    const Vec3 right = normalize(cross(f, cam.up));
+    const Vec3 up = cross(right, f);
+    const double tx = std::tan(0.5 * cam.fov * kPi / 180.0), ty = tx * cam.height / cam.width;
+    if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    threads = std::max(1, std::min(threads, h));
+    std::vector<RenderStats> per(static_cast<std::size_t>(threads));
+    auto work = [&](int t) {
+        RenderStats &st = per[static_cast<std::size_t>(t)];
+        for (int y = y0 + t; y < y1; y += threads)
+            for (int x = x0; x < x1; ++x) {
+                double acc[3] = {0, 0, 0};
+                for (int s = 0; s < cfg.spp; ++s) {
+                    double jx = 0.5, jy = 0.5;
+                    if (cfg.spp > 1) {
+                        const std::uint64_t key = mix(cfg.seed ^ mix((static_cast<std::uint64_t>(y) << 32) ^ static_cast<std::uint64_t>(x)) ^
+                                                      mix(static_cast<std::uint64_t>(s)));
+                        jx = unit(key);
+                        jy = unit(mix(key));
+                    }
+                    const double sx = (2.0 * (x + jx) / cam.width - 1.0) * tx;
+                    const double sy = (1.0 - 2.0 * (y + jy) / cam.height) * ty;
+                    const double one[3] = {1, 1, 1};
+                    ++st.camera_rays;
+                    radiance(cam.origin, f + sx * right + sy * up, 0, one, cfg, acc, st);
+                }
+                double *px = img.data() + (static_cast<std::size_t>(y - y0) * w + (x - x0)) * 3;
+                for (int k = 0; k < 3; ++k) px[k] = acc[k] / cfg.spp;
+            }
+    };
+    if (threads == 1) {
+        work(0);
+    } else {
+        std::vector<std::thread> pool;
+        for (int t = 0; t < threads; ++t) pool.emplace_back(work, t);
+        for (auto &th : pool) th.join();
+    }
+    if (stats)
+        for (const auto &p : per) *stats += p;
+    return img;
+}
+
+}  // namespace specpoly

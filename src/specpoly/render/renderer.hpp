@@ -1,0 +1,90 @@
+// A noise-free caustics renderer (issue 4): pinhole camera rays follow delta reflection and
+// refraction (Fresnel, both branches of a dielectric), and at a diffuse point gather direct light
+// from point lights (shadow rays) plus every specular chain to each light found by the solver,
+// weighted by METHOD.md section 5: E = I T / |dA/domega|, radiance rho E / pi.
+//
+// Path space, without double counting: light -> diffuse -> (delta)* -> camera is direct
+// lighting; light -> chain -> diffuse -> (delta)* -> camera is a caustic, one term per solver
+// path. Diffuse interreflection is not rendered. Specular triangles of conductors are R
+// vertices, of dielectrics T vertices (internal reflection at dielectrics is not a chain vertex
+// yet). A chain's candidates are all triangle tuples of matching materials (no hierarchy yet).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "specpoly/geometry/bvh.hpp"
+#include "specpoly/math/vec3.hpp"
+#include "specpoly/solver/config.hpp"
+
+namespace specpoly {
+
+struct RenderMaterial {
+    int type = 0;  // 0 diffuse, 1 conductor, 2 dielectric
+    double albedo[3] = {0.8, 0.8, 0.8};
+    double eta3[3] = {1, 1, 1}, k3[3] = {0, 0, 0}, specular[3] = {1, 1, 1};  // conductor
+    double eta = 1.5;                                                         // dielectric inside
+};
+
+struct RenderCamera {
+    Vec3 origin, forward, up;
+    double fov = 40.0;  // horizontal, degrees
+    int width = 64, height = 64;
+};
+
+struct RenderScene {
+    std::vector<Vec3> positions, normals;            // per vertex (unit normals)
+    std::vector<std::array<std::int64_t, 3>> faces;  // vertex indices
+    std::vector<int> face_material;
+    std::vector<RenderMaterial> materials;
+    std::vector<Vec3> light_position;
+    std::vector<std::array<double, 3>> light_intensity;
+    RenderCamera camera;
+};
+
+struct RenderConfig {
+    int spp = 1;             // samples per pixel (1: the pixel centre; more: seeded jitter)
+    int max_delta = 4;       // camera-side delta bounces before a diffuse point
+    std::vector<std::string> chains{"R", "T"};
+    std::uint64_t seed = 0;
+    SolverConfig solver;
+};
+
+struct RenderStats {
+    std::uint64_t camera_rays = 0, shading_points = 0, candidates = 0, paths = 0, shadow_rays = 0;
+    double solve_seconds = 0.0;
+    RenderStats &operator+=(const RenderStats &o) {
+        camera_rays += o.camera_rays;
+        shading_points += o.shading_points;
+        candidates += o.candidates;
+        paths += o.paths;
+        shadow_rays += o.shadow_rays;
+        solve_seconds += o.solve_seconds;
+        return *this;
+    }
+};
+
+class Renderer {
+  public:
+    explicit Renderer(RenderScene scene);  // builds the BVH; throws std::invalid_argument on bad input
+    // Linear RGB radiance of pixels [x0, x1) x [y0, y1), row-major, 3 doubles each. Threads split
+    // the rows; the result does not depend on the thread count.
+    [[nodiscard]] std::vector<double> render_region(int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads,
+                                                    RenderStats *stats) const;
+
+  private:
+    void radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg, double out[3],
+                  RenderStats &st) const;
+    void shade_diffuse(const Vec3 &x, const Vec3 &ng, const Vec3 &wo, const RenderMaterial &m, const RenderConfig &cfg,
+                       double out[3], RenderStats &st) const;
+    [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b) const;
+
+    RenderScene s_;
+    Bvh bvh_;
+    std::vector<std::int64_t> conductor_faces_, dielectric_faces_;
+    double scale_ = 1.0;  // scene size, for ray epsilons
+};
+
+}  // namespace specpoly

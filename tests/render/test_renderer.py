@@ -1,0 +1,103 @@
+"""The renderer (src/specpoly/render/renderer.cpp) against analytic images, and its fast paths
+against reference paths (threads, bands)."""
+
+import numpy as np
+import pytest
+
+from specpoly import contribution as C
+from specpoly import scene as S
+from specpoly.render import Renderer
+
+
+def _quad(z, half, down, material, name, cx=0.0, cy=0.0):
+    h = lambda x, y: np.zeros_like(x)  # noqa: E731
+    g = lambda x, y: (np.zeros_like(x), np.zeros_like(x))  # noqa: E731
+    m = S.height_field(1, 2 * half, h, g, z0=z, down=down, name=name, material=material)
+    m.positions[:, 0] += cx
+    m.positions[:, 1] += cy
+    return m
+
+
+def _mirror_scene(w=40, h=32):
+    gold = S.Conductor()
+    mirror = _quad(1.0, 0.35, True, gold, "mirror", 0.1, 0.05)
+    floor = _quad(0.0, 3.0, False, S.Diffuse((0.5, 0.6, 0.7)), "floor")
+    light = S.PointLight(np.array([0.1, 0.2, 0.5]), (2.0, 3.0, 4.0))
+    cam = S.PerspectiveCamera(np.array([0.0, -2.5, 0.6]), np.array([0.0, 0.3, 0.0]), np.array([0, 0, 1.0]), 50.0, w, h)
+    return S.Scene([mirror, floor], [light], cam, "mirror").validate()
+
+
+def _camera_rays(cam):
+    f = (cam.target - cam.origin) / np.linalg.norm(cam.target - cam.origin)
+    r = np.cross(f, cam.up)
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    tx = np.tan(np.radians(cam.fov) / 2)
+    ty = tx * cam.height / cam.width
+    ys, xs = np.mgrid[0:cam.height, 0:cam.width]
+    sx = (2 * (xs + 0.5) / cam.width - 1) * tx
+    sy = (1 - 2 * (ys + 0.5) / cam.height) * ty
+    return f + sx[..., None] * r + sy[..., None] * u
+
+
+def test_flat_mirror_caustic_is_the_mirrored_light():
+    sc = _mirror_scene()
+    img, st = Renderer(sc).render(chains=["R"], max_delta=0, threads=1)
+    cam, light = sc.camera, sc.lights[0]
+    d = _camera_rays(cam)
+    t = -cam.origin[2] / d[..., 2]
+    x0 = cam.origin + t[..., None] * d
+    L = light.position
+    I = np.array(light.intensity)
+    rho = np.array(sc.meshes[1].material.albedo)
+    # direct light
+    l = L - x0
+    r2 = (l * l).sum(-1)
+    direct = I * (l[..., 2] / np.sqrt(r2))[..., None] / r2[..., None]
+    # the caustic: the light mirrored in z = 1, seen through the mirror quad
+    image = L * [1, 1, -1] + [0, 0, 2]
+    v = x0 - image
+    dist2 = (v * v).sum(-1)
+    c = np.abs(v[..., 2]) / np.sqrt(dist2)
+    s = (1.0 - image[2]) / v[..., 2]
+    m = image + s[..., None] * v  # where the mirrored ray crosses the mirror plane
+    mx, my = np.abs(m[..., 0] - 0.1), np.abs(m[..., 1] - 0.05)
+    inside = (mx < 0.35 - 1e-6) & (my < 0.35 - 1e-6) & (t > 0)
+    near_edge = (np.abs(mx - 0.35) < 1e-6) | (np.abs(my - 0.35) < 1e-6)
+    gold = sc.meshes[0].material
+    F = np.array([[C.fresnel_conductor(ci, gold.eta[k], gold.k[k]) for k in range(3)] for ci in c.ravel()])
+    caustic = np.where(inside[..., None], I * F.reshape(c.shape + (3,)) * c[..., None] / dist2[..., None], 0.0)
+    expect = rho / np.pi * (direct + caustic)
+    # pixels that see the floor (not the sky, not the mirror: max_delta = 0 leaves those black)
+    sm = (1.0 - cam.origin[2]) / d[..., 2]
+    pm = cam.origin + sm[..., None] * d
+    hits_mirror = (sm > 0) & (np.abs(pm[..., 0] - 0.1) <= 0.35) & (np.abs(pm[..., 1] - 0.05) <= 0.35)
+    floor = (t > 0) & ~hits_mirror & (np.abs(x0[..., 0]) < 3.0) & (np.abs(x0[..., 1]) < 3.0)
+    expect[~floor] = 0.0
+    ok = ~near_edge
+    np.testing.assert_allclose(img[ok], expect[ok], rtol=1e-9, atol=0)
+    assert (inside & floor).sum() > 50 and st["paths"] == (inside & floor).sum()
+
+
+def test_threads_and_bands_change_nothing():
+    sc = S.builtin("pool", 300, 24, 20)
+    r = Renderer(sc)
+    a, _ = r.render(chains=["T"], threads=1, band=20)
+    b, _ = r.render(chains=["T"], threads=3, band=7)
+    np.testing.assert_array_equal(a, b)
+    assert np.isfinite(a).all() and a.max() > 0
+    c1, _ = r.render(chains=["T"], threads=2, spp=3, seed=5)
+    c2, _ = r.render(chains=["T"], threads=1, spp=3, seed=5, band=5)
+    np.testing.assert_array_equal(c1, c2)
+
+
+def test_bad_render_arguments():
+    r = Renderer(_mirror_scene(8, 8))
+    with pytest.raises(ValueError, match="chains"):
+        r.render(chains=["X"])
+    with pytest.raises(ValueError, match="spp"):
+        r.render(spp=0)
+    sc = _mirror_scene(8, 8)
+    sc.lights = [S.SphereLight(np.zeros(3), 0.1)]
+    with pytest.raises(S.SceneError, match="point lights only"):
+        Renderer(sc)
