@@ -194,8 +194,11 @@ def make_pool(triangles: int = 2048, width: int = 256, height: int = 256) -> Sce
     fh, fg = _flat()
     floor = height_field(1, 2.0, fh, fg, z0=-0.6, name="pool_floor", material=Diffuse((0.7, 0.8, 0.9)))
     light = PointLight(np.array([0.2, 0.1, 1.5]), (6.0, 6.0, 6.0))
-    cam = PerspectiveCamera(np.array([0.0, -2.2, 1.6]), np.array([0.0, 0.0, -0.6]), np.array([0.0, 0.0, 1.0]),
-                            45.0, width, height)
+    # The camera looks at the floor from below the water line (from outside the pool's extent),
+    # so no interface lies between the floor and the camera: Mitsuba's light tracer, the reference,
+    # cannot connect a diffuse point to a pinhole camera through a delta interface.
+    cam = PerspectiveCamera(np.array([0.0, -1.5, -0.05]), np.array([0.0, -0.1, -0.6]), np.array([0.0, 0.0, 1.0]),
+                            50.0, width, height)
     return Scene([water, floor], [light], cam, "pool").validate()
 
 

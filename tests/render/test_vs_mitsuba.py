@@ -1,0 +1,72 @@
+"""The renderer against an independent renderer: Mitsuba 3's light tracer (`ptracer`, variant
+scalar_rgb) on the exported built-in scenes `plane` (reflective caustics, chain R) and `pool`
+(refractive caustics, chain T), rendered by the test.
+
+Path space compared: Mitsuba with max_depth 3 renders light -> (one specular vertex) -> diffuse
+-> camera and direct light; our renderer with chains [R] or [T] and no camera-side delta bounces
+renders the same, on the pixels whose camera ray meets a diffuse surface first (the others are
+masked: a light tracer cannot connect through a delta interface to a pinhole camera).
+
+Bounds, from the noise: two independent references r1, r2 (seeds 1, 2) give the reference
+ref = (r1 + r2) / 2 and an unbiased estimate of its per-pixel variance (r1 - r2)^2 / 4; with
+noise = mean((r1 - r2)^2 / 4) / mean(ref^2), a correct renderer has E[relMSE] = noise + own, where
+own is our own pixel-integration error (4 jittered samples against 16). We require
+relMSE <= 2 (noise + own), and the total caustic-region energy within 3%.
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+from specpoly import scene as S
+from specpoly.bvh import Bvh
+from specpoly.render import Renderer
+
+pytest.importorskip("mitsuba")
+mi = S._mitsuba()  # with the scalar_rgb variant set
+
+
+def _first_hit_diffuse(sc):
+    cam = sc.camera
+    f = (cam.target - cam.origin) / np.linalg.norm(cam.target - cam.origin)
+    r = np.cross(f, cam.up)
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    tx = np.tan(np.radians(cam.fov) / 2)
+    ty = tx * cam.height / cam.width
+    ys, xs = np.mgrid[0:cam.height, 0:cam.width]
+    d = f + ((2 * (xs + 0.5) / cam.width - 1) * tx)[..., None] * r + ((1 - 2 * (ys + 0.5) / cam.height) * ty)[..., None] * u
+    P = np.concatenate([m.positions for m in sc.meshes])
+    offs = np.cumsum([0] + [len(m.positions) for m in sc.meshes])[:-1]
+    F = np.concatenate([m.faces + k for m, k in zip(sc.meshes, offs)])
+    which = np.concatenate([np.full(len(m.faces), i) for i, m in enumerate(sc.meshes)])
+    _, face, _ = Bvh(P, F).intersect(np.tile(cam.origin, (d.size // 3, 1)), d.reshape(-1, 3))
+    diffuse = np.array([not m.specular for m in sc.meshes])
+    return ((face >= 0) & diffuse[which[np.maximum(face, 0)]]).reshape(cam.height, cam.width)
+
+
+@pytest.mark.parametrize("name,chain", [("plane", "R"), ("pool", "T")])
+def test_caustics_match_mitsuba_light_tracer(tmp_path, name, chain):
+    sc = S.builtin(name, 600, 48, 48)
+    path = str(tmp_path / f"{name}.xml")
+    S.export_mitsuba(sc, path, spp=768, max_depth=3)
+    scene = mi.load_file(path)
+    r1 = np.array(mi.render(scene, seed=1), float)
+    r2 = np.array(mi.render(scene, seed=2), float)
+    ref = 0.5 * (r1 + r2)
+    R = Renderer(sc)
+    ours, st = R.render(chains=[chain], max_delta=0, spp=4, seed=1)
+    fine, _ = R.render(chains=[chain], max_delta=0, spp=16, seed=2)
+    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1)
+    region = _first_hit_diffuse(sc) & ((ours - direct).sum(-1) > 0)  # the caustic region
+    assert region.sum() > 100 and st["paths"] > 1000
+    scale = (ref[region] ** 2).mean()
+    noise = ((r1 - r2)[region] ** 2 / 4).mean() / scale
+    own = ((ours - fine)[region] ** 2).mean() / scale
+    rel = ((ours - ref)[region] ** 2).mean() / scale
+    energy = ours[region].sum() / ref[region].sum()
+    print(f"\n{name}: relMSE {rel:.4g} (noise {noise:.4g}, own {own:.4g}), energy ratio {energy:.4f}, "
+          f"{region.sum()} pixels")
+    assert rel <= 2.0 * (noise + own)
+    assert abs(energy - 1.0) < 0.03
