@@ -1,5 +1,6 @@
 """The command line: examples, files, and one-line errors with a non-zero status."""
 
+import os
 import json
 import subprocess
 import sys
@@ -132,3 +133,53 @@ def test_export_errors(tmp_path, args, match):
     pytest.importorskip("mitsuba")
     out = run("export", *args, "-o", str(tmp_path / "x.xml"))
     assert out.returncode == 2 and match in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def test_render_and_reference_write_exr_and_png(tmp_path):
+    pytest.importorskip("mitsuba")
+    from specpoly.imageio import read_exr
+
+    out = run("render", "pool", "-o", str(tmp_path / "pool.exr"), "--size", "24x16", "--triangles", "200",
+              "--chains", "T", "--quiet")
+    assert out.returncode == 0, out.stderr
+    img = read_exr(str(tmp_path / "pool.exr"))
+    assert img.shape == (16, 24, 3) and np.isfinite(img).all() and img.max() > 0
+    assert (tmp_path / "pool.png").stat().st_size > 0
+    ref = run("reference", "pool", "-o", str(tmp_path / "ref.exr"), "--size", "24x16", "--triangles", "200",
+              "--spp", "8")
+    assert ref.returncode == 0, ref.stderr
+    assert read_exr(str(tmp_path / "ref.exr")).shape == (16, 24, 3)
+    assert not [p for p in os.listdir(tmp_path) if p.startswith(".tmp-")]  # atomic writes leave nothing
+
+
+@pytest.mark.parametrize("args,match", [
+    (["plane", "-o", "x.png"], "must be an .exr file"),
+    (["plane", "-o", "/nonexistent/dir/x.exr"], "does not exist"),
+    (["plane", "-o", "x.exr", "--chains", "RX"], "--chains"),
+    (["plane", "-o", "x.exr", "--spp", "0"], "--spp"),
+    (["nope", "-o", "x.exr"], "neither a built-in scene"),
+])
+def test_render_errors(tmp_path, args, match):
+    out = subprocess.run([sys.executable, "-m", "specpoly", "render", *args], capture_output=True, text=True,
+                         timeout=60, cwd=tmp_path)
+    assert out.returncode == 2 and match in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def test_ctrl_c_writes_what_has_finished(tmp_path):
+    import signal
+    import time
+
+    from specpoly.imageio import read_exr
+
+    exr = tmp_path / "big.exr"
+    proc = subprocess.Popen([sys.executable, "-m", "specpoly", "render", "plane", "-o", str(exr), "--size", "256x256",
+                             "--triangles", "4000", "--threads", "1", "--quiet"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err
+    img = read_exr(str(exr))
+    rows = (img.max(axis=(1, 2)) > 0).sum()
+    assert img.shape == (256, 256, 3) and 0 < rows < 256

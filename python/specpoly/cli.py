@@ -2,6 +2,11 @@
 
     specpoly solve FILE.json [--method polynomial|newton] [--indent N]
     specpoly solve --example NAME        (NAME: see `specpoly solve --list-examples`)
+    specpoly render SCENE -o out.exr [--spp N] [--threads T] [--chains R,T] [--size WxH]
+        Renders a built-in scene (plane, pool, slab) or a Mitsuba 3 XML file: linear EXR plus a
+        tone-mapped PNG beside it; Ctrl-C writes what has finished.
+    specpoly reference SCENE -o ref.exr [--spp N] [--size WxH] [--max-depth D]
+        Renders the same scene with Mitsuba 3's light tracer (ptracer), for comparison.
     specpoly export SCENE -o out.xml [--triangles N] [--size WxH] [--spp N]
         SCENE: a built-in scene (plane, pool, slab) or a Mitsuba 3 XML file; writes a Mitsuba 3
         scene (XML + PLY meshes) that renders the same scene with Mitsuba's light tracer.
@@ -17,6 +22,8 @@ import argparse
 import json
 import os
 import sys
+
+import numpy as np
 
 from . import __version__
 from ._api import Triangle, solve
@@ -133,6 +140,85 @@ def _cmd_export(args) -> int:
     return 0
 
 
+def _chains(text: str):
+    chains = [c.strip().upper() for c in text.split(",") if c.strip()]
+    for c in chains:
+        if len(c) > 2 or set(c) - {"R", "T"}:
+            raise CliError(f"--chains: {c!r} is not a chain of one or two letters R, T (e.g. R,T,TT)")
+    return chains
+
+
+def _outputs(path: str):
+    if not path.lower().endswith(".exr"):
+        raise CliError(f"{path}: the output must be an .exr file (a .png is written beside it)")
+    out_dir = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(out_dir):
+        raise CliError(f"{path}: directory {out_dir} does not exist")
+    return path, os.path.splitext(path)[0] + ".png"
+
+
+def _write_images(image, exr: str, png: str):
+    from .imageio import write_exr, write_png
+
+    try:
+        write_exr(exr, image)
+        write_png(png, image)
+    except OSError as exc:
+        raise CliError(f"{exr}: {exc}") from None
+
+
+def _cmd_render(args) -> int:
+    import time
+
+    from tqdm import tqdm
+
+    from .render import Renderer
+
+    if args.spp < 1:
+        raise CliError("--spp: must be at least 1")
+    exr, png = _outputs(args.output)
+    sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None)
+    chains = _chains(args.chains)
+    try:
+        renderer = Renderer(sc)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    t0 = time.perf_counter()
+    with tqdm(total=sc.camera.height, unit="row", desc=f"render {sc.name}", disable=args.quiet, file=sys.stderr) as bar:
+        image, stats = renderer.render(spp=args.spp, chains=chains, threads=args.threads, max_delta=args.max_delta,
+                                       progress=bar.update)
+    done = int(np.isfinite(image[..., 0]).all(axis=1).sum())
+    _write_images(np.nan_to_num(image, nan=0.0), exr, png)
+    seconds = time.perf_counter() - t0
+    if stats["interrupted"]:
+        print(f"specpoly: interrupted: wrote {exr} with {done} of {sc.camera.height} rows", file=sys.stderr)
+        return 130
+    print(f"wrote {exr} and {png} ({sc.camera.width}x{sc.camera.height}, {args.spp} spp, {seconds:.1f} s, "
+          f"{stats['paths']} specular paths)")
+    return 0
+
+
+def _cmd_reference(args) -> int:
+    import tempfile
+
+    from . import scene as S
+
+    if args.spp < 1:
+        raise CliError("--spp: must be at least 1")
+    exr, png = _outputs(args.output)
+    sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None)
+    try:
+        mi = S._mitsuba()
+        with tempfile.TemporaryDirectory() as tmp:
+            xml = S.export_mitsuba(sc, os.path.join(tmp, "scene.xml"), spp=args.spp, max_depth=args.max_depth)
+            image = np.array(mi.render(mi.load_file(xml), seed=args.seed), float)
+    except S.SceneError as exc:
+        raise CliError(str(exc)) from None
+    _write_images(image, exr, png)
+    print(f"wrote {exr} and {png} (Mitsuba {mi.__version__} ptracer, {args.spp} spp, max_depth {args.max_depth})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="specpoly", description="Every specular light path, deterministically.")
     parser.add_argument("--version", action="version", version=f"specpoly {__version__}")
@@ -144,6 +230,26 @@ def build_parser() -> argparse.ArgumentParser:
     p_solve.add_argument("--method", choices=["polynomial", "newton"], default="polynomial")
     p_solve.add_argument("--indent", type=int, default=2, help="JSON indentation (default 2; 0: one line)")
     p_solve.set_defaults(func=_cmd_solve)
+    p_render = sub.add_parser("render", help="render a scene's caustics (EXR + PNG)")
+    p_render.add_argument("scene", help="built-in scene (plane, pool, slab) or a Mitsuba 3 XML file")
+    p_render.add_argument("-o", "--output", required=True, help="the EXR file to write (a PNG is written beside it)")
+    p_render.add_argument("--spp", type=int, default=1, help="samples per pixel (1: pixel centres)")
+    p_render.add_argument("--threads", type=int, default=0, help="threads (0: all cores)")
+    p_render.add_argument("--chains", default="R,T", help="specular chains to gather, e.g. R,T,TT (default R,T)")
+    p_render.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
+    p_render.add_argument("--triangles", type=int, default=2048, help="specular triangles of a built-in scene")
+    p_render.add_argument("--max-delta", type=int, default=4, help="camera-side specular bounces (default 4)")
+    p_render.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_render.set_defaults(func=_cmd_render)
+    p_ref = sub.add_parser("reference", help="render the same scene with Mitsuba 3's light tracer")
+    p_ref.add_argument("scene", help="built-in scene (plane, pool, slab) or a Mitsuba 3 XML file")
+    p_ref.add_argument("-o", "--output", required=True, help="the EXR file to write (a PNG is written beside it)")
+    p_ref.add_argument("--spp", type=int, default=256, help="light-tracer samples per pixel")
+    p_ref.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
+    p_ref.add_argument("--triangles", type=int, default=2048, help="specular triangles of a built-in scene")
+    p_ref.add_argument("--max-depth", type=int, default=3, help="Mitsuba's max_depth (3: one specular vertex)")
+    p_ref.add_argument("--seed", type=int, default=0)
+    p_ref.set_defaults(func=_cmd_reference)
     p_export = sub.add_parser("export", help="write a scene as a Mitsuba 3 scene (XML + PLY)")
     p_export.add_argument("scene", help="built-in scene (plane, pool, slab) or a Mitsuba 3 XML file")
     p_export.add_argument("-o", "--output", required=True, help="the XML file to write")

@@ -189,7 +189,7 @@ def make_pool(triangles: int = 2048, width: int = 256, height: int = 256) -> Sce
     """A water surface (eta 1.33) over a diffuse pool floor, a point light above: refractive
     caustics on the floor (chain T)."""
     g = _grid_for(triangles)
-    h, grad = _waves(0.03, 6.0, 5.0, 0.3)
+    h, grad = _waves(0.04, 8.0, 7.0, 0.3)
     water = height_field(g, 2.0, h, grad, z0=0.0, name="water", material=Dielectric(1.33))
     fh, fg = _flat()
     floor = height_field(1, 2.0, fh, fg, z0=-0.6, name="pool_floor", material=Diffuse((0.7, 0.8, 0.9)))
@@ -347,6 +347,9 @@ def _atomic_write(path, text):
     fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.basename(path))
     with os.fdopen(fd, "w") as fh:
         fh.write(text)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600
     os.replace(tmp, path)
 
 
