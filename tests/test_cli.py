@@ -173,7 +173,7 @@ def test_ctrl_c_writes_what_has_finished(tmp_path):
 
     exr = tmp_path / "big.exr"
     proc = subprocess.Popen([sys.executable, "-m", "specpoly", "render", "plane", "-o", str(exr), "--size", "256x256",
-                             "--triangles", "4000", "--threads", "1", "--quiet"], stdout=subprocess.PIPE,
+                             "--triangles", "4000", "--threads", "1", "--spp", "64", "--quiet"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     time.sleep(3.0)
     proc.send_signal(signal.SIGINT)

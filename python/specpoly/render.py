@@ -58,7 +58,8 @@ class Renderer:
         self.scene = scene
         self._r = _core.render.Renderer(*_arrays(scene))
 
-    def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None):
+    def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None,
+               hierarchy=True):
         chains = list(chains)
         for c in chains:
             if not c or len(c) > 2 or set(c) - {"R", "T"}:
@@ -67,11 +68,12 @@ class Renderer:
             raise ValueError("spp: must be at least 1")
         w, h = self.scene.camera.width, self.scene.camera.height
         image = np.full((h, w, 3), np.nan)
-        total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0,
+        total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "solve_seconds": 0.0, "interrupted": False}
         try:
             for y in range(0, h, band):
-                img, st = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed, threads)
+                img, st = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed, threads,
+                                                hierarchy)
                 image[y:y + band] = img
                 for k in st:
                     total[k] += st[k]

@@ -144,8 +144,9 @@ void def_render(nb::module_ &m) {
         .def(
             "render_region",
             [](const Renderer &r, int x0, int y0, int x1, int y1, int spp, const std::vector<std::string> &chains,
-               int max_delta, std::uint64_t seed, int threads) {
+               int max_delta, std::uint64_t seed, int threads, bool hierarchy) {
                 RenderConfig cfg;
+                cfg.hierarchy = hierarchy;
                 cfg.spp = spp;
                 cfg.chains = chains;
                 cfg.max_delta = max_delta;
@@ -162,10 +163,13 @@ void def_render(nb::module_ &m) {
                 stats["candidates"] = st.candidates;
                 stats["paths"] = st.paths;
                 stats["shadow_rays"] = st.shadow_rays;
+                stats["nodes"] = st.nodes;
                 stats["solve_seconds"] = st.solve_seconds;
                 const size_t w = static_cast<size_t>(std::max(0, x1 - x0)), h = static_cast<size_t>(std::max(0, y1 - y0));
                 return nb::make_tuple(to_numpy(std::move(img), {h, w, 3}), stats);
-            });
+            },
+            nb::arg("x0"), nb::arg("y0"), nb::arg("x1"), nb::arg("y1"), nb::arg("spp"), nb::arg("chains"),
+            nb::arg("max_delta"), nb::arg("seed"), nb::arg("threads"), nb::arg("hierarchy") = true);
     m.def("fresnel_dielectric", &fresnel_dielectric, nb::arg("cos_i"), nb::arg("eta_i"), nb::arg("eta_t"));
     m.def("fresnel_conductor", &fresnel_conductor, nb::arg("cos_i"), nb::arg("eta"), nb::arg("k"));
 }

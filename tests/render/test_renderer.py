@@ -101,3 +101,44 @@ def test_bad_render_arguments():
     sc.lights = [S.SphereLight(np.zeros(3), 0.1)]
     with pytest.raises(S.SceneError, match="point lights only"):
         Renderer(sc)
+
+
+def _random_scene(rng, material, count=150):
+    """A soup of random curved specular triangles above a diffuse floor."""
+    centers = np.c_[rng.uniform(-1, 1, (count, 2)), rng.uniform(0.6, 1.4, count)]
+    P = (centers[:, None, :] + 0.15 * rng.normal(size=(count, 3, 3))).reshape(-1, 3)
+    F = np.arange(len(P)).reshape(-1, 3)
+    g = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    flip = g[:, 2] > 0  # face down, towards the floor
+    F[flip] = F[flip][:, [0, 2, 1]]
+    g[flip] *= -1
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    N = (np.repeat(g, 3, axis=0) + 0.3 * rng.normal(size=(len(P), 3)))
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    spec = S.Mesh(P, N, F, material, "soup")
+    floor = _quad(0.0, 3.0, False, S.Diffuse(), "floor")
+    # R: the light between the soup and the floor; T: above the soup
+    z = rng.uniform(0.2, 0.5) if isinstance(material, S.Conductor) else rng.uniform(1.8, 2.5)
+    light = S.PointLight(np.r_[rng.uniform(-0.5, 0.5, 2), z], (3.0, 3.0, 3.0))
+    cam = S.PerspectiveCamera(np.array([0.0, -2.5, 0.5]), np.array([0.0, 0.0, 0.0]), np.array([0, 0, 1.0]), 60.0, 32, 24)
+    return S.Scene([spec, floor], [light], cam, "soup").validate()
+
+
+@pytest.mark.parametrize("chain", ["R", "T"])
+def test_pruned_search_returns_exactly_the_exhaustive_paths(chain):
+    rng = np.random.default_rng(ord(chain))
+    for trial in range(3):
+        mat = S.Conductor() if chain == "R" else S.Dielectric(1.5)
+        r = Renderer(_random_scene(rng, mat))
+        full, sf = r.render(chains=[chain], max_delta=0, hierarchy=False)
+        pruned, sp = r.render(chains=[chain], max_delta=0, hierarchy=True)
+        np.testing.assert_array_equal(pruned, full)  # same paths, summed in the same order
+        assert sp["paths"] == sf["paths"] > 0
+        assert sp["candidates"] < sf["candidates"]
+    for name in ("plane", "pool"):
+        r = Renderer(S.builtin(name, 1500, 24, 24))
+        c = "R" if name == "plane" else "T"
+        full, sf = r.render(chains=[c], hierarchy=False)
+        pruned, sp = r.render(chains=[c], hierarchy=True)
+        np.testing.assert_array_equal(pruned, full)
+        assert sp["candidates"] * 10 < sf["candidates"]

@@ -60,6 +60,10 @@ Renderer::Renderer(RenderScene scene)
         if (s_.materials[static_cast<std::size_t>(m)].type == 1) conductor_faces_.push_back(static_cast<std::int64_t>(f));
         if (s_.materials[static_cast<std::size_t>(m)].type == 2) dielectric_faces_.push_back(static_cast<std::int64_t>(f));
     }
+    auto point = [&](std::int64_t f, int k) { return s_.positions[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
+    auto normal = [&](std::int64_t f, int k) { return s_.normals[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
+    conductor_tree_ = SpecularHierarchy(conductor_faces_, point, normal);
+    dielectric_tree_ = SpecularHierarchy(dielectric_faces_, point, normal);
 }
 
 bool Renderer::visible(const Vec3 &a, const Vec3 &b) const {
@@ -137,10 +141,43 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
             };
             if (kv == 1) {
                 VertexSolution sols[kMaxVertexSolutions];
-                for (std::int64_t f : faces_for(chain[0])) {
+                auto solve_face = [&](std::int64_t f) {
                     ++st.candidates;
                     const int n = solve_vertex(chain[0], triangle(f), x, L, cfg.solver, sols);
                     for (int j = 0; j < n; ++j) add_path(&f, &sols[j].x);
+                };
+                if (cfg.hierarchy) {
+                    // R: one index; T: the inside may face either endpoint (one mesh, one eta)
+                    double etas[2][2] = {{1.0, 1.0}, {1.0, 1.0}};
+                    int n_etas = 1;
+                    if (chain[0] == 'T') {
+                        double eta = 1.5;
+                        if (!dielectric_faces_.empty())
+                            eta = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(dielectric_faces_[0])])].eta;
+                        bool one_eta = true;
+                        for (std::int64_t f : dielectric_faces_)
+                            one_eta = one_eta && s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])].eta == eta;
+                        if (one_eta) {
+                            etas[0][1] = eta;
+                            etas[1][0] = eta;
+                            n_etas = 2;
+                        } else {
+                            n_etas = 0;  // several indices: no node test, visit every triangle
+                        }
+                    }
+                    const SpecularHierarchy &tree = chain[0] == 'R' ? conductor_tree_ : dielectric_tree_;
+                    if (n_etas > 0) {
+                        // solve the surviving faces in face order, so that the sum of the paths'
+                        // contributions rounds exactly as in exhaustive enumeration
+                        thread_local std::vector<std::int64_t> found;  // reused: no allocation per call
+                        found.clear();
+                        st.nodes += tree.visit(x, L, etas, n_etas, [&](std::int64_t f) { found.push_back(f); });
+                        std::sort(found.begin(), found.end());
+                        for (std::int64_t f : found) solve_face(f);
+                    } else
+                        for (std::int64_t f : faces_for(chain[0])) solve_face(f);
+                } else {
+                    for (std::int64_t f : faces_for(chain[0])) solve_face(f);
                 }
             } else if (kv == 2) {
                 ChainSolution sols[kMaxChainSolutions];

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "specpoly/geometry/bvh.hpp"
+#include "specpoly/render/hierarchy.hpp"
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/solver/config.hpp"
 
@@ -48,12 +49,14 @@ struct RenderConfig {
     int spp = 1;             // samples per pixel (1: the pixel centre; more: seeded jitter)
     int max_delta = 4;       // camera-side delta bounces before a diffuse point
     std::vector<std::string> chains{"R", "T"};
+    bool hierarchy = true;   // prune single-vertex candidates with the specular hierarchy
+                             // (false: every triangle of a matching material; same image)
     std::uint64_t seed = 0;
     SolverConfig solver;
 };
 
 struct RenderStats {
-    std::uint64_t camera_rays = 0, shading_points = 0, candidates = 0, paths = 0, shadow_rays = 0;
+    std::uint64_t camera_rays = 0, shading_points = 0, candidates = 0, paths = 0, shadow_rays = 0, nodes = 0;
     double solve_seconds = 0.0;
     RenderStats &operator+=(const RenderStats &o) {
         camera_rays += o.camera_rays;
@@ -61,6 +64,7 @@ struct RenderStats {
         candidates += o.candidates;
         paths += o.paths;
         shadow_rays += o.shadow_rays;
+        nodes += o.nodes;
         solve_seconds += o.solve_seconds;
         return *this;
     }
@@ -84,6 +88,7 @@ class Renderer {
     RenderScene s_;
     Bvh bvh_;
     std::vector<std::int64_t> conductor_faces_, dielectric_faces_;
+    SpecularHierarchy conductor_tree_, dielectric_tree_;
     double scale_ = 1.0;  // scene size, for ray epsilons
 };
 
