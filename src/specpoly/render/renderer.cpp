@@ -171,7 +171,9 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                         // contributions rounds exactly as in exhaustive enumeration
                         thread_local std::vector<std::int64_t> found;  // reused: no allocation per call
                         found.clear();
+                        const auto p0 = std::chrono::steady_clock::now();
                         st.nodes += tree.visit(x, L, etas, n_etas, [&](std::int64_t f) { found.push_back(f); });
+                        st.prune_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - p0).count();
                         std::sort(found.begin(), found.end());
                         for (std::int64_t f : found) solve_face(f);
                     } else

@@ -57,7 +57,8 @@ struct RenderConfig {
 
 struct RenderStats {
     std::uint64_t camera_rays = 0, shading_points = 0, candidates = 0, paths = 0, shadow_rays = 0, nodes = 0;
-    double solve_seconds = 0.0;
+    double solve_seconds = 0.0;  // chains: pruning + solving + path weights
+    double prune_seconds = 0.0;  // of which: the hierarchy's node tests
     RenderStats &operator+=(const RenderStats &o) {
         camera_rays += o.camera_rays;
         shading_points += o.shading_points;
@@ -66,6 +67,7 @@ struct RenderStats {
         shadow_rays += o.shadow_rays;
         nodes += o.nodes;
         solve_seconds += o.solve_seconds;
+        prune_seconds += o.prune_seconds;
         return *this;
     }
 };

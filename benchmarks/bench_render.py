@@ -1,0 +1,84 @@
+"""Render speed (issue 4): `plane` and `pool` at 512x512, 1 spp, 1 thread and all threads, against
+Mitsuba 3's light tracer (ptracer, scalar_rgb) at the same sample budget (1 spp) in the same run;
+triangles visited (hierarchy nodes) and candidates solved per shading point; the time split into
+pruning, solving (with path weights), and the rest (camera and shadow rays, shading).
+
+    python benchmarks/bench_render.py [--size 512] [--triangles 2048] [--repeats 3]
+        [--out benchmarks/results/bench_render.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+from bench_solve import machine  # noqa: E402
+
+from specpoly import scene as S  # noqa: E402
+from specpoly.render import Renderer  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--size", type=int, default=512)
+    ap.add_argument("--triangles", type=int, default=2048)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "bench_render.json"))
+    args = ap.parse_args()
+    mi = S._mitsuba()
+    nthreads = os.cpu_count() or 1
+    figures = {}
+    print(f"{'scene':6s} {'tris':>6s} | {'ours 1t':>8s} {'ours mt':>8s} {'ptracer':>8s} {'ratio':>6s} | "
+          f"{'shade pts':>9s} {'nodes/pt':>8s} {'cands/pt':>8s} {'paths':>7s} | {'prune':>6s} {'solve':>6s} {'rest':>6s}")
+    for name, chains in (("plane", ["R"]), ("pool", ["T"])):
+        sc = S.builtin(name, args.triangles, args.size, args.size)
+        with tempfile.TemporaryDirectory() as tmp:
+            xml = S.export_mitsuba(sc, os.path.join(tmp, "s.xml"), spp=1, max_depth=3)
+            ms = mi.load_file(xml)
+            r = Renderer(sc)
+            t1, tm, tp, st = [], [], [], None
+            for _ in range(args.repeats):
+                t0 = time.perf_counter()
+                _, st = r.render(chains=chains, threads=1, max_delta=0)
+                t1.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                r.render(chains=chains, threads=nthreads, max_delta=0)
+                tm.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                np.array(mi.render(ms, spp=1, seed=1))
+                tp.append(time.perf_counter() - t0)
+        med = {k: statistics.median(v) for k, v in (("ours_1t", t1), ("ours_mt", tm), ("ptracer", tp))}
+        ratio = statistics.median([a / b for a, b in zip(t1, tp)])
+        pts = max(st["shading_points"], 1)
+        fig = {"triangles": sum(len(m.faces) for m in sc.meshes if m.specular), "size": args.size, "spp": 1,
+               "seconds": med, "ratio_ours_1t_over_ptracer": ratio, "shading_points": st["shading_points"],
+               "nodes_per_point": st["nodes"] / pts, "candidates_per_point": st["candidates"] / pts,
+               "paths": st["paths"], "split_seconds_1t": {"pruning": st["prune_seconds"],
+                                                           "solving": st["solve_seconds"] - st["prune_seconds"],
+                                                           "rays_and_shading": t1[-1] - st["solve_seconds"]}}
+        figures[name] = fig
+        sp = fig["split_seconds_1t"]
+        print(f"{name:6s} {fig['triangles']:6d} | {med['ours_1t']:8.2f} {med['ours_mt']:8.2f} {med['ptracer']:8.2f} "
+              f"{ratio:6.2f} | {st['shading_points']:9d} {fig['nodes_per_point']:8.1f} {fig['candidates_per_point']:8.2f} "
+              f"{st['paths']:7d} | {sp['pruning']:6.2f} {sp['solving']:6.2f} {sp['rays_and_shading']:6.2f}")
+    print(f"seconds per image (medians of {args.repeats}); mt = {nthreads} threads; ptracer = Mitsuba 3 light tracer, "
+          "1 spp, scalar_rgb, all threads; ratio = ours (1 thread) / ptracer")
+    out = {"machine": machine(), "config": vars(args), "figures": figures}
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    tmp = args.out + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(out, fh, indent=2, default=float)
+    os.replace(tmp, args.out)
+    print("wrote", args.out)
+
+
+if __name__ == "__main__":
+    main()
