@@ -142,3 +142,35 @@ def test_pruned_search_returns_exactly_the_exhaustive_paths(chain):
         pruned, sp = r.render(chains=[c], hierarchy=True)
         np.testing.assert_array_equal(pruned, full)
         assert sp["candidates"] * 10 < sf["candidates"]
+
+
+def _two_mirrors(rng, count=12):
+    """Two soups of small curved mirror triangles facing each other, a light between them."""
+    def soup(z, down):
+        centers = np.c_[rng.uniform(-0.8, 0.8, (count, 2)), np.full(count, z)]
+        P = (centers[:, None, :] + 0.12 * np.c_[rng.normal(size=(count * 3, 2)), 0.02 * rng.normal(size=count * 3)]
+             .reshape(count, 3, 3)).reshape(-1, 3)
+        F = np.arange(len(P)).reshape(-1, 3)
+        g = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+        flip = (g[:, 2] > 0) == down
+        F[flip] = F[flip][:, [0, 2, 1]]
+        N = np.tile([0, 0, -1.0 if down else 1.0], (len(P), 1)) + 0.2 * rng.normal(size=(len(P), 3))
+        N /= np.linalg.norm(N, axis=1, keepdims=True)
+        return S.Mesh(P, N, F, S.Conductor(), "top" if down else "bottom")
+    floor = _quad(-0.5, 3.0, False, S.Diffuse(), "floor")
+    light = S.PointLight(np.array([0.1, 0.0, 0.4]), (3.0, 3.0, 3.0))
+    cam = S.PerspectiveCamera(np.array([0.0, -2.5, 0.3]), np.array([0.0, 0.0, -0.5]), np.array([0, 0, 1.0]), 60.0, 12, 9)
+    return S.Scene([soup(1.0, True), soup(0.2, False), floor], [light], cam, "mirrors").validate()
+
+
+def test_pruned_pairs_return_exactly_the_exhaustive_paths():
+    """RR through two mirror soups: the pair hierarchy against every pair of triangles."""
+    rng = np.random.default_rng(31)
+    for _ in range(2):
+        r = Renderer(_two_mirrors(rng))
+        full, sf = r.render(chains=["RR"], max_delta=0, hierarchy=False)
+        pruned, sp = r.render(chains=["RR"], max_delta=0, hierarchy=True)
+        np.testing.assert_array_equal(pruned, full)
+        assert sp["paths"] == sf["paths"]
+        assert sp["candidates"] < sf["candidates"]
+        print(f"\nRR pairs: {sf['candidates']} exhaustive, {sp['candidates']} after pruning, {sp['paths']} paths")

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -93,50 +94,145 @@ class SpecularHierarchy {
   private:
     using Tri = std::array<Vec3, 3>;
 
-    // The certified node test (see the file comment). True proves that no point of the node's
-    // box with a normal of its cone satisfies the law between a and b.
-    static bool excludes(const Node &nd, const Vec3 &a, const Vec3 &b, double eta_a, double eta_b) {
-        if (!(nd.cos_half > 1e-6)) return false;
-        auto cone_to = [&](const Vec3 &x, Vec3 &axis, double &cos_half) {
-            Vec3 w[8];
-            Vec3 sum;
-            for (int c = 0; c < 8; ++c) {
-                const Vec3 corner{(c & 1) ? nd.box.hi.x : nd.box.lo.x, (c & 2) ? nd.box.hi.y : nd.box.lo.y,
-                                  (c & 4) ? nd.box.hi.z : nd.box.lo.z};
-                const Vec3 d = x - corner;
-                const double l = norm(d);
-                if (!(l > 0.0)) return false;
-                w[c] = (1.0 / l) * d;
-                sum += w[c];
-            }
-            const double sl = norm(sum);
-            if (!(sl > 0.0)) return false;
-            axis = (1.0 / sl) * sum;
-            cos_half = 1.0;
-            for (const Vec3 &v : w) cos_half = std::min(cos_half, dot(axis, v));
-            return cos_half > 1e-6;
-        };
-        // a point inside the box sees every direction
-        auto inside = [&](const Vec3 &x) {
-            return x.x >= nd.box.lo.x && x.x <= nd.box.hi.x && x.y >= nd.box.lo.y && x.y <= nd.box.hi.y &&
-                   x.z >= nd.box.lo.z && x.z <= nd.box.hi.z;
-        };
-        if (inside(a) || inside(b)) return false;
-        Vec3 ca, cb;
-        double cos_a, cos_b;
-        if (!cone_to(a, ca, cos_a) || !cone_to(b, cb, cos_b)) return false;
+    // A circular cone (unit axis, cosine of the half-angle) bounding the unit directions of
+    // eight vectors; false when one is zero or the cone reaches 90 degrees.
+    static bool cone_of(const Vec3 (&v)[8], Vec3 &axis, double &cos_half) {
+        Vec3 w[8], sum;
+        for (int c = 0; c < 8; ++c) {
+            const double l = norm(v[c]);
+            if (!(l > 0.0)) return false;
+            w[c] = (1.0 / l) * v[c];
+            sum += w[c];
+        }
+        const double sl = norm(sum);
+        if (!(sl > 0.0)) return false;
+        axis = (1.0 / sl) * sum;
+        cos_half = 1.0;
+        for (const Vec3 &x : w) cos_half = std::min(cos_half, dot(axis, x));
+        return cos_half > 1e-6;
+    }
+    // The eight corners of box b, each minus x (directions from x to the box: `from` false) or x
+    // minus each (directions from the box to x).
+    static void corners(const Box &b, const Vec3 &x, bool to_x, Vec3 (&v)[8]) {
+        for (int c = 0; c < 8; ++c) {
+            const Vec3 k{(c & 1) ? b.hi.x : b.lo.x, (c & 2) ? b.hi.y : b.lo.y, (c & 4) ? b.hi.z : b.lo.z};
+            v[c] = to_x ? x - k : k - x;
+        }
+    }
+    static bool inside(const Box &b, const Vec3 &x) {
+        return x.x >= b.lo.x && x.x <= b.hi.x && x.y >= b.lo.y && x.y <= b.hi.y && x.z >= b.lo.z && x.z <= b.hi.z;
+    }
+    // The half-vector test for one vertex: directions towards its neighbours in the cones
+    // (ca, cos_a) and (cb, cos_b), normals in the cone (n, cos_n). True proves the law impossible.
+    static bool cap_excludes(const Vec3 &ca, double cos_a, const Vec3 &cb, double cos_b, double eta_a, double eta_b,
+                             const Vec3 &n, double cos_n) {
+        if (!(cos_n > 1e-6)) return false;
         const Vec3 H = eta_a * ca + eta_b * cb;
         const double radius =
             eta_a * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_a)) + eta_b * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_b));
         const double hl = norm(H);
         if (!(hl > radius)) return false;
-        const double theta_h = std::asin(std::min(1.0, radius / hl));
-        const double phi = std::acos(std::min(1.0, nd.cos_half));
-        const double total = theta_h + phi + 1e-9;  // rounding of the normalizations
+        const double total = std::asin(std::min(1.0, radius / hl)) + std::acos(std::min(1.0, cos_n)) + 1e-9;
         if (total >= 1.5707963267948966) return false;
-        return std::fabs(dot((1.0 / hl) * H, nd.axis)) < std::cos(total);
+        return std::fabs(dot((1.0 / hl) * H, n)) < std::cos(total);
     }
 
+    // The certified node test (see the file comment). True proves that no point of the node's
+    // box with a normal of its cone satisfies the law between a and b.
+    static bool excludes(const Node &nd, const Vec3 &a, const Vec3 &b, double eta_a, double eta_b) {
+        if (!(nd.cos_half > 1e-6) || inside(nd.box, a) || inside(nd.box, b)) return false;
+        Vec3 va[8], vb[8], ca, cb;
+        double cos_a, cos_b;
+        corners(nd.box, a, true, va);
+        corners(nd.box, b, true, vb);
+        if (!cone_of(va, ca, cos_a) || !cone_of(vb, cb, cos_b)) return false;
+        return cap_excludes(ca, cos_a, cb, cos_b, eta_a, eta_b, nd.axis, nd.cos_half);
+    }
+
+    // The pair test: vertex 1 in node A (previous neighbour a), vertex 2 in node B (next
+    // neighbour b). Directions between the nodes lie in the cone of the difference box B - A.
+    static bool pair_excludes(const Node &A, const Node &B, const Vec3 &a, const Vec3 &b, const double (*ea)[2], int na,
+                              const double (*eb)[2], int nb) {
+        Box diff;  // B - A
+        diff.lo = B.box.lo - A.box.hi;
+        diff.hi = B.box.hi - A.box.lo;
+        if (inside(diff, Vec3{})) return false;
+        Vec3 v[8], fwd, back;
+        double cos_f, cos_b;
+        corners(diff, Vec3{}, false, v);
+        if (!cone_of(v, fwd, cos_f)) return false;
+        back = -fwd;
+        cos_b = cos_f;
+        auto vertex_excluded = [&](const Node &nd, const Vec3 &end, const Vec3 &other, double cos_o, bool end_first,
+                                   const double (*etas)[2], int n) {
+            if (!(nd.cos_half > 1e-6) || inside(nd.box, end)) return false;
+            Vec3 ve[8], ce;
+            double cos_e;
+            corners(nd.box, end, true, ve);
+            if (!cone_of(ve, ce, cos_e)) return false;
+            for (int e = 0; e < n; ++e) {
+                const bool ex = end_first ? cap_excludes(ce, cos_e, other, cos_o, etas[e][0], etas[e][1], nd.axis, nd.cos_half)
+                                          : cap_excludes(other, cos_o, ce, cos_e, etas[e][0], etas[e][1], nd.axis, nd.cos_half);
+                if (!ex) return false;
+            }
+            return true;
+        };
+        return vertex_excluded(A, a, fwd, cos_f, true, ea, na) || vertex_excluded(B, b, back, cos_b, false, eb, nb);
+    }
+
+  public:
+    // Calls leaf(fa, fb) for every pair of faces (fa from ta, fb from tb, fa != fb) whose node pair
+    // the pair test cannot exclude: vertex 1 on ta next to a, vertex 2 on tb next to b. Returns
+    // the number of node pairs visited.
+    template <class Leaf>
+    static std::uint64_t visit_pairs(const SpecularHierarchy &ta, const SpecularHierarchy &tb, const Vec3 &a, const Vec3 &b,
+                                     const double (*ea)[2], int na, const double (*eb)[2], int nb, Leaf &&leaf) {
+        if (ta.nodes_.empty() || tb.nodes_.empty()) return 0;
+        std::int64_t stack[256][2];
+        int top = 0;
+        stack[top][0] = 0;
+        stack[top++][1] = 0;
+        std::uint64_t visited = 0;
+        while (top > 0) {
+            --top;
+            const Node &A = ta.nodes_[static_cast<std::size_t>(stack[top][0])];
+            const Node &B = tb.nodes_[static_cast<std::size_t>(stack[top][1])];
+            const std::int64_t ia = stack[top][0], ib = stack[top][1];
+            ++visited;
+            if (pair_excludes(A, B, a, b, ea, na, eb, nb)) continue;
+            if (A.count > 0 && B.count > 0) {
+                for (std::int64_t i = A.first; i < A.first + A.count; ++i)
+                    for (std::int64_t j = B.first; j < B.first + B.count; ++j) {
+                        const std::int64_t fa = ta.faces_[static_cast<std::size_t>(i)], fb = tb.faces_[static_cast<std::size_t>(j)];
+                        if (fa != fb) leaf(fa, fb);
+                    }
+                continue;
+            }
+            // split the larger node (a leaf is never split)
+            const Vec3 da = A.box.hi - A.box.lo, db = B.box.hi - B.box.lo;
+            const bool split_a = B.count > 0 || (A.count == 0 && dot(da, da) >= dot(db, db));
+            if (top + 2 > 256) {  // never with trees of depth <= 60; safety: everything below
+                for (std::int64_t fa : ta.faces_)
+                    for (std::int64_t fb : tb.faces_)
+                        if (fa != fb) leaf(fa, fb);
+                return visited;
+            }
+            if (split_a) {
+                stack[top][0] = A.first;
+                stack[top++][1] = ib;
+                stack[top][0] = A.first + 1;
+                stack[top++][1] = ib;
+            } else {
+                stack[top][0] = ia;
+                stack[top++][1] = B.first;
+                stack[top][0] = ia;
+                stack[top++][1] = B.first + 1;
+            }
+        }
+        return visited;
+    }
+
+  private:
     void build(std::size_t node, std::int64_t first, std::int64_t count, int depth) {
         Box box, cbox;
         Vec3 nsum;

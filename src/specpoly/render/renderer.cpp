@@ -62,6 +62,11 @@ Renderer::Renderer(RenderScene scene)
     }
     auto point = [&](std::int64_t f, int k) { return s_.positions[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
     auto normal = [&](std::int64_t f, int k) { return s_.normals[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
+    for (std::size_t i = 0; i < dielectric_faces_.size(); ++i) {
+        const double eta = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(dielectric_faces_[i])])].eta;
+        if (i == 0) dielectric_eta_ = eta;
+        if (eta != dielectric_eta_) dielectric_eta_ = 0.0;
+    }
     conductor_tree_ = SpecularHierarchy(conductor_faces_, point, normal);
     dielectric_tree_ = SpecularHierarchy(dielectric_faces_, point, normal);
 }
@@ -95,6 +100,17 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
             const int kv = static_cast<int>(chain.size());
             auto faces_for = [&](char t) -> const std::vector<std::int64_t> & {
                 return t == 'R' ? conductor_faces_ : dielectric_faces_;
+            };
+            auto tree_for = [&](char t) -> const SpecularHierarchy & { return t == 'R' ? conductor_tree_ : dielectric_tree_; };
+            // The index pairs the node tests must allow: R one (1, 1); T the inside may face
+            // either neighbour (one mesh index). 0: several indices, no node test.
+            auto eta_pairs = [&](char t, double (&e)[2][2]) {
+                e[0][0] = e[0][1] = e[1][0] = e[1][1] = 1.0;
+                if (t == 'R') return 1;
+                if (!(dielectric_eta_ > 0.0)) return 0;
+                e[0][1] = dielectric_eta_;
+                e[1][0] = dielectric_eta_;
+                return 2;
             };
             auto triangle = [&](std::int64_t f) {
                 Triangle t;
@@ -147,25 +163,9 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     for (int j = 0; j < n; ++j) add_path(&f, &sols[j].x);
                 };
                 if (cfg.hierarchy) {
-                    // R: one index; T: the inside may face either endpoint (one mesh, one eta)
-                    double etas[2][2] = {{1.0, 1.0}, {1.0, 1.0}};
-                    int n_etas = 1;
-                    if (chain[0] == 'T') {
-                        double eta = 1.5;
-                        if (!dielectric_faces_.empty())
-                            eta = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(dielectric_faces_[0])])].eta;
-                        bool one_eta = true;
-                        for (std::int64_t f : dielectric_faces_)
-                            one_eta = one_eta && s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])].eta == eta;
-                        if (one_eta) {
-                            etas[0][1] = eta;
-                            etas[1][0] = eta;
-                            n_etas = 2;
-                        } else {
-                            n_etas = 0;  // several indices: no node test, visit every triangle
-                        }
-                    }
-                    const SpecularHierarchy &tree = chain[0] == 'R' ? conductor_tree_ : dielectric_tree_;
+                    double etas[2][2];
+                    const int n_etas = eta_pairs(chain[0], etas);
+                    const SpecularHierarchy &tree = tree_for(chain[0]);
                     if (n_etas > 0) {
                         // solve the surviving faces in face order, so that the sum of the paths'
                         // contributions rounds exactly as in exhaustive enumeration
@@ -183,15 +183,29 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                 }
             } else if (kv == 2) {
                 ChainSolution sols[kMaxChainSolutions];
-                for (std::int64_t f0 : faces_for(chain[0]))
-                    for (std::int64_t f1 : faces_for(chain[1])) {
-                        if (f0 == f1) continue;
-                        ++st.candidates;
-                        const Triangle tris[2] = {triangle(f0), triangle(f1)};
-                        const int n = solve_two_vertex(chain.data(), tris, x, L, cfg.solver, sols, nullptr);
-                        const std::int64_t fs[2] = {f0, f1};
-                        for (int j = 0; j < n; ++j) add_path(fs, sols[j].x);
-                    }
+                auto solve_pair = [&](std::int64_t f0, std::int64_t f1) {
+                    ++st.candidates;
+                    const Triangle tris[2] = {triangle(f0), triangle(f1)};
+                    const int n = solve_two_vertex(chain.data(), tris, x, L, cfg.solver, sols, nullptr);
+                    const std::int64_t fs[2] = {f0, f1};
+                    for (int j = 0; j < n; ++j) add_path(fs, sols[j].x);
+                };
+                double e0[2][2], e1[2][2];
+                const int n0 = eta_pairs(chain[0], e0), n1 = eta_pairs(chain[1], e1);
+                if (cfg.hierarchy && n0 > 0 && n1 > 0) {
+                    thread_local std::vector<std::array<std::int64_t, 2>> found;  // reused
+                    found.clear();
+                    const auto p0 = std::chrono::steady_clock::now();
+                    st.nodes += SpecularHierarchy::visit_pairs(tree_for(chain[0]), tree_for(chain[1]), x, L, e0, n0, e1, n1,
+                                                               [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); });
+                    st.prune_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - p0).count();
+                    std::sort(found.begin(), found.end());  // the exhaustive order: same sums
+                    for (const auto &pr : found) solve_pair(pr[0], pr[1]);
+                } else {
+                    for (std::int64_t f0 : faces_for(chain[0]))
+                        for (std::int64_t f1 : faces_for(chain[1]))
+                            if (f0 != f1) solve_pair(f0, f1);
+                }
             }
         }
         st.solve_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

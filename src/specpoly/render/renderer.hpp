@@ -91,6 +91,7 @@ class Renderer {
     Bvh bvh_;
     std::vector<std::int64_t> conductor_faces_, dielectric_faces_;
     SpecularHierarchy conductor_tree_, dielectric_tree_;
+    double dielectric_eta_ = 1.5;  // the dielectrics' one index, or 0 when they differ
     double scale_ = 1.0;  // scene size, for ray epsilons
 };
 
