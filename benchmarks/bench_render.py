@@ -10,7 +10,6 @@ pruning, solving (with path weights), and the rest (camera and shadow rays, shad
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
@@ -20,7 +19,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from bench_solve import machine  # noqa: E402
+from bench_solve import machine, write_results  # noqa: E402
 
 from specpoly import scene as S  # noqa: E402
 from specpoly.render import Renderer  # noqa: E402
@@ -71,13 +70,7 @@ def main():
               f"{st['paths']:7d} | {sp['pruning']:6.2f} {sp['solving']:6.2f} {sp['rays_and_shading']:6.2f}")
     print(f"seconds per image (medians of {args.repeats}); mt = {nthreads} threads; ptracer = Mitsuba 3 light tracer, "
           "1 spp, scalar_rgb, all threads; ratio = ours (1 thread) / ptracer")
-    out = {"machine": machine(), "config": vars(args), "figures": figures}
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as fh:
-        json.dump(out, fh, indent=2, default=float)
-    os.replace(tmp, args.out)
-    print("wrote", args.out)
+    write_results({"machine": machine(), "config": vars(args), "figures": figures}, args.out)
 
 
 if __name__ == "__main__":

@@ -222,6 +222,16 @@ def bench_pairs(repeats, nthreads):
     return figures
 
 
+def write_results(out: dict, path: str) -> None:
+    """JSON results, written atomically."""
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(out, fh, indent=2, default=float)
+    os.replace(tmp, path)
+    print("wrote", path)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=7)
@@ -291,12 +301,7 @@ def main():
     out = {"machine": machine(), "config": {"repeats": args.repeats, "threads_mt": nthreads,
                                             "newton_iterations": 5, "newton_seeds": 1}, "figures": figures,
            "pair_figures": pair_figures}
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as fh:
-        json.dump(out, fh, indent=2, default=float)
-    os.replace(tmp, args.out)
-    print("wrote", args.out)
+    write_results(out, args.out)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ import pytest
 from specpoly import scene as S
 from specpoly.bvh import Bvh
 from specpoly.render import Renderer
+from render.test_renderer import _camera_rays
 
 pytest.importorskip("mitsuba")
 mi = S._mitsuba()  # with the scalar_rgb variant set
@@ -29,14 +30,7 @@ mi = S._mitsuba()  # with the scalar_rgb variant set
 
 def _first_hit_diffuse(sc):
     cam = sc.camera
-    f = (cam.target - cam.origin) / np.linalg.norm(cam.target - cam.origin)
-    r = np.cross(f, cam.up)
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    tx = np.tan(np.radians(cam.fov) / 2)
-    ty = tx * cam.height / cam.width
-    ys, xs = np.mgrid[0:cam.height, 0:cam.width]
-    d = f + ((2 * (xs + 0.5) / cam.width - 1) * tx)[..., None] * r + ((1 - 2 * (ys + 0.5) / cam.height) * ty)[..., None] * u
+    d = _camera_rays(cam)
     P = np.concatenate([m.positions for m in sc.meshes])
     offs = np.cumsum([0] + [len(m.positions) for m in sc.meshes])[:-1]
     F = np.concatenate([m.faces + k for m, k in zip(sc.meshes, offs)])
