@@ -199,6 +199,45 @@ bool chain_excluded(const ChainQuery &q) {
            cone_excludes_directions(backward, 9, to_end, 3, q.eta_prev[1], q.eta_next[1], n2);
 }
 
+bool add_chain_solution(int k, const double (*uv)[2], double residual, double duplicate_distance,
+                        std::span<ChainSolution> out, int &count) {
+    for (int s = 0; s < count; ++s) {
+        double d = 0.0;
+        for (int i = 0; i < k; ++i)
+            d = std::max(d, std::max(std::fabs(out[s].uv[i][0] - uv[i][0]), std::fabs(out[s].uv[i][1] - uv[i][1])));
+        if (d <= duplicate_distance) {
+            if (residual < out[s].residual) {
+                for (int i = 0; i < k; ++i) {
+                    out[s].uv[i][0] = uv[i][0];
+                    out[s].uv[i][1] = uv[i][1];
+                }
+                out[s].residual = residual;
+            }
+            return true;
+        }
+    }
+    if (count >= static_cast<int>(out.size())) return false;
+    ChainSolution &sol = out[count++];
+    for (int i = 0; i < k; ++i) {
+        sol.uv[i][0] = uv[i][0];
+        sol.uv[i][1] = uv[i][1];
+    }
+    sol.residual = residual;
+    return true;
+}
+
+void sort_chain_solutions(std::span<ChainSolution> out, int count) {
+    std::sort(out.begin(), out.begin() + count, [](const ChainSolution &x, const ChainSolution &y) {
+        return x.uv[0][1] < y.uv[0][1] || (x.uv[0][1] == y.uv[0][1] && x.uv[0][0] < y.uv[0][0]);
+    });
+}
+
+void finish_chain_solutions(const ChainQuery &q, std::span<ChainSolution> out, int count) {
+    for (int s = 0; s < count; ++s)
+        for (int i = 0; i < q.k; ++i) out[s].x[i] = q.origin + q.scale * q.position(i, out[s].uv[i][0], out[s].uv[i][1]);
+    sort_chain_solutions(out, count);
+}
+
 int solve_chain_newton(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats) {
     SolveStats local;
     SolveStats &st = stats ? *stats : local;
@@ -223,35 +262,9 @@ int solve_chain_newton(const ChainQuery &q, const SolverConfig &cfg, std::span<C
         if (!chain_newton(q, uv, cfg.newton_iterations)) continue;
         double res;
         if (!chain_admissible(q, uv, cfg, res)) continue;
-        bool duplicate = false;
-        for (int s = 0; s < count && !duplicate; ++s) {
-            double d = 0.0;
-            for (int i = 0; i < q.k; ++i)
-                d = std::max(d, std::max(std::fabs(out[s].uv[i][0] - uv[i][0]), std::fabs(out[s].uv[i][1] - uv[i][1])));
-            if (d <= cfg.duplicate_distance) {
-                duplicate = true;
-                if (res < out[s].residual) {
-                    for (int i = 0; i < q.k; ++i) {
-                        out[s].uv[i][0] = uv[i][0];
-                        out[s].uv[i][1] = uv[i][1];
-                    }
-                    out[s].residual = res;
-                }
-            }
-        }
-        if (duplicate || count >= static_cast<int>(out.size())) continue;
-        ChainSolution &sol = out[count++];
-        for (int i = 0; i < q.k; ++i) {
-            sol.uv[i][0] = uv[i][0];
-            sol.uv[i][1] = uv[i][1];
-        }
-        sol.residual = res;
+        (void)add_chain_solution(q.k, uv, res, cfg.duplicate_distance, out, count);
     }
-    for (int s = 0; s < count; ++s)
-        for (int i = 0; i < q.k; ++i) out[s].x[i] = q.origin + q.scale * q.position(i, out[s].uv[i][0], out[s].uv[i][1]);
-    std::sort(out.begin(), out.begin() + count, [](const ChainSolution &x, const ChainSolution &y) {
-        return x.uv[0][1] < y.uv[0][1] || (x.uv[0][1] == y.uv[0][1] && x.uv[0][0] < y.uv[0][0]);
-    });
+    finish_chain_solutions(q, out, count);
     st.accepted += count;
     return count;
 }

@@ -71,6 +71,18 @@ bool chain_newton(const ChainQuery &q, double (*uv)[2], int iterations);
 // admissible path exists; false claims nothing.
 [[nodiscard]] bool chain_excluded(const ChainQuery &q);
 
+// Adds the solution (uv, residual) of a k-vertex chain to out[0..count) unless one within
+// duplicate_distance (max norm over every vertex's barycentrics) is there already, which then
+// keeps the smaller residual. False when the solution is new and out is full.
+bool add_chain_solution(int k, const double (*uv)[2], double residual, double duplicate_distance,
+                        std::span<ChainSolution> out, int &count);
+
+// Sorts out[0..count) in the order every solver returns: the first vertex's v, then u.
+void sort_chain_solutions(std::span<ChainSolution> out, int count);
+
+// World positions of out[0..count), then sort_chain_solutions.
+void finish_chain_solutions(const ChainQuery &q, std::span<ChainSolution> out, int count);
+
 // The Newton baseline for a chain: cfg.newton_iterations steps from every combination of
 // per-triangle seeds (cfg.newton_seeds per triangle; 1 = the centroids), validated and
 // de-duplicated; with cfg.exclusion_test, queries proven empty by chain_excluded are skipped. Writes up to out.size() solutions and returns the count.

@@ -85,6 +85,21 @@ int interval_newton(const JacobianBounds &J, const double f[2]) {
     return (alo > 0.0 && blo > 0.0 && ahi + bhi < 1.0) ? 1 : 0;
 }
 
+// Triangle 1 grown by the domain margin m: the root piece of every search.
+void root_corners(double m, double (&c)[3][2]) {
+    const double r[3][2] = {{-m, -m}, {1.0 + 2.0 * m, -m}, {-m, 1.0 + 2.0 * m}};
+    for (int j = 0; j < 3; ++j) {
+        c[j][0] = r[j][0];
+        c[j][1] = r[j][1];
+    }
+}
+
+// (u1, v1) of the point with local coordinates (a, b) in the piece with corners c.
+void piece_point(const double (&c)[3][2], double a, double b, double &u, double &v) {
+    u = c[0][0] + a * (c[1][0] - c[0][0]) + b * (c[2][0] - c[0][0]);
+    v = c[0][1] + a * (c[1][1] - c[0][1]) + b * (c[2][1] - c[0][1]);
+}
+
 // A piece of triangle 1: corners in (u1, v1) and its depth.
 struct Piece {
     double c[3][2];
@@ -631,31 +646,7 @@ struct Collector {
         if (!chain_newton(q, uv, cfg.polish_iterations)) return;
         double res;
         if (!chain_admissible(q, uv, cfg, res) || res > max_residual) return;
-        for (int s = 0; s < count; ++s) {
-            double d = 0.0;
-            for (int i = 0; i < 2; ++i)
-                d = std::max(d, std::max(std::fabs(out[s].uv[i][0] - uv[i][0]), std::fabs(out[s].uv[i][1] - uv[i][1])));
-            if (d <= cfg.duplicate_distance) {
-                if (res < out[s].residual) {
-                    for (int i = 0; i < 2; ++i) {
-                        out[s].uv[i][0] = uv[i][0];
-                        out[s].uv[i][1] = uv[i][1];
-                    }
-                    out[s].residual = res;
-                }
-                return;
-            }
-        }
-        if (count >= static_cast<int>(out.size())) {
-            ++st.truncated;
-            return;
-        }
-        ChainSolution &sol = out[count++];
-        for (int i = 0; i < 2; ++i) {
-            sol.uv[i][0] = uv[i][0];
-            sol.uv[i][1] = uv[i][1];
-        }
-        sol.residual = res;
+        if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, out, count)) ++st.truncated;
     }
 };
 
@@ -676,7 +667,8 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
     Piece stack[kStack];
     int top = 0;
     const double m = cfg.domain_margin;
-    stack[top++] = Piece{{{-m, -m}, {1.0 + 2.0 * m, -m}, {-m, 1.0 + 2.0 * m}}, 0};
+    stack[top] = Piece{};
+    root_corners(m, stack[top++].c);
     std::uint64_t pieces = 0;
     bool unresolved = false;
     while (top > 0) {
@@ -694,10 +686,7 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
         // At the finest level Newton's method is tried even without a uniqueness certificate.
         const bool finest = p.depth >= kPairMaxDepth || top + 4 > kStack;
         if (!examine(qs, finest, unique, al, be, found)) continue;
-        auto to_uv = [&](double a, double b, double &u, double &v) {
-            u = c[0][0] + a * (c[1][0] - c[0][0]) + b * (c[2][0] - c[0][0]);
-            v = c[0][1] + a * (c[1][1] - c[0][1]) + b * (c[2][1] - c[0][1]);
-        };
+        auto to_uv = [&](double a, double b, double &u, double &v) { piece_point(c, a, b, u, v); };
         if (found == 1) {
             double u, v;
             to_uv(al, be, u, v);
@@ -837,11 +826,7 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
     const double m = cfg.domain_margin;
     NetPiece<ND> &root = stack[0];
     root = NetPiece<ND>{};
-    const double rc[3][2] = {{-m, -m}, {1.0 + 2.0 * m, -m}, {-m, 1.0 + 2.0 * m}};
-    for (int j = 0; j < 3; ++j) {
-        root.c[j][0] = rc[j][0];
-        root.c[j][1] = rc[j][1];
-    }
+    root_corners(m, root.c);
     root.depth = 0;
     root.splits = 0;
     root.size = 1.0;
@@ -939,10 +924,7 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
                 found = 1;
             }
         }
-        auto to_uv = [&](double a, double b, double &u, double &v) {
-            u = p.c[0][0] + a * (p.c[1][0] - p.c[0][0]) + b * (p.c[2][0] - p.c[0][0]);
-            v = p.c[0][1] + a * (p.c[1][1] - p.c[0][1]) + b * (p.c[2][1] - p.c[0][1]);
-        };
+        auto to_uv = [&](double a, double b, double &u, double &v) { piece_point(p.c, a, b, u, v); };
         if (found == 1) {
             double u, v;
             to_uv(al, be, u, v);
@@ -1008,8 +990,8 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
         // Most pairs a renderer hands over are settled by the root piece (excluded, or one
         // certified root): examine it directly, and build nets only when it must be split.
         auto root_then_nets = [&](auto &sys, auto nets) {
-            const double mg = cfg.domain_margin;
-            const double c[3][2] = {{-mg, -mg}, {1.0 + 2.0 * mg, -mg}, {-mg, 1.0 + 2.0 * mg}};
+            double c[3][2];
+            root_corners(cfg.domain_margin, c);
             bool unique = false;
             double al = 0.0, be = 0.0;
             int found = -1;
@@ -1019,8 +1001,9 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
             }
             if (found == 1) {
                 ++st.pieces;
-                col.offer(c[0][0] + al * (c[1][0] - c[0][0]) + be * (c[2][0] - c[0][0]),
-                          c[0][1] + al * (c[1][1] - c[0][1]) + be * (c[2][1] - c[0][1]));
+                double u, v;
+                piece_point(c, al, be, u, v);
+                col.offer(u, v);
                 return;
             }
             nets(q, cfg, col);
@@ -1066,11 +1049,7 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
         });
     }
     const int count = col.count;
-    for (int s = 0; s < count; ++s)
-        for (int i = 0; i < 2; ++i) out[s].x[i] = q.origin + q.scale * q.position(i, out[s].uv[i][0], out[s].uv[i][1]);
-    std::sort(out.begin(), out.begin() + count, [](const ChainSolution &x, const ChainSolution &y) {
-        return x.uv[0][1] < y.uv[0][1] || (x.uv[0][1] == y.uv[0][1] && x.uv[0][0] < y.uv[0][0]);
-    });
+    finish_chain_solutions(q, out, count);
     st.accepted += count;
     return count;
 }
@@ -1102,9 +1081,7 @@ int solve_two_vertex(const char types_in[2], const Triangle tris_in[2], const Ve
             std::swap(out[j].uv[0][1], out[j].uv[1][1]);
             std::swap(out[j].x[0], out[j].x[1]);
         }
-        std::sort(out.begin(), out.begin() + m, [](const ChainSolution &x, const ChainSolution &y) {
-            return x.uv[0][1] < y.uv[0][1] || (x.uv[0][1] == y.uv[0][1] && x.uv[0][0] < y.uv[0][0]);
-        });
+        sort_chain_solutions(out, m);
     }
     return m;
 }
