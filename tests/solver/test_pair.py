@@ -108,3 +108,44 @@ def test_net_subdivision_matches_the_rebuild_reference(cases, chain):
     np.testing.assert_array_equal(fast.query, ref.query)
     np.testing.assert_allclose(fast.uv, ref.uv, atol=1e-9)
     print(f"\n{chain}: pieces {fast.stats['pieces']} (nets) vs {ref.stats['pieces']} (rebuilt)")
+
+
+def _touching_slab_pairs():
+    """Ordered pairs of triangles of one face of the built-in slab that share a vertex, with
+    shading points on the floor below: the configuration where the refracted ray runs nearly in
+    the neighbour's plane (kappa, the image numerators and both laws vanish together)."""
+    from specpoly.scene import builtin
+
+    sc = builtin("slab", 36, 8, 8)
+    pos, nrm = [], []
+    for m in sc.meshes[:2]:
+        for f in m.faces:
+            pos.append(m.positions[f])
+            nrm.append(m.normals[f])
+    rows = []
+    for mi, m in enumerate(sc.meshes[:2]):
+        off = 18 * mi
+        for i, fi in enumerate(m.faces):
+            for j, fj in enumerate(m.faces):
+                if i != j and set(fi.tolist()) & set(fj.tolist()):
+                    rows.append((off + i, off + j))
+    P = np.array([[pos[i], pos[j]] for i, j in rows])
+    N = np.array([[nrm[i], nrm[j]] for i, j in rows])
+    return P, N, sc.lights[0].position
+
+
+@pytest.mark.parametrize("x", [(0.05, 0.1, -0.5), (-0.4, 0.3, -0.5), (0.5, -0.5, -0.5)])
+def test_touching_refractive_neighbours_are_resolved(x):
+    """Every touching TT pair is resolved without reaching the piece budget (before the
+    direction and critical-angle exclusions, such pairs ran to 4096 pieces: 0.1 s each), and the
+    polynomial solver returns every path Newton finds from 16 seeds."""
+    P, N, light = _touching_slab_pairs()
+    poly = specpoly.solve_batch("TT", P, N, np.array(x), light, eta=1.5, threads=1)
+    assert poly.stats["truncated"] == 0
+    cfg = specpoly.SolverConfig()
+    cfg.newton_seeds = 16
+    newton = specpoly.solve_batch("TT", P, N, np.array(x), light, eta=1.5, method="newton", config=cfg, threads=1)
+    for r in range(len(newton)):
+        row = newton.query[r]
+        mine = poly.uv[poly.query == row]
+        assert len(mine) and np.min(np.abs(mine - newton.uv[r]).max(axis=(1, 2))) < 1e-7

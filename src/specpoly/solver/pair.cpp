@@ -35,10 +35,19 @@ double l1(const VPoly2<D> &p) {
     return l1(p.x) + l1(p.y) + l1(p.z);
 }
 
-// Certain sign of p / q on the piece: +1, -1, or 0 when either may vanish.
-int ratio_sign(Range p, double tp, Range q, double tq) {
-    if (!p.excludes_zero(tp) || !q.excludes_zero(tq)) return 0;
-    return ((p.lo > 0.0) == (q.lo > 0.0)) ? 1 : -1;
+// The image test without dividing by kappa: a point of the piece can map into triangle 2
+// (grown), forwards, only where kappa, the three barycentric numerators and the ray parameter's
+// numerator share one sign (each ratio >= 0). Two of them of certain and opposite signs exclude
+// the piece even where kappa may vanish (a ray nearly parallel to triangle 2): the image then
+// escapes to infinity, where one barycentric tends to +inf and another to -inf, and their
+// numerators keep opposite signs across kappa = 0. r[i] with tolerances t[i].
+bool signs_conflict(const Range *r, const double *t, int n) {
+    bool pos = false, neg = false;
+    for (int i = 0; i < n; ++i) {
+        pos = pos || r[i].lo > t[i];
+        neg = neg || r[i].hi < -t[i];
+    }
+    return pos && neg;
 }
 
 // The regular-interval-Jacobian test: det [fu fv; gu gv] keeps one sign for every choice of
@@ -273,11 +282,12 @@ struct ReflectFirst {
         const MapErrors &me = R.me;
         // the image must reach triangle 2 (grown by margin), forwards
         const Range rk = Bernstein2<3>(m.kappa).range();
-        if (ratio_sign(Bernstein2<4>(R.gu).range(), R.tu, rk, R.tk) < 0 ||
-            ratio_sign(Bernstein2<4>(R.gv).range(), R.tv, rk, R.tk) < 0 ||
-            ratio_sign(Bernstein2<4>(R.gw).range(), R.tw, rk, R.tk) < 0 ||
-            ratio_sign(Bernstein2<1>(R.tn).range(), R.tt, rk, R.tk) < 0)
-            return false;
+        {
+            const Range r[5] = {rk, Bernstein2<4>(R.gu).range(), Bernstein2<4>(R.gv).range(), Bernstein2<4>(R.gw).range(),
+                                Bernstein2<1>(R.tn).range()};
+            const double t[5] = {R.tk, R.tu, R.tv, R.tw, R.tt};
+            if (signs_conflict(r, t, 5)) return false;
+        }
         C = coplanarity_at_second(qs, m);
         const Bernstein2<8> bc(C);
         const double tc = tolerance(8, coplanarity_error(dir, exact(R.lspan), me.n2), l1(C));
@@ -427,6 +437,92 @@ Range srange(const SPoly<D> &p, bool lin, const Poly2<4> &ell, Range rs, Range s
     return SBounds<D>(p).range(sr);
 }
 
+// True when no vector of the box D (componentwise ranges) is a positive multiple of a vector of
+// the positive hull of v[0..n): a plane through the origin with every v strictly on one side and
+// the whole box strictly on the other separates them. Used where the ray parameter's and the
+// image's ratio tests fail because the ray runs nearly parallel to triangle 2 (kappa ~ 0): near
+// the critical angle a refracted ray grazes triangle 1, and so a nearly coplanar neighbour.
+bool direction_misses(const Range (&D)[3], const Vec3 *v, int n) {
+    Vec3 axis, dc{0.5 * (D[0].lo + D[0].hi), 0.5 * (D[1].lo + D[1].hi), 0.5 * (D[2].lo + D[2].hi)};
+    for (int i = 0; i < n; ++i) {
+        const double l = norm(v[i]);
+        if (!(l > 0.0)) return false;
+        axis += (1.0 / l) * v[i];
+    }
+    const double la = norm(axis), ld = norm(dc);
+    if (!(la > 0.0)) return false;
+    const Vec3 a = (1.0 / la) * axis;
+    const Vec3 cand[3] = {a, ld > 0.0 ? (-1.0 / ld) * dc : a, ld > 0.0 ? a - (1.0 / ld) * dc : a};
+    double dmax = 0.0;
+    for (const Range &r : D) dmax = std::max(dmax, std::max(std::fabs(r.lo), std::fabs(r.hi)));
+    for (const Vec3 &w : cand) {
+        const double lw = norm(w);
+        if (!(lw > 0.0)) continue;
+        double vmin = 1.0;
+        for (int i = 0; i < n && vmin > 1e-12; ++i) vmin = std::min(vmin, dot(w, v[i]) / (lw * norm(v[i])));
+        if (!(vmin > 1e-12)) continue;
+        const double w3[3] = {w.x, w.y, w.z};
+        double hi = 0.0;
+        for (int k = 0; k < 3; ++k) hi += w3[k] > 0.0 ? w3[k] * D[k].hi : w3[k] * D[k].lo;
+        if (hi < -1e-12 * lw * dmax) return true;
+    }
+    return false;
+}
+
+// The nine vectors from the corners of qs's triangle 1 to those of triangle 2 grown by margin
+// (barycentrics >= -margin): their positive hull holds every x2 - x1 the ratio tests admit.
+void difference_vectors(const ChainQuery &qs, double margin, Vec3 (&v)[9]) {
+    const Vec3 c1[3] = {qs.p0[0], qs.p0[0] + qs.e1[0], qs.p0[0] + qs.e2[0]};
+    const double m = margin;
+    const Vec3 c2[3] = {qs.p0[1] - m * qs.e1[1] - m * qs.e2[1], qs.p0[1] + (1.0 + 2.0 * m) * qs.e1[1] - m * qs.e2[1],
+                        qs.p0[1] - m * qs.e1[1] + (1.0 + 2.0 * m) * qs.e2[1]};
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) v[3 * i + j] = c2[j] - c1[i];
+}
+
+// True when refraction at vertex 2 is impossible for every scattered direction of the box D and
+// every normal of triangle 2 (grown by margin), because eta_prev > eta_next there and every such
+// direction meets every such normal beyond the critical angle (total internal reflection). This
+// needs no image, so it holds where the ray runs nearly in triangle 2's plane and kappa, the
+// image's numerators and both laws all vanish together (their homogeneous forms say nothing).
+bool beyond_critical(const Range (&D)[3], const ChainQuery &qs, double margin) {
+    const double ep = qs.eta_prev[1], en = qs.eta_next[1];
+    if (qs.reflect[1] || !(ep > en)) return false;
+    Vec3 corner[8];
+    for (int c = 0; c < 8; ++c) {
+        corner[c] = {(c & 1) ? D[0].hi : D[0].lo, (c & 2) ? D[1].hi : D[1].lo, (c & 4) ? D[2].hi : D[2].lo};
+        if (!(norm(corner[c]) > 0.0)) return false;
+    }
+    if (D[0].lo <= 0.0 && D[0].hi >= 0.0 && D[1].lo <= 0.0 && D[1].hi >= 0.0 && D[2].lo <= 0.0 && D[2].hi >= 0.0)
+        return false;
+    const double m = margin;
+    const Vec3 nc[3] = {qs.n0[1] - m * qs.dn1[1] - m * qs.dn2[1], qs.n0[1] + (1.0 + 2.0 * m) * qs.dn1[1] - m * qs.dn2[1],
+                        qs.n0[1] - m * qs.dn1[1] + (1.0 + 2.0 * m) * qs.dn2[1]};
+    auto cone = [](const Vec3 *v, int n, Vec3 &axis, double &half) {
+        Vec3 sum;
+        for (int i = 0; i < n; ++i) {
+            const double l = norm(v[i]);
+            if (!(l > 0.0)) return false;
+            sum += (1.0 / l) * v[i];
+        }
+        const double l = norm(sum);
+        if (!(l > 0.0)) return false;
+        axis = (1.0 / l) * sum;
+        double c = 1.0;
+        for (int i = 0; i < n; ++i) c = std::min(c, dot(axis, v[i]) / norm(v[i]));
+        if (!(c > 0.0)) return false;
+        half = std::acos(std::min(1.0, c));
+        return true;
+    };
+    Vec3 ad, an;
+    double hd, hn;
+    if (!cone(corner, 8, ad, hd) || !cone(nc, 3, an, hn)) return false;
+    const double phi = std::acos(std::clamp(dot(ad, an), -1.0, 1.0));
+    const double crit = std::asin(en / ep);  // the largest angle refraction allows
+    const double slack = hd + hn + 1e-9;
+    return phi - slack > crit && phi + slack < 3.14159265358979323846 - crit;
+}
+
 struct RefractFirst {
     SPoly<8> C;
     SPoly<22> L;
@@ -511,12 +607,19 @@ struct RefractFirst {
         const double tk = tolerance(3, me.kappa, size(kappa));
         {
             const SPoly<4> gu = u2 + margin * k4, gv = v2 + margin * k4, gw = (1.0 + margin) * k4 - u2 - v2;
-            if (ratio_sign(rng(gu), tolerance(4, add(me.u, me.kappa), size(gu)), rk, tk) < 0) return false;
-            if (ratio_sign(rng(gv), tolerance(4, add(me.v, me.kappa), size(gv)), rk, tk) < 0) return false;
-            if (ratio_sign(rng(gw), tolerance(4, add(add(me.u, me.v), me.kappa), size(gw)), rk, tk) < 0)
-                return false;
             const Poly2<1> tn = dot(VPoly2<1>::affine(qs.p0[0] - qs.p0[1], qs.e1[0], qs.e2[0]), cross(f1, f2));
-            if (ratio_sign(Bernstein2<1>(tn).range(), tolerance(1, ME{}, 4.0 * l1(tn)), rk, tk) < 0) return false;
+            const Range r[5] = {rk, rng(gu), rng(gv), rng(gw), Bernstein2<1>(tn).range()};
+            const double t[5] = {tk, tolerance(4, add(me.u, me.kappa), size(gu)), tolerance(4, add(me.v, me.kappa), size(gv)),
+                                 tolerance(4, add(add(me.u, me.v), me.kappa), size(gw)), tolerance(1, ME{}, 4.0 * l1(tn))};
+            if (signs_conflict(r, t, 5)) return false;
+            if (!rk.excludes_zero(tk)) {  // a ray nearly parallel to triangle 2: the ratios say nothing
+                Range D[3] = {rng(dir.x), rng(dir.y), rng(dir.z)};
+                const SPoly<3> *comp[3] = {&dir.x, &dir.y, &dir.z};
+                for (int k = 0; k < 3; ++k) D[k] = widen(D[k], tolerance(3, edir, size(*comp[k])));
+                Vec3 v[9];
+                difference_vectors(qs, margin, v);
+                if (direction_misses(D, v, 9) || beyond_critical(D, qs, margin)) return false;
+            }
         }
         // C2 = ((-d~) x (x3 - x1)) . N2
         SVec<3> neg = dir;
@@ -867,14 +970,11 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
         // the image must reach triangle 2 (grown by margin), forwards
         const Range rk = net_range<3>(p.K);
         const double tk = tol_of(tol.K, rk, 3);
-        auto image_misses = [&](const double *net, double t0) {
-            const Range r = net_range<4>(net);
-            return ratio_sign(r, tol_of(t0, r, 4), rk, tk) < 0;
-        };
-        if (image_misses(p.U, tol.U) || image_misses(p.V, tol.V) || image_misses(p.W, tol.W)) continue;
         {
-            const Range r = net_range<1>(p.T);
-            if (ratio_sign(r, tol_of(tol.T, r, 1), rk, tk) < 0) continue;
+            const Range r[5] = {rk, net_range<4>(p.U), net_range<4>(p.V), net_range<4>(p.W), net_range<1>(p.T)};
+            const double t[5] = {tk, tol_of(tol.U, r[1], 4), tol_of(tol.V, r[2], 4), tol_of(tol.W, r[3], 4),
+                                 tol_of(tol.T, r[4], 1)};
+            if (signs_conflict(r, t, 5)) continue;
         }
         const Range rcn = net_range<N>(p.C), rln = net_range<N>(p.L);
         const double tc = tol_of(tol.C, rcn, N), tl = tol_of(tol.L, rln, N);
