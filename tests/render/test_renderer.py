@@ -174,3 +174,59 @@ def test_pruned_pairs_return_exactly_the_exhaustive_paths():
         assert sp["paths"] == sf["paths"]
         assert sp["candidates"] < sf["candidates"]
         print(f"\nRR pairs: {sf['candidates']} exhaustive, {sp['candidates']} after pruning, {sp['paths']} paths")
+
+
+def _glass_soups(rng, count=12):
+    """A rough glass slab: a soup of small curved triangles facing down (the slab's bottom, its
+    outside below) under a soup facing up (its top), the light above, the floor below."""
+    def soup(z, down):
+        centers = np.c_[rng.uniform(-0.6, 0.6, (count, 2)), np.full(count, z)]
+        P = (centers[:, None, :] + 0.15 * np.c_[rng.normal(size=(count * 3, 2)), 0.05 * rng.normal(size=count * 3)]
+             .reshape(count, 3, 3)).reshape(-1, 3)
+        F = np.arange(len(P)).reshape(-1, 3)
+        g = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+        flip = (g[:, 2] > 0) == down
+        F[flip] = F[flip][:, [0, 2, 1]]
+        N = np.tile([0, 0, -1.0 if down else 1.0], (len(P), 1)) + 0.25 * rng.normal(size=(len(P), 3))
+        N /= np.linalg.norm(N, axis=1, keepdims=True)
+        return S.Mesh(P, N, F, S.Dielectric(1.5), "bottom" if down else "top")
+    floor = _quad(-0.5, 3.0, False, S.Diffuse(), "floor")
+    light = S.PointLight(np.r_[rng.uniform(-0.3, 0.3, 2), 2.0], (3.0, 3.0, 3.0))
+    cam = S.PerspectiveCamera(np.array([0.0, -2.5, 0.8]), np.array([0.0, 0.0, -0.5]), np.array([0, 0, 1.0]), 50.0, 12, 9)
+    return S.Scene([soup(0.6, False), soup(0.2, True), floor], [light], cam, "glass").validate()
+
+
+def _mirror_sheets():
+    """Two wavy mirror meshes facing each other (shared vertices: touching pairs within each),
+    the light between them, the floor below."""
+    ht, gt = S._waves(0.05, 6.0, 5.0)
+    hb, gb = S._waves(0.04, 5.0, 7.0, 0.4)
+    top = S.height_field(5, 1.6, ht, gt, z0=1.0, down=True, name="top", material=S.Conductor())
+    bottom = S.height_field(5, 0.8, hb, gb, z0=0.2, name="bottom", material=S.Conductor())
+    floor = _quad(-0.5, 3.0, False, S.Diffuse(), "floor")
+    light = S.PointLight(np.array([0.1, 0.0, 0.4]), (3.0, 3.0, 3.0))
+    cam = S.PerspectiveCamera(np.array([0.0, -2.5, 0.3]), np.array([0.0, 0.0, -0.5]), np.array([0, 0, 1.0]), 60.0, 12, 9)
+    return S.Scene([top, bottom, floor], [light], cam, "sheets").validate()
+
+
+@pytest.mark.parametrize("case", ["TT-soups", "TT-slab", "RR-sheets"])
+def test_pruned_pairs_return_exactly_the_exhaustive_paths_tt_and_meshes(case):
+    """TT through random glass soups and through the slab mesh, RR between two wavy mirror
+    meshes: the pair hierarchy (its node tests, and the triangle tests at the leaves, including
+    touching neighbours of one mesh) against every pair of triangles, image bit for bit."""
+    rng = np.random.default_rng(41)
+    if case == "TT-soups":
+        scenes, chain = [_glass_soups(rng), _glass_soups(rng)], "TT"
+    elif case == "TT-slab":
+        scenes, chain = [S.builtin("slab", 36, 10, 8)], "TT"
+    else:
+        scenes, chain = [_mirror_sheets()], "RR"
+    for sc in scenes:
+        r = Renderer(sc)
+        full, sf = r.render(chains=[chain], max_delta=0, hierarchy=False)
+        pruned, sp = r.render(chains=[chain], max_delta=0, hierarchy=True)
+        np.testing.assert_array_equal(pruned, full)
+        assert sp["paths"] == sf["paths"]
+        assert sp["candidates"] < sf["candidates"]
+        print(f"\n{case}: {sf['candidates']} pairs exhaustive, {sp['candidates']} after pruning, {sp['paths']} paths")
+    assert sf["paths"] > 0

@@ -22,12 +22,22 @@
 
 namespace specpoly {
 
+// What a node test knows of a vertex: reflection or refraction and, for a refraction, the index
+// of the inside (1 outside). eta <= 0: the index is not known (several dielectrics): no test.
+struct VertexLaw {
+    bool reflect = true;
+    double eta = 1.0;
+    [[nodiscard]] bool testable() const { return reflect || eta > 0.0; }
+};
+
 class SpecularHierarchy {
   public:
     struct Node {
         Box box;
         Vec3 axis;          // normal cone: unit axis ...
         double cos_half;    // ... and cosine of its half-angle (<= 0: no bound)
+        Vec3 gaxis;         // geometric normals (oriented like the vertex normals): unit axis ...
+        double gcos = -1.0; // ... and cosine of the half-angle (<= 0: no bound)
         std::int64_t first = 0, count = 0;  // leaf: range in faces(); inner: first = left child, count = 0
     };
 
@@ -46,26 +56,49 @@ class SpecularHierarchy {
                 pts_[i][k] = tri_points(faces_[i], k);
                 nrm_[i][k] = normalize(tri_normals(faces_[i], k));
             }
+        // unit geometric normals, oriented to agree with the vertex normals (METHOD.md section 2)
+        geo_.resize(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            Vec3 g = cross(pts_[i][1] - pts_[i][0], pts_[i][2] - pts_[i][0]);
+            if (dot(g, tri_normals(faces_[i], 0) + tri_normals(faces_[i], 1) + tri_normals(faces_[i], 2)) < 0.0) g = -g;
+            const double l = norm(g);
+            geo_[i] = l > 0.0 ? (1.0 / l) * g : Vec3{};  // a degenerate face: no side bound (gcos <= 0)
+        }
         order_.resize(n);
         for (std::size_t i = 0; i < n; ++i) order_[i] = static_cast<std::int64_t>(i);
         nodes_.reserve(2 * n);
         nodes_.push_back({});
         build(0, 0, static_cast<std::int64_t>(n), 0);
-        // store faces in leaf order
+        // store faces and their triangles in leaf order
         std::vector<std::int64_t> f(n);
-        for (std::size_t i = 0; i < n; ++i) f[i] = faces_[static_cast<std::size_t>(order_[i])];
+        std::vector<Tri> pt(n), nr(n);
+        std::vector<Vec3> ge(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            const std::size_t o = static_cast<std::size_t>(order_[i]);
+            f[i] = faces_[o];
+            pt[i] = pts_[o];
+            nr[i] = nrm_[o];
+            ge[i] = geo_[o];
+        }
         faces_ = std::move(f);
+        pts_ = std::move(pt);
+        nrm_ = std::move(nr);
+        geo_ = std::move(ge);
     }
 
     [[nodiscard]] bool empty() const { return nodes_.empty(); }
     [[nodiscard]] std::size_t node_count() const { return nodes_.size(); }
 
-    // Calls leaf(face) for every face of every node that the test cannot exclude, for endpoint a,
-    // endpoint b, and each of the n_etas index pairs (the law must be possible for one of them).
-    // Returns the number of nodes visited.
+    // Calls leaf(face) for every face of every node that the test cannot exclude, for a vertex
+    // with law `law` between endpoints a and b. Returns the number of nodes visited (0 and every
+    // face when the law is not testable).
     template <class Leaf>
-    std::uint64_t visit(const Vec3 &a, const Vec3 &b, const double (*etas)[2], int n_etas, Leaf &&leaf) const {
+    std::uint64_t visit(const Vec3 &a, const Vec3 &b, const VertexLaw &law, Leaf &&leaf) const {
         if (nodes_.empty()) return 0;
+        if (!law.testable()) {
+            for (std::int64_t f : faces_) leaf(f);
+            return 0;
+        }
         std::int64_t stack[128];
         int top = 0;
         stack[top++] = 0;
@@ -73,9 +106,7 @@ class SpecularHierarchy {
         while (top > 0) {
             const Node &nd = nodes_[static_cast<std::size_t>(stack[--top])];
             ++visited;
-            bool possible = false;
-            for (int e = 0; e < n_etas && !possible; ++e) possible = !excludes(nd, a, b, etas[e][0], etas[e][1]);
-            if (!possible) continue;
+            if (excludes(nd, a, b, law)) continue;
             if (nd.count > 0) {
                 for (std::int64_t i = nd.first; i < nd.first + nd.count; ++i) leaf(faces_[static_cast<std::size_t>(i)]);
                 continue;
@@ -94,11 +125,16 @@ class SpecularHierarchy {
   private:
     using Tri = std::array<Vec3, 3>;
 
-    // A circular cone (unit axis, cosine of the half-angle) bounding the unit directions of
-    // eight vectors; false when one is zero or the cone reaches 90 degrees.
-    static bool cone_of(const Vec3 (&v)[8], Vec3 &axis, double &cos_half) {
-        Vec3 w[8], sum;
-        for (int c = 0; c < 8; ++c) {
+    // Slack on every angle compared below: acos near 1 amplifies a rounding of the cosine (1e-16)
+    // to 1e-8 in the angle, so the tests keep a margin well above it.
+    static constexpr double kAngleSlack = 1e-7;
+    static constexpr double kHalfPi = 1.5707963267948966, kPi = 3.14159265358979323846;
+
+    // A circular cone (unit axis, cosine of the half-angle) bounding the unit directions of n
+    // vectors; false when one is zero or the cone reaches 90 degrees.
+    static bool cone_of(const Vec3 *v, int n, Vec3 &axis, double &cos_half) {
+        Vec3 w[9], sum;
+        for (int c = 0; c < n; ++c) {
             const double l = norm(v[c]);
             if (!(l > 0.0)) return false;
             w[c] = (1.0 / l) * v[c];
@@ -108,8 +144,36 @@ class SpecularHierarchy {
         if (!(sl > 0.0)) return false;
         axis = (1.0 / sl) * sum;
         cos_half = 1.0;
-        for (const Vec3 &x : w) cos_half = std::min(cos_half, dot(axis, x));
+        for (int c = 0; c < n; ++c) cos_half = std::min(cos_half, dot(axis, w[c]));
         return cos_half > 1e-6;
+    }
+    static bool cone_of(const Vec3 (&v)[8], Vec3 &axis, double &cos_half) { return cone_of(v, 8, axis, cos_half); }
+
+    // The range of sin(angle) between a direction of the cone (c, cos_c) and a normal of (n, cos_n).
+    static void sine_range(const Vec3 &c, double cos_c, const Vec3 &n, double cos_n, double &lo, double &hi) {
+        const double phi = std::acos(std::clamp(dot(c, n), -1.0, 1.0));
+        const double spread = std::acos(std::clamp(cos_c, -1.0, 1.0)) + std::acos(std::clamp(cos_n, -1.0, 1.0)) + kAngleSlack;
+        const double a = std::max(0.0, phi - spread), b = std::min(kPi, phi + spread);
+        lo = std::max(0.0, std::min(std::sin(a), std::sin(b)) - kAngleSlack);
+        hi = (a <= kHalfPi && b >= kHalfPi) ? 1.0 : std::max(std::sin(a), std::sin(b)) + kAngleSlack;
+    }
+    // The tangential components of eta_a w_a and eta_b w_b cancel under the law (METHOD.md
+    // section 2), so eta_a sin(w_a, n) = eta_b sin(w_b, n). True proves that impossible for the
+    // direction cones (ca, cos_a), (cb, cos_b) and the normal cone (n, cos_n). For a refraction
+    // this is the test that bites: |H| is only about |eta_a - eta_b| there, so the half-vector cap
+    // is wide.
+    static bool sines_exclude(const Vec3 &ca, double cos_a, const Vec3 &cb, double cos_b, double eta_a, double eta_b,
+                              const Vec3 &n, double cos_n) {
+        double alo, ahi, blo, bhi;
+        sine_range(ca, cos_a, n, cos_n, alo, ahi);
+        sine_range(cb, cos_b, n, cos_n, blo, bhi);
+        return eta_a * ahi < eta_b * blo || eta_b * bhi < eta_a * alo;
+    }
+    // Either test.
+    static bool law_excludes(const Vec3 &ca, double cos_a, const Vec3 &cb, double cos_b, double eta_a, double eta_b,
+                             const Vec3 &n, double cos_n) {
+        return cap_excludes(ca, cos_a, cb, cos_b, eta_a, eta_b, n, cos_n) ||
+               sines_exclude(ca, cos_a, cb, cos_b, eta_a, eta_b, n, cos_n);
     }
     // The eight corners of box b, each minus x (directions from x to the box: `from` false) or x
     // minus each (directions from the box to x).
@@ -132,52 +196,201 @@ class SpecularHierarchy {
             eta_a * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_a)) + eta_b * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_b));
         const double hl = norm(H);
         if (!(hl > radius)) return false;
-        const double total = std::asin(std::min(1.0, radius / hl)) + std::acos(std::min(1.0, cos_n)) + 1e-9;
+        const double total = std::asin(std::min(1.0, radius / hl)) + std::acos(std::min(1.0, cos_n)) + kAngleSlack;
         if (total >= 1.5707963267948966) return false;
         return std::fabs(dot((1.0 / hl) * H, n)) < std::cos(total);
     }
 
+    // The side of every triangle plane of nd on which the directions of the cone (c, cos_c)
+    // point from the triangles: +1 outside (along the geometric normals), -1 inside, 0 unknown.
+    static int side_of(const Node &nd, const Vec3 &c, double cos_c) {
+        if (!(nd.gcos > 1e-6) || !(cos_c > 1e-6)) return 0;
+        const double spread = std::acos(std::min(1.0, cos_c)) + std::acos(std::min(1.0, nd.gcos)) + kAngleSlack;
+        const double theta = std::acos(std::clamp(dot(c, nd.gaxis), -1.0, 1.0));
+        if (theta + spread < 1.5707963267948966) return 1;
+        if (theta - spread > 1.5707963267948966) return -1;
+        return 0;
+    }
+
+    // The index pairs (at the previous, at the next neighbour) the law allows at a vertex whose
+    // neighbours lie on sides sp and sn (0: unknown). Returns their number; 0: the side
+    // condition fails, so the node holds no path.
+    static int index_pairs(const VertexLaw &law, int sp, int sn, double (&e)[2][2]) {
+        if (law.reflect) {
+            if (sp != 0 && sn != 0 && sp != sn) return 0;
+            e[0][0] = e[0][1] = 1.0;
+            return 1;
+        }
+        if (sp != 0 && sn != 0 && sp == sn) return 0;
+        const int s = sp != 0 ? sp : -sn;  // the previous neighbour's side
+        if (s != 0) {
+            e[0][0] = s > 0 ? 1.0 : law.eta;
+            e[0][1] = s > 0 ? law.eta : 1.0;
+            return 1;
+        }
+        e[0][0] = 1.0;
+        e[0][1] = law.eta;
+        e[1][0] = law.eta;
+        e[1][1] = 1.0;
+        return 2;
+    }
+
     // The certified node test (see the file comment). True proves that no point of the node's
     // box with a normal of its cone satisfies the law between a and b.
-    static bool excludes(const Node &nd, const Vec3 &a, const Vec3 &b, double eta_a, double eta_b) {
+    static bool excludes(const Node &nd, const Vec3 &a, const Vec3 &b, const VertexLaw &law) {
         if (!(nd.cos_half > 1e-6) || inside(nd.box, a) || inside(nd.box, b)) return false;
         Vec3 va[8], vb[8], ca, cb;
         double cos_a, cos_b;
         corners(nd.box, a, true, va);
         corners(nd.box, b, true, vb);
         if (!cone_of(va, ca, cos_a) || !cone_of(vb, cb, cos_b)) return false;
-        return cap_excludes(ca, cos_a, cb, cos_b, eta_a, eta_b, nd.axis, nd.cos_half);
+        double e[2][2];
+        const int n = index_pairs(law, side_of(nd, ca, cos_a), side_of(nd, cb, cos_b), e);
+        for (int k = 0; k < n; ++k)
+            if (!law_excludes(ca, cos_a, cb, cos_b, e[k][0], e[k][1], nd.axis, nd.cos_half)) return false;
+        return true;
     }
 
-    // The pair test: vertex 1 in node A (previous neighbour a), vertex 2 in node B (next
-    // neighbour b). Directions between the nodes lie in the cone of the difference box B - A.
-    static bool pair_excludes(const Node &A, const Node &B, const Vec3 &a, const Vec3 &b, const double (*ea)[2], int na,
-                              const double (*eb)[2], int nb) {
+    // The pair test: vertex 1 in A (previous neighbour a), vertex 2 in B (next neighbour b).
+    // Directions between the nodes lie in the cone of the difference box B - A.
+    static bool pair_excludes(const Node &A, const Node &B, const Vec3 &a, const Vec3 &b, const VertexLaw &la,
+                              const VertexLaw &lb) {
         Box diff;  // B - A
         diff.lo = B.box.lo - A.box.hi;
         diff.hi = B.box.hi - A.box.lo;
         if (inside(diff, Vec3{})) return false;
-        Vec3 v[8], fwd, back;
-        double cos_f, cos_b;
+        Vec3 v[8], fwd;
+        double cos_f;
         corners(diff, Vec3{}, false, v);
         if (!cone_of(v, fwd, cos_f)) return false;
-        back = -fwd;
-        cos_b = cos_f;
-        auto vertex_excluded = [&](const Node &nd, const Vec3 &end, const Vec3 &other, double cos_o, bool end_first,
-                                   const double (*etas)[2], int n) {
-            if (!(nd.cos_half > 1e-6) || inside(nd.box, end)) return false;
+        const Vec3 back = -fwd;
+        // vertex i in nd, its endpoint `end`, the other vertex along the cone (other, cos_o)
+        auto vertex_excluded = [&](const Node &nd, const Vec3 &end, const Vec3 &other, bool end_first,
+                                   const VertexLaw &law) {
+            if (inside(nd.box, end)) return false;
             Vec3 ve[8], ce;
             double cos_e;
             corners(nd.box, end, true, ve);
             if (!cone_of(ve, ce, cos_e)) return false;
-            for (int e = 0; e < n; ++e) {
-                const bool ex = end_first ? cap_excludes(ce, cos_e, other, cos_o, etas[e][0], etas[e][1], nd.axis, nd.cos_half)
-                                          : cap_excludes(other, cos_o, ce, cos_e, etas[e][0], etas[e][1], nd.axis, nd.cos_half);
+            const int se = side_of(nd, ce, cos_e), so = side_of(nd, other, cos_f);
+            double e[2][2];
+            const int n = end_first ? index_pairs(law, se, so, e) : index_pairs(law, so, se, e);
+            if (n == 0) return true;  // the side condition fails
+            if (!(nd.cos_half > 1e-6)) return false;
+            for (int k = 0; k < n; ++k) {
+                const bool ex = end_first ? law_excludes(ce, cos_e, other, cos_f, e[k][0], e[k][1], nd.axis, nd.cos_half)
+                                          : law_excludes(other, cos_f, ce, cos_e, e[k][0], e[k][1], nd.axis, nd.cos_half);
                 if (!ex) return false;
             }
             return true;
         };
-        return vertex_excluded(A, a, fwd, cos_f, true, ea, na) || vertex_excluded(B, b, back, cos_b, false, eb, nb);
+        return vertex_excluded(A, a, fwd, true, la) || vertex_excluded(B, b, back, false, lb);
+    }
+
+    // The smallest angle between a direction of the positive hull of sign * v[0..n) (nonzero
+    // vectors) and the line through the unit vector a; 0 when the hull may hold +-a. Over a
+    // polyhedral cone the cosine to a target outside it peaks on a generator or on the plane
+    // cone of two generators (its facets are among those), and a target inside it lies in the
+    // cone of three (Caratheodory): every pair and triple is tried.
+    static double hull_angle_to_line(const Vec3 *v, int n, double sign, const Vec3 &a) {
+        double best = 0.0;  // the largest |cosine| found
+        for (int side = 0; side < 2; ++side) {
+            const Vec3 t = (side == 0 ? sign : -sign) * a;  // target in the hull of v
+            for (int i = 0; i < n; ++i) best = std::max(best, dot(v[i], t) / norm(v[i]));
+            for (int i = 0; i < n; ++i)
+                for (int j = i + 1; j < n; ++j) {
+                    const Vec3 m = cross(v[i], v[j]);
+                    const double lm = norm(m);
+                    if (!(lm > 1e-12 * norm(v[i]) * norm(v[j]))) continue;  // collinear: the generators cover it
+                    const Vec3 mh = (1.0 / lm) * m;
+                    const Vec3 pr = t - dot(t, mh) * mh;
+                    if (dot(cross(v[i], pr), m) >= -1e-12 * lm * norm(pr) && dot(cross(pr, v[j]), m) >= -1e-12 * lm * norm(pr))
+                        best = std::max(best, norm(pr));
+                    for (int k = j + 1; k < n; ++k) {
+                        const double D = dot(m, v[k]);
+                        if (!(std::fabs(D) > 1e-12 * lm * norm(v[k]))) continue;
+                        const double al = dot(cross(t, v[j]), v[k]) / D, be = dot(cross(v[i], t), v[k]) / D,
+                                     ga = dot(m, t) / D;
+                        const double tol = 1e-9 * (std::fabs(al) + std::fabs(be) + std::fabs(ga));
+                        if (al >= -tol && be >= -tol && ga >= -tol) return 0.0;
+                    }
+                }
+        }
+        return std::acos(std::min(1.0, best + 1e-12));
+    }
+
+    // The pair test on two triangles (leaf positions i of ta, j of tb), with their own vertices
+    // instead of boxes: directions from three vertices, nine difference vectors, the cone of three
+    // vertex normals, and each side decided by the triangle's plane where every point concerned
+    // lies clearly off it.
+    static bool triangles_exclude(const SpecularHierarchy &ta, std::size_t i, const SpecularHierarchy &tb, std::size_t j,
+                                  const Vec3 &a, const Vec3 &b, const VertexLaw &la, const VertexLaw &lb) {
+        const Tri &p = ta.pts_[i], &q = tb.pts_[j];
+        Vec3 d[9];
+        for (int k = 0; k < 3; ++k)
+            for (int l = 0; l < 3; ++l) d[3 * k + l] = q[l] - p[k];
+        Vec3 fwd;
+        double cos_f;
+        const bool narrow = cone_of(d, 9, fwd, cos_f);  // false: the triangles touch, or face every way
+        // side of points x[0..n) of the plane through t with unit normal g: +1, -1, 0 (unknown).
+        // A vertex shared with t is skipped: a point of the other triangle lies off t's plane
+        // on the side of its other vertices (except on the shared edge itself, where the path
+        // would graze t: the measure-zero limit where the side is undefined).
+        auto same = [](const Vec3 &u, const Vec3 &w) { return u.x == w.x && u.y == w.y && u.z == w.z; };
+        auto side = [&same](const Tri &t, const Vec3 &g, const Vec3 *x, int n) {
+            int s = 0;
+            for (int k = 0; k < n; ++k) {
+                if (n > 1 && (same(x[k], t[0]) || same(x[k], t[1]) || same(x[k], t[2]))) continue;
+                const Vec3 r = x[k] - t[0];
+                const double h = dot(r, g), tol = 1e-9 * (norm(r) + norm(t[1] - t[0]) + norm(t[2] - t[0]));
+                const int sk = h > tol ? 1 : (h < -tol ? -1 : 0);
+                if (sk == 0 || (s != 0 && sk != s)) return 0;
+                s = sk;
+            }
+            return s;
+        };
+        // the other vertex's directions: the cone (fwd, cos_f), or for touching triangles the
+        // positive hull of the nonzero difference vectors (sign +1 from p to q, -1 from q to p)
+        Vec3 hull[9];
+        int nh = 0;
+        for (const Vec3 &v : d)
+            if (norm(v) > 0.0) hull[nh++] = v;
+        auto vertex_excluded = [&](const Tri &t, const Tri &nrm, const Vec3 &g, const Vec3 &end, const Tri &other,
+                                   const Vec3 &dir, bool end_first, const VertexLaw &law) {
+            if (!(norm(g) > 0.0)) return false;
+            const Vec3 ve[3] = {end - t[0], end - t[1], end - t[2]};
+            Vec3 ce, cn;
+            double cos_e, cos_n;
+            if (!cone_of(ve, 3, ce, cos_e)) return false;
+            const int se = side(t, g, &end, 1), so = side(t, g, other.data(), 3);
+            double e[2][2];
+            const int n = end_first ? index_pairs(law, se, so, e) : index_pairs(law, so, se, e);
+            if (n == 0) return true;  // the side condition fails
+            if (!cone_of(nrm.data(), 3, cn, cos_n)) return false;
+            if (!narrow) {
+                // Only the sines: the other neighbour's direction meets the normals' line at an
+                // angle of at least delta - (the normal cone's half-angle), so its sine is at least
+                // sin of that, while the endpoint's sine is at most the bound of its cone.
+                const double delta = hull_angle_to_line(hull, nh, end_first ? 1.0 : -1.0, cn);
+                const double lo = std::sin(std::max(0.0, delta - std::acos(std::min(1.0, cos_n)) - kAngleSlack)) - kAngleSlack;
+                if (!(lo > 0.0)) return false;
+                double elo, ehi;
+                sine_range(ce, cos_e, cn, cos_n, elo, ehi);
+                for (int k = 0; k < n; ++k) {
+                    const double eta_end = end_first ? e[k][0] : e[k][1], eta_other = end_first ? e[k][1] : e[k][0];
+                    if (!(eta_end * ehi < eta_other * lo)) return false;
+                }
+                return true;
+            }
+            for (int k = 0; k < n; ++k) {
+                const bool ex = end_first ? law_excludes(ce, cos_e, dir, cos_f, e[k][0], e[k][1], cn, cos_n)
+                                          : law_excludes(dir, cos_f, ce, cos_e, e[k][0], e[k][1], cn, cos_n);
+                if (!ex) return false;
+            }
+            return true;
+        };
+        return vertex_excluded(p, ta.nrm_[i], ta.geo_[i], a, q, fwd, true, la) ||
+               vertex_excluded(q, tb.nrm_[j], tb.geo_[j], b, p, -fwd, false, lb);
     }
 
   public:
@@ -186,8 +399,14 @@ class SpecularHierarchy {
     // the number of node pairs visited.
     template <class Leaf>
     static std::uint64_t visit_pairs(const SpecularHierarchy &ta, const SpecularHierarchy &tb, const Vec3 &a, const Vec3 &b,
-                                     const double (*ea)[2], int na, const double (*eb)[2], int nb, Leaf &&leaf) {
+                                     const VertexLaw &la, const VertexLaw &lb, Leaf &&leaf) {
         if (ta.nodes_.empty() || tb.nodes_.empty()) return 0;
+        if (!la.testable() || !lb.testable()) {
+            for (std::int64_t fa : ta.faces_)
+                for (std::int64_t fb : tb.faces_)
+                    if (fa != fb) leaf(fa, fb);
+            return 0;
+        }
         std::int64_t stack[256][2];
         int top = 0;
         stack[top][0] = 0;
@@ -199,12 +418,13 @@ class SpecularHierarchy {
             const Node &B = tb.nodes_[static_cast<std::size_t>(stack[top][1])];
             const std::int64_t ia = stack[top][0], ib = stack[top][1];
             ++visited;
-            if (pair_excludes(A, B, a, b, ea, na, eb, nb)) continue;
+            if (pair_excludes(A, B, a, b, la, lb)) continue;
             if (A.count > 0 && B.count > 0) {
                 for (std::int64_t i = A.first; i < A.first + A.count; ++i)
                     for (std::int64_t j = B.first; j < B.first + B.count; ++j) {
                         const std::int64_t fa = ta.faces_[static_cast<std::size_t>(i)], fb = tb.faces_[static_cast<std::size_t>(j)];
-                        if (fa != fb) leaf(fa, fb);
+                        if (fa != fb && !triangles_exclude(ta, static_cast<std::size_t>(i), tb, static_cast<std::size_t>(j), a, b, la, lb))
+                            leaf(fa, fb);
                     }
                 continue;
             }
@@ -252,18 +472,38 @@ class SpecularHierarchy {
         for (std::int64_t i = first; i < first + count; ++i)
             for (int k = 0; k < 3; ++k)
                 nd.cos_half = std::min(nd.cos_half, dot(nd.axis, nrm_[static_cast<std::size_t>(order_[static_cast<std::size_t>(i)])][k]));
+        Vec3 gsum;
+        for (std::int64_t i = first; i < first + count; ++i) gsum += geo_[static_cast<std::size_t>(order_[static_cast<std::size_t>(i)])];
+        const double gl = norm(gsum);
+        nd.gaxis = gl > 0.0 ? (1.0 / gl) * gsum : Vec3{0, 0, 1};
+        nd.gcos = gl > 0.0 ? 1.0 : -1.0;
+        for (std::int64_t i = first; i < first + count; ++i)
+            nd.gcos = std::min(nd.gcos, dot(nd.gaxis, geo_[static_cast<std::size_t>(order_[static_cast<std::size_t>(i)])]));
         if (count <= 4 || depth >= 60) {
             nd.first = first;
             nd.count = count;
             return;
         }
-        const Vec3 ext = cbox.hi - cbox.lo;
-        const int axis = ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2);
         auto mid = order_.begin() + first + count / 2;
-        std::nth_element(order_.begin() + first, mid, order_.begin() + first + count, [&](std::int64_t x, std::int64_t y) {
-            const Tri &tx = pts_[static_cast<std::size_t>(x)], &ty = pts_[static_cast<std::size_t>(y)];
-            return tx[0][axis] + tx[1][axis] + tx[2][axis] < ty[0][axis] + ty[1][axis] + ty[2][axis];
-        });
+        if (nd.cos_half < 0.5) {
+            // Normals spread beyond 60 degrees (both faces of a slab, a closed mesh): split by the
+            // geometric normal's component of widest spread first, since a node test says nothing
+            // once its normal cone reaches 90 degrees, whatever its size.
+            Box gbox;
+            for (std::int64_t i = first; i < first + count; ++i) gbox.grow(geo_[static_cast<std::size_t>(order_[static_cast<std::size_t>(i)])]);
+            const Vec3 ge = gbox.hi - gbox.lo;
+            const int axis = ge.x >= ge.y && ge.x >= ge.z ? 0 : (ge.y >= ge.z ? 1 : 2);
+            std::nth_element(order_.begin() + first, mid, order_.begin() + first + count, [&](std::int64_t x, std::int64_t y) {
+                return geo_[static_cast<std::size_t>(x)][axis] < geo_[static_cast<std::size_t>(y)][axis];
+            });
+        } else {
+            const Vec3 ext = cbox.hi - cbox.lo;
+            const int axis = ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2);
+            std::nth_element(order_.begin() + first, mid, order_.begin() + first + count, [&](std::int64_t x, std::int64_t y) {
+                const Tri &tx = pts_[static_cast<std::size_t>(x)], &ty = pts_[static_cast<std::size_t>(y)];
+                return tx[0][axis] + tx[1][axis] + tx[2][axis] < ty[0][axis] + ty[1][axis] + ty[2][axis];
+            });
+        }
         const std::int64_t left = static_cast<std::int64_t>(nodes_.size());
         nodes_.push_back({});
         nodes_.push_back({});
@@ -275,6 +515,7 @@ class SpecularHierarchy {
 
     std::vector<std::int64_t> faces_, order_;
     std::vector<Tri> pts_, nrm_;
+    std::vector<Vec3> geo_;
     std::vector<Node> nodes_;
 };
 

@@ -102,16 +102,9 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                 return t == 'R' ? conductor_faces_ : dielectric_faces_;
             };
             auto tree_for = [&](char t) -> const SpecularHierarchy & { return t == 'R' ? conductor_tree_ : dielectric_tree_; };
-            // The index pairs the node tests must allow: R one (1, 1); T the inside may face
-            // either neighbour (one mesh index). 0: several indices, no node test.
-            auto eta_pairs = [&](char t, double (&e)[2][2]) {
-                e[0][0] = e[0][1] = e[1][0] = e[1][1] = 1.0;
-                if (t == 'R') return 1;
-                if (!(dielectric_eta_ > 0.0)) return 0;
-                e[0][1] = dielectric_eta_;
-                e[1][0] = dielectric_eta_;
-                return 2;
-            };
+            // What the node tests know of a vertex: R, or T with the dielectrics' one index
+            // (0 when they differ: no node test).
+            auto law_for = [&](char t) { return t == 'R' ? VertexLaw{true, 1.0} : VertexLaw{false, dielectric_eta_}; };
             auto triangle = [&](std::int64_t f) {
                 Triangle t;
                 for (int j = 0; j < 3; ++j) {
@@ -163,21 +156,15 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     for (int j = 0; j < n; ++j) add_path(&f, &sols[j].x);
                 };
                 if (cfg.hierarchy) {
-                    double etas[2][2];
-                    const int n_etas = eta_pairs(chain[0], etas);
-                    const SpecularHierarchy &tree = tree_for(chain[0]);
-                    if (n_etas > 0) {
-                        // solve the surviving faces in face order, so that the sum of the paths'
-                        // contributions rounds exactly as in exhaustive enumeration
-                        thread_local std::vector<std::int64_t> found;  // reused: no allocation per call
-                        found.clear();
-                        const auto p0 = std::chrono::steady_clock::now();
-                        st.nodes += tree.visit(x, L, etas, n_etas, [&](std::int64_t f) { found.push_back(f); });
-                        st.prune_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - p0).count();
-                        std::sort(found.begin(), found.end());
-                        for (std::int64_t f : found) solve_face(f);
-                    } else
-                        for (std::int64_t f : faces_for(chain[0])) solve_face(f);
+                    // solve the surviving faces in face order, so that the sum of the paths'
+                    // contributions rounds exactly as in exhaustive enumeration
+                    thread_local std::vector<std::int64_t> found;  // reused: no allocation per call
+                    found.clear();
+                    const auto p0 = std::chrono::steady_clock::now();
+                    st.nodes += tree_for(chain[0]).visit(x, L, law_for(chain[0]), [&](std::int64_t f) { found.push_back(f); });
+                    st.prune_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - p0).count();
+                    std::sort(found.begin(), found.end());
+                    for (std::int64_t f : found) solve_face(f);
                 } else {
                     for (std::int64_t f : faces_for(chain[0])) solve_face(f);
                 }
@@ -190,13 +177,12 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     const std::int64_t fs[2] = {f0, f1};
                     for (int j = 0; j < n; ++j) add_path(fs, sols[j].x);
                 };
-                double e0[2][2], e1[2][2];
-                const int n0 = eta_pairs(chain[0], e0), n1 = eta_pairs(chain[1], e1);
-                if (cfg.hierarchy && n0 > 0 && n1 > 0) {
+                if (cfg.hierarchy) {
                     thread_local std::vector<std::array<std::int64_t, 2>> found;  // reused
                     found.clear();
                     const auto p0 = std::chrono::steady_clock::now();
-                    st.nodes += SpecularHierarchy::visit_pairs(tree_for(chain[0]), tree_for(chain[1]), x, L, e0, n0, e1, n1,
+                    st.nodes += SpecularHierarchy::visit_pairs(tree_for(chain[0]), tree_for(chain[1]), x, L, law_for(chain[0]),
+                                                               law_for(chain[1]),
                                                                [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); });
                     st.prune_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - p0).count();
                     std::sort(found.begin(), found.end());  // the exhaustive order: same sums
