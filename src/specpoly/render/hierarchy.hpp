@@ -84,6 +84,12 @@ class SpecularHierarchy {
         pts_ = std::move(pt);
         nrm_ = std::move(nr);
         geo_ = std::move(ge);
+        ncone_.resize(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            NormalCone &c = ncone_[i];
+            c.ok = cone_of(nrm_[i].data(), 3, c.axis, c.cos_half);
+            c.half = c.ok ? std::acos(std::min(1.0, c.cos_half)) : 0.0;
+        }
     }
 
     [[nodiscard]] bool empty() const { return nodes_.empty(); }
@@ -124,6 +130,24 @@ class SpecularHierarchy {
 
   private:
     using Tri = std::array<Vec3, 3>;
+    // A triangle's cone of unit vertex normals (ok false when it reaches 90 degrees).
+    struct NormalCone {
+        Vec3 axis;
+        double cos_half = -1.0, half = 0.0;
+        bool ok = false;
+    };
+    // A position as a sortable key (exact coordinates: shared vertices are bitwise equal).
+    struct Vec3Key {
+        Vec3 v;
+        bool operator<(const Vec3Key &o) const {
+            return v.x < o.v.x || (v.x == o.v.x && (v.y < o.v.y || (v.y == o.v.y && v.z < o.v.z)));
+        }
+        bool operator==(const Vec3Key &o) const { return v.x == o.v.x && v.y == o.v.y && v.z == o.v.z; }
+    };
+    struct Touch {
+        std::uint32_t j;
+        double cos;
+    };
 
     // Slack on every angle compared below: acos near 1 amplifies a rounding of the cosine (1e-16)
     // to 1e-8 in the angle, so the tests keep a margin well above it.
@@ -287,36 +311,104 @@ class SpecularHierarchy {
         return vertex_excluded(A, a, fwd, true, la) || vertex_excluded(B, b, back, false, lb);
     }
 
-    // The smallest angle between a direction of the positive hull of sign * v[0..n) (nonzero
-    // vectors) and the line through the unit vector a; 0 when the hull may hold +-a. Over a
-    // polyhedral cone the cosine to a target outside it peaks on a generator or on the plane
-    // cone of two generators (its facets are among those), and a target inside it lies in the
-    // cone of three (Caratheodory): every pair and triple is tried.
-    static double hull_angle_to_line(const Vec3 *v, int n, double sign, const Vec3 &a) {
-        double best = 0.0;  // the largest |cosine| found
+    // The largest |cosine| between a direction of the positive hull of v[0..n) (nonzero vectors)
+    // and the line through the unit vector a; 1 when the hull may hold +-a. Over a polyhedral
+    // cone the cosine to a target outside it peaks on a generator or on the plane cone of two
+    // generators (its facets are among those), and a target inside it lies in the cone of three
+    // (Caratheodory): every generator, pair and triple is tried.
+    static double hull_cos_to_line(const Vec3 *v, int n, const Vec3 &a) {
+        Vec3 u[9];
+        for (int i = 0; i < n; ++i) u[i] = (1.0 / norm(v[i])) * v[i];
+        double best = 0.0;
         for (int side = 0; side < 2; ++side) {
-            const Vec3 t = (side == 0 ? sign : -sign) * a;  // target in the hull of v
-            for (int i = 0; i < n; ++i) best = std::max(best, dot(v[i], t) / norm(v[i]));
+            const Vec3 t = (side == 0 ? 1.0 : -1.0) * a;  // target in the hull
+            for (int i = 0; i < n; ++i) best = std::max(best, dot(u[i], t));
             for (int i = 0; i < n; ++i)
                 for (int j = i + 1; j < n; ++j) {
-                    const Vec3 m = cross(v[i], v[j]);
+                    const Vec3 m = cross(u[i], u[j]);
                     const double lm = norm(m);
-                    if (!(lm > 1e-12 * norm(v[i]) * norm(v[j]))) continue;  // collinear: the generators cover it
+                    if (!(lm > 1e-12)) continue;  // collinear: the generators cover it
                     const Vec3 mh = (1.0 / lm) * m;
                     const Vec3 pr = t - dot(t, mh) * mh;
-                    if (dot(cross(v[i], pr), m) >= -1e-12 * lm * norm(pr) && dot(cross(pr, v[j]), m) >= -1e-12 * lm * norm(pr))
-                        best = std::max(best, norm(pr));
+                    const double lp = norm(pr);
+                    if (dot(cross(u[i], pr), m) >= -1e-12 * lm * lp && dot(cross(pr, u[j]), m) >= -1e-12 * lm * lp)
+                        best = std::max(best, lp);
                     for (int k = j + 1; k < n; ++k) {
-                        const double D = dot(m, v[k]);
-                        if (!(std::fabs(D) > 1e-12 * lm * norm(v[k]))) continue;
-                        const double al = dot(cross(t, v[j]), v[k]) / D, be = dot(cross(v[i], t), v[k]) / D,
-                                     ga = dot(m, t) / D;
+                        const double D = dot(m, u[k]);
+                        if (!(std::fabs(D) > 1e-12)) continue;  // coplanar: the pairs cover it
+                        const double al = dot(cross(t, u[j]), u[k]) / D, be = dot(cross(u[i], t), u[k]) / D, ga = dot(m, t) / D;
                         const double tol = 1e-9 * (std::fabs(al) + std::fabs(be) + std::fabs(ga));
-                        if (al >= -tol && be >= -tol && ga >= -tol) return 0.0;
+                        if (al >= -tol && be >= -tol && ga >= -tol) return 1.0;
                     }
                 }
         }
-        return std::acos(std::min(1.0, best + 1e-12));
+        return std::min(1.0, best + 1e-12);
+    }
+
+    // The difference vectors q[l] - p[k] that are not zero (a shared vertex gives zero).
+    static int difference_hull(const Tri &p, const Tri &q, Vec3 (&hull)[9]) {
+        int nh = 0;
+        for (int k = 0; k < 3; ++k)
+            for (int l = 0; l < 3; ++l) {
+                const Vec3 v = q[l] - p[k];
+                if (norm(v) > 0.0) hull[nh++] = v;
+            }
+        return nh;
+    }
+
+  public:
+    // Precomputes, for every pair of triangles of this tree that share a vertex, the bound
+    // hull_cos_to_line of their difference vectors against each one's normal-cone axis, which
+    // the pair test of such neighbours needs for every shading point (its most expensive part).
+    // Not thread-safe: call once before concurrent visit_pairs (the renderer does, under a lock).
+    void prepare_touching() {
+        if (touch_ready_) return;
+        const std::size_t n = faces_.size();
+        std::vector<std::pair<Vec3Key, std::uint32_t>> corners;
+        corners.reserve(3 * n);
+        for (std::size_t i = 0; i < n; ++i)
+            for (int k = 0; k < 3; ++k) corners.push_back({Vec3Key{pts_[i][k]}, static_cast<std::uint32_t>(i)});
+        std::sort(corners.begin(), corners.end());
+        std::vector<std::vector<std::uint32_t>> nb(n);
+        for (std::size_t s = 0; s < corners.size();) {
+            std::size_t e = s;
+            while (e < corners.size() && corners[e].first == corners[s].first) ++e;
+            for (std::size_t x = s; x < e; ++x)
+                for (std::size_t y = s; y < e; ++y)
+                    if (corners[x].second != corners[y].second) nb[corners[x].second].push_back(corners[y].second);
+            s = e;
+        }
+        touch_first_.assign(n + 1, 0);
+        touch_.clear();
+        for (std::size_t i = 0; i < n; ++i) {
+            std::sort(nb[i].begin(), nb[i].end());
+            nb[i].erase(std::unique(nb[i].begin(), nb[i].end()), nb[i].end());
+            for (std::uint32_t j : nb[i]) {
+                Vec3 hull[9];
+                const int nh = difference_hull(pts_[i], pts_[j], hull);
+                touch_.push_back({j, ncone_[i].ok ? hull_cos_to_line(hull, nh, ncone_[i].axis) : 1.0});
+            }
+            touch_first_[i + 1] = touch_.size();
+        }
+        touch_ready_ = true;
+    }
+
+  private:
+    double touching_cos_far(std::size_t i, const Tri &p, const Tri &q) const {
+        Vec3 hull[9];
+        const int nh = difference_hull(p, q, hull);
+        return ncone_[i].ok ? hull_cos_to_line(hull, nh, ncone_[i].axis) : 1.0;
+    }
+    // hull_cos_to_line for the pair (i, j) of one tree against i's normal axis: precomputed for
+    // touching neighbours, else computed here.
+    double touching_cos(std::size_t i, std::size_t j, const Tri &p, const Tri &q) const {
+        if (touch_ready_) {
+            const auto b = touch_.begin() + static_cast<std::ptrdiff_t>(touch_first_[i]),
+                       e = touch_.begin() + static_cast<std::ptrdiff_t>(touch_first_[i + 1]);
+            const auto it = std::lower_bound(b, e, static_cast<std::uint32_t>(j), [](const Touch &t, std::uint32_t x) { return t.j < x; });
+            if (it != e && it->j == j) return it->cos;
+        }
+        return touching_cos_far(i, p, q);
     }
 
     // The pair test on two triangles (leaf positions i of ta, j of tb), with their own vertices
@@ -350,37 +442,37 @@ class SpecularHierarchy {
             return s;
         };
         // the other vertex's directions: the cone (fwd, cos_f), or for touching triangles the
-        // positive hull of the nonzero difference vectors (sign +1 from p to q, -1 from q to p)
-        Vec3 hull[9];
-        int nh = 0;
-        for (const Vec3 &v : d)
-            if (norm(v) > 0.0) hull[nh++] = v;
-        auto vertex_excluded = [&](const Tri &t, const Tri &nrm, const Vec3 &g, const Vec3 &end, const Tri &other,
-                                   const Vec3 &dir, bool end_first, const VertexLaw &law) {
+        // positive hull of the difference vectors, through hull_cos (against the normal axis)
+        auto vertex_excluded = [&](const Tri &t, const NormalCone &nc, const Vec3 &g, const Vec3 &end, const Tri &other,
+                                   const Vec3 &dir, bool end_first, const VertexLaw &law, auto &&hull_cos) {
             if (!(norm(g) > 0.0)) return false;
             const Vec3 ve[3] = {end - t[0], end - t[1], end - t[2]};
-            Vec3 ce, cn;
-            double cos_e, cos_n;
+            Vec3 ce;
+            double cos_e;
             if (!cone_of(ve, 3, ce, cos_e)) return false;
             const int se = side(t, g, &end, 1), so = side(t, g, other.data(), 3);
             double e[2][2];
             const int n = end_first ? index_pairs(law, se, so, e) : index_pairs(law, so, se, e);
             if (n == 0) return true;  // the side condition fails
-            if (!cone_of(nrm.data(), 3, cn, cos_n)) return false;
+            if (!nc.ok) return false;
+            const Vec3 &cn = nc.axis;
+            const double cos_n = nc.cos_half;
             if (!narrow) {
-                // Only the sines: the other neighbour's direction meets the normals' line at an
-                // angle of at least delta - (the normal cone's half-angle), so its sine is at least
-                // sin of that, while the endpoint's sine is at most the bound of its cone.
-                const double delta = hull_angle_to_line(hull, nh, end_first ? 1.0 : -1.0, cn);
-                const double lo = std::sin(std::max(0.0, delta - std::acos(std::min(1.0, cos_n)) - kAngleSlack)) - kAngleSlack;
-                if (!(lo > 0.0)) return false;
+                // Only the sines: the law needs sin(other direction, n) = eta_end sin(end, n) /
+                // eta_other <= r, with r from the endpoint's cone. The other neighbour's
+                // direction lies in the positive hull of the difference vectors; if it meets the
+                // normal cone's axis at more than asin(r) + (the cone's half-angle), every sine
+                // exceeds r.
                 double elo, ehi;
                 sine_range(ce, cos_e, cn, cos_n, elo, ehi);
+                double r = 0.0;
                 for (int k = 0; k < n; ++k) {
                     const double eta_end = end_first ? e[k][0] : e[k][1], eta_other = end_first ? e[k][1] : e[k][0];
-                    if (!(eta_end * ehi < eta_other * lo)) return false;
+                    r = std::max(r, eta_end * ehi / eta_other);
                 }
-                return true;
+                const double angle = std::asin(std::min(1.0, r)) + nc.half + kAngleSlack;
+                if (!(r < 1.0) || angle >= kHalfPi) return false;
+                return hull_cos() < std::cos(angle) - 1e-12;
             }
             for (int k = 0; k < n; ++k) {
                 const bool ex = end_first ? law_excludes(ce, cos_e, dir, cos_f, e[k][0], e[k][1], cn, cos_n)
@@ -389,8 +481,11 @@ class SpecularHierarchy {
             }
             return true;
         };
-        return vertex_excluded(p, ta.nrm_[i], ta.geo_[i], a, q, fwd, true, la) ||
-               vertex_excluded(q, tb.nrm_[j], tb.geo_[j], b, p, -fwd, false, lb);
+        const bool one_tree = &ta == &tb;
+        return vertex_excluded(p, ta.ncone_[i], ta.geo_[i], a, q, fwd, true, la,
+                               [&] { return one_tree ? ta.touching_cos(i, j, p, q) : ta.touching_cos_far(i, p, q); }) ||
+               vertex_excluded(q, tb.ncone_[j], tb.geo_[j], b, p, -fwd, false, lb,
+                               [&] { return one_tree ? tb.touching_cos(j, i, q, p) : tb.touching_cos_far(j, q, p); });
     }
 
   public:
@@ -516,6 +611,10 @@ class SpecularHierarchy {
     std::vector<std::int64_t> faces_, order_;
     std::vector<Tri> pts_, nrm_;
     std::vector<Vec3> geo_;
+    std::vector<NormalCone> ncone_;  // per triangle (leaf order)
+    bool touch_ready_ = false;       // prepare_touching: neighbours sharing a vertex, CSR
+    std::vector<std::size_t> touch_first_;
+    std::vector<Touch> touch_;
     std::vector<Node> nodes_;
 };
 

@@ -259,6 +259,12 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     const Vec3 right = normalize(cross(f, cam.up));
     const Vec3 up = cross(right, f);
     const double tx = std::tan(0.5 * cam.fov * kPi / 180.0), ty = tx * cam.height / cam.width;
+    if (cfg.hierarchy)
+        for (const std::string &c : cfg.chains)
+            if (c.size() == 2) {
+                const std::lock_guard<std::mutex> lock(pairs_mutex_);
+                for (char t : c) (t == 'R' ? conductor_tree_ : dielectric_tree_).prepare_touching();
+            }
     if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     threads = std::max(1, std::min(threads, h));
     std::vector<RenderStats> per(static_cast<std::size_t>(threads));

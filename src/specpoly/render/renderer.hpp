@@ -12,6 +12,7 @@
 
 #include <array>
 #include <cstdint>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -90,7 +91,10 @@ class Renderer {
     RenderScene s_;
     Bvh bvh_;
     std::vector<std::int64_t> conductor_faces_, dielectric_faces_;
-    SpecularHierarchy conductor_tree_, dielectric_tree_;
+    // mutable: render_region prepares the touching-neighbour bounds of the pair test on the first
+    // two-vertex render (a cache; under pairs_mutex_, before its threads start)
+    mutable SpecularHierarchy conductor_tree_, dielectric_tree_;
+    mutable std::mutex pairs_mutex_;
     double dielectric_eta_ = 1.5;  // the dielectrics' one index, or 0 when they differ
     double scale_ = 1.0;  // scene size, for ray epsilons
 };
