@@ -1,5 +1,6 @@
-"""The caustics renderer (issue 4, first version): noise-free point-light caustics on diffuse
-surfaces through every specular chain the solver finds (see src/specpoly/render/renderer.hpp for
+"""The caustics renderer (issue 4): noise-free point-light caustics on diffuse surfaces through
+every specular chain the solver finds, and area lights (spheres, rectangles) sampled per pixel
+sample (see src/specpoly/render/renderer.hpp for
 the path space). Deterministic: the image does not depend on the thread count or the tiling.
 
     image, stats = render(scene, spp=1, chains=("R", "T"), threads=0)
@@ -13,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from .scene import Conductor, Dielectric, Diffuse, PointLight, Scene, SceneError
+from .scene import Conductor, Dielectric, Diffuse, PointLight, RectangleLight, Scene, SceneError, SphereLight
 
 
 def _arrays(scene: Scene):
@@ -38,17 +39,24 @@ def _arrays(scene: Scene):
         else:
             raise SceneError(f"mesh {m.name!r}: unsupported material {type(mat).__name__}")
         mats.append(row)
-    lights = []
+    lights, areas = [], []
     for light in scene.lights:
-        if not isinstance(light, PointLight):
-            raise SceneError(f"{type(light).__name__}: the renderer handles point lights only so far")
-        lights.append(np.r_[np.asarray(light.position, float), light.intensity])
+        if isinstance(light, PointLight):
+            lights.append(np.r_[np.asarray(light.position, float), light.intensity])
+        elif isinstance(light, SphereLight):
+            areas.append(np.r_[0, np.asarray(light.center, float), light.radius, np.zeros(6), light.radiance])
+        elif isinstance(light, RectangleLight):
+            areas.append(np.r_[1, np.asarray(light.center, float), 0.0, np.asarray(light.u, float),
+                               np.asarray(light.v, float), light.radiance])
+        else:
+            raise SceneError(f"{type(light).__name__}: unsupported light")
     cam = scene.camera
     camera = np.r_[np.asarray(cam.origin, float), np.subtract(cam.target, cam.origin), np.asarray(cam.up, float),
                    cam.fov, cam.width, cam.height]
     c = np.ascontiguousarray
     return (c(np.concatenate(P)), c(np.concatenate(N)), c(np.concatenate(F)), c(np.concatenate(M)),
-            c(np.array(mats)), c(np.array(lights)), c(camera))
+            c(np.array(mats)), c(np.array(lights, float).reshape(-1, 6)), c(np.array(areas, float).reshape(-1, 14)),
+            c(camera))
 
 
 class Renderer:
@@ -59,13 +67,20 @@ class Renderer:
         self._r = _core.render.Renderer(*_arrays(scene))
 
     def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None,
-               hierarchy=True):
+               hierarchy=True, light_samples=1):
+        """Renders the whole image in bands of `band` rows. `spp`: samples per pixel (1: the
+        pixel centres); `light_samples`: points on each area light per pixel sample; `chains`:
+        the specular chains gathered at diffuse points; `max_delta`: camera-side delta bounces;
+        `hierarchy`: prune with the specular hierarchy (False: every triangle tuple, the same
+        image); `progress(rows)` is called after each band. Returns (image, stats)."""
         chains = list(chains)
         for c in chains:
             if not c or len(c) > 2 or set(c) - {"R", "T"}:
                 raise ValueError(f"chains: {c!r} is not a chain of 1 or 2 letters 'R', 'T'")
         if spp < 1:
             raise ValueError("spp: must be at least 1")
+        if light_samples < 1:
+            raise ValueError("light_samples: must be at least 1")
         w, h = self.scene.camera.width, self.scene.camera.height
         image = np.full((h, w, 3), np.nan)
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
@@ -73,7 +88,7 @@ class Renderer:
         try:
             for y in range(0, h, band):
                 img, st = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed, threads,
-                                                hierarchy)
+                                                hierarchy, light_samples)
                 image[y:y + band] = img
                 for k in st:
                     total[k] += st[k]

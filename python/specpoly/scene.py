@@ -56,9 +56,26 @@ class PointLight:
 
 @dataclasses.dataclass
 class SphereLight:
+    """A sphere emitting `radiance` (W / m^2 / sr per channel) outwards from its surface. Seen
+    from afar it is a point light of intensity pi radius^2 radiance."""
     center: np.ndarray
     radius: float
     radiance: tuple = (1.0, 1.0, 1.0)
+
+
+@dataclasses.dataclass
+class RectangleLight:
+    """A parallelogram center + s u + t v (s, t in [-1, 1]; u, v half-edge vectors) emitting
+    `radiance` from its front side, along u x v (Mitsuba's `rectangle` with an area emitter)."""
+    center: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    radiance: tuple = (1.0, 1.0, 1.0)
+
+    @property
+    def normal(self):
+        n = np.cross(self.u, self.v)
+        return n / np.linalg.norm(n)
 
 
 @dataclasses.dataclass
@@ -99,6 +116,8 @@ class Scene:
             raise SceneError(f"{self.name}: the scene has no camera (sensor)")
         if not self.lights:
             raise SceneError(f"{self.name}: the scene has no light")
+        for i, light in enumerate(self.lights):
+            _check_light(light, i)
         cam = self.camera
         for field in ("origin", "target", "up"):
             v = np.asarray(getattr(cam, field), float)
@@ -127,6 +146,36 @@ class Scene:
             if isinstance(m.material, Dielectric) and not (m.material.eta > 0 and m.material.eta != 1):
                 raise SceneError(f"mesh {m.name!r}: dielectric eta must be > 0 and != 1")
         return self
+
+
+def _check_light(light, i):
+    def vec(name):
+        v = np.asarray(getattr(light, name), float)
+        if v.shape != (3,) or not np.all(np.isfinite(v)):
+            raise SceneError(f"light {i}: {name} must be 3 finite numbers")
+        return v
+
+    def colour(name):
+        c = np.asarray(getattr(light, name), float)
+        if c.shape != (3,) or not np.all(np.isfinite(c)) or np.any(c < 0):
+            raise SceneError(f"light {i}: {name} must be 3 finite numbers >= 0")
+
+    if isinstance(light, PointLight):
+        vec("position")
+        colour("intensity")
+    elif isinstance(light, SphereLight):
+        vec("center")
+        colour("radiance")
+        if not (np.isfinite(light.radius) and light.radius > 0):
+            raise SceneError(f"light {i}: sphere radius must be finite and > 0, got {light.radius}")
+    elif isinstance(light, RectangleLight):
+        vec("center")
+        u, v = vec("u"), vec("v")
+        colour("radiance")
+        if np.linalg.norm(np.cross(u, v)) == 0:
+            raise SceneError(f"light {i}: rectangle edges u and v are parallel or zero (no area)")
+    else:
+        raise SceneError(f"light {i}: unsupported light type {type(light).__name__}")
 
 
 # --- procedural scenes -----------------------------------------------------------------------
@@ -252,7 +301,7 @@ def load_mitsuba(path: str) -> Scene:
     """A scene from a Mitsuba 3 XML file: meshes in world space with their normals (faceted
     meshes get area-weighted vertex normals), diffuse / conductor / dielectric BSDFs (smooth;
     others are refused by name), point lights and sphere area lights, the first perspective
-    sensor. Raises SceneError with one line for a missing or malformed file, unsupported
+    sensor; area emitters on spheres and rectangles. Raises SceneError with one line for a missing or malformed file, unsupported
     plugins, bad meshes and a missing camera."""
     if not os.path.isfile(path):
         raise SceneError(f"{path}: no such file")
@@ -266,15 +315,26 @@ def load_mitsuba(path: str) -> Scene:
     for shape in ms.shapes():
         name = shape.id() or f"shape{len(meshes)}"
         if shape.is_emitter():
-            if shape.class_name() == "Sphere":
-                params = mi.traverse(shape)
-                m = np.array(params["to_world"].matrix, float) if "to_world" in params else np.eye(4)
-                radius = float(np.linalg.norm(m[:3, 0]))
-                radiance = _rgb(mi.traverse(shape.emitter())["radiance.value"])
-                lights.append(SphereLight(m[:3, 3].copy(), radius, radiance))
-                continue
-            raise SceneError(f"{path}: shape {name!r}: area emitters are supported on spheres only, "
-                             f"not on {shape.class_name()}")
+            cls = shape.class_name()
+            if cls not in ("Sphere", "Rectangle"):
+                raise SceneError(f"{path}: shape {name!r}: area emitters are supported on spheres and rectangles "
+                                 f"only, not on {cls}")
+            params = mi.traverse(shape)
+            m = np.array(params["to_world"].matrix, float) if "to_world" in params else np.eye(4)
+            ep = mi.traverse(shape.emitter())
+            if "radiance.value" not in ep:
+                raise SceneError(f"{path}: shape {name!r}: only a constant (rgb or spectrum) area radiance is supported")
+            radiance = _rgb(ep["radiance.value"])
+            if cls == "Sphere":
+                lights.append(SphereLight(m[:3, 3].copy(), float(np.linalg.norm(m[:3, 0])), radiance))
+            else:
+                u, v = m[:3, 0].copy(), m[:3, 1].copy()
+                # Mitsuba's normal is to_world's inverse transpose applied to +z: along u x v for
+                # an orientation-preserving transform, against it otherwise
+                if np.linalg.det(m[:3, :3]) < 0:
+                    u, v = v, u
+                lights.append(RectangleLight(m[:3, 3].copy(), u, v, radiance))
+            continue
         if not shape.is_mesh():
             raise SceneError(f"{path}: shape {name!r}: unsupported shape plugin {shape.class_name()} "
                              "(use a triangle mesh)")
@@ -310,7 +370,7 @@ def load_mitsuba(path: str) -> Scene:
         elif cls == "AreaLight":
             continue  # attached to a shape, handled above
         else:
-            raise SceneError(f"{path}: unsupported emitter plugin {cls} (supported: point, area on a sphere)")
+            raise SceneError(f"{path}: unsupported emitter plugin {cls} (supported: point, area on a sphere or rectangle)")
     sensors = ms.sensors()
     if not sensors:
         raise SceneError(f"{path}: the scene has no sensor (camera)")
@@ -390,10 +450,17 @@ def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, i
         if isinstance(light, PointLight):
             lines.append(f'  <emitter type="point"><point name="position" value="{vec(light.position)}"/>'
                          f'<rgb name="intensity" value="{rgb(light.intensity)}"/></emitter>')
-        else:
+        elif isinstance(light, SphereLight):
             lines.append(f'  <shape type="sphere"><point name="center" value="{vec(light.center)}"/>'
                          f'<float name="radius" value="{light.radius:.17g}"/>'
                          f'<emitter type="area"><rgb name="radiance" value="{rgb(light.radiance)}"/></emitter></shape>')
+        else:
+            u, v, c = (np.asarray(x, float) for x in (light.u, light.v, light.center))
+            M = np.eye(4)
+            M[:3, 0], M[:3, 1], M[:3, 2], M[:3, 3] = u, v, light.normal, c
+            lines.append(f'  <shape type="rectangle"><transform name="to_world"><matrix value="{vec(M.ravel())}"/>'
+                         f'</transform><emitter type="area"><rgb name="radiance" value="{rgb(light.radiance)}"/>'
+                         '</emitter></shape>')
     lines.append("</scene>\n")
     _atomic_write(path, "\n".join(lines))
     return path

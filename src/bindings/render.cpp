@@ -99,12 +99,13 @@ void def_render(nb::module_ &m) {
         .def(
             "__init__",
             [](Renderer *self, const InArray &positions, const InArray &normals, const IndexArray &faces,
-               const IndexArray &face_material, const InArray &materials, const InArray &lights, const InArray &camera) {
+               const IndexArray &face_material, const InArray &materials, const InArray &lights, const InArray &area_lights,
+               const InArray &camera) {
                 RenderScene sc;
                 const size_t nv = positions.size() / 3, nf = faces.size() / 3;
                 if (positions.size() != 3 * nv || normals.size() != positions.size() || faces.size() != 3 * nf ||
                     face_material.size() != nf || materials.size() % 14 != 0 || lights.size() % 6 != 0 ||
-                    camera.size() != 12)
+                    area_lights.size() % 14 != 0 || camera.size() != 12)
                     throw std::invalid_argument("scene arrays: inconsistent sizes");
                 for (size_t i = 0; i < nv; ++i) {
                     const double *p = positions.data() + 3 * i, *n = normals.data() + 3 * i;
@@ -136,6 +137,18 @@ void def_render(nb::module_ &m) {
                     sc.light_position.push_back({q[0], q[1], q[2]});
                     sc.light_intensity.push_back({q[3], q[4], q[5]});
                 }
+                // area lights: shape, center (3), radius, u (3), v (3), radiance (3)
+                for (size_t i = 0; i < area_lights.size() / 14; ++i) {
+                    const double *q = area_lights.data() + 14 * i;
+                    RenderAreaLight al;
+                    al.shape = static_cast<int>(q[0]);
+                    al.center = {q[1], q[2], q[3]};
+                    al.radius = q[4];
+                    al.u = {q[5], q[6], q[7]};
+                    al.v = {q[8], q[9], q[10]};
+                    al.radiance = {q[11], q[12], q[13]};
+                    sc.area_lights.push_back(al);
+                }
                 const double *c = camera.data();
                 sc.camera = {{c[0], c[1], c[2]}, {c[3], c[4], c[5]}, {c[6], c[7], c[8]}, c[9], static_cast<int>(c[10]),
                              static_cast<int>(c[11])};
@@ -144,8 +157,10 @@ void def_render(nb::module_ &m) {
         .def(
             "render_region",
             [](const Renderer &r, int x0, int y0, int x1, int y1, int spp, const std::vector<std::string> &chains,
-               int max_delta, std::uint64_t seed, int threads, bool hierarchy) {
+               int max_delta, std::uint64_t seed, int threads, bool hierarchy, int light_samples) {
+                if (light_samples < 1) throw std::invalid_argument("light_samples: must be at least 1");
                 RenderConfig cfg;
+                cfg.light_samples = light_samples;
                 cfg.hierarchy = hierarchy;
                 cfg.spp = spp;
                 cfg.chains = chains;
@@ -170,7 +185,8 @@ void def_render(nb::module_ &m) {
                 return nb::make_tuple(to_numpy(std::move(img), {h, w, 3}), stats);
             },
             nb::arg("x0"), nb::arg("y0"), nb::arg("x1"), nb::arg("y1"), nb::arg("spp"), nb::arg("chains"),
-            nb::arg("max_delta"), nb::arg("seed"), nb::arg("threads"), nb::arg("hierarchy") = true);
+            nb::arg("max_delta"), nb::arg("seed"), nb::arg("threads"), nb::arg("hierarchy") = true,
+            nb::arg("light_samples") = 1);
     m.def("fresnel_dielectric", &fresnel_dielectric, nb::arg("cos_i"), nb::arg("eta_i"), nb::arg("eta_t"));
     m.def("fresnel_conductor", &fresnel_conductor, nb::arg("cos_i"), nb::arg("eta"), nb::arg("k"));
 }

@@ -98,9 +98,17 @@ def test_bad_render_arguments():
     with pytest.raises(ValueError, match="spp"):
         r.render(spp=0)
     sc = _mirror_scene(8, 8)
-    sc.lights = [S.SphereLight(np.zeros(3), 0.1)]
-    with pytest.raises(S.SceneError, match="point lights only"):
+    sc.lights = [S.SphereLight(np.zeros(3), 0.0)]
+    with pytest.raises(S.SceneError, match="radius"):
         Renderer(sc)
+    sc.lights = [S.RectangleLight(np.zeros(3), np.array([1.0, 0, 0]), np.array([2.0, 0, 0]))]
+    with pytest.raises(S.SceneError, match="parallel"):
+        Renderer(sc)
+    sc.lights = [S.PointLight(np.array([0, 0, np.nan]))]
+    with pytest.raises(S.SceneError, match="position"):
+        Renderer(sc)
+    with pytest.raises(ValueError, match="light_samples"):
+        Renderer(_mirror_scene(8, 8)).render(light_samples=0)
 
 
 def _random_scene(rng, material, count=150):

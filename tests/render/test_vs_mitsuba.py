@@ -1,6 +1,7 @@
 """The renderer against an independent renderer: Mitsuba 3's light tracer (`ptracer`, variant
 scalar_rgb) on the exported built-in scenes `plane` (reflective caustics, chain R) and `pool`
-(refractive caustics, chain T), rendered by the test.
+(refractive caustics, chain T), and `plane` lit by a small sphere light of the same power,
+rendered by the test.
 
 Path space compared: Mitsuba with max_depth 3 renders light -> (one specular vertex) -> diffuse
 -> camera and direct light; our renderer with chains [R] or [T] and no camera-side delta bounces
@@ -10,7 +11,8 @@ masked: a light tracer cannot connect through a delta interface to a pinhole cam
 Bounds, from the noise: two independent references r1, r2 (seeds 1, 2) give the reference
 ref = (r1 + r2) / 2 and an unbiased estimate of its per-pixel variance (r1 - r2)^2 / 4; with
 noise = mean((r1 - r2)^2 / 4) / mean(ref^2), a correct renderer has E[relMSE] = noise + own, where
-own is our own pixel-integration error (4 jittered samples against 16). We require
+own is our own pixel-integration error (4 jittered samples against 16; with an area light it also
+holds our light-sampling noise). We require
 relMSE <= 2 (noise + own), and the total caustic-region energy within 3%.
 """
 
@@ -40,9 +42,20 @@ def _first_hit_diffuse(sc):
     return ((face >= 0) & diffuse[which[np.maximum(face, 0)]]).reshape(cam.height, cam.width)
 
 
-@pytest.mark.parametrize("name,chain", [("plane", "R"), ("pool", "T")])
-def test_caustics_match_mitsuba_light_tracer(tmp_path, name, chain):
+def _as_sphere_light(sc, radius):
+    """The point light replaced by a sphere of the same power (intensity pi r^2 Le)."""
+    p = sc.lights[0]
+    sc.lights = [S.SphereLight(p.position, radius, tuple(np.asarray(p.intensity) / (np.pi * radius ** 2)))]
+    return sc.validate()
+
+
+@pytest.mark.parametrize("name,chain,light", [("plane", "R", "point"), ("pool", "T", "point"), ("plane", "R", "sphere")])
+def test_caustics_match_mitsuba_light_tracer(tmp_path, name, chain, light):
     sc = S.builtin(name, 600, 48, 48)
+    samples = 1
+    if light == "sphere":  # an area light: sampled per pixel sample (16 points), soft caustics
+        sc = _as_sphere_light(sc, 0.03)
+        samples = 16
     path = str(tmp_path / f"{name}.xml")
     S.export_mitsuba(sc, path, spp=768, max_depth=3)
     scene = mi.load_file(path)
@@ -50,9 +63,9 @@ def test_caustics_match_mitsuba_light_tracer(tmp_path, name, chain):
     r2 = np.array(mi.render(scene, seed=2), float)
     ref = 0.5 * (r1 + r2)
     R = Renderer(sc)
-    ours, st = R.render(chains=[chain], max_delta=0, spp=4, seed=1)
-    fine, _ = R.render(chains=[chain], max_delta=0, spp=16, seed=2)
-    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1)
+    ours, st = R.render(chains=[chain], max_delta=0, spp=4, seed=1, light_samples=samples)
+    fine, _ = R.render(chains=[chain], max_delta=0, spp=16, seed=2, light_samples=samples)
+    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1, light_samples=samples)
     region = _first_hit_diffuse(sc) & ((ours - direct).sum(-1) > 0)  # the caustic region
     assert region.sum() > 100 and st["paths"] > 1000
     scale = (ref[region] ** 2).mean()
@@ -60,7 +73,7 @@ def test_caustics_match_mitsuba_light_tracer(tmp_path, name, chain):
     own = ((ours - fine)[region] ** 2).mean() / scale
     rel = ((ours - ref)[region] ** 2).mean() / scale
     energy = ours[region].sum() / ref[region].sum()
-    print(f"\n{name}: relMSE {rel:.4g} (noise {noise:.4g}, own {own:.4g}), energy ratio {energy:.4f}, "
+    print(f"\n{name} ({light} light): relMSE {rel:.4g} (noise {noise:.4g}, own {own:.4g}), energy ratio {energy:.4f}, "
           f"{region.sum()} pixels")
     assert rel <= 2.0 * (noise + own)
     assert abs(energy - 1.0) < 0.03

@@ -118,3 +118,46 @@ def test_missing_file_bad_indices_and_nan_vertices(tmp_path):
         sc.validate()
     with pytest.raises(S.SceneError, match="unknown built-in scene"):
         S.builtin("nope")
+
+
+def test_area_lights_round_trip(tmp_path):
+    sc = S.builtin("plane", 200, 16, 12)
+    sphere = S.SphereLight(np.array([0.3, -0.2, 0.5]), 0.05, (10.0, 20.0, 30.0))
+    rect = S.RectangleLight(np.array([-0.2, 0.1, 0.6]), np.array([0.2, 0.0, 0.05]), np.array([0.0, -0.1, 0.0]),
+                            (4.0, 5.0, 6.0))
+    sc.lights = [sphere, rect]
+    path = str(tmp_path / "lights.xml")
+    S.export_mitsuba(sc.validate(), path)
+    back = S.load_mitsuba(path)
+    spheres = [x for x in back.lights if isinstance(x, S.SphereLight)]
+    rects = [x for x in back.lights if isinstance(x, S.RectangleLight)]
+    assert len(spheres) == 1 and len(rects) == 1 and len(back.lights) == 2
+    np.testing.assert_allclose(spheres[0].center, sphere.center, atol=1e-6)
+    assert spheres[0].radius == pytest.approx(sphere.radius, rel=1e-6)
+    np.testing.assert_allclose(spheres[0].radiance, sphere.radiance, rtol=1e-6)
+    for f in ("center", "u", "v"):
+        np.testing.assert_allclose(getattr(rects[0], f), getattr(rect, f), atol=1e-6)
+    np.testing.assert_allclose(rects[0].normal, rect.normal, atol=1e-6)
+    np.testing.assert_allclose(rects[0].radiance, rect.radiance, rtol=1e-6)
+
+
+@pytest.mark.parametrize("transform", [
+    '<scale x="0.5" y="0.3"/><rotate x="1" angle="180"/><translate z="1"/>',  # turned over
+    '<scale x="0.5" y="0.3" z="-1"/><translate z="1"/>',  # mirroring transforms
+    '<scale x="-0.5" y="0.3"/><translate z="1"/>',
+])
+def test_rectangle_light_orientation_from_mitsuba(tmp_path, transform):
+    """The loaded light emits to the side Mitsuba's own emitter does (asked by ray casts)."""
+    light_xml = (f"<shape type='rectangle'><transform name='to_world'>{transform}</transform>"
+                 "<emitter type='area'><rgb name='radiance' value='1, 2, 3'/></emitter></shape>")
+    body = f"<scene version='3.0.0'>{SENSOR}{light_xml}<shape type='rectangle'><bsdf type='diffuse'/></shape></scene>"
+    sc = S.load_mitsuba(_write(tmp_path, body))
+    (light,) = sc.lights
+    assert isinstance(light, S.RectangleLight)
+    np.testing.assert_allclose(light.center, [0, 0, 1], atol=1e-6)
+    assert 4 * np.linalg.norm(np.cross(light.u, light.v)) == pytest.approx(4 * 0.5 * 0.3, rel=1e-6)
+    shape = mi.load_string(light_xml.replace("<shape ", "<shape version='3.0.0' ", 1))
+    for z, dz in ((3.0, -1.0), (-3.0, 1.0)):
+        si = shape.ray_intersect(mi.Ray3f(mi.Point3f(0.01, 0.02, z), mi.Vector3f(0, 0, dz)))
+        emits = float(np.max(np.array(shape.emitter().eval(si)))) > 0
+        assert emits == (light.normal[2] * z > 0)  # emits towards the side the ray came from

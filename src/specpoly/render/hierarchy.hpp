@@ -148,6 +148,62 @@ class SpecularHierarchy {
         std::uint32_t j;
         double cos;
     };
+    // The directions from a node's box (or a triangle) to an endpoint: a cone and the endpoint's
+    // side of every triangle plane there; ok false when unbounded (the endpoint in the box).
+    // Cached per node and per triangle for one visit_pairs call (keyed by a stamp), since a
+    // node meets many partners.
+    struct EndCone {
+        std::uint64_t stamp = 0;
+        Vec3 c;
+        double cos = -1.0;
+        int side = 0;
+        bool ok = false;
+    };
+    struct EndCache {
+        std::vector<EndCone> node, tri;
+        std::uint64_t stamp = 0;
+        const SpecularHierarchy *tree = nullptr;
+        Vec3 end;
+        void begin(const SpecularHierarchy &t, const Vec3 &e) {
+            tree = &t;
+            end = e;
+            ++stamp;
+            if (node.size() < t.nodes_.size()) node.resize(t.nodes_.size());  // grows once per tree size
+            if (tri.size() < t.faces_.size()) tri.resize(t.faces_.size());
+        }
+        const EndCone &of_node(std::size_t i) {
+            EndCone &c = node[i];
+            if (c.stamp != stamp) {
+                c.stamp = stamp;
+                const Node &nd = tree->nodes_[i];
+                c.ok = false;
+                if (!inside(nd.box, end)) {
+                    Vec3 ve[8];
+                    corners(nd.box, end, true, ve);
+                    c.ok = cone_of(ve, c.c, c.cos);
+                    c.side = c.ok ? side_of(nd, c.c, c.cos) : 0;
+                }
+            }
+            return c;
+        }
+        const EndCone &of_triangle(std::size_t i) {
+            EndCone &c = tri[i];
+            if (c.stamp != stamp) {
+                c.stamp = stamp;
+                const Tri &t = tree->pts_[i];
+                const Vec3 ve[3] = {end - t[0], end - t[1], end - t[2]};
+                c.ok = cone_of(ve, 3, c.c, c.cos);
+                c.side = point_side(t, tree->geo_[i], end);
+            }
+            return c;
+        }
+    };
+    // The side of x of the plane through t with unit normal g: +1, -1, 0 (within rounding).
+    static int point_side(const Tri &t, const Vec3 &g, const Vec3 &x) {
+        const Vec3 r = x - t[0];
+        const double h = dot(r, g), tol = 1e-9 * (norm(r) + norm(t[1] - t[0]) + norm(t[2] - t[0]));
+        return h > tol ? 1 : (h < -tol ? -1 : 0);
+    }
 
     // Slack on every angle compared below: acos near 1 amplifies a rounding of the cosine (1e-16)
     // to 1e-8 in the angle, so the tests keep a margin well above it.
@@ -277,7 +333,7 @@ class SpecularHierarchy {
 
     // The pair test: vertex 1 in A (previous neighbour a), vertex 2 in B (next neighbour b).
     // Directions between the nodes lie in the cone of the difference box B - A.
-    static bool pair_excludes(const Node &A, const Node &B, const Vec3 &a, const Vec3 &b, const VertexLaw &la,
+    static bool pair_excludes(const Node &A, const Node &B, const EndCone &ea, const EndCone &eb, const VertexLaw &la,
                               const VertexLaw &lb) {
         Box diff;  // B - A
         diff.lo = B.box.lo - A.box.hi;
@@ -288,27 +344,23 @@ class SpecularHierarchy {
         corners(diff, Vec3{}, false, v);
         if (!cone_of(v, fwd, cos_f)) return false;
         const Vec3 back = -fwd;
-        // vertex i in nd, its endpoint `end`, the other vertex along the cone (other, cos_o)
-        auto vertex_excluded = [&](const Node &nd, const Vec3 &end, const Vec3 &other, bool end_first,
+        // vertex i in nd, its endpoint's cone ec, the other vertex along the cone (other, cos_f)
+        auto vertex_excluded = [&](const Node &nd, const EndCone &ec, const Vec3 &other, bool end_first,
                                    const VertexLaw &law) {
-            if (inside(nd.box, end)) return false;
-            Vec3 ve[8], ce;
-            double cos_e;
-            corners(nd.box, end, true, ve);
-            if (!cone_of(ve, ce, cos_e)) return false;
-            const int se = side_of(nd, ce, cos_e), so = side_of(nd, other, cos_f);
+            if (!ec.ok) return false;
+            const int so = side_of(nd, other, cos_f);
             double e[2][2];
-            const int n = end_first ? index_pairs(law, se, so, e) : index_pairs(law, so, se, e);
+            const int n = end_first ? index_pairs(law, ec.side, so, e) : index_pairs(law, so, ec.side, e);
             if (n == 0) return true;  // the side condition fails
             if (!(nd.cos_half > 1e-6)) return false;
             for (int k = 0; k < n; ++k) {
-                const bool ex = end_first ? law_excludes(ce, cos_e, other, cos_f, e[k][0], e[k][1], nd.axis, nd.cos_half)
-                                          : law_excludes(other, cos_f, ce, cos_e, e[k][0], e[k][1], nd.axis, nd.cos_half);
+                const bool ex = end_first ? law_excludes(ec.c, ec.cos, other, cos_f, e[k][0], e[k][1], nd.axis, nd.cos_half)
+                                          : law_excludes(other, cos_f, ec.c, ec.cos, e[k][0], e[k][1], nd.axis, nd.cos_half);
                 if (!ex) return false;
             }
             return true;
         };
-        return vertex_excluded(A, a, fwd, true, la) || vertex_excluded(B, b, back, false, lb);
+        return vertex_excluded(A, ea, fwd, true, la) || vertex_excluded(B, eb, back, false, lb);
     }
 
     // The largest |cosine| between a direction of the positive hull of v[0..n) (nonzero vectors)
@@ -416,7 +468,7 @@ class SpecularHierarchy {
     // vertex normals, and each side decided by the triangle's plane where every point concerned
     // lies clearly off it.
     static bool triangles_exclude(const SpecularHierarchy &ta, std::size_t i, const SpecularHierarchy &tb, std::size_t j,
-                                  const Vec3 &a, const Vec3 &b, const VertexLaw &la, const VertexLaw &lb) {
+                                  const EndCone &ea, const EndCone &eb, const VertexLaw &la, const VertexLaw &lb) {
         const Tri &p = ta.pts_[i], &q = tb.pts_[j];
         Vec3 d[9];
         for (int k = 0; k < 3; ++k)
@@ -424,18 +476,16 @@ class SpecularHierarchy {
         Vec3 fwd;
         double cos_f;
         const bool narrow = cone_of(d, 9, fwd, cos_f);  // false: the triangles touch, or face every way
-        // side of points x[0..n) of the plane through t with unit normal g: +1, -1, 0 (unknown).
-        // A vertex shared with t is skipped: a point of the other triangle lies off t's plane
-        // on the side of its other vertices (except on the shared edge itself, where the path
-        // would graze t: the measure-zero limit where the side is undefined).
+        // The side of the other triangle of t's plane: that of its vertices, skipping those shared
+        // with t: a point of the other triangle lies off t's plane on the side of its other
+        // vertices (except on the shared edge itself, where the path would graze t: the
+        // measure-zero limit where the side is undefined). 0: unknown.
         auto same = [](const Vec3 &u, const Vec3 &w) { return u.x == w.x && u.y == w.y && u.z == w.z; };
-        auto side = [&same](const Tri &t, const Vec3 &g, const Vec3 *x, int n) {
+        auto other_side = [&same](const Tri &t, const Vec3 &g, const Tri &x) {
             int s = 0;
-            for (int k = 0; k < n; ++k) {
-                if (n > 1 && (same(x[k], t[0]) || same(x[k], t[1]) || same(x[k], t[2]))) continue;
-                const Vec3 r = x[k] - t[0];
-                const double h = dot(r, g), tol = 1e-9 * (norm(r) + norm(t[1] - t[0]) + norm(t[2] - t[0]));
-                const int sk = h > tol ? 1 : (h < -tol ? -1 : 0);
+            for (int k = 0; k < 3; ++k) {
+                if (same(x[k], t[0]) || same(x[k], t[1]) || same(x[k], t[2])) continue;
+                const int sk = point_side(t, g, x[k]);
                 if (sk == 0 || (s != 0 && sk != s)) return 0;
                 s = sk;
             }
@@ -443,14 +493,10 @@ class SpecularHierarchy {
         };
         // the other vertex's directions: the cone (fwd, cos_f), or for touching triangles the
         // positive hull of the difference vectors, through hull_cos (against the normal axis)
-        auto vertex_excluded = [&](const Tri &t, const NormalCone &nc, const Vec3 &g, const Vec3 &end, const Tri &other,
+        auto vertex_excluded = [&](const Tri &t, const NormalCone &nc, const Vec3 &g, const EndCone &ec, const Tri &other,
                                    const Vec3 &dir, bool end_first, const VertexLaw &law, auto &&hull_cos) {
-            if (!(norm(g) > 0.0)) return false;
-            const Vec3 ve[3] = {end - t[0], end - t[1], end - t[2]};
-            Vec3 ce;
-            double cos_e;
-            if (!cone_of(ve, 3, ce, cos_e)) return false;
-            const int se = side(t, g, &end, 1), so = side(t, g, other.data(), 3);
+            if (!(norm(g) > 0.0) || !ec.ok) return false;
+            const int se = ec.side, so = other_side(t, g, other);
             double e[2][2];
             const int n = end_first ? index_pairs(law, se, so, e) : index_pairs(law, so, se, e);
             if (n == 0) return true;  // the side condition fails
@@ -464,7 +510,7 @@ class SpecularHierarchy {
                 // normal cone's axis at more than asin(r) + (the cone's half-angle), every sine
                 // exceeds r.
                 double elo, ehi;
-                sine_range(ce, cos_e, cn, cos_n, elo, ehi);
+                sine_range(ec.c, ec.cos, cn, cos_n, elo, ehi);
                 double r = 0.0;
                 for (int k = 0; k < n; ++k) {
                     const double eta_end = end_first ? e[k][0] : e[k][1], eta_other = end_first ? e[k][1] : e[k][0];
@@ -475,16 +521,16 @@ class SpecularHierarchy {
                 return hull_cos() < std::cos(angle) - 1e-12;
             }
             for (int k = 0; k < n; ++k) {
-                const bool ex = end_first ? law_excludes(ce, cos_e, dir, cos_f, e[k][0], e[k][1], cn, cos_n)
-                                          : law_excludes(dir, cos_f, ce, cos_e, e[k][0], e[k][1], cn, cos_n);
+                const bool ex = end_first ? law_excludes(ec.c, ec.cos, dir, cos_f, e[k][0], e[k][1], cn, cos_n)
+                                          : law_excludes(dir, cos_f, ec.c, ec.cos, e[k][0], e[k][1], cn, cos_n);
                 if (!ex) return false;
             }
             return true;
         };
         const bool one_tree = &ta == &tb;
-        return vertex_excluded(p, ta.ncone_[i], ta.geo_[i], a, q, fwd, true, la,
+        return vertex_excluded(p, ta.ncone_[i], ta.geo_[i], ea, q, fwd, true, la,
                                [&] { return one_tree ? ta.touching_cos(i, j, p, q) : ta.touching_cos_far(i, p, q); }) ||
-               vertex_excluded(q, tb.ncone_[j], tb.geo_[j], b, p, -fwd, false, lb,
+               vertex_excluded(q, tb.ncone_[j], tb.geo_[j], eb, p, -fwd, false, lb,
                                [&] { return one_tree ? tb.touching_cos(j, i, q, p) : tb.touching_cos_far(j, q, p); });
     }
 
@@ -502,6 +548,9 @@ class SpecularHierarchy {
                     if (fa != fb) leaf(fa, fb);
             return 0;
         }
+        thread_local EndCache cache_a, cache_b;  // reused: allocation only for a larger tree
+        cache_a.begin(ta, a);
+        cache_b.begin(tb, b);
         std::int64_t stack[256][2];
         int top = 0;
         stack[top][0] = 0;
@@ -513,12 +562,15 @@ class SpecularHierarchy {
             const Node &B = tb.nodes_[static_cast<std::size_t>(stack[top][1])];
             const std::int64_t ia = stack[top][0], ib = stack[top][1];
             ++visited;
-            if (pair_excludes(A, B, a, b, la, lb)) continue;
+            if (pair_excludes(A, B, cache_a.of_node(static_cast<std::size_t>(ia)), cache_b.of_node(static_cast<std::size_t>(ib)),
+                              la, lb))
+                continue;
             if (A.count > 0 && B.count > 0) {
                 for (std::int64_t i = A.first; i < A.first + A.count; ++i)
                     for (std::int64_t j = B.first; j < B.first + B.count; ++j) {
-                        const std::int64_t fa = ta.faces_[static_cast<std::size_t>(i)], fb = tb.faces_[static_cast<std::size_t>(j)];
-                        if (fa != fb && !triangles_exclude(ta, static_cast<std::size_t>(i), tb, static_cast<std::size_t>(j), a, b, la, lb))
+                        const std::size_t ui = static_cast<std::size_t>(i), uj = static_cast<std::size_t>(j);
+                        const std::int64_t fa = ta.faces_[ui], fb = tb.faces_[uj];
+                        if (fa != fb && !triangles_exclude(ta, ui, tb, uj, cache_a.of_triangle(ui), cache_b.of_triangle(uj), la, lb))
                             leaf(fa, fb);
                     }
                 continue;

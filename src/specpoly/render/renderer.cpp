@@ -42,6 +42,42 @@ double unit(std::uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007
 
 }  // namespace
 
+double RenderAreaLight::area() const {
+    return shape == 0 ? 4.0 * kPi * radius * radius : 4.0 * norm(cross(u, v));
+}
+
+Vec3 RenderAreaLight::normal() const { return normalize(cross(u, v)); }
+
+void RenderAreaLight::sample(double s1, double s2, Vec3 &y, Vec3 &n) const {
+    if (shape == 0) {  // uniform on the sphere (Archimedes: z uniform in [-1, 1])
+        const double z = 1.0 - 2.0 * s1, r = std::sqrt(std::max(0.0, 1.0 - z * z)), phi = 2.0 * kPi * s2;
+        n = Vec3{r * std::cos(phi), r * std::sin(phi), z};
+        y = center + radius * n;
+    } else {
+        y = center + (2.0 * s1 - 1.0) * u + (2.0 * s2 - 1.0) * v;
+        n = normal();
+    }
+}
+
+double RenderAreaLight::intersect(const Vec3 &o, const Vec3 &d, double t_min, double t_max) const {
+    if (shape == 0) {  // the outside of the sphere: the nearer root, from outside
+        const Vec3 oc = o - center;
+        const double a = dot(d, d), b = dot(oc, d), c = dot(oc, oc) - radius * radius;
+        const double disc = b * b - a * c;
+        if (c <= 0.0 || !(disc >= 0.0)) return -1.0;
+        const double t = (-b - std::sqrt(disc)) / a;
+        return t >= t_min && t < t_max ? t : -1.0;
+    }
+    const Vec3 n = cross(u, v);
+    const double dn = dot(d, n);
+    if (!(dn < 0.0)) return -1.0;  // the emitting side faces the ray only when d . n < 0
+    const double t = dot(center - o, n) / dn;
+    if (!(t >= t_min && t < t_max)) return -1.0;
+    const Vec3 r = o + t * d - center;
+    const double su = dot(r, u) / dot(u, u), sv = dot(r, v) / dot(v, v);
+    return std::fabs(su) <= 1.0 && std::fabs(sv) <= 1.0 ? t : -1.0;
+}
+
 Renderer::Renderer(RenderScene scene)
     : s_(std::move(scene)),
       bvh_(flat_positions(s_).data(), static_cast<std::int64_t>(s_.positions.size()), flat_faces(s_).data(),
@@ -49,9 +85,14 @@ Renderer::Renderer(RenderScene scene)
     if (s_.normals.size() != s_.positions.size()) throw std::invalid_argument("normals: one per vertex");
     if (s_.face_material.size() != s_.faces.size()) throw std::invalid_argument("face_material: one per face");
     if (s_.light_position.size() != s_.light_intensity.size()) throw std::invalid_argument("lights: mismatched");
+    for (const RenderAreaLight &l : s_.area_lights) {
+        if (l.shape != 0 && l.shape != 1) throw std::invalid_argument("area lights: shape must be 0 (sphere) or 1 (parallelogram)");
+        if (!(l.area() > 0.0) || !std::isfinite(l.area())) throw std::invalid_argument("area lights: zero or non-finite area");
+    }
     Box box;
     for (const Vec3 &p : s_.positions) box.grow(p);
     for (const Vec3 &p : s_.light_position) box.grow(p);
+    for (const RenderAreaLight &l : s_.area_lights) box.grow(l.center);
     box.grow(s_.camera.origin);
     scale_ = std::max(1e-300, norm(box.hi - box.lo));
     for (std::size_t f = 0; f < s_.faces.size(); ++f) {
@@ -79,20 +120,40 @@ bool Renderer::visible(const Vec3 &a, const Vec3 &b) const {
 }
 
 void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, const RenderMaterial &m,
-                             const RenderConfig &cfg, double out[3], RenderStats &st) const {
+                             const RenderConfig &cfg, std::uint64_t key, double out[3], RenderStats &st) const {
     ++st.shading_points;
     const Vec3 ng = dot(ng_in, wo) >= 0.0 ? ng_in : -ng_in;
     double e[3] = {0, 0, 0};  // irradiance
+    thread_local std::vector<Emitter> emitters;  // reused: no allocation per call
+    emitters.clear();
     for (std::size_t li = 0; li < s_.light_position.size(); ++li) {
-        const Vec3 &L = s_.light_position[li];
-        const double *I = s_.light_intensity[li].data();
+        const auto &I = s_.light_intensity[li];
+        emitters.push_back({s_.light_position[li], Vec3{}, {I[0], I[1], I[2]}, false});
+    }
+    for (std::size_t li = 0; li < s_.area_lights.size(); ++li) {
+        const RenderAreaLight &al = s_.area_lights[li];
+        const double w = al.area() / cfg.light_samples;
+        for (int j = 0; j < cfg.light_samples; ++j) {
+            // the same points for every shading point of this pixel sample (seeded, thread-independent)
+            const std::uint64_t h = mix(key ^ mix(0x632be59bd9b4e019ULL * (li + 1) + static_cast<std::uint64_t>(j)));
+            Emitter em;
+            al.sample(unit(h), unit(mix(h)), em.y, em.n);
+            for (int k = 0; k < 3; ++k) em.I[k] = al.radiance[k] * w;
+            em.oriented = true;
+            emitters.push_back(em);
+        }
+    }
+    for (const Emitter &em : emitters) {
+        const Vec3 &L = em.y;
+        const double *I = em.I;
         // direct light
         const Vec3 l = L - x;
         const double r2 = dot(l, l), c = dot(l, ng) / std::sqrt(r2);
-        if (c > 0.0) {
+        const double cy = em.oriented ? -dot(l, em.n) / std::sqrt(r2) : 1.0;  // the emitter's cosine towards x
+        if (c > 0.0 && cy > 0.0) {
             ++st.shadow_rays;
             if (visible(x, L))
-                for (int k = 0; k < 3; ++k) e[k] += I[k] * c / r2;
+                for (int k = 0; k < 3; ++k) e[k] += I[k] * cy * c / r2;
         }
         // caustics: every specular chain to the light
         const auto t0 = std::chrono::steady_clock::now();
@@ -132,7 +193,10 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     tv[i] = {t.p[0], t.p[1] - t.p[0], t.p[2] - t.p[0], t.n[0], t.n[1] - t.n[0], t.n[2] - t.n[0], t.eta,
                              chain[static_cast<std::size_t>(kv - 1 - i)] == 'R'};
                 }
-                const LightJacobian J = light_jacobian(L, normalize(xs[kv - 1] - L), tv, kv, x, ng);
+                const Vec3 w0 = normalize(xs[kv - 1] - L);  // the path's direction leaving the light
+                const double cy = em.oriented ? dot(em.n, w0) : 1.0;
+                if (!(cy > 0.0)) return;
+                const LightJacobian J = light_jacobian(L, w0, tv, kv, x, ng);
                 if (!J.valid || !(J.area > 0.0) || norm(J.landing - x) > 1e-6 * scale_) return;
                 double T[3] = {1, 1, 1};
                 for (int i = 0; i < kv; ++i) {
@@ -146,7 +210,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     }
                 }
                 ++st.paths;
-                for (int k = 0; k < 3; ++k) e[k] += I[k] * T[k] / J.area;
+                for (int k = 0; k < 3; ++k) e[k] += I[k] * cy * T[k] / J.area;
             };
             if (kv == 1) {
                 VertexSolution sols[kMaxVertexSolutions];
@@ -200,8 +264,23 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
 }
 
 void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
-                        double out[3], RenderStats &st) const {
-    const Hit h = bvh_.intersect(o, d, 1e-9 * scale_ / std::max(norm(d), 1e-300), std::numeric_limits<double>::infinity());
+                        std::uint64_t key, double out[3], RenderStats &st) const {
+    const double t_min = 1e-9 * scale_ / std::max(norm(d), 1e-300);
+    const Hit h = bvh_.intersect(o, d, t_min, std::numeric_limits<double>::infinity());
+    // an area light in front of the surface: its radiance
+    double t_light = h.face >= 0 ? h.t : std::numeric_limits<double>::infinity();
+    const RenderAreaLight *seen = nullptr;
+    for (const RenderAreaLight &al : s_.area_lights) {
+        const double t = al.intersect(o, d, t_min, t_light);
+        if (t >= 0.0) {
+            t_light = t;
+            seen = &al;
+        }
+    }
+    if (seen) {
+        for (int k = 0; k < 3; ++k) out[k] += weight[k] * seen->radiance[k];
+        return;
+    }
     if (h.face < 0) return;
     const auto &fc = s_.faces[static_cast<std::size_t>(h.face)];
     const Vec3 &p0 = s_.positions[static_cast<std::size_t>(fc[0])], &p1 = s_.positions[static_cast<std::size_t>(fc[1])],
@@ -215,7 +294,7 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
     const Vec3 wd = normalize(d);
     if (m.type == 0) {
         double c[3] = {0, 0, 0};
-        shade_diffuse(x, ng, -wd, m, cfg, c, st);
+        shade_diffuse(x, ng, -wd, m, cfg, key, c, st);
         for (int k = 0; k < 3; ++k) out[k] += weight[k] * c[k];
         return;
     }
@@ -225,7 +304,7 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
     if (m.type == 1) {
         double w[3];
         for (int k = 0; k < 3; ++k) w[k] = weight[k] * fresnel_conductor(cos_i, m.eta3[k], m.k3[k]) * m.specular[k];
-        radiance(x, refl, depth + 1, w, cfg, out, st);
+        radiance(x, refl, depth + 1, w, cfg, key, out, st);
         return;
     }
     // dielectric: both branches (deterministic); radiance scales by (eta_i / eta_t)^2 across
@@ -236,13 +315,13 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
     const double F = fresnel_dielectric(c, eta_i, eta_t);
     double wr[3];
     for (int k = 0; k < 3; ++k) wr[k] = weight[k] * F;
-    radiance(x, wd + (2.0 * c) * n, depth + 1, wr, cfg, out, st);
+    radiance(x, wd + (2.0 * c) * n, depth + 1, wr, cfg, key, out, st);
     const double r = eta_i / eta_t, k2 = 1.0 - r * r * (1.0 - c * c);
     if (k2 >= 0.0 && F < 1.0) {
         const Vec3 t = r * wd + (r * c - std::sqrt(k2)) * n;
         double wt[3];
         for (int k = 0; k < 3; ++k) wt[k] = weight[k] * (1.0 - F) * r * r;
-        radiance(x, t, depth + 1, wt, cfg, out, st);
+        radiance(x, t, depth + 1, wt, cfg, key, out, st);
     }
 }
 
@@ -275,9 +354,9 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                 double acc[3] = {0, 0, 0};
                 for (int s = 0; s < cfg.spp; ++s) {
                     double jx = 0.5, jy = 0.5;
+                    const std::uint64_t key = mix(cfg.seed ^ mix((static_cast<std::uint64_t>(y) << 32) ^ static_cast<std::uint64_t>(x)) ^
+                                                  mix(static_cast<std::uint64_t>(s)));
                     if (cfg.spp > 1) {
-                        const std::uint64_t key = mix(cfg.seed ^ mix((static_cast<std::uint64_t>(y) << 32) ^ static_cast<std::uint64_t>(x)) ^
-                                                      mix(static_cast<std::uint64_t>(s)));
                         jx = unit(key);
                         jy = unit(mix(key));
                     }
@@ -285,7 +364,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                     const double sy = (1.0 - 2.0 * (y + jy) / cam.height) * ty;
                     const double one[3] = {1, 1, 1};
                     ++st.camera_rays;
-                    radiance(cam.origin, f + sx * right + sy * up, 0, one, cfg, acc, st);
+                    radiance(cam.origin, f + sx * right + sy * up, 0, one, cfg, key, acc, st);
                 }
                 double *px = img.data() + (static_cast<std::size_t>(y - y0) * w + (x - x0)) * 3;
                 for (int k = 0; k < 3; ++k) px[k] = acc[k] / cfg.spp;

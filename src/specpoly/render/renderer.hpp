@@ -1,13 +1,17 @@
 // A noise-free caustics renderer (issue 4): pinhole camera rays follow delta reflection and
 // refraction (Fresnel, both branches of a dielectric), and at a diffuse point gather direct light
-// from point lights (shadow rays) plus every specular chain to each light found by the solver,
-// weighted by METHOD.md section 5: E = I T / |dA/domega|, radiance rho E / pi.
+// (shadow rays) plus every specular chain to each light found by the solver, weighted by
+// METHOD.md section 5: E = I T / |dA/domega|, radiance rho E / pi. Point lights are exact; an
+// area light is sampled at light_samples points per pixel sample, each a point light of
+// intensity Le A cos(theta_y) / light_samples (unbiased; the noise is that of the light's size).
 //
 // Path space, without double counting: light -> diffuse -> (delta)* -> camera is direct
 // lighting; light -> chain -> diffuse -> (delta)* -> camera is a caustic, one term per solver
 // path. Diffuse interreflection is not rendered. Specular triangles of conductors are R
 // vertices, of dielectrics T vertices (internal reflection at dielectrics is not a chain vertex
-// yet). A chain's candidates are all triangle tuples of matching materials (no hierarchy yet).
+// yet). A chain's candidates are the triangle tuples of matching materials that the specular
+// hierarchy cannot exclude (render/hierarchy.hpp; RenderConfig::hierarchy false: all of them).
+// light -> camera (an area light seen directly or through delta bounces) adds its radiance.
 #pragma once
 
 #include <array>
@@ -36,6 +40,22 @@ struct RenderCamera {
     int width = 64, height = 64;
 };
 
+// A small area light of uniform radiance (W / m^2 / sr per channel), emitting from one side:
+// a sphere (outwards) or a parallelogram center + s u + t v, s, t in [-1, 1] (along u x v).
+// Lights are not geometry: they do not cast shadows; camera rays that meet one see its radiance.
+struct RenderAreaLight {
+    int shape = 0;  // 0 sphere, 1 parallelogram
+    Vec3 center, u, v;
+    double radius = 0.0;
+    std::array<double, 3> radiance{1, 1, 1};
+    [[nodiscard]] double area() const;
+    [[nodiscard]] Vec3 normal() const;  // parallelogram: unit u x v
+    // The point of parameters (s1, s2) in [0, 1)^2, uniform in area, and its unit normal.
+    void sample(double s1, double s2, Vec3 &y, Vec3 &n) const;
+    // The ray parameter (in [t_min, t_max)) where o + t d meets the emitting side, or -1.
+    [[nodiscard]] double intersect(const Vec3 &o, const Vec3 &d, double t_min, double t_max) const;
+};
+
 struct RenderScene {
     std::vector<Vec3> positions, normals;            // per vertex (unit normals)
     std::vector<std::array<std::int64_t, 3>> faces;  // vertex indices
@@ -43,11 +63,13 @@ struct RenderScene {
     std::vector<RenderMaterial> materials;
     std::vector<Vec3> light_position;
     std::vector<std::array<double, 3>> light_intensity;
+    std::vector<RenderAreaLight> area_lights;
     RenderCamera camera;
 };
 
 struct RenderConfig {
     int spp = 1;             // samples per pixel (1: the pixel centre; more: seeded jitter)
+    int light_samples = 1;   // points on each area light per pixel sample (seeded, uniform in area)
     int max_delta = 4;       // camera-side delta bounces before a diffuse point
     std::vector<std::string> chains{"R", "T"};
     bool hierarchy = true;   // prune single-vertex candidates with the specular hierarchy
@@ -82,10 +104,19 @@ class Renderer {
                                                     RenderStats *stats) const;
 
   private:
-    void radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg, double out[3],
-                  RenderStats &st) const;
+    // An emitter as the shading sees it: a point light, or a point y sampled on an area light
+    // with unit normal n, whose radiant intensity towards direction w is I max(0, n . w)
+    // (I = radiance x area / samples: the estimator of METHOD.md section 5's E with density
+    // 1 / area).
+    struct Emitter {
+        Vec3 y, n;
+        double I[3];
+        bool oriented;
+    };
+    void radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
+                  std::uint64_t key, double out[3], RenderStats &st) const;
     void shade_diffuse(const Vec3 &x, const Vec3 &ng, const Vec3 &wo, const RenderMaterial &m, const RenderConfig &cfg,
-                       double out[3], RenderStats &st) const;
+                       std::uint64_t key, double out[3], RenderStats &st) const;
     [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b) const;
 
     RenderScene s_;
