@@ -1,9 +1,11 @@
 """Render speed (issue 4): `plane` and `pool` at 512x512, 1 spp, 1 thread and all threads, against
 Mitsuba 3's light tracer (ptracer, scalar_rgb) at the same sample budget (1 spp) in the same run;
-triangles visited (hierarchy nodes) and candidates solved per shading point; the time split into
-pruning, solving (with path weights), and the rest (camera and shadow rays, shading).
+triangles visited (hierarchy nodes) and candidates solved per shading point; the one-thread time
+split into pruning (hierarchy tests), solving (the solver), rays (BVH traversals: camera and shadow
+rays) and shading (the rest: path weights, Fresnel, light sampling). `--slab N` adds the `slab`
+(chain TT) at N x N pixels, which is much slower per pixel.
 
-    python benchmarks/bench_render.py [--size 512] [--triangles 2048] [--repeats 3]
+    python benchmarks/bench_render.py [--size 512] [--triangles 2048] [--repeats 3] [--slab 64]
         [--out benchmarks/results/bench_render.json]
 """
 
@@ -30,15 +32,20 @@ def main():
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--triangles", type=int, default=2048)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--slab", type=int, default=0, help="also the slab (TT) at this film size (0: no)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "bench_render.json"))
     args = ap.parse_args()
     mi = S._mitsuba()
     nthreads = os.cpu_count() or 1
     figures = {}
     print(f"{'scene':6s} {'tris':>6s} | {'ours 1t':>8s} {'ours mt':>8s} {'ptracer':>8s} {'ratio':>6s} | "
-          f"{'shade pts':>9s} {'nodes/pt':>8s} {'cands/pt':>8s} {'paths':>7s} | {'prune':>6s} {'solve':>6s} {'rest':>6s}")
-    for name, chains in (("plane", ["R"]), ("pool", ["T"])):
-        sc = S.builtin(name, args.triangles, args.size, args.size)
+          f"{'shade pts':>9s} {'nodes/pt':>8s} {'cands/pt':>8s} {'paths':>7s} | {'prune':>6s} {'solve':>6s} "
+          f"{'rays':>6s} {'shade':>6s}")
+    runs = [("plane", ["R"], args.size), ("pool", ["T"], args.size)]
+    if args.slab:
+        runs.append(("slab", ["TT"], args.slab))
+    for name, chains, size in runs:
+        sc = S.builtin(name, args.triangles, size, size)
         with tempfile.TemporaryDirectory() as tmp:
             xml = S.export_mitsuba(sc, os.path.join(tmp, "s.xml"), spp=1, max_depth=3)
             ms = mi.load_file(xml)
@@ -57,17 +64,17 @@ def main():
         med = {k: statistics.median(v) for k, v in (("ours_1t", t1), ("ours_mt", tm), ("ptracer", tp))}
         ratio = statistics.median([a / b for a, b in zip(t1, tp)])
         pts = max(st["shading_points"], 1)
-        fig = {"triangles": sum(len(m.faces) for m in sc.meshes if m.specular), "size": args.size, "spp": 1,
+        fig = {"triangles": sum(len(m.faces) for m in sc.meshes if m.specular), "size": size, "chains": chains, "spp": 1,
                "seconds": med, "ratio_ours_1t_over_ptracer": ratio, "shading_points": st["shading_points"],
                "nodes_per_point": st["nodes"] / pts, "candidates_per_point": st["candidates"] / pts,
-               "paths": st["paths"], "split_seconds_1t": {"pruning": st["prune_seconds"],
-                                                           "solving": st["solve_seconds"] - st["prune_seconds"],
-                                                           "rays_and_shading": t1[-1] - st["solve_seconds"]}}
+               "ratio_ours_mt_over_ptracer": statistics.median([a / b for a, b in zip(tm, tp)]),
+               "paths": st["paths"], "split_seconds_1t": {"pruning": st["prune_seconds"], "solving": st["solve_seconds"],
+                                                           "rays": st["ray_seconds"], "shading": st["shading_seconds"]}}
         figures[name] = fig
         sp = fig["split_seconds_1t"]
         print(f"{name:6s} {fig['triangles']:6d} | {med['ours_1t']:8.2f} {med['ours_mt']:8.2f} {med['ptracer']:8.2f} "
               f"{ratio:6.2f} | {st['shading_points']:9d} {fig['nodes_per_point']:8.1f} {fig['candidates_per_point']:8.2f} "
-              f"{st['paths']:7d} | {sp['pruning']:6.2f} {sp['solving']:6.2f} {sp['rays_and_shading']:6.2f}")
+              f"{st['paths']:7d} | {sp['pruning']:6.2f} {sp['solving']:6.2f} {sp['rays']:6.2f} {sp['shading']:6.2f}")
     print(f"seconds per image (medians of {args.repeats}); mt = {nthreads} threads; ptracer = Mitsuba 3 light tracer, "
           "1 spp, scalar_rgb, all threads; ratio = ours (1 thread) / ptracer")
     write_results({"machine": machine(), "config": vars(args), "figures": figures}, args.out)

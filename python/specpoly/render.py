@@ -84,7 +84,8 @@ class Renderer:
         w, h = self.scene.camera.width, self.scene.camera.height
         image = np.full((h, w, 3), np.nan)
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
-                 "solve_seconds": 0.0, "prune_seconds": 0.0, "interrupted": False}
+                 "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
+                 "shading_seconds": 0.0, "interrupted": False}
         try:
             for y in range(0, h, band):
                 img, st = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed, threads,

@@ -179,8 +179,11 @@ void def_render(nb::module_ &m) {
                 stats["paths"] = st.paths;
                 stats["shadow_rays"] = st.shadow_rays;
                 stats["nodes"] = st.nodes;
-                stats["solve_seconds"] = st.solve_seconds;
+                stats["total_seconds"] = st.total_seconds;
                 stats["prune_seconds"] = st.prune_seconds;
+                stats["solve_seconds"] = st.solve_seconds;
+                stats["ray_seconds"] = st.ray_seconds;
+                stats["shading_seconds"] = st.shading_seconds();
                 const size_t w = static_cast<size_t>(std::max(0, x1 - x0)), h = static_cast<size_t>(std::max(0, y1 - y0));
                 return nb::make_tuple(to_numpy(std::move(img), {h, w, 3}), stats);
             },

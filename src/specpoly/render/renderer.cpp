@@ -40,6 +40,19 @@ std::uint64_t mix(std::uint64_t x) {
 }
 double unit(std::uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
 
+// Adds the seconds since construction to an accumulator when it goes out of scope.
+class ScopedTimer {
+  public:
+    explicit ScopedTimer(double &acc) : acc_(acc), t0_(std::chrono::steady_clock::now()) {}
+    ~ScopedTimer() { acc_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count(); }
+    ScopedTimer(const ScopedTimer &) = delete;
+    ScopedTimer &operator=(const ScopedTimer &) = delete;
+
+  private:
+    double &acc_;
+    std::chrono::steady_clock::time_point t0_;
+};
+
 }  // namespace
 
 double RenderAreaLight::area() const {
@@ -112,10 +125,12 @@ Renderer::Renderer(RenderScene scene)
     dielectric_tree_ = SpecularHierarchy(dielectric_faces_, point, normal);
 }
 
-bool Renderer::visible(const Vec3 &a, const Vec3 &b) const {
+bool Renderer::visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const {
+    ++st.shadow_rays;
     const Vec3 d = b - a;
     const double eps = 1e-7 * scale_ / std::max(norm(d), 1e-300) + 1e-9;
     if (eps >= 0.5) return true;
+    const ScopedTimer timer(st.ray_seconds);
     return bvh_.intersect(a, d, eps, 1.0 - eps, true).face < 0;
 }
 
@@ -151,12 +166,10 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
         const double r2 = dot(l, l), c = dot(l, ng) / std::sqrt(r2);
         const double cy = em.oriented ? -dot(l, em.n) / std::sqrt(r2) : 1.0;  // the emitter's cosine towards x
         if (c > 0.0 && cy > 0.0) {
-            ++st.shadow_rays;
-            if (visible(x, L))
+            if (visible(x, L, st))
                 for (int k = 0; k < 3; ++k) e[k] += I[k] * cy * c / r2;
         }
         // caustics: every specular chain to the light
-        const auto t0 = std::chrono::steady_clock::now();
         for (const std::string &chain : cfg.chains) {
             const int kv = static_cast<int>(chain.size());
             auto faces_for = [&](char t) -> const std::vector<std::int64_t> & {
@@ -181,12 +194,10 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                 if (!(dot(xs[0] - x, ng) > 0.0)) return;  // the path must arrive from the lit side
                 Vec3 prev = x;
                 for (int i = 0; i < kv; ++i) {
-                    ++st.shadow_rays;
-                    if (!visible(prev, xs[i])) return;
+                    if (!visible(prev, xs[i], st)) return;
                     prev = xs[i];
                 }
-                ++st.shadow_rays;
-                if (!visible(prev, L)) return;
+                if (!visible(prev, L, st)) return;
                 TraceVertex tv[8];
                 for (int i = 0; i < kv; ++i) {  // trace order: from the light
                     const Triangle t = triangle(fs[kv - 1 - i]);
@@ -216,7 +227,11 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                 VertexSolution sols[kMaxVertexSolutions];
                 auto solve_face = [&](std::int64_t f) {
                     ++st.candidates;
-                    const int n = solve_vertex(chain[0], triangle(f), x, L, cfg.solver, sols);
+                    int n;
+                    {
+                        const ScopedTimer timer(st.solve_seconds);
+                        n = solve_vertex(chain[0], triangle(f), x, L, cfg.solver, sols);
+                    }
                     for (int j = 0; j < n; ++j) add_path(&f, &sols[j].x);
                 };
                 if (cfg.hierarchy) {
@@ -224,9 +239,10 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     // contributions rounds exactly as in exhaustive enumeration
                     thread_local std::vector<std::int64_t> found;  // reused: no allocation per call
                     found.clear();
-                    const auto p0 = std::chrono::steady_clock::now();
-                    st.nodes += tree_for(chain[0]).visit(x, L, law_for(chain[0]), [&](std::int64_t f) { found.push_back(f); });
-                    st.prune_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - p0).count();
+                    {
+                        const ScopedTimer timer(st.prune_seconds);
+                        st.nodes += tree_for(chain[0]).visit(x, L, law_for(chain[0]), [&](std::int64_t f) { found.push_back(f); });
+                    }
                     std::sort(found.begin(), found.end());
                     for (std::int64_t f : found) solve_face(f);
                 } else {
@@ -237,18 +253,23 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                 auto solve_pair = [&](std::int64_t f0, std::int64_t f1) {
                     ++st.candidates;
                     const Triangle tris[2] = {triangle(f0), triangle(f1)};
-                    const int n = solve_two_vertex(chain.data(), tris, x, L, cfg.solver, sols, nullptr);
+                    int n;
+                    {
+                        const ScopedTimer timer(st.solve_seconds);
+                        n = solve_two_vertex(chain.data(), tris, x, L, cfg.solver, sols, nullptr);
+                    }
                     const std::int64_t fs[2] = {f0, f1};
                     for (int j = 0; j < n; ++j) add_path(fs, sols[j].x);
                 };
                 if (cfg.hierarchy) {
                     thread_local std::vector<std::array<std::int64_t, 2>> found;  // reused
                     found.clear();
-                    const auto p0 = std::chrono::steady_clock::now();
-                    st.nodes += SpecularHierarchy::visit_pairs(tree_for(chain[0]), tree_for(chain[1]), x, L, law_for(chain[0]),
-                                                               law_for(chain[1]),
-                                                               [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); });
-                    st.prune_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - p0).count();
+                    {
+                        const ScopedTimer timer(st.prune_seconds);
+                        st.nodes += SpecularHierarchy::visit_pairs(tree_for(chain[0]), tree_for(chain[1]), x, L, law_for(chain[0]),
+                                                                   law_for(chain[1]),
+                                                                   [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); });
+                    }
                     std::sort(found.begin(), found.end());  // the exhaustive order: same sums
                     for (const auto &pr : found) solve_pair(pr[0], pr[1]);
                 } else {
@@ -258,7 +279,6 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                 }
             }
         }
-        st.solve_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     }
     for (int k = 0; k < 3; ++k) out[k] += m.albedo[k] / kPi * e[k];
 }
@@ -266,7 +286,11 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
 void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
                         std::uint64_t key, double out[3], RenderStats &st) const {
     const double t_min = 1e-9 * scale_ / std::max(norm(d), 1e-300);
-    const Hit h = bvh_.intersect(o, d, t_min, std::numeric_limits<double>::infinity());
+    Hit h;
+    {
+        const ScopedTimer timer(st.ray_seconds);
+        h = bvh_.intersect(o, d, t_min, std::numeric_limits<double>::infinity());
+    }
     // an area light in front of the surface: its radiance
     double t_light = h.face >= 0 ? h.t : std::numeric_limits<double>::infinity();
     const RenderAreaLight *seen = nullptr;
@@ -349,6 +373,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     std::vector<RenderStats> per(static_cast<std::size_t>(threads));
     auto work = [&](int t) {
         RenderStats &st = per[static_cast<std::size_t>(t)];
+        const ScopedTimer total(st.total_seconds);
         for (int y = y0 + t; y < y1; y += threads)
             for (int x = x0; x < x1; ++x) {
                 double acc[3] = {0, 0, 0};

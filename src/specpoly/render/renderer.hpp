@@ -80,8 +80,12 @@ struct RenderConfig {
 
 struct RenderStats {
     std::uint64_t camera_rays = 0, shading_points = 0, candidates = 0, paths = 0, shadow_rays = 0, nodes = 0;
-    double solve_seconds = 0.0;  // chains: pruning + solving + path weights
-    double prune_seconds = 0.0;  // of which: the hierarchy's node tests
+    // Thread time (summed over threads), in exclusive parts: total = prune + solve + rays + shading.
+    double total_seconds = 0.0;  // everything render_region's threads did
+    double prune_seconds = 0.0;  // the specular hierarchy's node and triangle tests
+    double solve_seconds = 0.0;  // the solver (solve_vertex, solve_two_vertex)
+    double ray_seconds = 0.0;    // BVH traversals: camera, delta and shadow rays
+    [[nodiscard]] double shading_seconds() const { return total_seconds - prune_seconds - solve_seconds - ray_seconds; }
     RenderStats &operator+=(const RenderStats &o) {
         camera_rays += o.camera_rays;
         shading_points += o.shading_points;
@@ -89,8 +93,10 @@ struct RenderStats {
         paths += o.paths;
         shadow_rays += o.shadow_rays;
         nodes += o.nodes;
-        solve_seconds += o.solve_seconds;
+        total_seconds += o.total_seconds;
         prune_seconds += o.prune_seconds;
+        solve_seconds += o.solve_seconds;
+        ray_seconds += o.ray_seconds;
         return *this;
     }
 };
@@ -117,7 +123,7 @@ class Renderer {
                   std::uint64_t key, double out[3], RenderStats &st) const;
     void shade_diffuse(const Vec3 &x, const Vec3 &ng, const Vec3 &wo, const RenderMaterial &m, const RenderConfig &cfg,
                        std::uint64_t key, double out[3], RenderStats &st) const;
-    [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b) const;
+    [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const;
 
     RenderScene s_;
     Bvh bvh_;
