@@ -409,11 +409,13 @@ class SpecularHierarchy {
     }
 
   public:
-    // Precomputes, for every pair of triangles of this tree that share a vertex, the bound
-    // hull_cos_to_line of their difference vectors against each one's normal-cone axis, which
-    // the pair test of such neighbours needs for every shading point (its most expensive part).
+    // Precomputes what the pair test of nearby triangles of this tree needs at every shading
+    // point, from the geometry alone: for triangles that share a vertex, the bound
+    // hull_cos_to_line of their difference vectors against each one's normal-cone axis; for
+    // leaves too close for a node test (their difference box holds 0 or no narrow cone), a
+    // lower bound on the sine between their chords and each leaf's normals (close_leaves_).
     // Not thread-safe: call once before concurrent visit_pairs (the renderer does, under a lock).
-    void prepare_touching() {
+    void prepare_pairs() {
         if (touch_ready_) return;
         const std::size_t n = faces_.size();
         std::vector<std::pair<Vec3Key, std::uint32_t>> corners;
@@ -443,9 +445,109 @@ class SpecularHierarchy {
             touch_first_[i + 1] = touch_.size();
         }
         touch_ready_ = true;
+        prepare_close_leaves();
     }
 
   private:
+    // A leaf pair of one tree too close for the node test, with lower bounds on the sine between
+    // any chord x_b - x_a (x_a in a triangle of leaf a, x_b of leaf b) and the normals of x_a's
+    // triangle (s_ab), and of x_b's (s_ba).
+    struct CloseLeaves {
+        std::uint32_t a, b;
+        double s_ab, s_ba;
+        bool operator<(const CloseLeaves &o) const { return a < o.a || (a == o.a && b < o.b); }
+    };
+
+    // True when the node test has no direction cone for the pair: their difference box holds
+    // the origin, or its cone reaches 90 degrees. Monotone: children of a close pair may be
+    // close, children of a pair that is not are not.
+    static bool close_nodes(const Node &A, const Node &B) {
+        Box diff;
+        diff.lo = B.box.lo - A.box.hi;
+        diff.hi = B.box.hi - A.box.lo;
+        if (inside(diff, Vec3{})) return true;
+        Vec3 v[8], axis;
+        double c;
+        corners(diff, Vec3{}, false, v);
+        return !cone_of(v, axis, c);
+    }
+
+    // A lower bound on sin(angle) between the chords from triangle i to triangle j (leaf
+    // positions) and the normals of i: from the cone of their nine difference vectors, or, for
+    // touching or wide pairs, from the positive hull.
+    double chord_sine(std::size_t i, std::size_t j) const {
+        const NormalCone &nc = ncone_[i];
+        if (!nc.ok) return 0.0;
+        Vec3 d[9];
+        for (int k = 0; k < 3; ++k)
+            for (int l = 0; l < 3; ++l) d[3 * k + l] = pts_[j][l] - pts_[i][k];
+        Vec3 fwd;
+        double cf;
+        double angle;  // the smallest angle between a chord and the line of the normal axis
+        if (cone_of(d, 9, fwd, cf)) {
+            angle = std::acos(std::min(1.0, std::fabs(dot(fwd, nc.axis)))) - std::acos(std::min(1.0, cf));
+        } else {
+            Vec3 hull[9];
+            const int nh = difference_hull(pts_[i], pts_[j], hull);
+            angle = std::acos(hull_cos_to_line(hull, nh, nc.axis));
+        }
+        angle -= nc.half + kAngleSlack;
+        return angle > 0.0 ? std::max(0.0, std::sin(angle) - kAngleSlack) : 0.0;
+    }
+
+    void prepare_close_leaves() {
+        close_leaves_.clear();
+        std::vector<std::array<std::uint32_t, 2>> stack{{0, 0}};
+        while (!stack.empty()) {
+            const auto [ia, ib] = stack.back();
+            stack.pop_back();
+            const Node &A = nodes_[ia], &B = nodes_[ib];
+            if (!close_nodes(A, B)) continue;
+            if (A.count > 0 && B.count > 0) {
+                CloseLeaves c{ia, ib, 1.0, 1.0};
+                for (std::int64_t i = A.first; i < A.first + A.count; ++i)
+                    for (std::int64_t j = B.first; j < B.first + B.count; ++j) {
+                        if (i == j) continue;
+                        const std::size_t ui = static_cast<std::size_t>(i), uj = static_cast<std::size_t>(j);
+                        c.s_ab = std::min(c.s_ab, chord_sine(ui, uj));
+                        c.s_ba = std::min(c.s_ba, chord_sine(uj, ui));
+                    }
+                close_leaves_.push_back(c);
+                continue;
+            }
+            const Vec3 da = A.box.hi - A.box.lo, db = B.box.hi - B.box.lo;
+            const bool split_a = B.count > 0 || (A.count == 0 && dot(da, da) >= dot(db, db));
+            const std::uint32_t fa = static_cast<std::uint32_t>(A.first), fb = static_cast<std::uint32_t>(B.first);
+            if (split_a) {
+                stack.push_back({fa, ib});
+                stack.push_back({fa + 1, ib});
+            } else {
+                stack.push_back({ia, fb});
+                stack.push_back({ia, fb + 1});
+            }
+        }
+        std::sort(close_leaves_.begin(), close_leaves_.end());
+    }
+
+    // The precomputed bounds of leaves (a, b), or nullptr.
+    const CloseLeaves *close_leaves(std::size_t a, std::size_t b) const {
+        const CloseLeaves key{static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b), 0.0, 0.0};
+        const auto it = std::lower_bound(close_leaves_.begin(), close_leaves_.end(), key);
+        return it != close_leaves_.end() && it->a == key.a && it->b == key.b ? &*it : nullptr;
+    }
+
+    // The sine test for a whole close leaf pair at one vertex: the leaf nd (its endpoint's cone
+    // ec) and the chords' sine bound s. True proves the law impossible for every triangle pair.
+    static bool close_excludes(const Node &nd, const EndCone &ec, double s, const VertexLaw &law) {
+        if (!ec.ok || ec.side == 0 || !(nd.cos_half > 1e-6) || !(s > 0.0)) return false;
+        double e[2][2];
+        if (index_pairs(law, ec.side, 0, e) != 1) return false;  // e[0]: the indices of the end's side, the other's
+        const double eta_end = e[0][0], eta_other = e[0][1];
+        double lo, hi;
+        sine_range(ec.c, ec.cos, nd.axis, nd.cos_half, lo, hi);
+        return eta_end * hi < eta_other * s;
+    }
+
     double touching_cos_far(std::size_t i, const Tri &p, const Tri &q) const {
         Vec3 hull[9];
         const int nh = difference_hull(p, q, hull);
@@ -470,12 +572,6 @@ class SpecularHierarchy {
     static bool triangles_exclude(const SpecularHierarchy &ta, std::size_t i, const SpecularHierarchy &tb, std::size_t j,
                                   const EndCone &ea, const EndCone &eb, const VertexLaw &la, const VertexLaw &lb) {
         const Tri &p = ta.pts_[i], &q = tb.pts_[j];
-        Vec3 d[9];
-        for (int k = 0; k < 3; ++k)
-            for (int l = 0; l < 3; ++l) d[3 * k + l] = q[l] - p[k];
-        Vec3 fwd;
-        double cos_f;
-        const bool narrow = cone_of(d, 9, fwd, cos_f);  // false: the triangles touch, or face every way
         // The side of the other triangle of t's plane: that of its vertices, skipping those shared
         // with t: a point of the other triangle lies off t's plane on the side of its other
         // vertices (except on the shared edge itself, where the path would graze t: the
@@ -491,16 +587,29 @@ class SpecularHierarchy {
             }
             return s;
         };
+        // The side condition first (dot products only): it alone excludes most pairs of one
+        // surface, and a refraction whose neighbours cannot lie on opposite sides.
+        double e1[2][2], e2[2][2];
+        int n1 = -1, n2 = -1;  // index pairs at vertex 1 and 2 (0: the side condition fails; -1: no test)
+        if (norm(ta.geo_[i]) > 0.0 && ea.ok) {
+            n1 = index_pairs(la, ea.side, other_side(p, ta.geo_[i], q), e1);
+            if (n1 == 0) return true;
+        }
+        if (norm(tb.geo_[j]) > 0.0 && eb.ok) {
+            n2 = index_pairs(lb, other_side(q, tb.geo_[j], p), eb.side, e2);
+            if (n2 == 0) return true;
+        }
+        Vec3 d[9];
+        for (int k = 0; k < 3; ++k)
+            for (int l = 0; l < 3; ++l) d[3 * k + l] = q[l] - p[k];
+        Vec3 fwd;
+        double cos_f;
+        const bool narrow = cone_of(d, 9, fwd, cos_f);  // false: the triangles touch, or face every way
         // the other vertex's directions: the cone (fwd, cos_f), or for touching triangles the
         // positive hull of the difference vectors, through hull_cos (against the normal axis)
-        auto vertex_excluded = [&](const Tri &t, const NormalCone &nc, const Vec3 &g, const EndCone &ec, const Tri &other,
-                                   const Vec3 &dir, bool end_first, const VertexLaw &law, auto &&hull_cos) {
-            if (!(norm(g) > 0.0) || !ec.ok) return false;
-            const int se = ec.side, so = other_side(t, g, other);
-            double e[2][2];
-            const int n = end_first ? index_pairs(law, se, so, e) : index_pairs(law, so, se, e);
-            if (n == 0) return true;  // the side condition fails
-            if (!nc.ok) return false;
+        auto vertex_excluded = [&](const NormalCone &nc, const EndCone &ec, int n, const double (&e)[2][2],
+                                   const Vec3 &dir, bool end_first, auto &&hull_cos) {
+            if (n < 0 || !nc.ok) return false;
             const Vec3 &cn = nc.axis;
             const double cos_n = nc.cos_half;
             if (!narrow) {
@@ -528,9 +637,9 @@ class SpecularHierarchy {
             return true;
         };
         const bool one_tree = &ta == &tb;
-        return vertex_excluded(p, ta.ncone_[i], ta.geo_[i], ea, q, fwd, true, la,
+        return vertex_excluded(ta.ncone_[i], ea, n1, e1, fwd, true,
                                [&] { return one_tree ? ta.touching_cos(i, j, p, q) : ta.touching_cos_far(i, p, q); }) ||
-               vertex_excluded(q, tb.ncone_[j], tb.geo_[j], eb, p, -fwd, false, lb,
+               vertex_excluded(tb.ncone_[j], eb, n2, e2, -fwd, false,
                                [&] { return one_tree ? tb.touching_cos(j, i, q, p) : tb.touching_cos_far(j, q, p); });
     }
 
@@ -566,6 +675,12 @@ class SpecularHierarchy {
                               la, lb))
                 continue;
             if (A.count > 0 && B.count > 0) {
+                if (&ta == &tb && ta.touch_ready_) {
+                    const CloseLeaves *c = ta.close_leaves(static_cast<std::size_t>(ia), static_cast<std::size_t>(ib));
+                    if (c && (close_excludes(A, cache_a.of_node(static_cast<std::size_t>(ia)), c->s_ab, la) ||
+                              close_excludes(B, cache_b.of_node(static_cast<std::size_t>(ib)), c->s_ba, lb)))
+                        continue;
+                }
                 for (std::int64_t i = A.first; i < A.first + A.count; ++i)
                     for (std::int64_t j = B.first; j < B.first + B.count; ++j) {
                         const std::size_t ui = static_cast<std::size_t>(i), uj = static_cast<std::size_t>(j);
@@ -667,6 +782,7 @@ class SpecularHierarchy {
     bool touch_ready_ = false;       // prepare_touching: neighbours sharing a vertex, CSR
     std::vector<std::size_t> touch_first_;
     std::vector<Touch> touch_;
+    std::vector<CloseLeaves> close_leaves_;  // sorted by (a, b)
     std::vector<Node> nodes_;
 };
 

@@ -366,7 +366,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
         for (const std::string &c : cfg.chains)
             if (c.size() == 2) {
                 const std::lock_guard<std::mutex> lock(pairs_mutex_);
-                for (char t : c) (t == 'R' ? conductor_tree_ : dielectric_tree_).prepare_touching();
+                for (char t : c) (t == 'R' ? conductor_tree_ : dielectric_tree_).prepare_pairs();
             }
     if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     threads = std::max(1, std::min(threads, h));

@@ -128,7 +128,7 @@ class Renderer {
     RenderScene s_;
     Bvh bvh_;
     std::vector<std::int64_t> conductor_faces_, dielectric_faces_;
-    // mutable: render_region prepares the touching-neighbour bounds of the pair test on the first
+    // mutable: render_region prepares the nearby-triangle bounds of the pair test on the first
     // two-vertex render (a cache; under pairs_mutex_, before its threads start)
     mutable SpecularHierarchy conductor_tree_, dielectric_tree_;
     mutable std::mutex pairs_mutex_;
