@@ -487,9 +487,7 @@ class SpecularHierarchy {
         if (cone_of(d, 9, fwd, cf)) {
             angle = std::acos(std::min(1.0, std::fabs(dot(fwd, nc.axis)))) - std::acos(std::min(1.0, cf));
         } else {
-            Vec3 hull[9];
-            const int nh = difference_hull(pts_[i], pts_[j], hull);
-            angle = std::acos(hull_cos_to_line(hull, nh, nc.axis));
+            angle = std::acos(touching_cos(i, j, pts_[i], pts_[j]));  // precomputed for touching pairs
         }
         angle -= nc.half + kAngleSlack;
         return angle > 0.0 ? std::max(0.0, std::sin(angle) - kAngleSlack) : 0.0;
