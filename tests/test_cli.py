@@ -152,11 +152,33 @@ def test_render_and_reference_write_exr_and_png(tmp_path):
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".tmp-")]  # atomic writes leave nothing
 
 
+def test_render_uses_the_scenes_own_chains_and_area_lights(tmp_path):
+    """The slab renders its TT caustic by default; a Mitsuba file with a sphere light renders
+    with light samples, and its chains come from its materials."""
+    from specpoly import scene as S
+    from specpoly.imageio import read_exr
+
+    out = run("render", "slab", "-o", str(tmp_path / "slab.exr"), "--size", "10x8", "--triangles", "36", "--quiet")
+    assert out.returncode == 0, out.stderr
+    assert "chains TT" in out.stdout and " 0 specular paths" not in out.stdout
+    pytest.importorskip("mitsuba")
+    sc = S.builtin("plane", 200, 16, 12)
+    p = sc.lights[0]
+    sc.lights = [S.SphereLight(p.position, 0.05, tuple(np.asarray(p.intensity) / (np.pi * 0.05 ** 2)))]
+    xml = S.export_mitsuba(sc, str(tmp_path / "sphere.xml"))
+    out = run("render", xml, "-o", str(tmp_path / "sphere.exr"), "--light-samples", "4", "--spp", "2", "--quiet")
+    assert out.returncode == 0, out.stderr
+    assert "chains R," in out.stdout
+    img = read_exr(str(tmp_path / "sphere.exr"))
+    assert img.shape == (12, 16, 3) and np.isfinite(img).all() and img.max() > 0
+
+
 @pytest.mark.parametrize("args,match", [
     (["plane", "-o", "x.png"], "must be an .exr file"),
     (["plane", "-o", "/nonexistent/dir/x.exr"], "does not exist"),
     (["plane", "-o", "x.exr", "--chains", "RX"], "--chains"),
     (["plane", "-o", "x.exr", "--spp", "0"], "--spp"),
+    (["plane", "-o", "x.exr", "--light-samples", "0"], "--light-samples"),
     (["nope", "-o", "x.exr"], "neither a built-in scene"),
 ])
 def test_render_errors(tmp_path, args, match):

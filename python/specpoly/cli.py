@@ -2,9 +2,11 @@
 
     specpoly solve FILE.json [--method polynomial|newton] [--indent N]
     specpoly solve --example NAME        (NAME: see `specpoly solve --list-examples`)
-    specpoly render SCENE -o out.exr [--spp N] [--threads T] [--chains R,T] [--size WxH]
+    specpoly render SCENE -o out.exr [--spp N] [--threads T] [--chains R,T,TT] [--size WxH]
+            [--triangles N] [--light-samples N] [--seed S]
         Renders a built-in scene (plane, pool, slab) or a Mitsuba 3 XML file: linear EXR plus a
-        tone-mapped PNG beside it; Ctrl-C writes what has finished.
+        tone-mapped PNG beside it; Ctrl-C writes what has finished. Chains default to the
+        scene's own (plane R, pool T, slab TT).
     specpoly reference SCENE -o ref.exr [--spp N] [--size WxH] [--max-depth D]
         Renders the same scene with Mitsuba 3's light tracer (ptracer), for comparison.
     specpoly export SCENE -o out.xml [--triangles N] [--size WxH] [--spp N]
@@ -178,7 +180,9 @@ def _cmd_render(args) -> int:
         raise CliError("--spp: must be at least 1")
     exr, png = _outputs(args.output)
     sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None)
-    chains = _chains(args.chains)
+    chains = _chains(args.chains) if args.chains is not None else list(sc.chains)
+    if args.light_samples < 1:
+        raise CliError("--light-samples: must be at least 1")
     try:
         renderer = Renderer(sc)
     except ValueError as exc:
@@ -186,15 +190,15 @@ def _cmd_render(args) -> int:
     t0 = time.perf_counter()
     with tqdm(total=sc.camera.height, unit="row", desc=f"render {sc.name}", disable=args.quiet, file=sys.stderr) as bar:
         image, stats = renderer.render(spp=args.spp, chains=chains, threads=args.threads, max_delta=args.max_delta,
-                                       progress=bar.update)
+                                       seed=args.seed, light_samples=args.light_samples, progress=bar.update)
     done = int(np.isfinite(image[..., 0]).all(axis=1).sum())
     _write_images(np.nan_to_num(image, nan=0.0), exr, png)
     seconds = time.perf_counter() - t0
     if stats["interrupted"]:
         print(f"specpoly: interrupted: wrote {exr} with {done} of {sc.camera.height} rows", file=sys.stderr)
         return 130
-    print(f"wrote {exr} and {png} ({sc.camera.width}x{sc.camera.height}, {args.spp} spp, {seconds:.1f} s, "
-          f"{stats['paths']} specular paths)")
+    print(f"wrote {exr} and {png} ({sc.camera.width}x{sc.camera.height}, {args.spp} spp, chains {','.join(chains)}, "
+          f"{seconds:.1f} s, {stats['paths']} specular paths)")
     return 0
 
 
@@ -235,7 +239,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_render.add_argument("-o", "--output", required=True, help="the EXR file to write (a PNG is written beside it)")
     p_render.add_argument("--spp", type=int, default=1, help="samples per pixel (1: pixel centres)")
     p_render.add_argument("--threads", type=int, default=0, help="threads (0: all cores)")
-    p_render.add_argument("--chains", default="R,T", help="specular chains to gather, e.g. R,T,TT (default R,T)")
+    p_render.add_argument("--chains", default=None,
+                          help="specular chains to gather, e.g. R,T,TT (default: the scene's own: plane R, pool T, "
+                               "slab TT; a file R for conductors, T for dielectrics)")
+    p_render.add_argument("--light-samples", type=int, default=1,
+                          help="points on each area light per pixel sample (default 1)")
+    p_render.add_argument("--seed", type=int, default=0, help="seed of pixel jitter and light samples")
     p_render.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
     p_render.add_argument("--triangles", type=int, default=2048, help="specular triangles of a built-in scene")
     p_render.add_argument("--max-delta", type=int, default=4, help="camera-side specular bounces (default 4)")

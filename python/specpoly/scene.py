@@ -104,10 +104,14 @@ class Mesh:
 
 @dataclasses.dataclass
 class Scene:
+    """Meshes, lights and a camera. `chains`: the specular chains a render gathers by default
+    (the built-in scenes name theirs; a loaded scene gets R for conductors and T for
+    dielectrics, since two-vertex chains cost far more)."""
     meshes: list
     lights: list
     camera: PerspectiveCamera
     name: str = "scene"
+    chains: tuple = ("R", "T")
 
     def validate(self) -> "Scene":
         """Raises SceneError naming the first defect: no camera, no light, NaN/inf values,
@@ -231,7 +235,7 @@ def make_plane(triangles: int = 2048, width: int = 256, height: int = 256) -> Sc
     light = PointLight(np.array([0.0, 0.0, 0.45]), (4.0, 4.0, 4.0))
     cam = PerspectiveCamera(np.array([0.0, -2.6, 1.9]), np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]),
                             45.0, width, height)
-    return Scene([gold, floor], [light], cam, "plane").validate()
+    return Scene([gold, floor], [light], cam, "plane", ("R",)).validate()
 
 
 def make_pool(triangles: int = 2048, width: int = 256, height: int = 256) -> Scene:
@@ -248,7 +252,7 @@ def make_pool(triangles: int = 2048, width: int = 256, height: int = 256) -> Sce
     # cannot connect a diffuse point to a pinhole camera through a delta interface.
     cam = PerspectiveCamera(np.array([0.0, -1.5, -0.05]), np.array([0.0, -0.1, -0.6]), np.array([0.0, 0.0, 1.0]),
                             50.0, width, height)
-    return Scene([water, floor], [light], cam, "pool").validate()
+    return Scene([water, floor], [light], cam, "pool", ("T",)).validate()
 
 
 def make_slab(triangles: int = 2048, width: int = 256, height: int = 256) -> Scene:
@@ -264,7 +268,7 @@ def make_slab(triangles: int = 2048, width: int = 256, height: int = 256) -> Sce
     light = PointLight(np.array([0.1, 0.05, 2.0]), (8.0, 8.0, 8.0))
     cam = PerspectiveCamera(np.array([0.0, -2.4, 1.4]), np.array([0.0, 0.0, -0.3]), np.array([0.0, 0.0, 1.0]),
                             45.0, width, height)
-    return Scene([top, bottom, floor], [light], cam, "slab").validate()
+    return Scene([top, bottom, floor], [light], cam, "slab", ("TT",)).validate()
 
 
 BUILTIN = {"plane": make_plane, "pool": make_pool, "slab": make_slab}
@@ -383,7 +387,8 @@ def load_mitsuba(path: str) -> Scene:
     forward, up = m[:3, 2].copy(), m[:3, 1].copy()
     w, h = (int(x) for x in sensor.film().size())
     cam = PerspectiveCamera(origin, origin + forward, up, float(sp["x_fov"]), w, h)
-    return Scene(meshes, lights, cam, os.path.splitext(os.path.basename(path))[0]).validate()
+    chains = tuple(c for c, kind in (("R", Conductor), ("T", Dielectric)) if any(isinstance(m.material, kind) for m in meshes))
+    return Scene(meshes, lights, cam, os.path.splitext(os.path.basename(path))[0], chains or ("R", "T")).validate()
 
 
 def _write_ply(path, P, N, F):
