@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "specpoly/geometry/triangle.hpp"
+#include "specpoly/math/cpu.hpp"
 #include "specpoly/render/contribution.hpp"
 #include "specpoly/solver/chain.hpp"
 #include "specpoly/solver/pair.hpp"
@@ -374,6 +375,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     auto work = [&](int t) {
         RenderStats &st = per[static_cast<std::size_t>(t)];
         const ScopedTimer total(st.total_seconds);
+        clear_upper_vector_state();
         for (int y = y0 + t; y < y1; y += threads)
             for (int x = x0; x < x1; ++x) {
                 double acc[3] = {0, 0, 0};

@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "specpoly/geometry/triangle.hpp"
+#include "specpoly/math/cpu.hpp"
 #include "specpoly/solver/chain.hpp"
 #include "specpoly/solver/pair.hpp"
 #include "specpoly/solver/single.hpp"
@@ -120,6 +121,7 @@ BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threa
     std::vector<BatchOutput> blocks(static_cast<std::size_t>(nblocks));
     std::atomic<std::int64_t> next{0};
     auto worker = [&]() {
+        clear_upper_vector_state();
         for (;;) {
             const std::int64_t b = next.fetch_add(1);
             if (b >= nblocks) break;
