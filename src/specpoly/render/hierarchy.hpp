@@ -32,12 +32,16 @@ struct VertexLaw {
 
 class SpecularHierarchy {
   public:
+    static constexpr double kAngleSlack = 1e-7;
+    static constexpr double kHalfPi = 1.5707963267948966, kPi = 3.14159265358979323846;
+
     struct Node {
         Box box;
         Vec3 axis;          // normal cone: unit axis ...
         double cos_half;    // ... and cosine of its half-angle (<= 0: no bound)
         Vec3 gaxis;         // geometric normals (oriented like the vertex normals): unit axis ...
         double gcos = -1.0; // ... and cosine of the half-angle (<= 0: no bound)
+        double half = kPi, ghalf = kPi;  // the two half-angles (pi: no bound)
         std::int64_t first = 0, count = 0;  // leaf: range in faces(); inner: first = left child, count = 0
     };
 
@@ -155,7 +159,7 @@ class SpecularHierarchy {
     struct EndCone {
         std::uint64_t stamp = 0;
         Vec3 c;
-        double cos = -1.0;
+        double cos = -1.0, half = kPi;
         int side = 0;
         bool ok = false;
     };
@@ -181,7 +185,8 @@ class SpecularHierarchy {
                     Vec3 ve[8];
                     corners(nd.box, end, true, ve);
                     c.ok = cone_of(ve, c.c, c.cos);
-                    c.side = c.ok ? side_of(nd, c.c, c.cos) : 0;
+                    c.half = c.ok ? std::acos(std::min(1.0, c.cos)) : kPi;
+                    c.side = c.ok ? side_of(nd, c.c, c.half) : 0;
                 }
             }
             return c;
@@ -193,6 +198,7 @@ class SpecularHierarchy {
                 const Tri &t = tree->pts_[i];
                 const Vec3 ve[3] = {end - t[0], end - t[1], end - t[2]};
                 c.ok = cone_of(ve, 3, c.c, c.cos);
+                c.half = c.ok ? std::acos(std::min(1.0, c.cos)) : kPi;
                 c.side = point_side(t, tree->geo_[i], end);
             }
             return c;
@@ -207,8 +213,6 @@ class SpecularHierarchy {
 
     // Slack on every angle compared below: acos near 1 amplifies a rounding of the cosine (1e-16)
     // to 1e-8 in the angle, so the tests keep a margin well above it.
-    static constexpr double kAngleSlack = 1e-7;
-    static constexpr double kHalfPi = 1.5707963267948966, kPi = 3.14159265358979323846;
 
     // A circular cone (unit axis, cosine of the half-angle) bounding the unit directions of n
     // vectors; false when one is zero or the cone reaches 90 degrees.
@@ -229,10 +233,11 @@ class SpecularHierarchy {
     }
     static bool cone_of(const Vec3 (&v)[8], Vec3 &axis, double &cos_half) { return cone_of(v, 8, axis, cos_half); }
 
-    // The range of sin(angle) between a direction of the cone (c, cos_c) and a normal of (n, cos_n).
-    static void sine_range(const Vec3 &c, double cos_c, const Vec3 &n, double cos_n, double &lo, double &hi) {
+    // The range of sin(angle) between a direction of the cone (c, half-angle half_c) and a normal
+    // of (n, half_n).
+    static void sine_range(const Vec3 &c, double half_c, const Vec3 &n, double half_n, double &lo, double &hi) {
         const double phi = std::acos(std::clamp(dot(c, n), -1.0, 1.0));
-        const double spread = std::acos(std::clamp(cos_c, -1.0, 1.0)) + std::acos(std::clamp(cos_n, -1.0, 1.0)) + kAngleSlack;
+        const double spread = half_c + half_n + kAngleSlack;
         const double a = std::max(0.0, phi - spread), b = std::min(kPi, phi + spread);
         lo = std::max(0.0, std::min(std::sin(a), std::sin(b)) - kAngleSlack);
         hi = (a <= kHalfPi && b >= kHalfPi) ? 1.0 : std::max(std::sin(a), std::sin(b)) + kAngleSlack;
@@ -242,18 +247,19 @@ class SpecularHierarchy {
     // direction cones (ca, cos_a), (cb, cos_b) and the normal cone (n, cos_n). For a refraction
     // this is the test that bites: |H| is only about |eta_a - eta_b| there, so the half-vector cap
     // is wide.
-    static bool sines_exclude(const Vec3 &ca, double cos_a, const Vec3 &cb, double cos_b, double eta_a, double eta_b,
-                              const Vec3 &n, double cos_n) {
+    static bool sines_exclude(const Vec3 &ca, double half_a, const Vec3 &cb, double half_b, double eta_a, double eta_b,
+                              const Vec3 &n, double half_n) {
         double alo, ahi, blo, bhi;
-        sine_range(ca, cos_a, n, cos_n, alo, ahi);
-        sine_range(cb, cos_b, n, cos_n, blo, bhi);
+        sine_range(ca, half_a, n, half_n, alo, ahi);
+        sine_range(cb, half_b, n, half_n, blo, bhi);
         return eta_a * ahi < eta_b * blo || eta_b * bhi < eta_a * alo;
     }
-    // Either test.
-    static bool law_excludes(const Vec3 &ca, double cos_a, const Vec3 &cb, double cos_b, double eta_a, double eta_b,
-                             const Vec3 &n, double cos_n) {
-        return cap_excludes(ca, cos_a, cb, cos_b, eta_a, eta_b, n, cos_n) ||
-               sines_exclude(ca, cos_a, cb, cos_b, eta_a, eta_b, n, cos_n);
+    // Either test: cones (axis, cosine and half-angle of each) towards the two neighbours, and of
+    // the normals.
+    static bool law_excludes(const Vec3 &ca, double cos_a, double half_a, const Vec3 &cb, double cos_b, double half_b,
+                             double eta_a, double eta_b, const Vec3 &n, double half_n) {
+        return cap_excludes(ca, cos_a, cb, cos_b, eta_a, eta_b, n, half_n) ||
+               sines_exclude(ca, half_a, cb, half_b, eta_a, eta_b, n, half_n);
     }
     // The eight corners of box b, each minus x (directions from x to the box: `from` false) or x
     // minus each (directions from the box to x).
@@ -267,25 +273,26 @@ class SpecularHierarchy {
         return x.x >= b.lo.x && x.x <= b.hi.x && x.y >= b.lo.y && x.y <= b.hi.y && x.z >= b.lo.z && x.z <= b.hi.z;
     }
     // The half-vector test for one vertex: directions towards its neighbours in the cones
-    // (ca, cos_a) and (cb, cos_b), normals in the cone (n, cos_n). True proves the law impossible.
+    // (ca, cos_a) and (cb, cos_b), normals in the cone (n, half-angle half_n). True proves the law
+    // impossible.
     static bool cap_excludes(const Vec3 &ca, double cos_a, const Vec3 &cb, double cos_b, double eta_a, double eta_b,
-                             const Vec3 &n, double cos_n) {
-        if (!(cos_n > 1e-6)) return false;
+                             const Vec3 &n, double half_n) {
+        if (!(half_n < kHalfPi)) return false;
         const Vec3 H = eta_a * ca + eta_b * cb;
         const double radius =
             eta_a * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_a)) + eta_b * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_b));
         const double hl = norm(H);
         if (!(hl > radius)) return false;
-        const double total = std::asin(std::min(1.0, radius / hl)) + std::acos(std::min(1.0, cos_n)) + kAngleSlack;
+        const double total = std::asin(std::min(1.0, radius / hl)) + half_n + kAngleSlack;
         if (total >= 1.5707963267948966) return false;
         return std::fabs(dot((1.0 / hl) * H, n)) < std::cos(total);
     }
 
     // The side of every triangle plane of nd on which the directions of the cone (c, cos_c)
     // point from the triangles: +1 outside (along the geometric normals), -1 inside, 0 unknown.
-    static int side_of(const Node &nd, const Vec3 &c, double cos_c) {
-        if (!(nd.gcos > 1e-6) || !(cos_c > 1e-6)) return 0;
-        const double spread = std::acos(std::min(1.0, cos_c)) + std::acos(std::min(1.0, nd.gcos)) + kAngleSlack;
+    static int side_of(const Node &nd, const Vec3 &c, double half_c) {
+        if (!(nd.ghalf < kHalfPi) || !(half_c < kHalfPi)) return 0;
+        const double spread = half_c + nd.ghalf + kAngleSlack;
         const double theta = std::acos(std::clamp(dot(c, nd.gaxis), -1.0, 1.0));
         if (theta + spread < 1.5707963267948966) return 1;
         if (theta - spread > 1.5707963267948966) return -1;
@@ -324,10 +331,11 @@ class SpecularHierarchy {
         corners(nd.box, a, true, va);
         corners(nd.box, b, true, vb);
         if (!cone_of(va, ca, cos_a) || !cone_of(vb, cb, cos_b)) return false;
+        const double half_a = std::acos(std::min(1.0, cos_a)), half_b = std::acos(std::min(1.0, cos_b));
         double e[2][2];
-        const int n = index_pairs(law, side_of(nd, ca, cos_a), side_of(nd, cb, cos_b), e);
+        const int n = index_pairs(law, side_of(nd, ca, half_a), side_of(nd, cb, half_b), e);
         for (int k = 0; k < n; ++k)
-            if (!law_excludes(ca, cos_a, cb, cos_b, e[k][0], e[k][1], nd.axis, nd.cos_half)) return false;
+            if (!law_excludes(ca, cos_a, half_a, cb, cos_b, half_b, e[k][0], e[k][1], nd.axis, nd.half)) return false;
         return true;
     }
 
@@ -343,19 +351,21 @@ class SpecularHierarchy {
         double cos_f;
         corners(diff, Vec3{}, false, v);
         if (!cone_of(v, fwd, cos_f)) return false;
+        const double half_f = std::acos(std::min(1.0, cos_f));
         const Vec3 back = -fwd;
         // vertex i in nd, its endpoint's cone ec, the other vertex along the cone (other, cos_f)
         auto vertex_excluded = [&](const Node &nd, const EndCone &ec, const Vec3 &other, bool end_first,
                                    const VertexLaw &law) {
             if (!ec.ok) return false;
-            const int so = side_of(nd, other, cos_f);
+            const int so = side_of(nd, other, half_f);
             double e[2][2];
             const int n = end_first ? index_pairs(law, ec.side, so, e) : index_pairs(law, so, ec.side, e);
             if (n == 0) return true;  // the side condition fails
             if (!(nd.cos_half > 1e-6)) return false;
             for (int k = 0; k < n; ++k) {
-                const bool ex = end_first ? law_excludes(ec.c, ec.cos, other, cos_f, e[k][0], e[k][1], nd.axis, nd.cos_half)
-                                          : law_excludes(other, cos_f, ec.c, ec.cos, e[k][0], e[k][1], nd.axis, nd.cos_half);
+                const bool ex = end_first
+                                    ? law_excludes(ec.c, ec.cos, ec.half, other, cos_f, half_f, e[k][0], e[k][1], nd.axis, nd.half)
+                                    : law_excludes(other, cos_f, half_f, ec.c, ec.cos, ec.half, e[k][0], e[k][1], nd.axis, nd.half);
                 if (!ex) return false;
             }
             return true;
@@ -542,7 +552,7 @@ class SpecularHierarchy {
         if (index_pairs(law, ec.side, 0, e) != 1) return false;  // e[0]: the indices of the end's side, the other's
         const double eta_end = e[0][0], eta_other = e[0][1];
         double lo, hi;
-        sine_range(ec.c, ec.cos, nd.axis, nd.cos_half, lo, hi);
+        sine_range(ec.c, ec.half, nd.axis, nd.half, lo, hi);
         return eta_end * hi < eta_other * s;
     }
 
@@ -603,13 +613,13 @@ class SpecularHierarchy {
         Vec3 fwd;
         double cos_f;
         const bool narrow = cone_of(d, 9, fwd, cos_f);  // false: the triangles touch, or face every way
+        const double half_f = narrow ? std::acos(std::min(1.0, cos_f)) : kPi;
         // the other vertex's directions: the cone (fwd, cos_f), or for touching triangles the
         // positive hull of the difference vectors, through hull_cos (against the normal axis)
         auto vertex_excluded = [&](const NormalCone &nc, const EndCone &ec, int n, const double (&e)[2][2],
                                    const Vec3 &dir, bool end_first, auto &&hull_cos) {
             if (n < 0 || !nc.ok) return false;
             const Vec3 &cn = nc.axis;
-            const double cos_n = nc.cos_half;
             if (!narrow) {
                 // Only the sines: the law needs sin(other direction, n) = eta_end sin(end, n) /
                 // eta_other <= r, with r from the endpoint's cone. The other neighbour's
@@ -617,7 +627,7 @@ class SpecularHierarchy {
                 // normal cone's axis at more than asin(r) + (the cone's half-angle), every sine
                 // exceeds r.
                 double elo, ehi;
-                sine_range(ec.c, ec.cos, cn, cos_n, elo, ehi);
+                sine_range(ec.c, ec.half, cn, nc.half, elo, ehi);
                 double r = 0.0;
                 for (int k = 0; k < n; ++k) {
                     const double eta_end = end_first ? e[k][0] : e[k][1], eta_other = end_first ? e[k][1] : e[k][0];
@@ -628,8 +638,8 @@ class SpecularHierarchy {
                 return hull_cos() < std::cos(angle) - 1e-12;
             }
             for (int k = 0; k < n; ++k) {
-                const bool ex = end_first ? law_excludes(ec.c, ec.cos, dir, cos_f, e[k][0], e[k][1], cn, cos_n)
-                                          : law_excludes(dir, cos_f, ec.c, ec.cos, e[k][0], e[k][1], cn, cos_n);
+                const bool ex = end_first ? law_excludes(ec.c, ec.cos, ec.half, dir, cos_f, half_f, e[k][0], e[k][1], cn, nc.half)
+                                          : law_excludes(dir, cos_f, half_f, ec.c, ec.cos, ec.half, e[k][0], e[k][1], cn, nc.half);
                 if (!ex) return false;
             }
             return true;
@@ -739,6 +749,8 @@ class SpecularHierarchy {
         nd.gcos = gl > 0.0 ? 1.0 : -1.0;
         for (std::int64_t i = first; i < first + count; ++i)
             nd.gcos = std::min(nd.gcos, dot(nd.gaxis, geo_[static_cast<std::size_t>(order_[static_cast<std::size_t>(i)])]));
+        nd.half = nd.cos_half > 1e-6 ? std::acos(std::min(1.0, nd.cos_half)) : kPi;
+        nd.ghalf = nd.gcos > 1e-6 ? std::acos(std::min(1.0, nd.gcos)) : kPi;
         if (count <= 4 || depth >= 60) {
             nd.first = first;
             nd.count = count;
