@@ -255,11 +255,13 @@ class SpecularHierarchy {
         return eta_a * ahi < eta_b * blo || eta_b * bhi < eta_a * alo;
     }
     // Either test: cones (axis, cosine and half-angle of each) towards the two neighbours, and of
-    // the normals.
+    // the normals. For a reflection the sines add little to the cap (single vertices: nothing
+    // measurable, at a seventh of the node-test time; pairs: 4% fewer candidates), so
+    // `reflection_sines` chooses.
     static bool law_excludes(const Vec3 &ca, double cos_a, double half_a, const Vec3 &cb, double cos_b, double half_b,
-                             double eta_a, double eta_b, const Vec3 &n, double half_n) {
+                             double eta_a, double eta_b, const Vec3 &n, double half_n, bool reflection_sines = true) {
         return cap_excludes(ca, cos_a, cb, cos_b, eta_a, eta_b, n, half_n) ||
-               sines_exclude(ca, half_a, cb, half_b, eta_a, eta_b, n, half_n);
+               ((reflection_sines || eta_a != eta_b) && sines_exclude(ca, half_a, cb, half_b, eta_a, eta_b, n, half_n));
     }
     // The eight corners of box b, each minus x (directions from x to the box: `from` false) or x
     // minus each (directions from the box to x).
@@ -335,7 +337,7 @@ class SpecularHierarchy {
         double e[2][2];
         const int n = index_pairs(law, side_of(nd, ca, half_a), side_of(nd, cb, half_b), e);
         for (int k = 0; k < n; ++k)
-            if (!law_excludes(ca, cos_a, half_a, cb, cos_b, half_b, e[k][0], e[k][1], nd.axis, nd.half)) return false;
+            if (!law_excludes(ca, cos_a, half_a, cb, cos_b, half_b, e[k][0], e[k][1], nd.axis, nd.half, false)) return false;
         return true;
     }
 
