@@ -5,6 +5,9 @@
 #include <cmath>
 #include <stdexcept>
 #include <thread>
+#if defined(__x86_64__) || defined(__i386__)
+#include <x86intrin.h>
+#endif
 
 #include "specpoly/geometry/triangle.hpp"
 #include "specpoly/math/cpu.hpp"
@@ -41,17 +44,30 @@ std::uint64_t mix(std::uint64_t x) {
 }
 double unit(std::uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
 
-// Adds the seconds since construction to an accumulator when it goes out of scope.
+// A cheap clock for the time split: the time-stamp counter on x86 (a few ns to read, against
+// ~25 ns for steady_clock, which cost 11% of a `plane` render when read around every solve and
+// shadow ray), steady_clock elsewhere. Ticks are converted to seconds per thread at the end of
+// its work, by the ratio of steady_clock seconds to ticks over the whole of it.
+std::uint64_t ticks() {
+#if defined(__x86_64__) || defined(__i386__)
+    return __rdtsc();
+#else
+    return static_cast<std::uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
+#endif
+}
+
+// Adds the ticks since construction to an accumulator (a RenderStats time field, which holds
+// ticks until render_region converts it) when it goes out of scope.
 class ScopedTimer {
   public:
-    explicit ScopedTimer(double &acc) : acc_(acc), t0_(std::chrono::steady_clock::now()) {}
-    ~ScopedTimer() { acc_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count(); }
+    explicit ScopedTimer(double &acc) : acc_(acc), t0_(ticks()) {}
+    ~ScopedTimer() { acc_ += static_cast<double>(ticks() - t0_); }
     ScopedTimer(const ScopedTimer &) = delete;
     ScopedTimer &operator=(const ScopedTimer &) = delete;
 
   private:
     double &acc_;
-    std::chrono::steady_clock::time_point t0_;
+    std::uint64_t t0_;
 };
 
 }  // namespace
@@ -374,8 +390,9 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     std::vector<RenderStats> per(static_cast<std::size_t>(threads));
     auto work = [&](int t) {
         RenderStats &st = per[static_cast<std::size_t>(t)];
-        const ScopedTimer total(st.total_seconds);
         clear_upper_vector_state();
+        const auto wall0 = std::chrono::steady_clock::now();
+        const std::uint64_t tick0 = ticks();
         for (int y = y0 + t; y < y1; y += threads)
             for (int x = x0; x < x1; ++x) {
                 double acc[3] = {0, 0, 0};
@@ -396,6 +413,12 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                 double *px = img.data() + (static_cast<std::size_t>(y - y0) * w + (x - x0)) * 3;
                 for (int k = 0; k < 3; ++k) px[k] = acc[k] / cfg.spp;
             }
+        // the parts' ticks to seconds, by this thread's ratio
+        st.total_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+        const double per_tick = st.total_seconds / std::max(1.0, static_cast<double>(ticks() - tick0));
+        st.prune_seconds *= per_tick;
+        st.solve_seconds *= per_tick;
+        st.ray_seconds *= per_tick;
     };
     if (threads == 1) {
         work(0);
