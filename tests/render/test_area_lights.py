@@ -45,16 +45,24 @@ def _sphere_irradiance(x, center, radius, radiance):
     return np.pi * np.asarray(radiance) * (radius ** 2 / d2 * v[..., 2] / np.sqrt(d2))[..., None]
 
 
-def test_sphere_light_direct_irradiance():
-    floor = _quad(0.0, 3.0, False, S.Diffuse((0.5, 0.6, 0.7)), "floor")
-    light = S.SphereLight(np.array([0.2, 0.1, 0.6]), 0.15, (3.0, 2.0, 1.0))
+def _direct_renders(light, albedo):
+    """A floor lit by `light` alone, rendered with seeds 1 and 2 (16 light samples): the two
+    images, the floor points of the pixel centres, which pixels meet the floor, the scene."""
+    floor = _quad(0.0, 3.0, False, S.Diffuse(albedo), "floor")
     cam = S.PerspectiveCamera(np.array([0.0, -2.5, 1.2]), np.array([0.0, 0.2, 0.0]), np.array([0, 0, 1.0]), 40.0, 32, 24)
-    sc = S.Scene([floor], [light], cam, "sphere").validate()
+    sc = S.Scene([floor], [light], cam, "direct").validate()
     r = Renderer(sc)
-    a, st = r.render(chains=[], light_samples=16, seed=1)
+    a, _ = r.render(chains=[], light_samples=16, seed=1)
     b, _ = r.render(chains=[], light_samples=16, seed=2)
     x, hit = _floor_points(cam)
-    rho = np.array(floor.material.albedo)
+    return a, b, x, hit, sc
+
+
+def test_sphere_light_direct_irradiance():
+    light = S.SphereLight(np.array([0.2, 0.1, 0.6]), 0.15, (3.0, 2.0, 1.0))
+    a, b, x, hit, sc = _direct_renders(light, (0.5, 0.6, 0.7))
+    cam = sc.camera
+    rho = np.array(sc.meshes[0].material.albedo)
     exact = rho / np.pi * _sphere_irradiance(x, light.center, light.radius, light.radiance)
     # pixels that see the light hold its radiance
     d = _camera_rays(cam)
@@ -68,18 +76,13 @@ def test_sphere_light_direct_irradiance():
 
 
 def test_rectangle_light_direct_irradiance():
-    floor = _quad(0.0, 3.0, False, S.Diffuse((0.8, 0.8, 0.8)), "floor")
     # facing down (u x v along -z), 0.5 x 0.3, tilted a little
     u = np.array([0.25, 0.0, 0.03])
     v = np.array([0.0, -0.15, 0.0])
     light = S.RectangleLight(np.array([0.1, 0.2, 0.7]), u, v, (2.0, 2.0, 2.0))
     assert light.normal[2] < 0
-    cam = S.PerspectiveCamera(np.array([0.0, -2.5, 1.2]), np.array([0.0, 0.2, 0.0]), np.array([0, 0, 1.0]), 40.0, 32, 24)
-    sc = S.Scene([floor], [light], cam, "rect").validate()
-    r = Renderer(sc)
-    a, _ = r.render(chains=[], light_samples=16, seed=1)
-    b, _ = r.render(chains=[], light_samples=16, seed=2)
-    x, hit = _floor_points(cam)
+    a, b, x, hit, sc = _direct_renders(light, (0.8, 0.8, 0.8))
+    floor = sc.meshes[0]
     # Lambert's polygon formula: E = Le / 2 |sum_i angle(v_i, v_i+1) n . unit(v_i x v_i+1)|
     c = light.center
     corners = [c - u - v, c + u - v, c + u + v, c - u + v]

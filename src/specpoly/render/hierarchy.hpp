@@ -341,18 +341,25 @@ class SpecularHierarchy {
         return true;
     }
 
+    // A cone holding the directions from points of A's box to points of B's: that of the
+    // difference box B - A. False when the box holds the origin or the cone reaches 90 degrees.
+    static bool difference_cone(const Node &A, const Node &B, Vec3 &axis, double &cos_half) {
+        Box diff;
+        diff.lo = B.box.lo - A.box.hi;
+        diff.hi = B.box.hi - A.box.lo;
+        if (inside(diff, Vec3{})) return false;
+        Vec3 v[8];
+        corners(diff, Vec3{}, false, v);
+        return cone_of(v, axis, cos_half);
+    }
+
     // The pair test: vertex 1 in A (previous neighbour a), vertex 2 in B (next neighbour b).
     // Directions between the nodes lie in the cone of the difference box B - A.
     static bool pair_excludes(const Node &A, const Node &B, const EndCone &ea, const EndCone &eb, const VertexLaw &la,
                               const VertexLaw &lb) {
-        Box diff;  // B - A
-        diff.lo = B.box.lo - A.box.hi;
-        diff.hi = B.box.hi - A.box.lo;
-        if (inside(diff, Vec3{})) return false;
-        Vec3 v[8], fwd;
+        Vec3 fwd;
         double cos_f;
-        corners(diff, Vec3{}, false, v);
-        if (!cone_of(v, fwd, cos_f)) return false;
+        if (!difference_cone(A, B, fwd, cos_f)) return false;
         const double half_f = std::acos(std::min(1.0, cos_f));
         const Vec3 back = -fwd;
         // vertex i in nd, its endpoint's cone ec, the other vertex along the cone (other, cos_f)
@@ -474,14 +481,9 @@ class SpecularHierarchy {
     // the origin, or its cone reaches 90 degrees. Monotone: children of a close pair may be
     // close, children of a pair that is not are not.
     static bool close_nodes(const Node &A, const Node &B) {
-        Box diff;
-        diff.lo = B.box.lo - A.box.hi;
-        diff.hi = B.box.hi - A.box.lo;
-        if (inside(diff, Vec3{})) return true;
-        Vec3 v[8], axis;
+        Vec3 axis;
         double c;
-        corners(diff, Vec3{}, false, v);
-        return !cone_of(v, axis, c);
+        return !difference_cone(A, B, axis, c);
     }
 
     // A lower bound on sin(angle) between the chords from triangle i to triangle j (leaf
