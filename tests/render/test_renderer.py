@@ -152,19 +152,26 @@ def test_pruned_search_returns_exactly_the_exhaustive_paths(chain):
         assert sp["candidates"] * 10 < sf["candidates"]
 
 
+def _layer(rng, count, z, down, material, name, extent, size, flatness, noise):
+    """A soup of `count` small curved triangles around the plane at height z (centres within
+    +-extent, corners `size` apart, heights `flatness` of that), facing down or up, with vertex
+    normals tilted by `noise`."""
+    centers = np.c_[rng.uniform(-extent, extent, (count, 2)), np.full(count, z)]
+    P = (centers[:, None, :] + size * np.c_[rng.normal(size=(count * 3, 2)), flatness * rng.normal(size=count * 3)]
+         .reshape(count, 3, 3)).reshape(-1, 3)
+    F = np.arange(len(P)).reshape(-1, 3)
+    g = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    flip = (g[:, 2] > 0) == down
+    F[flip] = F[flip][:, [0, 2, 1]]
+    N = np.tile([0, 0, -1.0 if down else 1.0], (len(P), 1)) + noise * rng.normal(size=(len(P), 3))
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    return S.Mesh(P, N, F, material, name)
+
+
 def _two_mirrors(rng, count=12):
     """Two soups of small curved mirror triangles facing each other, a light between them."""
     def soup(z, down):
-        centers = np.c_[rng.uniform(-0.8, 0.8, (count, 2)), np.full(count, z)]
-        P = (centers[:, None, :] + 0.12 * np.c_[rng.normal(size=(count * 3, 2)), 0.02 * rng.normal(size=count * 3)]
-             .reshape(count, 3, 3)).reshape(-1, 3)
-        F = np.arange(len(P)).reshape(-1, 3)
-        g = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
-        flip = (g[:, 2] > 0) == down
-        F[flip] = F[flip][:, [0, 2, 1]]
-        N = np.tile([0, 0, -1.0 if down else 1.0], (len(P), 1)) + 0.2 * rng.normal(size=(len(P), 3))
-        N /= np.linalg.norm(N, axis=1, keepdims=True)
-        return S.Mesh(P, N, F, S.Conductor(), "top" if down else "bottom")
+        return _layer(rng, count, z, down, S.Conductor(), "top" if down else "bottom", 0.8, 0.12, 0.02, 0.2)
     floor = _quad(-0.5, 3.0, False, S.Diffuse(), "floor")
     light = S.PointLight(np.array([0.1, 0.0, 0.4]), (3.0, 3.0, 3.0))
     cam = S.PerspectiveCamera(np.array([0.0, -2.5, 0.3]), np.array([0.0, 0.0, -0.5]), np.array([0, 0, 1.0]), 60.0, 12, 9)
@@ -188,16 +195,7 @@ def _glass_soups(rng, count=12):
     """A rough glass slab: a soup of small curved triangles facing down (the slab's bottom, its
     outside below) under a soup facing up (its top), the light above, the floor below."""
     def soup(z, down):
-        centers = np.c_[rng.uniform(-0.6, 0.6, (count, 2)), np.full(count, z)]
-        P = (centers[:, None, :] + 0.15 * np.c_[rng.normal(size=(count * 3, 2)), 0.05 * rng.normal(size=count * 3)]
-             .reshape(count, 3, 3)).reshape(-1, 3)
-        F = np.arange(len(P)).reshape(-1, 3)
-        g = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
-        flip = (g[:, 2] > 0) == down
-        F[flip] = F[flip][:, [0, 2, 1]]
-        N = np.tile([0, 0, -1.0 if down else 1.0], (len(P), 1)) + 0.25 * rng.normal(size=(len(P), 3))
-        N /= np.linalg.norm(N, axis=1, keepdims=True)
-        return S.Mesh(P, N, F, S.Dielectric(1.5), "bottom" if down else "top")
+        return _layer(rng, count, z, down, S.Dielectric(1.5), "bottom" if down else "top", 0.6, 0.15, 0.05, 0.25)
     floor = _quad(-0.5, 3.0, False, S.Diffuse(), "floor")
     light = S.PointLight(np.r_[rng.uniform(-0.3, 0.3, 2), 2.0], (3.0, 3.0, 3.0))
     cam = S.PerspectiveCamera(np.array([0.0, -2.5, 0.8]), np.array([0.0, 0.0, -0.5]), np.array([0, 0, 1.0]), 50.0, 12, 9)
