@@ -41,7 +41,7 @@ def main():
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "bench_render.json"))
     args = ap.parse_args()
     mi = S._mitsuba()
-    mi.set_log_level(mi.LogLevel.Warn)  # no progress bars
+    mi.logger().clear_appenders()  # no progress bars (errors still raise)
     nthreads = os.cpu_count() or 1
     figures = {}
     print(f"{'scene':6s} {'tris':>6s} | {'ours 1t':>8s} {'ours mt':>8s} {'ptracer':>8s} {'ratio':>6s} | "
