@@ -1,7 +1,7 @@
 """The renderer against an independent renderer: Mitsuba 3's light tracer (`ptracer`, variant
 scalar_rgb) on the exported built-in scenes `plane` (reflective caustics, chain R) and `pool`
-(refractive caustics, chain T), and `plane` lit by a small sphere light of the same power,
-rendered by the test.
+(refractive caustics, chain T), `plane` lit by a small sphere light of the same power, and the
+`slab` (chain TT, seen from below), rendered by the test.
 
 Path space compared: Mitsuba with max_depth 3 renders light -> (one specular vertex) -> diffuse
 -> camera and direct light; our renderer with chains [R] or [T] and no camera-side delta bounces
@@ -74,6 +74,40 @@ def test_caustics_match_mitsuba_light_tracer(tmp_path, name, chain, light):
     rel = ((ours - ref)[region] ** 2).mean() / scale
     energy = ours[region].sum() / ref[region].sum()
     print(f"\n{name} ({light} light): relMSE {rel:.4g} (noise {noise:.4g}, own {own:.4g}), energy ratio {energy:.4f}, "
+          f"{region.sum()} pixels")
+    assert rel <= 2.0 * (noise + own)
+    assert abs(energy - 1.0) < 0.03
+
+
+def test_tt_caustic_under_the_slab_matches_mitsuba(tmp_path):
+    """TT: light refracted by both wavy faces of the slab onto the floor, seen from below the
+    slab (no interface between floor and camera, so the light tracer can connect), max_depth 4.
+    The region is the floor under the slab's inner part: near its open sides, light also reaches
+    the floor through one face only (a T path through the gap), which chain TT does not gather.
+    Same bounds as above."""
+    sc = S.builtin("slab", 80, 32, 24)
+    sc.camera = S.PerspectiveCamera(np.array([0.0, -0.9, -0.05]), np.array([0.0, 0.1, -0.5]), np.array([0, 0, 1.0]),
+                                    75.0, 32, 24)
+    path = str(tmp_path / "slab.xml")
+    S.export_mitsuba(sc, path, spp=8192, max_depth=4)
+    scene = mi.load_file(path)
+    r1 = np.array(mi.render(scene, seed=1), float)
+    r2 = np.array(mi.render(scene, seed=2), float)
+    ref = 0.5 * (r1 + r2)
+    R = Renderer(sc)
+    ours, st = R.render(chains=["TT"], max_delta=0, spp=2, seed=1)
+    fine, _ = R.render(chains=["TT"], max_delta=0, spp=4, seed=2)
+    d = _camera_rays(sc.camera)
+    t = (-0.5 - sc.camera.origin[2]) / d[..., 2]
+    x = sc.camera.origin + t[..., None] * d
+    region = _first_hit_diffuse(sc) & (t > 0) & (np.abs(x[..., 0]) < 0.45) & (np.abs(x[..., 1]) < 0.45)
+    assert region.sum() > 150 and st["paths"] > 500
+    scale = (ref[region] ** 2).mean()
+    noise = ((r1 - r2)[region] ** 2 / 4).mean() / scale
+    own = ((ours - fine)[region] ** 2).mean() / scale
+    rel = ((ours - ref)[region] ** 2).mean() / scale
+    energy = ours[region].sum() / ref[region].sum()
+    print(f"\nslab (TT): relMSE {rel:.4g} (noise {noise:.4g}, own {own:.4g}), energy ratio {energy:.4f}, "
           f"{region.sum()} pixels")
     assert rel <= 2.0 * (noise + own)
     assert abs(energy - 1.0) < 0.03
