@@ -9,6 +9,21 @@
 // interpolated normals lie in the convex cone of the vertex normals, inside the node's normal
 // cone. No claim is made when a cone reaches 90 degrees or a point lies in the box, so the pruned
 // search returns exactly the paths of exhaustive enumeration (tested).
+//
+// Sides (METHOD.md section 2: decided by each triangle's geometric plane) are bounded too: a node
+// also keeps a cone of its triangles' geometric normals, so that a point, or a box, far enough
+// from the node lies on one side of every triangle's plane. Known sides apply the side condition
+// (R: both neighbours on one side, T: on opposite sides) and fix which neighbour sees the inside
+// index, so that one index pair is tested instead of both. Under the law the tangential parts of
+// eta_a w_a and eta_b w_b cancel, so eta_a sin(w_a, n) = eta_b sin(w_b, n): Snell's sine test,
+// which bites where the cap does not (for refraction |H| is only about |eta_a - eta_b|).
+//
+// Pairs of nodes (two-vertex chains) take the same tests at both vertices, with the directions
+// between the nodes in the cone of their difference box, and at leaf pairs the triangles' own
+// vertices, planes and normal cones. Triangles that touch (share a vertex) have no such cone: the
+// positive hull of their difference vectors bounds the angle of their chords to the normals
+// instead, and leaves too close for a box cone get a precomputed chord-sine bound (both from the
+// geometry alone, by prepare_pairs()).
 #pragma once
 
 #include <algorithm>

@@ -72,8 +72,8 @@ struct RenderConfig {
     int light_samples = 1;   // points on each area light per pixel sample (seeded, uniform in area)
     int max_delta = 4;       // camera-side delta bounces before a diffuse point
     std::vector<std::string> chains{"R", "T"};
-    bool hierarchy = true;   // prune single-vertex candidates with the specular hierarchy
-                             // (false: every triangle of a matching material; same image)
+    bool hierarchy = true;   // prune candidates (triangles, triangle pairs) with the specular
+                             // hierarchy (false: every tuple of matching materials; same image)
     std::uint64_t seed = 0;
     SolverConfig solver;
 };
