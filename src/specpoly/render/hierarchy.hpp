@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "specpoly/geometry/bvh.hpp"
+#include "specpoly/math/cone.hpp"
 #include "specpoly/math/vec3.hpp"
 
 namespace specpoly {
@@ -229,23 +230,8 @@ class SpecularHierarchy {
     // Slack on every angle compared below: acos near 1 amplifies a rounding of the cosine (1e-16)
     // to 1e-8 in the angle, so the tests keep a margin well above it.
 
-    // A circular cone (unit axis, cosine of the half-angle) bounding the unit directions of n
-    // vectors; false when one is zero or the cone reaches 90 degrees.
-    static bool cone_of(const Vec3 *v, int n, Vec3 &axis, double &cos_half) {
-        Vec3 w[9], sum;
-        for (int c = 0; c < n; ++c) {
-            const double l = norm(v[c]);
-            if (!(l > 0.0)) return false;
-            w[c] = (1.0 / l) * v[c];
-            sum += w[c];
-        }
-        const double sl = norm(sum);
-        if (!(sl > 0.0)) return false;
-        axis = (1.0 / sl) * sum;
-        cos_half = 1.0;
-        for (int c = 0; c < n; ++c) cos_half = std::min(cos_half, dot(axis, w[c]));
-        return cos_half > 1e-6;
-    }
+    // bounding_cone (math/cone.hpp), for n vectors and for a box's eight corners.
+    static bool cone_of(const Vec3 *v, int n, Vec3 &axis, double &cos_half) { return bounding_cone(v, n, axis, cos_half); }
     static bool cone_of(const Vec3 (&v)[8], Vec3 &axis, double &cos_half) { return cone_of(v, 8, axis, cos_half); }
 
     // The range of sin(angle) between a direction of the cone (c, half-angle half_c) and a normal
@@ -431,14 +417,19 @@ class SpecularHierarchy {
         return std::min(1.0, best + 1e-12);
     }
 
-    // The difference vectors q[l] - p[k] that are not zero (a shared vertex gives zero).
-    static int difference_hull(const Tri &p, const Tri &q, Vec3 (&hull)[9]) {
-        int nh = 0;
+    // The nine difference vectors q[l] - p[k] (index 3 k + l): their positive hull holds every
+    // chord from triangle p to triangle q.
+    static void chords(const Tri &p, const Tri &q, Vec3 (&d)[9]) {
         for (int k = 0; k < 3; ++k)
-            for (int l = 0; l < 3; ++l) {
-                const Vec3 v = q[l] - p[k];
-                if (norm(v) > 0.0) hull[nh++] = v;
-            }
+            for (int l = 0; l < 3; ++l) d[3 * k + l] = q[l] - p[k];
+    }
+    // Those that are not zero (a shared vertex gives zero).
+    static int difference_hull(const Tri &p, const Tri &q, Vec3 (&hull)[9]) {
+        Vec3 d[9];
+        chords(p, q, d);
+        int nh = 0;
+        for (const Vec3 &v : d)
+            if (norm(v) > 0.0) hull[nh++] = v;
         return nh;
     }
 
@@ -508,8 +499,7 @@ class SpecularHierarchy {
         const NormalCone &nc = ncone_[i];
         if (!nc.ok) return 0.0;
         Vec3 d[9];
-        for (int k = 0; k < 3; ++k)
-            for (int l = 0; l < 3; ++l) d[3 * k + l] = pts_[j][l] - pts_[i][k];
+        chords(pts_[i], pts_[j], d);
         Vec3 fwd;
         double cf;
         double angle;  // the smallest angle between a chord and the line of the normal axis
@@ -627,8 +617,7 @@ class SpecularHierarchy {
             if (n2 == 0) return true;
         }
         Vec3 d[9];
-        for (int k = 0; k < 3; ++k)
-            for (int l = 0; l < 3; ++l) d[3 * k + l] = q[l] - p[k];
+        chords(p, q, d);
         Vec3 fwd;
         double cos_f;
         const bool narrow = cone_of(d, 9, fwd, cos_f);  // false: the triangles touch, or face every way

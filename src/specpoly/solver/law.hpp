@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "specpoly/geometry/triangle.hpp"
+#include "specpoly/math/cone.hpp"
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/solver/config.hpp"
 
@@ -135,17 +136,9 @@ inline bool newton_refine(const LocalVertex &q, double &u, double &v, int iterat
 // (no claim) when a cone reaches 90 degrees or the normal cone is flat.
 [[nodiscard]] inline bool cone_excludes_directions(const Vec3 *wa, int na, const Vec3 *wb, int nb, double eta_a,
                                                    double eta_b, const Vec3 (&normals)[3]) {
-    auto cone = [](const Vec3 *w, int count, Vec3 &axis, double &cos_half) {
-        Vec3 sum;
-        for (int j = 0; j < count; ++j) sum += w[j];
-        axis = normalize(sum);
-        cos_half = 1.0;
-        for (int j = 0; j < count; ++j) cos_half = std::min(cos_half, dot(axis, w[j]));
-        return cos_half > 1e-6;
-    };
     Vec3 ca, cb;
     double cos_a, cos_b;
-    if (!cone(wa, na, ca, cos_a) || !cone(wb, nb, cb, cos_b)) return false;
+    if (!bounding_cone(wa, na, ca, cos_a) || !bounding_cone(wb, nb, cb, cos_b)) return false;
     const Vec3 H = eta_a * ca + eta_b * cb;
     const double radius =
         eta_a * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_a)) + eta_b * std::sqrt(std::max(0.0, 2.0 - 2.0 * cos_b));

@@ -8,6 +8,7 @@
 #include <cstdlib>
 static const bool kDbg = std::getenv("SPECPOLY_DEBUG") != nullptr;
 
+#include "specpoly/math/cone.hpp"
 #include "specpoly/polynomial/bernstein.hpp"
 #include "specpoly/solver/mapping.hpp"
 
@@ -498,19 +499,10 @@ bool beyond_critical(const Range (&D)[3], const ChainQuery &qs, double margin) {
     const double m = margin;
     const Vec3 nc[3] = {qs.n0[1] - m * qs.dn1[1] - m * qs.dn2[1], qs.n0[1] + (1.0 + 2.0 * m) * qs.dn1[1] - m * qs.dn2[1],
                         qs.n0[1] - m * qs.dn1[1] + (1.0 + 2.0 * m) * qs.dn2[1]};
+    // half-angles of the cones of the directions and of the normals
     auto cone = [](const Vec3 *v, int n, Vec3 &axis, double &half) {
-        Vec3 sum;
-        for (int i = 0; i < n; ++i) {
-            const double l = norm(v[i]);
-            if (!(l > 0.0)) return false;
-            sum += (1.0 / l) * v[i];
-        }
-        const double l = norm(sum);
-        if (!(l > 0.0)) return false;
-        axis = (1.0 / l) * sum;
-        double c = 1.0;
-        for (int i = 0; i < n; ++i) c = std::min(c, dot(axis, v[i]) / norm(v[i]));
-        if (!(c > 0.0)) return false;
+        double c;
+        if (!bounding_cone(v, n, axis, c)) return false;
         half = std::acos(std::min(1.0, c));
         return true;
     };
