@@ -223,6 +223,14 @@ def _cmd_reference(args) -> int:
     return 0
 
 
+def _scene_arguments(p, output_help):
+    """The arguments every scene command shares: SCENE, -o, --size, --triangles."""
+    p.add_argument("scene", help="built-in scene (plane, pool, slab) or a Mitsuba 3 XML file")
+    p.add_argument("-o", "--output", required=True, help=output_help)
+    p.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
+    p.add_argument("--triangles", type=int, default=2048, help="specular triangles of a built-in scene")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="specpoly", description="Every specular light path, deterministically.")
     parser.add_argument("--version", action="version", version=f"specpoly {__version__}")
@@ -235,8 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_solve.add_argument("--indent", type=int, default=2, help="JSON indentation (default 2; 0: one line)")
     p_solve.set_defaults(func=_cmd_solve)
     p_render = sub.add_parser("render", help="render a scene's caustics (EXR + PNG)")
-    p_render.add_argument("scene", help="built-in scene (plane, pool, slab) or a Mitsuba 3 XML file")
-    p_render.add_argument("-o", "--output", required=True, help="the EXR file to write (a PNG is written beside it)")
+    _scene_arguments(p_render, "the EXR file to write (a PNG is written beside it)")
     p_render.add_argument("--spp", type=int, default=1, help="samples per pixel (1: pixel centres)")
     p_render.add_argument("--threads", type=int, default=0, help="threads (0: all cores)")
     p_render.add_argument("--chains", default=None,
@@ -245,25 +252,17 @@ def build_parser() -> argparse.ArgumentParser:
     p_render.add_argument("--light-samples", type=int, default=1,
                           help="points on each area light per pixel sample (default 1)")
     p_render.add_argument("--seed", type=int, default=0, help="seed of pixel jitter and light samples")
-    p_render.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
-    p_render.add_argument("--triangles", type=int, default=2048, help="specular triangles of a built-in scene")
     p_render.add_argument("--max-delta", type=int, default=4, help="camera-side specular bounces (default 4)")
     p_render.add_argument("--quiet", action="store_true", help="no progress bar")
     p_render.set_defaults(func=_cmd_render)
     p_ref = sub.add_parser("reference", help="render the same scene with Mitsuba 3's light tracer")
-    p_ref.add_argument("scene", help="built-in scene (plane, pool, slab) or a Mitsuba 3 XML file")
-    p_ref.add_argument("-o", "--output", required=True, help="the EXR file to write (a PNG is written beside it)")
+    _scene_arguments(p_ref, "the EXR file to write (a PNG is written beside it)")
     p_ref.add_argument("--spp", type=int, default=256, help="light-tracer samples per pixel")
-    p_ref.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
-    p_ref.add_argument("--triangles", type=int, default=2048, help="specular triangles of a built-in scene")
     p_ref.add_argument("--max-depth", type=int, default=3, help="Mitsuba's max_depth (3: one specular vertex)")
     p_ref.add_argument("--seed", type=int, default=0)
     p_ref.set_defaults(func=_cmd_reference)
     p_export = sub.add_parser("export", help="write a scene as a Mitsuba 3 scene (XML + PLY)")
-    p_export.add_argument("scene", help="built-in scene (plane, pool, slab) or a Mitsuba 3 XML file")
-    p_export.add_argument("-o", "--output", required=True, help="the XML file to write")
-    p_export.add_argument("--triangles", type=int, default=2048, help="specular triangles of a built-in scene")
-    p_export.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
+    _scene_arguments(p_export, "the XML file to write")
     p_export.add_argument("--spp", type=int, default=64, help="samples per pixel written to the sensor")
     p_export.set_defaults(func=_cmd_export)
     return parser
