@@ -49,6 +49,28 @@ def _as_sphere_light(sc, radius):
     return sc.validate()
 
 
+def _references(sc, tmp_path, spp, max_depth):
+    """Two independent ptracer renders of the exported scene (seeds 1 and 2)."""
+    path = str(tmp_path / f"{sc.name}.xml")
+    S.export_mitsuba(sc, path, spp=spp, max_depth=max_depth)
+    scene = mi.load_file(path)
+    return np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
+
+
+def _check_against(r1, r2, ours, fine, region, label):
+    """The bounds of the module docstring on `region`: relMSE <= 2 (noise + own), energy within 3%."""
+    ref = 0.5 * (r1 + r2)
+    scale = (ref[region] ** 2).mean()
+    noise = ((r1 - r2)[region] ** 2 / 4).mean() / scale
+    own = ((ours - fine)[region] ** 2).mean() / scale
+    rel = ((ours - ref)[region] ** 2).mean() / scale
+    energy = ours[region].sum() / ref[region].sum()
+    print(f"\n{label}: relMSE {rel:.4g} (noise {noise:.4g}, own {own:.4g}), energy ratio {energy:.4f}, "
+          f"{region.sum()} pixels")
+    assert rel <= 2.0 * (noise + own)
+    assert abs(energy - 1.0) < 0.03
+
+
 @pytest.mark.parametrize("name,chain,light", [("plane", "R", "point"), ("pool", "T", "point"), ("plane", "R", "sphere")])
 def test_caustics_match_mitsuba_light_tracer(tmp_path, name, chain, light):
     sc = S.builtin(name, 600, 48, 48)
@@ -56,27 +78,14 @@ def test_caustics_match_mitsuba_light_tracer(tmp_path, name, chain, light):
     if light == "sphere":  # an area light: sampled per pixel sample (16 points), soft caustics
         sc = _as_sphere_light(sc, 0.03)
         samples = 16
-    path = str(tmp_path / f"{name}.xml")
-    S.export_mitsuba(sc, path, spp=768, max_depth=3)
-    scene = mi.load_file(path)
-    r1 = np.array(mi.render(scene, seed=1), float)
-    r2 = np.array(mi.render(scene, seed=2), float)
-    ref = 0.5 * (r1 + r2)
+    r1, r2 = _references(sc, tmp_path, 768, 3)
     R = Renderer(sc)
     ours, st = R.render(chains=[chain], max_delta=0, spp=4, seed=1, light_samples=samples)
     fine, _ = R.render(chains=[chain], max_delta=0, spp=16, seed=2, light_samples=samples)
     direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1, light_samples=samples)
     region = _first_hit_diffuse(sc) & ((ours - direct).sum(-1) > 0)  # the caustic region
     assert region.sum() > 100 and st["paths"] > 1000
-    scale = (ref[region] ** 2).mean()
-    noise = ((r1 - r2)[region] ** 2 / 4).mean() / scale
-    own = ((ours - fine)[region] ** 2).mean() / scale
-    rel = ((ours - ref)[region] ** 2).mean() / scale
-    energy = ours[region].sum() / ref[region].sum()
-    print(f"\n{name} ({light} light): relMSE {rel:.4g} (noise {noise:.4g}, own {own:.4g}), energy ratio {energy:.4f}, "
-          f"{region.sum()} pixels")
-    assert rel <= 2.0 * (noise + own)
-    assert abs(energy - 1.0) < 0.03
+    _check_against(r1, r2, ours, fine, region, f"{name} ({light} light)")
 
 
 def test_tt_caustic_under_the_slab_matches_mitsuba(tmp_path):
@@ -88,12 +97,7 @@ def test_tt_caustic_under_the_slab_matches_mitsuba(tmp_path):
     sc = S.builtin("slab", 80, 32, 24)
     sc.camera = S.PerspectiveCamera(np.array([0.0, -0.9, -0.05]), np.array([0.0, 0.1, -0.5]), np.array([0, 0, 1.0]),
                                     75.0, 32, 24)
-    path = str(tmp_path / "slab.xml")
-    S.export_mitsuba(sc, path, spp=8192, max_depth=4)
-    scene = mi.load_file(path)
-    r1 = np.array(mi.render(scene, seed=1), float)
-    r2 = np.array(mi.render(scene, seed=2), float)
-    ref = 0.5 * (r1 + r2)
+    r1, r2 = _references(sc, tmp_path, 8192, 4)
     R = Renderer(sc)
     ours, st = R.render(chains=["TT"], max_delta=0, spp=2, seed=1)
     fine, _ = R.render(chains=["TT"], max_delta=0, spp=4, seed=2)
@@ -102,12 +106,4 @@ def test_tt_caustic_under_the_slab_matches_mitsuba(tmp_path):
     x = sc.camera.origin + t[..., None] * d
     region = _first_hit_diffuse(sc) & (t > 0) & (np.abs(x[..., 0]) < 0.45) & (np.abs(x[..., 1]) < 0.45)
     assert region.sum() > 150 and st["paths"] > 500
-    scale = (ref[region] ** 2).mean()
-    noise = ((r1 - r2)[region] ** 2 / 4).mean() / scale
-    own = ((ours - fine)[region] ** 2).mean() / scale
-    rel = ((ours - ref)[region] ** 2).mean() / scale
-    energy = ours[region].sum() / ref[region].sum()
-    print(f"\nslab (TT): relMSE {rel:.4g} (noise {noise:.4g}, own {own:.4g}), energy ratio {energy:.4f}, "
-          f"{region.sum()} pixels")
-    assert rel <= 2.0 * (noise + own)
-    assert abs(energy - 1.0) < 0.03
+    _check_against(r1, r2, ours, fine, region, "slab (TT)")
