@@ -127,10 +127,13 @@ def make_pair_mixes(rng, grid=8):
     return mixes
 
 
-def run(mix, method, threads, stage=4, exclusion=True):
+def run(mix, method, threads, stage=4, exclusion=True, seeds=None):
+    """ns per candidate of one batch solve of `mix`, and its result."""
     cfg = specpoly.SolverConfig()
     cfg.stop_after_stage = stage
     cfg.exclusion_test = exclusion
+    if seeds is not None:
+        cfg.newton_seeds = seeds
     t0 = time.perf_counter()
     res = specpoly.solve_batch(mix["chain"], mix["positions"], mix["normals"], mix["start"], mix["end"],
                                eta=mix["eta"], method=method, threads=threads, config=cfg)
@@ -171,13 +174,8 @@ def bench_pairs(repeats, nthreads):
     for _ in range(repeats):
         for mname, mix in mixes.items():
             for cname, method, threads, stage, seeds in configs:
-                cfg = specpoly.SolverConfig()
-                cfg.stop_after_stage = stage
-                cfg.newton_seeds = seeds
-                t0 = time.perf_counter()
-                res = specpoly.solve_batch(mix["chain"], mix["positions"], mix["normals"], mix["start"], mix["end"],
-                                           eta=mix["eta"], method=method, threads=threads, config=cfg)
-                samples[mname][cname].append((time.perf_counter() - t0) / len(mix["positions"]) * 1e6)
+                ns, res = run(mix, method, threads, stage, seeds=seeds)
+                samples[mname][cname].append(ns / 1000.0)
                 if stage == 4 and threads == 1:
                     counts[(mname, cname)] = (len(res), res.stats)
             if mname == "hard-RR":
