@@ -271,7 +271,90 @@ def make_slab(triangles: int = 2048, width: int = 256, height: int = 256) -> Sce
     return Scene([top, bottom, floor], [light], cam, "slab", ("TT",)).validate()
 
 
-BUILTIN = {"plane": make_plane, "pool": make_pool, "slab": make_slab}
+def _weld(P, N, F, decimals=12):
+    """Merges vertices with equal positions (rounded to `decimals`), so that a mesh built face by
+    face is closed where its pieces meet; the first vertex's normal is kept."""
+    key = np.round(P, decimals)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    return P[first], N[first], inverse.reshape(-1)[F]
+
+
+def cube_sphere(triangles: int, radius: float, center, name="sphere", material=None) -> Mesh:
+    """A closed sphere of about `triangles` triangles (12 n^2): each face of a cube cut into an
+    n x n grid, mapped to the sphere by equal angles (triangles of nearly equal size, no poles);
+    exact normals, pointing out."""
+    n = max(1, int(round(math.sqrt(triangles / 12))))
+    t = np.tan(np.linspace(-np.pi / 4, np.pi / 4, n + 1))
+    A, B = np.meshgrid(t, t, indexing="ij")
+    one = np.ones_like(A)
+    P, Q = [], []
+    # the six faces (a, b) -> point, oriented so that (d/da x d/db) points out
+    for axis in range(3):
+        for sign in (1.0, -1.0):
+            c = [None, None, None]
+            c[axis] = sign * one
+            c[(axis + 1) % 3] = A if sign > 0 else B
+            c[(axis + 2) % 3] = B if sign > 0 else A
+            idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1) + sum(len(p) for p in P)
+            Q.append(np.stack([idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()], 1))
+            P.append(np.stack(c, -1).reshape(-1, 3))
+    U = np.concatenate(P)
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    a, b, c, d = np.concatenate(Q).T
+    # Each quad is cut along the diagonal that keeps the surface convex (its four corners lie on
+    # the sphere, so one diagonal folds outwards and the other inwards; symmetric quads are flat).
+    fold = np.einsum("ij,ij->i", U[d] - U[a], np.cross(U[b] - U[a], U[c] - U[a])) > 0
+    F = np.concatenate([np.where(fold[:, None], np.stack([a, b, d], 1), np.stack([a, b, c], 1)),
+                        np.where(fold[:, None], np.stack([b, c, d], 1), np.stack([a, c, d], 1))])
+    Pw, Nw, Fw = _weld(np.asarray(center, float) + radius * U, U, F)
+    return Mesh(Pw, Nw, Fw.astype(np.int64), material if material is not None else Diffuse(), name)
+
+
+def half_cylinder(triangles: int, radius: float, height: float, name="ring", material=None) -> Mesh:
+    """The inside of half a vertical cylinder (axis z, angles 0 to pi: the half at y >= 0), from
+    z = 0 to `height`, as a concave mirror: about `triangles` triangles, exact normals pointing
+    to the axis."""
+    rows = max(1, int(round(math.sqrt(triangles / (2.0 * math.pi * radius / height)))))
+    cols = max(1, int(round(triangles / (2 * rows))))
+    th = np.linspace(0.0, np.pi, cols + 1)
+    z = np.linspace(0.0, height, rows + 1)
+    T, Z = np.meshgrid(th, z, indexing="ij")
+    P = np.stack([radius * np.cos(T), radius * np.sin(T), Z], -1).reshape(-1, 3)
+    N = np.stack([-np.cos(T), -np.sin(T), np.zeros_like(T)], -1).reshape(-1, 3)
+    idx = np.arange((cols + 1) * (rows + 1)).reshape(cols + 1, rows + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    F = np.concatenate([np.stack([a, c, b], 1), np.stack([a, d, c], 1)])  # winding along the inward normals
+    return Mesh(P, N, F.astype(np.int64), material if material is not None else Conductor(), name)
+
+
+def make_ring(triangles: int = 570, width: int = 256, height: int = 256) -> Scene:
+    """A concave gold mirror, half a cylinder standing on a diffuse floor, lit by a point light
+    on the cylinder's circle at the open side: the cardioid caustic of one reflection (chain R)
+    and the arcs of two (RR) on the floor inside, as in the SMS and Specular Polynomials
+    papers."""
+    ring = half_cylinder(triangles, 1.0, 0.5, material=Conductor())
+    fh, fg = _flat()
+    floor = height_field(1, 6.0, fh, fg, z0=0.0, name="floor", material=Diffuse((0.8, 0.8, 0.8)))
+    light = PointLight(np.array([0.0, -1.0, 0.8]), (3.0, 3.0, 3.0))
+    cam = PerspectiveCamera(np.array([0.0, -2.4, 2.6]), np.array([0.0, 0.25, 0.0]), np.array([0.0, 0.0, 1.0]),
+                            45.0, width, height)
+    return Scene([ring, floor], [light], cam, "ring", ("R", "RR")).validate()
+
+
+def make_ball(triangles: int = 2028, width: int = 256, height: int = 256) -> Scene:
+    """A smooth glass ball (eta 1.5, a closed mesh) above a diffuse floor, a point light above
+    and to the side: the ball's focused caustic through both surfaces (chain TT) and the faint
+    reflection off its outside (R) on the floor."""
+    ball = cube_sphere(triangles, 0.5, (0.0, 0.0, 0.75), name="ball", material=Dielectric(1.5))
+    fh, fg = _flat()
+    floor = height_field(1, 6.0, fh, fg, z0=0.0, name="floor", material=Diffuse((0.8, 0.8, 0.8)))
+    light = PointLight(np.array([-1.0, 0.3, 2.6]), (6.0, 6.0, 6.0))
+    cam = PerspectiveCamera(np.array([0.4, -2.6, 1.5]), np.array([0.3, 0.0, 0.3]), np.array([0.0, 0.0, 1.0]),
+                            45.0, width, height)
+    return Scene([ball, floor], [light], cam, "ball", ("R", "TT")).validate()
+
+
+BUILTIN = {"plane": make_plane, "pool": make_pool, "slab": make_slab, "ring": make_ring, "ball": make_ball}
 
 
 def builtin(name: str, triangles: int = 2048, width: int = 256, height: int = 256) -> Scene:

@@ -51,7 +51,8 @@ def test_export_and_load_round_trip(tmp_path, name):
             key = repr(tuple(np.round(np.ravel(list(vars(m.material).values())), 5)))
             tri = np.concatenate([m.positions[m.faces].reshape(-1, 9), m.normals[m.faces].reshape(-1, 9)], 1)
             out.setdefault((type(m.material).__name__, key), []).append(tri)
-        return {k: np.concatenate(v)[np.lexsort(np.concatenate(v).T[::-1])] for k, v in out.items()}
+        # sorted on rounded keys: float32 storage may reorder exact ties (a symmetric sphere has many)
+        return {k: np.concatenate(v)[np.lexsort(np.round(np.concatenate(v), 4).T[::-1])] for k, v in out.items()}
     a, b = soup(sc.meshes), soup(back.meshes)
     assert a.keys() == b.keys()
     for k in a:
