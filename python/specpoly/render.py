@@ -74,9 +74,11 @@ class Renderer:
         `hierarchy`: prune with the specular hierarchy (False: every triangle tuple, the same
         image); `progress(rows)` is called after each band. Returns (image, stats)."""
         chains = list(chains)
-        for c in chains:
-            if not c or len(c) > 2 or set(c) - {"R", "T"}:
+        for i, c in enumerate(chains):
+            if not isinstance(c, str) or not c or len(c) > 2 or set(c) - {"R", "T"}:
                 raise ValueError(f"chains: {c!r} is not a chain of 1 or 2 letters 'R', 'T'")
+            if c in chains[:i]:
+                raise ValueError(f"chains: {c!r} is given twice")
         if spp < 1:
             raise ValueError("spp: must be at least 1")
         if light_samples < 1:
@@ -85,14 +87,18 @@ class Renderer:
         image = np.full((h, w, 3), np.nan)
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
-                 "shading_seconds": 0.0, "interrupted": False}
+                 "shading_seconds": 0.0, "chain_paths": {c: 0 for c in chains}, "interrupted": False}
         try:
             for y in range(0, h, band):
                 img, st = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed, threads,
                                                 hierarchy, light_samples)
                 image[y:y + band] = img
                 for k in st:
-                    total[k] += st[k]
+                    if k == "chain_paths":
+                        for c, n in st[k].items():
+                            total[k][c] = total[k].get(c, 0) + n
+                    else:
+                        total[k] += st[k]
                 if progress is not None:
                     progress(min(h, y + band) - y)
         except KeyboardInterrupt:

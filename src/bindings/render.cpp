@@ -159,6 +159,15 @@ void def_render(nb::module_ &m) {
             [](const Renderer &r, int x0, int y0, int x1, int y1, int spp, const std::vector<std::string> &chains,
                int max_delta, std::uint64_t seed, int threads, bool hierarchy, int light_samples) {
                 if (light_samples < 1) throw std::invalid_argument("light_samples: must be at least 1");
+                if (chains.size() > static_cast<size_t>(kMaxRenderChains))
+                    throw std::invalid_argument("chains: at most 6 (R, T, RR, RT, TR, TT)");
+                for (size_t i = 0; i < chains.size(); ++i) {
+                    const std::string &c = chains[i];
+                    if (c.empty() || c.size() > 2 || c.find_first_not_of("RT") != std::string::npos)
+                        throw std::invalid_argument("chains: '" + c + "' is not a chain of 1 or 2 letters R, T");
+                    for (size_t j = 0; j < i; ++j)
+                        if (chains[j] == c) throw std::invalid_argument("chains: '" + c + "' given twice");
+                }
                 RenderConfig cfg;
                 cfg.light_samples = light_samples;
                 cfg.hierarchy = hierarchy;
@@ -179,6 +188,9 @@ void def_render(nb::module_ &m) {
                 stats["paths"] = st.paths;
                 stats["shadow_rays"] = st.shadow_rays;
                 stats["nodes"] = st.nodes;
+                nb::dict per_chain;
+                for (size_t i = 0; i < chains.size(); ++i) per_chain[chains[i].c_str()] = st.chain_paths[i];
+                stats["chain_paths"] = per_chain;
                 stats["total_seconds"] = st.total_seconds;
                 stats["prune_seconds"] = st.prune_seconds;
                 stats["solve_seconds"] = st.solve_seconds;

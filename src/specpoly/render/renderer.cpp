@@ -42,6 +42,12 @@ std::uint64_t mix(std::uint64_t x) {
     x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
     return x ^ (x >> 31);
 }
+// The geometric normal of a trace vertex's triangle, oriented like its vertex normals.
+Vec3 oriented_normal(const TraceVertex &t) {
+    const Vec3 g = cross(t.e1, t.e2);
+    return dot(g, 3.0 * t.n0 + t.dn1 + t.dn2) >= 0.0 ? g : -g;
+}
+
 double unit(std::uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
 
 // A cheap clock for the time split: the time-stamp counter on x86 (a few ns to read, against
@@ -128,8 +134,9 @@ Renderer::Renderer(RenderScene scene)
     for (std::size_t f = 0; f < s_.faces.size(); ++f) {
         const int m = s_.face_material[f];
         if (m < 0 || m >= static_cast<int>(s_.materials.size())) throw std::invalid_argument("face_material: out of range");
-        if (s_.materials[static_cast<std::size_t>(m)].type == 1) conductor_faces_.push_back(static_cast<std::int64_t>(f));
-        if (s_.materials[static_cast<std::size_t>(m)].type == 2) dielectric_faces_.push_back(static_cast<std::int64_t>(f));
+        const int type = s_.materials[static_cast<std::size_t>(m)].type;
+        if (type == 1 || type == 2) reflective_faces_.push_back(static_cast<std::int64_t>(f));
+        if (type == 2) dielectric_faces_.push_back(static_cast<std::int64_t>(f));
     }
     auto point = [&](std::int64_t f, int k) { return s_.positions[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
     auto normal = [&](std::int64_t f, int k) { return s_.normals[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
@@ -138,7 +145,7 @@ Renderer::Renderer(RenderScene scene)
         if (i == 0) dielectric_eta_ = eta;
         if (eta != dielectric_eta_) dielectric_eta_ = 0.0;
     }
-    conductor_tree_ = SpecularHierarchy(conductor_faces_, point, normal);
+    reflective_tree_ = SpecularHierarchy(reflective_faces_, point, normal);
     dielectric_tree_ = SpecularHierarchy(dielectric_faces_, point, normal);
 }
 
@@ -190,9 +197,9 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
         for (const std::string &chain : cfg.chains) {
             const int kv = static_cast<int>(chain.size());
             auto faces_for = [&](char t) -> const std::vector<std::int64_t> & {
-                return t == 'R' ? conductor_faces_ : dielectric_faces_;
+                return t == 'R' ? reflective_faces_ : dielectric_faces_;
             };
-            auto tree_for = [&](char t) -> const SpecularHierarchy & { return t == 'R' ? conductor_tree_ : dielectric_tree_; };
+            auto tree_for = [&](char t) -> const SpecularHierarchy & { return t == 'R' ? reflective_tree_ : dielectric_tree_; };
             // What the node tests know of a vertex: R, or T with the dielectrics' one index
             // (0 when they differ: no node test).
             auto law_for = [&](char t) { return t == 'R' ? VertexLaw{true, 1.0} : VertexLaw{false, dielectric_eta_}; };
@@ -230,6 +237,16 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                 for (int i = 0; i < kv; ++i) {
                     const std::int64_t f = fs[kv - 1 - i];
                     const RenderMaterial &mm = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
+                    if (tv[i].reflect && mm.type == 2) {
+                        // a dielectric's reflection: Fresnel from the side the path lies on (its
+                        // geometric side, METHOD.md section 2), into the other
+                        const Vec3 from = i == 0 ? L : xs[kv - i];
+                        const bool outside = dot(from - tv[i].p0, oriented_normal(tv[i])) > 0.0;
+                        const double F = outside ? fresnel_dielectric(J.cos_in[i], 1.0, mm.eta)
+                                                 : fresnel_dielectric(J.cos_in[i], mm.eta, 1.0);
+                        for (double &t : T) t *= F;
+                        continue;
+                    }
                     for (int k = 0; k < 3; ++k) {
                         if (tv[i].reflect)
                             T[k] *= fresnel_conductor(J.cos_in[i], mm.eta3[k], mm.k3[k]) * mm.specular[k];
@@ -238,6 +255,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     }
                 }
                 ++st.paths;
+                ++st.chain_paths[static_cast<std::size_t>(&chain - cfg.chains.data())];
                 for (int k = 0; k < 3; ++k) e[k] += I[k] * cy * T[k] / J.area;
             };
             if (kv == 1) {
@@ -383,7 +401,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
         for (const std::string &c : cfg.chains)
             if (c.size() == 2) {
                 const std::lock_guard<std::mutex> lock(pairs_mutex_);
-                for (char t : c) (t == 'R' ? conductor_tree_ : dielectric_tree_).prepare_pairs();
+                for (char t : c) (t == 'R' ? reflective_tree_ : dielectric_tree_).prepare_pairs();
             }
     if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     threads = std::max(1, std::min(threads, h));

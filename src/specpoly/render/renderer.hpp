@@ -7,9 +7,9 @@
 //
 // Path space, without double counting: light -> diffuse -> (delta)* -> camera is direct
 // lighting; light -> chain -> diffuse -> (delta)* -> camera is a caustic, one term per solver
-// path. Diffuse interreflection is not rendered. Specular triangles of conductors are R
-// vertices, of dielectrics T vertices (internal reflection at dielectrics is not a chain vertex
-// yet). A chain's candidates are the triangle tuples of matching materials that the specular
+// path. Diffuse interreflection is not rendered. An R vertex lies on any specular triangle (a
+// conductor, or a dielectric's Fresnel reflection on either side), a T vertex on a dielectric's.
+// A chain's candidates are the triangle tuples of matching materials that the specular
 // hierarchy cannot exclude (render/hierarchy.hpp; RenderConfig::hierarchy false: all of them).
 // light -> camera (an area light seen directly or through delta bounces) adds its radiance.
 #pragma once
@@ -67,11 +67,14 @@ struct RenderScene {
     RenderCamera camera;
 };
 
+// Most chains one render gathers: every chain of one or two vertices (R, T, RR, RT, TR, TT) once.
+inline constexpr int kMaxRenderChains = 6;
+
 struct RenderConfig {
     int spp = 1;             // samples per pixel (1: the pixel centre; more: seeded jitter)
     int light_samples = 1;   // points on each area light per pixel sample (seeded, uniform in area)
     int max_delta = 4;       // camera-side delta bounces before a diffuse point
-    std::vector<std::string> chains{"R", "T"};
+    std::vector<std::string> chains{"R", "T"};  // distinct, at most kMaxRenderChains (validated)
     bool hierarchy = true;   // prune candidates (triangles, triangle pairs) with the specular
                              // hierarchy (false: every tuple of matching materials; same image)
     std::uint64_t seed = 0;
@@ -80,6 +83,7 @@ struct RenderConfig {
 
 struct RenderStats {
     std::uint64_t camera_rays = 0, shading_points = 0, candidates = 0, paths = 0, shadow_rays = 0, nodes = 0;
+    std::array<std::uint64_t, kMaxRenderChains> chain_paths{};  // paths per chain, in RenderConfig::chains order
     // Thread time (summed over threads), in exclusive parts: total = prune + solve + rays + shading.
     double total_seconds = 0.0;  // everything render_region's threads did
     double prune_seconds = 0.0;  // the specular hierarchy's node and triangle tests
@@ -93,6 +97,7 @@ struct RenderStats {
         paths += o.paths;
         shadow_rays += o.shadow_rays;
         nodes += o.nodes;
+        for (int c = 0; c < kMaxRenderChains; ++c) chain_paths[static_cast<std::size_t>(c)] += o.chain_paths[static_cast<std::size_t>(c)];
         total_seconds += o.total_seconds;
         prune_seconds += o.prune_seconds;
         solve_seconds += o.solve_seconds;
@@ -127,10 +132,10 @@ class Renderer {
 
     RenderScene s_;
     Bvh bvh_;
-    std::vector<std::int64_t> conductor_faces_, dielectric_faces_;
+    std::vector<std::int64_t> reflective_faces_, dielectric_faces_;  // R vertices: conductors and dielectrics
     // mutable: render_region prepares the nearby-triangle bounds of the pair test on the first
     // two-vertex render (a cache; under pairs_mutex_, before its threads start)
-    mutable SpecularHierarchy conductor_tree_, dielectric_tree_;
+    mutable SpecularHierarchy reflective_tree_, dielectric_tree_;
     mutable std::mutex pairs_mutex_;
     double dielectric_eta_ = 1.5;  // the dielectrics' one index, or 0 when they differ
     double scale_ = 1.0;  // scene size, for ray epsilons
