@@ -67,12 +67,17 @@ class Renderer:
         self._r = _core.render.Renderer(*_arrays(scene))
 
     def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None,
-               hierarchy=True, light_samples=1):
+               pruning="beams", light_samples=1, beams=None):
         """Renders the whole image in bands of `band` rows. `spp`: samples per pixel (1: the
         pixel centres); `light_samples`: points on each area light per pixel sample; `chains`:
         the specular chains gathered at diffuse points; `max_delta`: camera-side delta bounces;
-        `hierarchy`: prune with the specular hierarchy (False: every triangle tuple, the same
-        image); `progress(rows)` is called after each band. Returns (image, stats)."""
+        `pruning`: how shading points find their candidate triangles and pairs: "beams" (the
+        light-side beams, built once per light and chain and kept for later renders),
+        "hierarchy" (the specular hierarchy's tests at every point) or "exhaustive" (every
+        tuple); all give the same image. `beams`: a dict overriding the beams' refinement
+        (target: the widest direction cone in radians, max_depth, max_pieces; see
+        src/specpoly/render/beams.hpp). `progress(rows)` is called after each band. Returns
+        (image, stats)."""
         chains = list(chains)
         for i, c in enumerate(chains):
             if not isinstance(c, str) or not c or len(c) > 2 or set(c) - {"R", "T"}:
@@ -83,18 +88,27 @@ class Renderer:
             raise ValueError("spp: must be at least 1")
         if light_samples < 1:
             raise ValueError("light_samples: must be at least 1")
+        if pruning not in ("beams", "hierarchy", "exhaustive"):
+            raise ValueError(f"pruning: expected 'beams', 'hierarchy' or 'exhaustive', got {pruning!r}")
+        beam_args = {}
+        for key, value in (beams or {}).items():
+            if key not in ("target", "max_depth", "max_pieces"):
+                raise ValueError(f"beams: unknown option {key!r} (target, max_depth, max_pieces)")
+            beam_args["beam_" + key] = value
         w, h = self.scene.camera.width, self.scene.camera.height
         image = np.full((h, w, 3), np.nan)
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
-                 "shading_seconds": 0.0, "chain_paths": {c: 0 for c in chains}, "interrupted": False}
+                 "shading_seconds": 0.0, "beams": 0, "beam_candidates": 0, "beam_unbounded": 0, "beam_budget_hits": 0, "beam_seconds": 0.0, "chain_paths": {c: 0 for c in chains}, "interrupted": False}
         try:
             for y in range(0, h, band):
                 img, st = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed, threads,
-                                                hierarchy, light_samples)
+                                                pruning, light_samples, **beam_args)
                 image[y:y + band] = img
                 for k in st:
-                    if k == "chain_paths":
+                    if k.startswith("beam") and k != "beam_seconds":  # the same tables serve every band
+                        total[k] = max(total[k], st[k])
+                    elif k == "chain_paths":
                         for c, n in st[k].items():
                             total[k][c] = total[k].get(c, 0) + n
                     else:

@@ -2,6 +2,7 @@
 // Python (specpoly/contribution.py); sizes are re-checked here.
 #include <nanobind/stl/string.h>
 
+#include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -157,7 +158,8 @@ void def_render(nb::module_ &m) {
         .def(
             "render_region",
             [](const Renderer &r, int x0, int y0, int x1, int y1, int spp, const std::vector<std::string> &chains,
-               int max_delta, std::uint64_t seed, int threads, bool hierarchy, int light_samples) {
+               int max_delta, std::uint64_t seed, int threads, const std::string &pruning, int light_samples,
+               double beam_target, int beam_max_depth, int beam_max_pieces) {
                 if (light_samples < 1) throw std::invalid_argument("light_samples: must be at least 1");
                 if (chains.size() > static_cast<size_t>(kMaxRenderChains))
                     throw std::invalid_argument("chains: at most 6 (R, T, RR, RT, TR, TT)");
@@ -170,7 +172,21 @@ void def_render(nb::module_ &m) {
                 }
                 RenderConfig cfg;
                 cfg.light_samples = light_samples;
-                cfg.hierarchy = hierarchy;
+                if (pruning == "beams")
+                    cfg.pruning = Pruning::beams;
+                else if (pruning == "hierarchy")
+                    cfg.pruning = Pruning::hierarchy;
+                else if (pruning == "exhaustive")
+                    cfg.pruning = Pruning::exhaustive;
+                else
+                    throw std::invalid_argument("pruning: expected 'beams', 'hierarchy' or 'exhaustive', got '" + pruning + "'");
+                if (!(beam_target > 0.0) || !std::isfinite(beam_target))
+                    throw std::invalid_argument("beam_target: must be a positive angle in radians");
+                if (beam_max_depth < 0 || beam_max_depth > 20) throw std::invalid_argument("beam_max_depth: must be in 0..20");
+                if (beam_max_pieces < 1) throw std::invalid_argument("beam_max_pieces: must be at least 1");
+                cfg.beams.target_half = beam_target;
+                cfg.beams.max_depth = beam_max_depth;
+                cfg.beams.max_pieces = beam_max_pieces;
                 cfg.spp = spp;
                 cfg.chains = chains;
                 cfg.max_delta = max_delta;
@@ -196,12 +212,18 @@ void def_render(nb::module_ &m) {
                 stats["solve_seconds"] = st.solve_seconds;
                 stats["ray_seconds"] = st.ray_seconds;
                 stats["shading_seconds"] = st.shading_seconds();
+                stats["beams"] = st.beams;
+                stats["beam_candidates"] = st.beam_candidates;
+                stats["beam_unbounded"] = st.beam_unbounded;
+                stats["beam_budget_hits"] = st.beam_budget_hits;
+                stats["beam_seconds"] = st.beam_seconds;
                 const size_t w = static_cast<size_t>(std::max(0, x1 - x0)), h = static_cast<size_t>(std::max(0, y1 - y0));
                 return nb::make_tuple(to_numpy(std::move(img), {h, w, 3}), stats);
             },
             nb::arg("x0"), nb::arg("y0"), nb::arg("x1"), nb::arg("y1"), nb::arg("spp"), nb::arg("chains"),
-            nb::arg("max_delta"), nb::arg("seed"), nb::arg("threads"), nb::arg("hierarchy") = true,
-            nb::arg("light_samples") = 1);
+            nb::arg("max_delta"), nb::arg("seed"), nb::arg("threads"), nb::arg("pruning") = "beams",
+            nb::arg("light_samples") = 1, nb::arg("beam_target") = BeamConfig{}.target_half,
+            nb::arg("beam_max_depth") = BeamConfig{}.max_depth, nb::arg("beam_max_pieces") = BeamConfig{}.max_pieces);
     m.def("fresnel_dielectric", &fresnel_dielectric, nb::arg("cos_i"), nb::arg("eta_i"), nb::arg("eta_t"));
     m.def("fresnel_conductor", &fresnel_conductor, nb::arg("cos_i"), nb::arg("eta"), nb::arg("k"));
 }

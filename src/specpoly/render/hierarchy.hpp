@@ -384,37 +384,9 @@ class SpecularHierarchy {
     }
 
     // The largest |cosine| between a direction of the positive hull of v[0..n) (nonzero vectors)
-    // and the line through the unit vector a; 1 when the hull may hold +-a. Over a polyhedral
-    // cone the cosine to a target outside it peaks on a generator or on the plane cone of two
-    // generators (its facets are among those), and a target inside it lies in the cone of three
-    // (Caratheodory): every generator, pair and triple is tried.
+    // and the line through the unit vector a; 1 when the hull may hold +-a.
     static double hull_cos_to_line(const Vec3 *v, int n, const Vec3 &a) {
-        Vec3 u[9];
-        for (int i = 0; i < n; ++i) u[i] = (1.0 / norm(v[i])) * v[i];
-        double best = 0.0;
-        for (int side = 0; side < 2; ++side) {
-            const Vec3 t = (side == 0 ? 1.0 : -1.0) * a;  // target in the hull
-            for (int i = 0; i < n; ++i) best = std::max(best, dot(u[i], t));
-            for (int i = 0; i < n; ++i)
-                for (int j = i + 1; j < n; ++j) {
-                    const Vec3 m = cross(u[i], u[j]);
-                    const double lm = norm(m);
-                    if (!(lm > 1e-12)) continue;  // collinear: the generators cover it
-                    const Vec3 mh = (1.0 / lm) * m;
-                    const Vec3 pr = t - dot(t, mh) * mh;
-                    const double lp = norm(pr);
-                    if (dot(cross(u[i], pr), m) >= -1e-12 * lm * lp && dot(cross(pr, u[j]), m) >= -1e-12 * lm * lp)
-                        best = std::max(best, lp);
-                    for (int k = j + 1; k < n; ++k) {
-                        const double D = dot(m, u[k]);
-                        if (!(std::fabs(D) > 1e-12)) continue;  // coplanar: the pairs cover it
-                        const double al = dot(cross(t, u[j]), u[k]) / D, be = dot(cross(u[i], t), u[k]) / D, ga = dot(m, t) / D;
-                        const double tol = 1e-9 * (std::fabs(al) + std::fabs(be) + std::fabs(ga));
-                        if (al >= -tol && be >= -tol && ga >= -tol) return 1.0;
-                    }
-                }
-        }
-        return std::min(1.0, best + 1e-12);
+        return std::max(0.0, std::max(positive_hull_max_cos(v, n, a), positive_hull_max_cos(v, n, -a)));
     }
 
     // The nine difference vectors q[l] - p[k] (index 3 k + l): their positive hull holds every

@@ -20,8 +20,6 @@ namespace specpoly {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
 std::vector<double> flat_positions(const RenderScene &s) {
     std::vector<double> p;
     p.reserve(3 * s.positions.size());
@@ -147,6 +145,104 @@ Renderer::Renderer(RenderScene scene)
     }
     reflective_tree_ = SpecularHierarchy(reflective_faces_, point, normal);
     dielectric_tree_ = SpecularHierarchy(dielectric_faces_, point, normal);
+    auto beam_triangles = [&](const std::vector<std::int64_t> &faces) {
+        std::vector<BeamTriangle> out;
+        out.reserve(faces.size());
+        for (std::int64_t f : faces) {
+            BeamTriangle t;
+            for (int k = 0; k < 3; ++k) {
+                t.p[k] = point(f, k);
+                t.n[k] = normal(f, k);
+            }
+            const Vec3 g = cross(t.p[1] - t.p[0], t.p[2] - t.p[0]);
+            t.g = normalize(dot(g, t.n[0] + t.n[1] + t.n[2]) >= 0.0 ? g : -g);
+            const RenderMaterial &mm = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
+            t.eta = mm.type == 2 ? mm.eta : 1.0;
+            t.face = f;
+            out.push_back(t);
+        }
+        return out;
+    };
+    reflective_beam_tris_ = beam_triangles(reflective_faces_);
+    dielectric_beam_tris_ = beam_triangles(dielectric_faces_);
+    // Up to 16 boxes around the diffuse triangles (median splits of their centroids): beams are
+    // clipped to them, so that a beam's box in the beam tree is its footprint on the receivers.
+    std::vector<std::int64_t> diffuse;
+    for (std::size_t f = 0; f < s_.faces.size(); ++f)
+        if (s_.materials[static_cast<std::size_t>(s_.face_material[f])].type == 0) diffuse.push_back(static_cast<std::int64_t>(f));
+    auto centroid = [&](std::int64_t f, int axis) { return point(f, 0)[axis] + point(f, 1)[axis] + point(f, 2)[axis]; };
+    std::vector<std::array<std::size_t, 3>> ranges{{0, diffuse.size(), 0}};  // first, end, depth
+    while (!ranges.empty()) {
+        const auto [first, end, depth] = ranges.back();
+        ranges.pop_back();
+        if (first == end) continue;
+        Box b;
+        for (std::size_t i = first; i < end; ++i)
+            for (int k = 0; k < 3; ++k) b.grow(point(diffuse[i], k));
+        if (depth == 4 || end - first == 1) {
+            const Vec3 e = b.hi - b.lo;
+            const double pad = 1e-9 * (std::fabs(e.x) + std::fabs(e.y) + std::fabs(e.z) + scale_);
+            b.lo -= Vec3{pad, pad, pad};
+            b.hi += Vec3{pad, pad, pad};
+            receiver_boxes_.push_back(b);
+            continue;
+        }
+        const Vec3 e = b.hi - b.lo;
+        const int axis = e.x >= e.y && e.x >= e.z ? 0 : (e.y >= e.z ? 1 : 2);
+        const std::size_t mid = first + (end - first) / 2;
+        std::nth_element(diffuse.begin() + static_cast<std::ptrdiff_t>(first), diffuse.begin() + static_cast<std::ptrdiff_t>(mid),
+                         diffuse.begin() + static_cast<std::ptrdiff_t>(end),
+                         [&](std::int64_t a, std::int64_t c) { return centroid(a, axis) < centroid(c, axis) || (centroid(a, axis) == centroid(c, axis) && a < c); });
+        ranges.push_back({first, mid, depth + 1});
+        ranges.push_back({mid, end, depth + 1});
+    }
+}
+
+Box Renderer::light_box(int light) const {
+    Box b;
+    const std::size_t np = s_.light_position.size();
+    if (static_cast<std::size_t>(light) < np) {
+        b.grow(s_.light_position[static_cast<std::size_t>(light)]);
+        return b;
+    }
+    const RenderAreaLight &al = s_.area_lights[static_cast<std::size_t>(light) - np];
+    if (al.shape == 0) {
+        const Vec3 r{al.radius, al.radius, al.radius};
+        b.grow(al.center - r);
+        b.grow(al.center + r);
+    } else {
+        for (double a : {-1.0, 1.0})
+            for (double c : {-1.0, 1.0}) b.grow(al.center + a * al.u + c * al.v);
+    }
+    return b;
+}
+
+Renderer::BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads) const {
+    BeamTable bt;
+    bt.lights = s_.light_position.size() + s_.area_lights.size();
+    if (cfg.pruning != Pruning::beams || receiver_boxes_.empty()) return bt;
+    bt.beams.assign(cfg.chains.size() * bt.lights, nullptr);
+    const std::lock_guard<std::mutex> lock(beams_mutex_);
+    for (std::size_t c = 0; c < cfg.chains.size(); ++c) {
+        const std::string &chain = cfg.chains[c];
+        for (std::size_t l = 0; l < bt.lights; ++l) {
+            const auto key = std::make_tuple(chain, static_cast<int>(l), cfg.beams.target_half, cfg.beams.max_depth, cfg.beams.max_pieces);
+            auto it = beam_cache_.find(key);
+            if (it == beam_cache_.end()) {
+                const auto &tris = [&](char t) -> const std::vector<BeamTriangle> & {
+                    return t == 'R' ? reflective_beam_tris_ : dielectric_beam_tris_;
+                };
+                const int k = static_cast<int>(chain.size());
+                const std::vector<BeamTriangle> &near = tris(chain[0]), &far = tris(chain[static_cast<std::size_t>(k - 1)]);
+                it = beam_cache_
+                         .emplace(key, std::make_unique<LightBeams>(chain.c_str(), k, near, far, light_box(static_cast<int>(l)),
+                                                                    receiver_boxes_, cfg.beams, threads))
+                         .first;
+            }
+            bt.beams[c * bt.lights + l] = it->second.get();
+        }
+    }
+    return bt;
 }
 
 bool Renderer::visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const {
@@ -159,7 +255,8 @@ bool Renderer::visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const {
 }
 
 void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, const RenderMaterial &m,
-                             const RenderConfig &cfg, std::uint64_t key, double out[3], RenderStats &st) const {
+                             const RenderConfig &cfg, const BeamTable &bt, std::uint64_t key, double out[3],
+                             RenderStats &st) const {
     ++st.shading_points;
     const Vec3 ng = dot(ng_in, wo) >= 0.0 ? ng_in : -ng_in;
     double e[3] = {0, 0, 0};  // irradiance
@@ -167,7 +264,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
     emitters.clear();
     for (std::size_t li = 0; li < s_.light_position.size(); ++li) {
         const auto &I = s_.light_intensity[li];
-        emitters.push_back({s_.light_position[li], Vec3{}, {I[0], I[1], I[2]}, false});
+        emitters.push_back({s_.light_position[li], Vec3{}, {I[0], I[1], I[2]}, false, static_cast<int>(li)});
     }
     for (std::size_t li = 0; li < s_.area_lights.size(); ++li) {
         const RenderAreaLight &al = s_.area_lights[li];
@@ -179,6 +276,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
             al.sample(unit(h), unit(mix(h)), em.y, em.n);
             for (int k = 0; k < 3; ++k) em.I[k] = al.radiance[k] * w;
             em.oriented = true;
+            em.light = static_cast<int>(s_.light_position.size() + li);
             emitters.push_back(em);
         }
     }
@@ -194,7 +292,8 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                 for (int k = 0; k < 3; ++k) e[k] += I[k] * cy * c / r2;
         }
         // caustics: every specular chain to the light
-        for (const std::string &chain : cfg.chains) {
+        for (std::size_t ci = 0; ci < cfg.chains.size(); ++ci) {
+            const std::string &chain = cfg.chains[ci];
             const int kv = static_cast<int>(chain.size());
             auto faces_for = [&](char t) -> const std::vector<std::int64_t> & {
                 return t == 'R' ? reflective_faces_ : dielectric_faces_;
@@ -255,7 +354,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     }
                 }
                 ++st.paths;
-                ++st.chain_paths[static_cast<std::size_t>(&chain - cfg.chains.data())];
+                ++st.chain_paths[ci];
                 for (int k = 0; k < 3; ++k) e[k] += I[k] * cy * T[k] / J.area;
             };
             if (kv == 1) {
@@ -269,16 +368,20 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     }
                     for (int j = 0; j < n; ++j) add_path(&f, &sols[j].x);
                 };
-                if (cfg.hierarchy) {
+                if (cfg.pruning != Pruning::exhaustive) {
                     // solve the surviving faces in face order, so that the sum of the paths'
                     // contributions rounds exactly as in exhaustive enumeration
                     thread_local std::vector<std::int64_t> found;  // reused: no allocation per call
                     found.clear();
                     {
                         const ScopedTimer timer(st.prune_seconds);
-                        st.nodes += tree_for(chain[0]).visit(x, L, law_for(chain[0]), [&](std::int64_t f) { found.push_back(f); });
+                        if (const LightBeams *lb = bt.at(ci, em.light))
+                            st.nodes += lb->query(x, [&](std::int64_t f, std::int64_t) { found.push_back(f); });
+                        else
+                            st.nodes += tree_for(chain[0]).visit(x, L, law_for(chain[0]), [&](std::int64_t f) { found.push_back(f); });
+                        std::sort(found.begin(), found.end());
+                        found.erase(std::unique(found.begin(), found.end()), found.end());
                     }
-                    std::sort(found.begin(), found.end());
                     for (std::int64_t f : found) solve_face(f);
                 } else {
                     for (std::int64_t f : faces_for(chain[0])) solve_face(f);
@@ -296,16 +399,20 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     const std::int64_t fs[2] = {f0, f1};
                     for (int j = 0; j < n; ++j) add_path(fs, sols[j].x);
                 };
-                if (cfg.hierarchy) {
+                if (cfg.pruning != Pruning::exhaustive) {
                     thread_local std::vector<std::array<std::int64_t, 2>> found;  // reused
                     found.clear();
                     {
                         const ScopedTimer timer(st.prune_seconds);
-                        st.nodes += SpecularHierarchy::visit_pairs(tree_for(chain[0]), tree_for(chain[1]), x, L, law_for(chain[0]),
-                                                                   law_for(chain[1]),
-                                                                   [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); });
+                        if (const LightBeams *lb = bt.at(ci, em.light))
+                            st.nodes += lb->query(x, [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); });
+                        else
+                            st.nodes += SpecularHierarchy::visit_pairs(tree_for(chain[0]), tree_for(chain[1]), x, L, law_for(chain[0]),
+                                                                       law_for(chain[1]),
+                                                                       [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); });
+                        std::sort(found.begin(), found.end());  // the exhaustive order: same sums
+                        found.erase(std::unique(found.begin(), found.end()), found.end());
                     }
-                    std::sort(found.begin(), found.end());  // the exhaustive order: same sums
                     for (const auto &pr : found) solve_pair(pr[0], pr[1]);
                 } else {
                     for (std::int64_t f0 : faces_for(chain[0]))
@@ -319,7 +426,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
 }
 
 void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
-                        std::uint64_t key, double out[3], RenderStats &st) const {
+                        const BeamTable &bt, std::uint64_t key, double out[3], RenderStats &st) const {
     const double t_min = 1e-9 * scale_ / std::max(norm(d), 1e-300);
     Hit h;
     {
@@ -353,7 +460,7 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
     const Vec3 wd = normalize(d);
     if (m.type == 0) {
         double c[3] = {0, 0, 0};
-        shade_diffuse(x, ng, -wd, m, cfg, key, c, st);
+        shade_diffuse(x, ng, -wd, m, cfg, bt, key, c, st);
         for (int k = 0; k < 3; ++k) out[k] += weight[k] * c[k];
         return;
     }
@@ -363,7 +470,7 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
     if (m.type == 1) {
         double w[3];
         for (int k = 0; k < 3; ++k) w[k] = weight[k] * fresnel_conductor(cos_i, m.eta3[k], m.k3[k]) * m.specular[k];
-        radiance(x, refl, depth + 1, w, cfg, key, out, st);
+        radiance(x, refl, depth + 1, w, cfg, bt, key, out, st);
         return;
     }
     // dielectric: both branches (deterministic); radiance scales by (eta_i / eta_t)^2 across
@@ -374,13 +481,13 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
     const double F = fresnel_dielectric(c, eta_i, eta_t);
     double wr[3];
     for (int k = 0; k < 3; ++k) wr[k] = weight[k] * F;
-    radiance(x, wd + (2.0 * c) * n, depth + 1, wr, cfg, key, out, st);
+    radiance(x, wd + (2.0 * c) * n, depth + 1, wr, cfg, bt, key, out, st);
     const double r = eta_i / eta_t, k2 = 1.0 - r * r * (1.0 - c * c);
     if (k2 >= 0.0 && F < 1.0) {
         const Vec3 t = r * wd + (r * c - std::sqrt(k2)) * n;
         double wt[3];
         for (int k = 0; k < 3; ++k) wt[k] = weight[k] * (1.0 - F) * r * r;
-        radiance(x, t, depth + 1, wt, cfg, key, out, st);
+        radiance(x, t, depth + 1, wt, cfg, bt, key, out, st);
     }
 }
 
@@ -397,13 +504,16 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     const Vec3 right = normalize(cross(f, cam.up));
     const Vec3 up = cross(right, f);
     const double tx = std::tan(0.5 * cam.fov * kPi / 180.0), ty = tx * cam.height / cam.width;
-    if (cfg.hierarchy)
+    if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    if (cfg.pruning == Pruning::hierarchy)
         for (const std::string &c : cfg.chains)
             if (c.size() == 2) {
                 const std::lock_guard<std::mutex> lock(pairs_mutex_);
                 for (char t : c) (t == 'R' ? reflective_tree_ : dielectric_tree_).prepare_pairs();
             }
-    if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    const auto beams0 = std::chrono::steady_clock::now();
+    const BeamTable bt = prepare_beams(cfg, threads);
+    const double beam_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - beams0).count();
     threads = std::max(1, std::min(threads, h));
     std::vector<RenderStats> per(static_cast<std::size_t>(threads));
     auto work = [&](int t) {
@@ -426,7 +536,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                     const double sy = (1.0 - 2.0 * (y + jy) / cam.height) * ty;
                     const double one[3] = {1, 1, 1};
                     ++st.camera_rays;
-                    radiance(cam.origin, f + sx * right + sy * up, 0, one, cfg, key, acc, st);
+                    radiance(cam.origin, f + sx * right + sy * up, 0, one, cfg, bt, key, acc, st);
                 }
                 double *px = img.data() + (static_cast<std::size_t>(y - y0) * w + (x - x0)) * 3;
                 for (int k = 0; k < 3; ++k) px[k] = acc[k] / cfg.spp;
@@ -445,8 +555,17 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
         for (int t = 0; t < threads; ++t) pool.emplace_back(work, t);
         for (auto &th : pool) th.join();
     }
-    if (stats)
+    if (stats) {
         for (const auto &p : per) *stats += p;
+        for (const LightBeams *lb : bt.beams)
+            if (lb) {
+                stats->beams += lb->size();
+                stats->beam_candidates += lb->stats().candidates;
+                stats->beam_unbounded += lb->stats().unbounded;
+                stats->beam_budget_hits += lb->stats().budget_hits;
+            }
+        stats->beam_seconds += beam_seconds;
+    }
     return img;
 }
 

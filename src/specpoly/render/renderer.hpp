@@ -9,18 +9,23 @@
 // lighting; light -> chain -> diffuse -> (delta)* -> camera is a caustic, one term per solver
 // path. Diffuse interreflection is not rendered. An R vertex lies on any specular triangle (a
 // conductor, or a dielectric's Fresnel reflection on either side), a T vertex on a dielectric's.
-// A chain's candidates are the triangle tuples of matching materials that the specular
-// hierarchy cannot exclude (render/hierarchy.hpp; RenderConfig::hierarchy false: all of them).
+// A chain's candidates are the triangle tuples of matching materials whose light-side beams hold
+// the shading point (render/beams.hpp, built once per light and chain), or that the specular
+// hierarchy cannot exclude there (render/hierarchy.hpp), or all of them (RenderConfig::pruning).
 // light -> camera (an area light seen directly or through delta bounces) adds its radiance.
 #pragma once
 
 #include <array>
 #include <cstdint>
+#include <map>
+#include <memory>
 #include <mutex>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "specpoly/geometry/bvh.hpp"
+#include "specpoly/render/beams.hpp"
 #include "specpoly/render/hierarchy.hpp"
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/solver/config.hpp"
@@ -67,6 +72,11 @@ struct RenderScene {
     RenderCamera camera;
 };
 
+// How a shading point finds the triangles (one vertex) or pairs (two) that may hold a path:
+// light-side beams built once per light (beams.hpp), the specular hierarchy's node tests at every
+// point (hierarchy.hpp), or every tuple of matching materials. All return the same paths.
+enum class Pruning : int { exhaustive = 0, hierarchy = 1, beams = 2 };
+
 // Most chains one render gathers: every chain of one or two vertices (R, T, RR, RT, TR, TT) once.
 inline constexpr int kMaxRenderChains = 6;
 
@@ -75,8 +85,8 @@ struct RenderConfig {
     int light_samples = 1;   // points on each area light per pixel sample (seeded, uniform in area)
     int max_delta = 4;       // camera-side delta bounces before a diffuse point
     std::vector<std::string> chains{"R", "T"};  // distinct, at most kMaxRenderChains (validated)
-    bool hierarchy = true;   // prune candidates (triangles, triangle pairs) with the specular
-                             // hierarchy (false: every tuple of matching materials; same image)
+    Pruning pruning = Pruning::beams;  // how candidates are found (every choice: the same image)
+    BeamConfig beams;                  // the light-side beams' refinement
     std::uint64_t seed = 0;
     SolverConfig solver;
 };
@@ -84,9 +94,16 @@ struct RenderConfig {
 struct RenderStats {
     std::uint64_t camera_rays = 0, shading_points = 0, candidates = 0, paths = 0, shadow_rays = 0, nodes = 0;
     std::array<std::uint64_t, kMaxRenderChains> chain_paths{};  // paths per chain, in RenderConfig::chains order
+    // Light-side beams used (summed over chains and lights) and the wall time spent building them
+    // in this call (0 when cached from an earlier one); not part of the threads' time below.
+    std::uint64_t beams = 0;
+    std::uint64_t beam_candidates = 0;  // triangles or pairs the light-side search kept
+    std::uint64_t beam_unbounded = 0;   // beams without a direction bound (they hold every point)
+    std::uint64_t beam_budget_hits = 0; // candidates whose refinement stopped at its budget
+    double beam_seconds = 0.0;
     // Thread time (summed over threads), in exclusive parts: total = prune + solve + rays + shading.
     double total_seconds = 0.0;  // everything render_region's threads did
-    double prune_seconds = 0.0;  // the specular hierarchy's node and triangle tests
+    double prune_seconds = 0.0;  // finding candidates: beam queries or the hierarchy's node tests
     double solve_seconds = 0.0;  // the solver (solve_vertex, solve_two_vertex)
     double ray_seconds = 0.0;    // BVH traversals: camera, delta and shadow rays
     [[nodiscard]] double shading_seconds() const { return total_seconds - prune_seconds - solve_seconds - ray_seconds; }
@@ -98,6 +115,11 @@ struct RenderStats {
         shadow_rays += o.shadow_rays;
         nodes += o.nodes;
         for (int c = 0; c < kMaxRenderChains; ++c) chain_paths[static_cast<std::size_t>(c)] += o.chain_paths[static_cast<std::size_t>(c)];
+        beams += o.beams;
+        beam_candidates += o.beam_candidates;
+        beam_unbounded += o.beam_unbounded;
+        beam_budget_hits += o.beam_budget_hits;
+        beam_seconds += o.beam_seconds;
         total_seconds += o.total_seconds;
         prune_seconds += o.prune_seconds;
         solve_seconds += o.solve_seconds;
@@ -123,16 +145,34 @@ class Renderer {
         Vec3 y, n;
         double I[3];
         bool oriented;
+        int light;  // point lights 0.., then area lights
+    };
+    // The light-side beams of one render: per chain (in RenderConfig::chains order), per light.
+    struct BeamTable {
+        std::vector<const LightBeams *> beams;
+        std::size_t lights = 0;
+        [[nodiscard]] const LightBeams *at(std::size_t chain, int light) const {
+            return beams.empty() ? nullptr : beams[chain * lights + static_cast<std::size_t>(light)];
+        }
     };
     void radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
-                  std::uint64_t key, double out[3], RenderStats &st) const;
+                  const BeamTable &bt, std::uint64_t key, double out[3], RenderStats &st) const;
     void shade_diffuse(const Vec3 &x, const Vec3 &ng, const Vec3 &wo, const RenderMaterial &m, const RenderConfig &cfg,
-                       std::uint64_t key, double out[3], RenderStats &st) const;
+                       const BeamTable &bt, std::uint64_t key, double out[3], RenderStats &st) const;
+    // The beams of every chain and light of cfg (built on first use, then cached).
+    BeamTable prepare_beams(const RenderConfig &cfg, int threads) const;
+    [[nodiscard]] Box light_box(int light) const;
     [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const;
 
     RenderScene s_;
     Bvh bvh_;
     std::vector<std::int64_t> reflective_faces_, dielectric_faces_;  // R vertices: conductors and dielectrics
+    std::vector<BeamTriangle> reflective_beam_tris_, dielectric_beam_tris_;
+    std::vector<Box> receiver_boxes_;  // boxes holding every diffuse triangle
+    // Light-side beams by (chain, light, refinement), built under beams_mutex_ before a render's
+    // threads start.
+    mutable std::map<std::tuple<std::string, int, double, int, int>, std::unique_ptr<LightBeams>> beam_cache_;
+    mutable std::mutex beams_mutex_;
     // mutable: render_region prepares the nearby-triangle bounds of the pair test on the first
     // two-vertex render (a cache; under pairs_mutex_, before its threads start)
     mutable SpecularHierarchy reflective_tree_, dielectric_tree_;

@@ -1,0 +1,920 @@
+#include "specpoly/render/beams.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+#include "specpoly/math/cone.hpp"
+#include "specpoly/math/cpu.hpp"
+#include "specpoly/math/taylor.hpp"
+
+namespace specpoly {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// A piece of a triangle: the barycentrics (u, v) of its corners (dyadic: exact) and its depth.
+struct Piece {
+    double c[3][2];
+    int depth;
+};
+
+Piece whole() { return {{{0.0, 0.0}, {1.0, 0.0}, {0.0, 1.0}}, 0}; }
+
+// The four children of a piece (corners, edge midpoints).
+void split(const Piece &p, Piece (&out)[4]) {
+    double m[3][2];
+    for (int e = 0; e < 3; ++e)
+        for (int k = 0; k < 2; ++k) m[e][k] = 0.5 * (p.c[e][k] + p.c[(e + 1) % 3][k]);
+    auto set = [&](Piece &q, const double *a, const double *b, const double *c) {
+        for (int k = 0; k < 2; ++k) {
+            q.c[0][k] = a[k];
+            q.c[1][k] = b[k];
+            q.c[2][k] = c[k];
+        }
+        q.depth = p.depth + 1;
+    };
+    set(out[0], p.c[0], m[0], m[2]);
+    set(out[1], m[0], p.c[1], m[1]);
+    set(out[2], m[2], m[1], p.c[2]);
+    set(out[3], m[0], m[1], m[2]);
+}
+
+Vec3 position(const BeamTriangle &t, double u, double v) { return (1.0 - u - v) * t.p[0] + u * t.p[1] + v * t.p[2]; }
+// The interpolated normal as the solver interpolates it (the scene's vertex normals as given).
+Vec3 normal(const BeamTriangle &t, double u, double v) { return (1.0 - u - v) * t.n[0] + u * t.n[1] + v * t.n[2]; }
+
+// A piece's corners and the cone of its normals (interpolated normals are convex combinations
+// of the corners', so their cone holds them all).
+struct PieceGeometry {
+    Vec3 w[3];
+    DirCone normals;
+};
+PieceGeometry geometry(const BeamTriangle &t, const Piece &p) {
+    PieceGeometry g;
+    Vec3 n[3];
+    for (int j = 0; j < 3; ++j) {
+        g.w[j] = position(t, p.c[j][0], p.c[j][1]);
+        n[j] = normal(t, p.c[j][0], p.c[j][1]);
+    }
+    g.normals = cone_of_vectors(n, 3);
+    return g;
+}
+
+// The side of the points v[0..n) of t's plane: +1 (along g), -1, or 0 when they are not all
+// clearly on one side. Points within rounding of the plane are skipped, so a piece touching the
+// plane along an edge (a neighbour's shared edge) takes the side of its other corners.
+int side_of(const BeamTriangle &t, const Vec3 *v, int n) {
+    const double size = norm(t.p[1] - t.p[0]) + norm(t.p[2] - t.p[0]);
+    int s = 0;
+    for (int j = 0; j < n; ++j) {
+        const Vec3 r = v[j] - t.p[0];
+        const double h = dot(r, t.g), tol = 1e-9 * (norm(r) + size);
+        const int sj = h > tol ? 1 : (h < -tol ? -1 : 0);
+        if (sj == 0) continue;
+        if (s != 0 && sj != s) return 0;
+        s = sj;
+    }
+    return s;
+}
+// True when every point of v[0..n) lies clearly on the side -s of t's plane.
+bool all_against(const BeamTriangle &t, const Vec3 *v, int n, int s) {
+    const double size = norm(t.p[1] - t.p[0]) + norm(t.p[2] - t.p[0]);
+    for (int j = 0; j < n; ++j) {
+        const Vec3 r = v[j] - t.p[0];
+        if (!(s * dot(r, t.g) < -1e-9 * (norm(r) + size))) return false;
+    }
+    return true;
+}
+
+// Outgoing cones at a vertex, each with the side of the vertex's plane it must reach (0: any).
+// The law a cone was scattered by: reflection, or refraction with index ratio r = eta_i / eta_t
+// and the branch sigma (+1: outgoing along the shading normal, -1: against it; 0: both).
+struct Law {
+    bool reflect = true;
+    double r = 1.0;
+    int sigma = 0;
+};
+
+struct Outgoing {
+    static constexpr int kCapacity = 16;  // two index assignments x two branches, at two vertices
+    DirCone cone[kCapacity];
+    int side[kCapacity];
+    Law law[kCapacity];
+    int from[kCapacity];  // pairs: the light-side cone it continues
+    int n = 0;
+    [[nodiscard]] double widest() const {
+        double h = 0.0;
+        for (int i = 0; i < n; ++i) h = std::max(h, cone[i].half);
+        return h;
+    }
+};
+
+// The law at a vertex of triangle t for incoming directions `in` from its previous neighbour on
+// side s_prev of t's plane (0: unknown) and normals `normals`: the cones the outgoing light can
+// take, kept where they reach the side the law sends it to (R: the previous neighbour's; T: the
+// other; both index assignments when s_prev is unknown).
+void scatter_at(const BeamTriangle &t, bool reflect, int s_prev, const DirCone &in, const DirCone &normals, Outgoing &out) {
+    auto add = [&](const DirCone &c, int side, const Law &law) {
+        if (side != 0 && !cone_reaches_side(c, t.g, side)) return;
+        out.cone[out.n] = c;
+        out.side[out.n] = side;
+        out.law[out.n] = law;
+        out.from[out.n] = -1;
+        ++out.n;
+    };
+    DirCone sc[2];
+    if (reflect) {
+        if (scatter_cones(in, normals, true, 1.0, 1.0, sc) == 1) add(sc[0], s_prev, Law{});
+        return;
+    }
+    for (int s : {1, -1}) {
+        if (s_prev != 0 && s != s_prev) continue;
+        const double eta_i = s > 0 ? 1.0 : t.eta, eta_t = s > 0 ? t.eta : 1.0;
+        const int n = scatter_cones(in, normals, false, eta_i, eta_t, sc);
+        for (int i = 0; i < n; ++i) add(sc[i], -s, Law{false, eta_i / eta_t, n == 2 ? (i == 0 ? 1 : -1) : 0});
+    }
+}
+
+// The directions from the light box to the points w[0..3).
+DirCone from_light(const Vec3 (&corners)[8], int nc, const Vec3 (&w)[3]) {
+    Vec3 v[24];
+    int n = 0;
+    for (int j = 0; j < 3; ++j)
+        for (int c = 0; c < nc; ++c) v[n++] = w[j] - corners[c];
+    return cone_of_vectors(v, n);
+}
+
+// --- the light path through a piece, as Taylor models ---------------------------------------
+//
+// Over a piece P of triangle a (parameters (s, t) of its own triangle), the path from the light
+// is traced in first-order Taylor models (math/taylor.hpp): the point, the scattered direction,
+// and for pairs the point on b's plane, b's barycentrics there and the direction leaving b. Their
+// ranges overestimate by second order in P's size only: for a lens or a curved mirror the
+// directions leaving a small piece are correlated with its positions, which cones of positions
+// and normals (scatter_cone.hpp) cannot see. Where the models are undefined (a ray that may run
+// parallel to b's plane, a refraction that may be total) the cone bounds stand alone.
+
+template <class T>
+struct V3 {
+    T x, y, z;
+};
+template <class T>
+V3<T> operator+(const V3<T> &a, const V3<T> &b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+template <class T>
+V3<T> operator-(const V3<T> &a, const V3<T> &b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+template <class T>
+V3<T> operator*(const T &s, const V3<T> &a) { return {s * a.x, s * a.y, s * a.z}; }
+template <class T>
+T vdot(const V3<T> &a, const V3<T> &b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+using TV = V3<Tm>;
+TV constant(const Vec3 &c) { return {Tm(c.x), Tm(c.y), Tm(c.z)}; }
+// A point of the box: its centre, with the half extent as remainder.
+TV constant(const Box &b) {
+    auto one = [](double lo, double hi) {
+        const double m = 0.5 * (lo + hi), h = 0.5 * (hi - lo);
+        return Tm(m, 0.0, 0.0, Interval(-h, h) + Interval(-1e-15 * std::fabs(m), 1e-15 * std::fabs(m)));
+    };
+    return {one(b.lo.x, b.hi.x), one(b.lo.y, b.hi.y), one(b.lo.z, b.hi.z)};
+}
+bool tv_ok(const TV &a) { return a.x.ok() && a.y.ok() && a.z.ok(); }
+
+// The law at a vertex with incoming propagation direction d (unit) and shading normal n.
+TV scatter(const TV &d, const TV &n, const Law &law) {
+    const TV nh = reciprocal(sqrt(vdot(n, n))) * n;
+    const Tm dn = vdot(d, nh);
+    if (law.reflect) return d - (2.0 * dn) * nh;
+    const TV dt = d - dn * nh;
+    const Tm k = Tm(1.0) - (law.r * law.r) * vdot(dt, dt);
+    Tm root = sqrt(k);
+    if (!root.ok()) {
+        // The piece straddles the critical angle: where k < 0 there is no refracted ray (and no
+        // path), so only k >= 0 matters, where sqrt(k) lies in [0, sqrt(max k)].
+        const Interval kr = range(k);
+        if (!kr.ok) return {Tm(0.0, 0.0, 0.0, Interval::whole()), Tm(), Tm()};
+        const double h = 0.5 * std::sqrt(std::max(0.0, kr.hi)) * (1.0 + 1e-15);
+        root = Tm(h, 0.0, 0.0, Interval(-h, h));
+    }
+    return Tm(law.r) * dt + (static_cast<double>(law.sigma) * root) * nh;
+}
+
+// A light-side piece: position and normal affine in its own (s, t).
+struct PieceFrame {
+    Vec3 a0, e1, e2, n0, f1, f2;  // a0 + s e1 + t e2, n0 + s f1 + t f2
+};
+PieceFrame frame_of(const BeamTriangle &a, const Piece &p) {
+    PieceFrame f;
+    f.a0 = position(a, p.c[0][0], p.c[0][1]);
+    f.e1 = position(a, p.c[1][0], p.c[1][1]) - f.a0;
+    f.e2 = position(a, p.c[2][0], p.c[2][1]) - f.a0;
+    f.n0 = normal(a, p.c[0][0], p.c[0][1]);
+    f.f1 = normal(a, p.c[1][0], p.c[1][1]) - f.n0;
+    f.f2 = normal(a, p.c[2][0], p.c[2][1]) - f.n0;
+    return f;
+}
+
+// The path's quantities over the piece.
+struct PathEval {
+    TV a, w1;   // the point on the piece and the scattered direction there
+    TV xb, w2;  // pairs: the point on b and the direction leaving it
+    Tm u, v;    // b's barycentrics at xb
+};
+
+// An affine function of the piece's (s, t), exactly: value at the centroid, gradient.
+TV affine(const Vec3 &o, const Vec3 &e1, const Vec3 &e2) {
+    const Vec3 c = o + (1.0 / 3.0) * (e1 + e2);
+    const double mag = 1e-15 * (norm(o) + norm(e1) + norm(e2));
+    const Interval r(-mag, mag);
+    return {Tm(c.x, e1.x, e2.x, r), Tm(c.y, e1.y, e2.y, r), Tm(c.z, e1.z, e2.z, r)};
+}
+
+// Traces from the light box through the piece: the point and the scattered direction.
+void trace_light(const PieceFrame &f, const Box &light, const Law &law, PathEval &e) {
+    e.a = affine(f.a0, f.e1, f.e2);
+    const TV n = affine(f.n0, f.f1, f.f2);
+    const TV d = e.a - constant(light);
+    e.w1 = scatter(reciprocal(sqrt(vdot(d, d))) * d, n, law);
+}
+
+// From the scattered ray to triangle b's plane: the point, b's barycentrics there.
+void trace_plane(const BeamTriangle &b, const Vec3 &au, const Vec3 &av, PathEval &e) {
+    const TV g = constant(b.g), p0 = constant(b.p[0]);
+    const Tm t = vdot(p0 - e.a, g) / vdot(e.w1, g);
+    e.xb = e.a + t * e.w1;
+    const TV r = e.xb - p0;
+    e.u = vdot(constant(au), r);
+    e.v = vdot(constant(av), r);
+}
+
+// The direction leaving b.
+void trace_out(const BeamTriangle &b, const Law &law, PathEval &e) {
+    const TV nb = constant(b.n[0]) + e.u * constant(b.n[1] - b.n[0]) + e.v * constant(b.n[2] - b.n[0]);
+    e.w2 = scatter(e.w1, nb, law);
+}
+
+// The cone holding every unit direction of the box of w's ranges (false: the box holds 0, a
+// range is undefined, or the cone reaches 90 degrees).
+bool cone_of(const TV &w, DirCone &c) {
+    const Interval x = range(w.x), y = range(w.y), z = range(w.z);
+    if (!x.ok || !y.ok || !z.ok || (x.contains_zero() && y.contains_zero() && z.contains_zero())) return false;
+    Vec3 v[8];
+    for (int k = 0; k < 8; ++k) v[k] = {(k & 1) ? x.hi : x.lo, (k & 2) ? y.hi : y.lo, (k & 4) ? z.hi : z.lo};
+    c = cone_of_vectors(v, 8);
+    return c.bounded();
+}
+
+// The box of beam origins moved along the cone's directions, clipped to the receiver box R
+// (false: the beam misses R). The direction components range over the cone exactly; the ray
+// parameter is bounded by the axes along which every direction moves towards R's far side.
+bool clip_beam(const Box &q, const DirCone &c, const Box &R, Box &out) {
+    if (!(c.half < kHalfPi)) {
+        out = R;
+        return true;
+    }
+    double dlo[3], dhi[3], t0 = 0.0, t1 = kInf;
+    const double h = c.half + kAngleSlack;
+    for (int k = 0; k < 3; ++k) {
+        const double phi = std::acos(std::clamp(c.axis[k], -1.0, 1.0));
+        dlo[k] = std::cos(std::min(kPi, phi + h)) - 1e-12;
+        dhi[k] = std::cos(std::max(0.0, phi - h)) + 1e-12;
+        const double qlo = q.lo[k], qhi = q.hi[k], rlo = R.lo[k], rhi = R.hi[k];
+        if (dlo[k] > 0.0) {
+            if (rhi < qlo) return false;
+            t1 = std::min(t1, (rhi - qlo) / dlo[k]);
+            if (rlo - qhi > 0.0) t0 = std::max(t0, (rlo - qhi) / dhi[k]);
+        } else if (dhi[k] < 0.0) {
+            if (rlo > qhi) return false;
+            t1 = std::min(t1, (qhi - rlo) / -dhi[k]);
+            if (qlo - rhi > 0.0) t0 = std::max(t0, (qlo - rhi) / -dlo[k]);
+        }
+    }
+    if (!(t0 <= t1)) return false;
+    auto prod = [](double t, double d) { return d == 0.0 ? 0.0 : t * d; };  // inf * 0 = 0 here
+    Vec3 lo, hi;
+    for (int k = 0; k < 3; ++k) {
+        const double a = std::max(q.lo[k] + std::min(prod(t0, dlo[k]), prod(t1, dlo[k])), R.lo[k]);
+        const double b = std::min(q.hi[k] + std::max(prod(t0, dhi[k]), prod(t1, dhi[k])), R.hi[k]);
+        if (!(a <= b)) return false;
+        (k == 0 ? lo.x : (k == 1 ? lo.y : lo.z)) = a;
+        (k == 0 ? hi.x : (k == 1 ? hi.y : hi.z)) = b;
+    }
+    out.lo = lo;
+    out.hi = hi;
+    return true;
+}
+
+// A BVH over triangle boxes, for the receiver-side triangles a light-side piece can reach.
+class TriangleTree {
+  public:
+    explicit TriangleTree(const std::vector<BeamTriangle> &tris) : tris_(tris) {
+        if (tris.empty()) return;
+        order_.resize(tris.size());
+        for (std::size_t i = 0; i < order_.size(); ++i) order_[i] = static_cast<std::uint32_t>(i);
+        nodes_.reserve(2 * tris.size());
+        nodes_.push_back({});
+        build(0, 0, static_cast<std::uint32_t>(tris.size()), 0);
+    }
+    // Calls leaf(index) for the triangles of every node `keep(box)` does not exclude.
+    template <class Keep, class Leaf>
+    void visit(Keep &&keep, Leaf &&leaf) const {
+        if (nodes_.empty()) return;
+        std::uint32_t stack[64];
+        int top = 0;
+        stack[top++] = 0;
+        while (top > 0) {
+            const Node &nd = nodes_[stack[--top]];
+            if (!keep(nd.box)) continue;
+            if (nd.count > 0) {
+                for (std::uint32_t i = nd.first; i < nd.first + nd.count; ++i) leaf(order_[i]);
+                continue;
+            }
+            stack[top++] = nd.first;
+            stack[top++] = nd.first + 1;
+        }
+    }
+
+  private:
+    struct Node {
+        Box box;
+        std::uint32_t first = 0, count = 0;
+    };
+    void build(std::size_t node, std::uint32_t first, std::uint32_t count, int depth) {
+        Box box, cbox;
+        for (std::uint32_t i = first; i < first + count; ++i) {
+            const BeamTriangle &t = tris_[order_[i]];
+            for (const Vec3 &p : t.p) box.grow(p);
+            cbox.grow((1.0 / 3.0) * (t.p[0] + t.p[1] + t.p[2]));
+        }
+        nodes_[node].box = box;
+        if (count <= 4 || depth >= 48) {
+            nodes_[node].first = first;
+            nodes_[node].count = count;
+            return;
+        }
+        const Vec3 e = cbox.hi - cbox.lo;
+        const int axis = e.x >= e.y && e.x >= e.z ? 0 : (e.y >= e.z ? 1 : 2);
+        const auto mid = order_.begin() + first + count / 2;
+        std::nth_element(order_.begin() + first, mid, order_.begin() + first + count, [&](std::uint32_t a, std::uint32_t b) {
+            const BeamTriangle &ta = tris_[a], &tb = tris_[b];
+            return ta.p[0][axis] + ta.p[1][axis] + ta.p[2][axis] < tb.p[0][axis] + tb.p[1][axis] + tb.p[2][axis];
+        });
+        const std::uint32_t left = static_cast<std::uint32_t>(nodes_.size());
+        nodes_.push_back({});
+        nodes_.push_back({});
+        nodes_[node].first = left;
+        nodes_[node].count = 0;
+        build(left, first, count / 2, depth + 1);
+        build(left + 1, first + count / 2, count - count / 2, depth + 1);
+    }
+    const std::vector<BeamTriangle> &tris_;
+    std::vector<std::uint32_t> order_;
+    std::vector<Node> nodes_;
+};
+
+bool boxes_overlap(const Box &a, const Box &b) {
+    return a.lo.x <= b.hi.x && b.lo.x <= a.hi.x && a.lo.y <= b.hi.y && b.lo.y <= a.hi.y && a.lo.z <= b.hi.z && b.lo.z <= a.hi.z;
+}
+
+void box_corners(const Box &b, Vec3 (&v)[8]) {
+    for (int c = 0; c < 8; ++c) v[c] = {(c & 1) ? b.hi.x : b.lo.x, (c & 2) ? b.hi.y : b.lo.y, (c & 4) ? b.hi.z : b.lo.z};
+}
+
+
+// B's barycentrics as affine functions of space that agree with them on B's plane:
+// u(x) = au . (x - p0), v(x) = av . (x - p0).
+void barycentric_gradients(const BeamTriangle &b, Vec3 &au, Vec3 &av) {
+    const Vec3 e1 = b.p[1] - b.p[0], e2 = b.p[2] - b.p[0], n = cross(e1, e2);
+    const double n2 = dot(n, n);
+    au = (1.0 / n2) * cross(e2, n);
+    av = (1.0 / n2) * cross(n, e1);
+}
+
+// The range of a . d for unit d in the cone c.
+void dot_range(const Vec3 &a, const DirCone &c, double &lo, double &hi) {
+    const double la = norm(a);
+    if (!(la > 0.0)) {
+        lo = hi = 0.0;
+        return;
+    }
+    const double phi = angle_between((1.0 / la) * a, c.axis), h = c.half + kAngleSlack;
+    lo = la * std::cos(std::min(kPi, phi + h)) - 1e-12 * la;
+    hi = la * std::cos(std::max(0.0, phi - h)) + 1e-12 * la;
+}
+
+// [t0, t1] x [lo, hi] for t0, t1 >= 0 (t1 may be infinite).
+void scale_range(double t0, double t1, double lo, double hi, double &out_lo, double &out_hi) {
+    auto prod = [](double t, double d) { return d == 0.0 ? 0.0 : t * d; };
+    out_lo = std::min(prod(t0, lo), prod(t1, lo));
+    out_hi = std::max(prod(t0, hi), prod(t1, hi));
+}
+
+// The interpolated normal of b at the point x of its plane.
+Vec3 normal_at(const BeamTriangle &b, const Vec3 &x) {
+    Vec3 au, av;
+    barycentric_gradients(b, au, av);
+    const double u = dot(au, x - b.p[0]), v = dot(av, x - b.p[0]);
+    return normal(b, u, v);
+}
+
+// The polygon {(u, v) in [ulo, uhi] x [vlo, vhi] : u + v <= s} (the box clipped by the
+// triangle's third edge), as points of b; returns the vertex count (0: empty).
+int clip_box_to_triangle(const BeamTriangle &b, double ulo, double uhi, double vlo, double vhi, double sum, Vec3 (&w)[5]) {
+    if (!(ulo <= uhi && vlo <= vhi) || ulo + vlo > sum) return 0;
+    const double box[4][2] = {{ulo, vlo}, {uhi, vlo}, {uhi, vhi}, {ulo, vhi}};
+    double poly[5][2];
+    int n = 0;
+    for (int i = 0; i < 4; ++i) {
+        const double *p = box[i], *q = box[(i + 1) % 4];
+        const double fp = p[0] + p[1] - sum, fq = q[0] + q[1] - sum;
+        if (fp <= 0.0) {
+            poly[n][0] = p[0];
+            poly[n][1] = p[1];
+            ++n;
+        }
+        if ((fp < 0.0 && fq > 0.0) || (fp > 0.0 && fq < 0.0)) {
+            const double t = fp / (fp - fq);
+            poly[n][0] = p[0] + t * (q[0] - p[0]);
+            poly[n][1] = p[1] + t * (q[1] - p[1]);
+            ++n;
+        }
+    }
+    for (int i = 0; i < n; ++i) w[i] = position(b, poly[i][0], poly[i][1]);
+    return n;
+}
+
+// Where the rays leaving the points p[0..3) in the directions of cone c can meet triangle b:
+// the box of b's barycentrics over those rays (interval arithmetic on the ray parameter
+// t = g . (p0 - x) / (g . d) and on u, v = u(x) + t (grad u . d)), intersected with the
+// enclosures (mu, mv) of the traced path's barycentrics when they hold, clipped to b grown by a
+// rounding margin. Returns the polygon's vertex count (0: the rays miss b).
+int footprint(const Vec3 (&p)[3], const DirCone &c, const BeamTriangle &b, Vec3 (&w)[5], const Interval &mu,
+              const Interval &mv) {
+    constexpr double m = 1e-9;  // beyond the solver's inside tolerance (1e-12)
+    double ulo = -m, uhi = 1.0 + m, vlo = -m, vhi = 1.0 + m;
+    if (mu.ok && mv.ok) {  // the mean value form of the path's barycentrics on b
+        ulo = std::max(ulo, mu.lo - m);
+        uhi = std::min(uhi, mu.hi + m);
+        vlo = std::max(vlo, mv.lo - m);
+        vhi = std::min(vhi, mv.hi + m);
+    }
+    if (c.half < kHalfPi) {
+        double dlo, dhi;
+        dot_range(b.g, c, dlo, dhi);
+        if (dlo > 0.0 || dhi < 0.0) {
+            // the ray parameter to b's plane, forwards only
+            const double sgn = dlo > 0.0 ? 1.0 : -1.0;
+            const double glo = sgn > 0.0 ? dlo : -dhi, ghi = sgn > 0.0 ? dhi : -dlo;  // sgn g . d in [glo, ghi], > 0
+            double nlo = kInf, nhi = -kInf;
+            for (const Vec3 &x : p) {
+                const double num = sgn * dot(b.g, b.p[0] - x);
+                nlo = std::min(nlo, num);
+                nhi = std::max(nhi, num);
+            }
+            if (nhi < 0.0) return 0;  // b's plane is behind every ray
+            const double t0 = std::max(0.0, nlo >= 0.0 ? nlo / ghi : nlo / glo), t1 = nhi / glo;
+            Vec3 au, av;
+            barycentric_gradients(b, au, av);
+            double pulo = kInf, puhi = -kInf, pvlo = kInf, pvhi = -kInf;
+            for (const Vec3 &x : p) {
+                const double u = dot(au, x - b.p[0]), v = dot(av, x - b.p[0]);
+                pulo = std::min(pulo, u);
+                puhi = std::max(puhi, u);
+                pvlo = std::min(pvlo, v);
+                pvhi = std::max(pvhi, v);
+            }
+            double slo, shi, ulo2, uhi2, vlo2, vhi2;
+            dot_range(au, c, slo, shi);
+            scale_range(t0, t1, slo, shi, ulo2, uhi2);
+            dot_range(av, c, slo, shi);
+            scale_range(t0, t1, slo, shi, vlo2, vhi2);
+            const double tol = 1e-12 * (1.0 + std::fabs(pulo) + std::fabs(puhi) + std::fabs(pvlo) + std::fabs(pvhi));
+            ulo = std::max(ulo, pulo + ulo2 - tol);
+            uhi = std::min(uhi, puhi + uhi2 + tol);
+            vlo = std::max(vlo, pvlo + vlo2 - tol);
+            vhi = std::min(vhi, pvhi + vhi2 + tol);
+        }
+    }
+    return clip_box_to_triangle(b, ulo, uhi, vlo, vhi, 1.0 + m, w);
+}
+
+}  // namespace
+
+// What the build of one light-side candidate produces before the tree: a beam and its box.
+struct BeamRecord {
+    Vec3 q[5];
+    int nq;
+    DirCone cone;
+    int side;
+    std::int64_t f0, f1;
+    const BeamTriangle *b;
+};
+
+namespace {
+
+// The light-side work for one chain: shared read-only state of the build.
+struct Builder {
+    const char *chain;
+    int k;
+    const std::vector<BeamTriangle> &near, &far;
+    Vec3 light_corners[8];
+    int light_count;
+    Box light;
+    const std::vector<Box> &receivers;
+    const BeamConfig &cfg;
+    const TriangleTree *near_tree;
+
+    // The light's side of t's plane (0: the light box straddles it).
+    int light_side(const BeamTriangle &t) const { return side_of(t, light_corners, light_count); }
+
+    // The outgoing cones at a light-side piece p of triangle a (whose light side is s_light).
+    void at_light(const BeamTriangle &a, bool reflect, int s_light, const PieceGeometry &g, Outgoing &out) const {
+        out.n = 0;
+        scatter_at(a, reflect, s_light, from_light(light_corners, light_count, g.w), g.normals, out);
+    }
+
+    // Narrows the light-side cones of piece p of a by the mean value form of the scattered
+    // direction, and drops those that then miss their side.
+    void tighten_at_light(const BeamTriangle &a, const Piece &p, Outgoing &o) const {
+        const PieceFrame f = frame_of(a, p);
+        int kept = 0;
+        for (int i = 0; i < o.n; ++i) {
+            if (o.law[i].reflect || o.law[i].sigma != 0) {
+                PathEval e;
+                trace_light(f, light, o.law[i], e);
+                DirCone c;
+                if (tv_ok(e.w1) && cone_of(e.w1, c) && c.half < o.cone[i].half) {
+                    if (o.side[i] != 0 && !cone_reaches_side(c, a.g, o.side[i])) continue;
+                    o.cone[i] = c;
+                }
+            }
+            o.cone[kept] = o.cone[i];
+            o.side[kept] = o.side[i];
+            o.law[kept] = o.law[i];
+            o.from[kept] = o.from[i];
+            ++kept;
+        }
+        o.n = kept;
+    }
+
+    // Emits one beam per outgoing cone of the receiver-side region with corners w[0..nw).
+    void emit(const Vec3 *w, int nw, const Outgoing &o, const BeamTriangle &b, std::int64_t f1, std::vector<BeamRecord> &out,
+              std::uint64_t &unbounded) const {
+        for (int i = 0; i < o.n; ++i) {
+            BeamRecord r;
+            for (int j = 0; j < nw; ++j) r.q[j] = w[j];
+            r.nq = nw;
+            r.cone = o.cone[i];
+            r.side = o.side[i];
+            r.f0 = b.face;
+            r.f1 = f1;
+            r.b = &b;
+            if (!(r.cone.half < kHalfPi)) ++unbounded;
+            out.push_back(r);
+        }
+    }
+
+    // One vertex: the pieces of triangle a and their beams.
+    void single(const BeamTriangle &a, std::vector<BeamRecord> &out, BeamStats &st) const {
+        const bool reflect = chain[0] == 'R';
+        const int s_light = light_side(a);
+        std::vector<Piece> stack{whole()};
+        std::uint64_t pieces = 0;
+        bool any = false, hit_budget = false;
+        while (!stack.empty()) {
+            const Piece p = stack.back();
+            stack.pop_back();
+            ++pieces;
+            const PieceGeometry g = geometry(a, p);
+            Outgoing o;
+            at_light(a, reflect, s_light, g, o);
+            tighten_at_light(a, p, o);
+            if (o.n == 0) continue;
+            const bool budget = pieces + stack.size() < static_cast<std::uint64_t>(cfg.max_pieces);
+            if (o.widest() > cfg.target_half && p.depth < cfg.max_depth && budget) {
+                Piece ch[4];
+                split(p, ch);
+                for (const Piece &c : ch) stack.push_back(c);
+                continue;
+            }
+            hit_budget = hit_budget || (!budget && o.widest() > cfg.target_half && p.depth < cfg.max_depth);
+            emit(g.w, 3, o, a, -1, out, st.unbounded);
+            any = true;
+        }
+        st.pieces += pieces;
+        st.candidates += any ? 1 : 0;
+        st.budget_hits += hit_budget ? 1 : 0;
+    }
+
+    // Two vertices: the pair (a next to the light, b next to the receiver), refined by pieces of
+    // a; each piece's beam leaves its footprint on b.
+    void pair(const BeamTriangle &a, const BeamTriangle &b, std::vector<BeamRecord> &out, BeamStats &st) const {
+        const bool ra = chain[1] == 'R', rb = chain[0] == 'R';
+        const int s_light = light_side(a);
+        Vec3 au, av;
+        barycentric_gradients(b, au, av);
+        std::vector<Piece> stack{whole()};
+        std::uint64_t pieces = 0;
+        bool any = false, hit_budget = false;
+        while (!stack.empty()) {
+            const Piece p = stack.back();
+            stack.pop_back();
+            ++pieces;
+            const PieceGeometry gp = geometry(a, p);
+            const PieceFrame fr = frame_of(a, p);
+            Outgoing oa;
+            at_light(a, ra, s_light, gp, oa);
+            Outgoing ob;
+            double ulo = kInf, uhi = -kInf, vlo = kInf, vhi = -kInf;  // the union of the footprints
+            for (int i = 0; i < oa.n; ++i) {
+                // the mean value form of the path through p, where the law is one branch
+                const bool traced = oa.law[i].reflect || oa.law[i].sigma != 0;
+                PathEval e;
+                bool tm = false;
+                if (traced) {
+                    trace_light(fr, light, oa.law[i], e);
+                    DirCone c;
+                    if (tv_ok(e.w1) && cone_of(e.w1, c) && c.half < oa.cone[i].half) {
+                        if (oa.side[i] != 0 && !cone_reaches_side(c, a.g, oa.side[i])) continue;
+                        oa.cone[i] = c;
+                    }
+                    if (tv_ok(e.w1)) {
+                        trace_plane(b, au, av, e);
+                        tm = e.u.ok() && e.v.ok();
+                    }
+                }
+                Vec3 w[5];
+                int nw = 0;
+                if (tm) {
+                    nw = footprint(gp.w, oa.cone[i], b, w, range(e.u), range(e.v));
+                } else {
+                    nw = footprint(gp.w, oa.cone[i], b, w, Interval::whole(), Interval::whole());
+                }
+                if (nw == 0) continue;
+                // the footprint must reach the side of a's plane this cone sends light to
+                if (oa.side[i] != 0 && all_against(a, w, nw, oa.side[i])) continue;
+                // the chords from p to the footprint: their cone, or for touching pieces their
+                // positive hull, must meet the scattered directions
+                Vec3 d[15];
+                int nd = 0;
+                bool touch = false;
+                for (int j = 0; j < 3; ++j)
+                    for (int l = 0; l < nw; ++l) {
+                        const Vec3 dv = w[l] - gp.w[j];
+                        if (dv.x == 0.0 && dv.y == 0.0 && dv.z == 0.0) {
+                            touch = true;
+                            continue;
+                        }
+                        d[nd++] = dv;
+                    }
+                const DirCone chords = touch ? DirCone{} : cone_of_vectors(d, nd);
+                const DirCone &c = oa.cone[i];
+                DirCone in = c;
+                if (chords.bounded()) {
+                    if (!cones_meet(c, chords)) continue;
+                    if (chords.half < in.half) in = chords;
+                } else if (c.half < kHalfPi && nd > 0) {
+                    if (positive_hull_max_cos(d, nd, c.axis) < std::cos(c.half + kAngleSlack)) continue;
+                }
+                Vec3 nw3[5];
+                for (int l = 0; l < nw; ++l) nw3[l] = normal_at(b, w[l]);
+                const DirCone normals = cone_of_vectors(nw3, nw);
+                Outgoing o;
+                scatter_at(b, rb, side_of(b, gp.w, 3), in, normals, o);
+                int kept = 0;
+                for (int j = 0; j < o.n; ++j) {
+                    if (tm && (o.law[j].reflect || o.law[j].sigma != 0)) {
+                        PathEval e2 = e;
+                        trace_out(b, o.law[j], e2);
+                        DirCone cc;
+                        if (tv_ok(e2.w2) && cone_of(e2.w2, cc) && cc.half < o.cone[j].half) {
+                            if (o.side[j] != 0 && !cone_reaches_side(cc, b.g, o.side[j])) continue;
+                            o.cone[j] = cc;
+                        }
+                    }
+                    ob.cone[ob.n] = o.cone[j];  // at most 4 here (4 at a times 4 at b: the capacity)
+                    ob.side[ob.n] = o.side[j];
+                    ob.law[ob.n] = o.law[j];
+                    ob.from[ob.n] = i;
+                    ++ob.n;
+                    ++kept;
+                }
+                if (kept == 0) continue;
+                for (int l = 0; l < nw; ++l) {
+                    const double u = dot(au, w[l] - b.p[0]), v = dot(av, w[l] - b.p[0]);
+                    ulo = std::min(ulo, u);
+                    uhi = std::max(uhi, u);
+                    vlo = std::min(vlo, v);
+                    vhi = std::max(vhi, v);
+                }
+            }
+            if (ob.n == 0) continue;
+            const bool budget = pieces + stack.size() < static_cast<std::uint64_t>(cfg.max_pieces);
+            const bool can = p.depth < cfg.max_depth;
+            if (ob.widest() > cfg.target_half && can && budget) {
+                Piece ch[4];
+                split(p, ch);
+                for (const Piece &c : ch) stack.push_back(c);
+                continue;
+            }
+            hit_budget = hit_budget || (!budget && ob.widest() > cfg.target_half && can);
+            // the beams' origin: the box of the footprints' barycentrics, clipped to b
+            const double tol = 1e-12 * (1.0 + std::fabs(ulo) + std::fabs(uhi) + std::fabs(vlo) + std::fabs(vhi));
+            Vec3 region[5];
+            const int nr = clip_box_to_triangle(b, ulo - tol, uhi + tol, vlo - tol, vhi + tol, 1.0 + 1e-9 + tol, region);
+            emit(region, nr, ob, b, a.face, out, st.unbounded);
+            any = true;
+        }
+        st.pieces += pieces;
+        st.candidates += any ? 1 : 0;
+        st.budget_hits += hit_budget ? 1 : 0;
+    }
+
+    // Two vertices: every receiver-side triangle the light leaving a (whole) can reach.
+    void pairs_of(const BeamTriangle &a, std::vector<BeamRecord> &out, BeamStats &st) const {
+        const PieceGeometry g = geometry(a, whole());
+        Outgoing o;
+        at_light(a, chain[1] == 'R', light_side(a), g, o);
+        if (o.n == 0) return;
+        Box abox;
+        for (const Vec3 &p : a.p) abox.grow(p);
+        auto keep = [&](const Box &nb) {
+            if (boxes_overlap(abox, nb)) return true;
+            Vec3 c[8];
+            box_corners(nb, c);
+            Box diff;
+            diff.lo = nb.lo - abox.hi;
+            diff.hi = nb.hi - abox.lo;
+            Vec3 v[8];
+            box_corners(diff, v);
+            const DirCone dc = cone_of_vectors(v, 8);
+            for (int i = 0; i < o.n; ++i) {
+                if (o.side[i] != 0 && all_against(a, c, 8, o.side[i])) continue;
+                if (!dc.bounded() || cones_meet(o.cone[i], dc)) return true;
+            }
+            return false;
+        };
+        near_tree->visit(keep, [&](std::uint32_t j) {
+            const BeamTriangle &b = near[j];
+            if (b.face != a.face) pair(a, b, out, st);
+        });
+    }
+};
+
+}  // namespace
+
+LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle> &near, const std::vector<BeamTriangle> &far,
+                       const Box &light, const std::vector<Box> &receivers, const BeamConfig &cfg, int threads) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const TriangleTree tree(near);
+    Builder bd{chain, k, near, far, {}, 0, light, receivers, cfg, &tree};
+    const bool point = light.lo.x == light.hi.x && light.lo.y == light.hi.y && light.lo.z == light.hi.z;
+    if (point) {
+        bd.light_corners[0] = light.lo;
+        bd.light_count = 1;
+    } else {
+        box_corners(light, bd.light_corners);
+        bd.light_count = 8;
+    }
+    const std::vector<BeamTriangle> &lit = k == 1 ? near : far;  // the triangles next to the light
+    // Fixed chunks of light-side triangles, taken by the threads in any order and concatenated
+    // in chunk order: the beams do not depend on the thread count.
+    constexpr std::size_t kChunk = 32;
+    const std::size_t chunks = (lit.size() + kChunk - 1) / kChunk;
+    std::vector<std::vector<BeamRecord>> parts(chunks);
+    std::vector<BeamStats> per(chunks);
+    std::atomic<std::size_t> next{0};
+    auto work = [&] {
+        clear_upper_vector_state();
+        for (std::size_t c; (c = next.fetch_add(1)) < chunks;)
+            for (std::size_t i = c * kChunk; i < std::min(lit.size(), (c + 1) * kChunk); ++i) {
+                if (k == 1)
+                    bd.single(lit[i], parts[c], per[c]);
+                else
+                    bd.pairs_of(lit[i], parts[c], per[c]);
+            }
+    };
+    threads = std::max(1, std::min(threads, static_cast<int>(std::max<std::size_t>(1, chunks))));
+    if (threads == 1) {
+        work();
+    } else {
+        std::vector<std::thread> pool;
+        for (int t = 0; t < threads; ++t) pool.emplace_back(work);
+        for (auto &th : pool) th.join();
+    }
+    // the beams that reach a receiver, with their boxes
+    std::vector<Beam> beams;
+    std::vector<Box> boxes;
+    for (std::size_t c = 0; c < chunks; ++c) {
+        stats_.candidates += per[c].candidates;
+        stats_.pieces += per[c].pieces;
+        stats_.budget_hits += per[c].budget_hits;
+        stats_.unbounded += per[c].unbounded;
+        for (const BeamRecord &r : parts[c]) {
+            Box qb;
+            for (int j = 0; j < r.nq; ++j) qb.grow(r.q[j]);
+            Box reach;
+            bool hit = false;
+            for (const Box &R : receivers) {
+                Box cl;
+                if (clip_beam(qb, r.cone, R, cl)) {
+                    reach.grow(cl);
+                    hit = true;
+                }
+            }
+            if (!hit) continue;
+            const Vec3 e = reach.hi - reach.lo;
+            const double pad = 1e-9 * (std::fabs(e.x) + std::fabs(e.y) + std::fabs(e.z)) + 1e-12 * (norm(reach.lo) + norm(reach.hi));
+            reach.lo -= Vec3{pad, pad, pad};
+            reach.hi += Vec3{pad, pad, pad};
+            Beam b;
+            for (int j = 0; j < r.nq; ++j) b.q[j] = r.q[j];
+            b.nq = r.nq;
+            b.axis = r.cone.axis;
+            b.half = r.cone.half + kAngleSlack;
+            b.cos_half = std::cos(std::min(b.half, kPi));
+            b.sin_half = std::sin(std::min(b.half, kPi));
+            b.plane_p = r.b->p[0];
+            b.plane_g = r.b->g;
+            b.plane_tol = 1e-9 * (norm(r.b->p[1] - r.b->p[0]) + norm(r.b->p[2] - r.b->p[0]));
+            b.f0 = r.f0;
+            b.f1 = r.f1;
+            b.side = r.side;
+            beams.push_back(b);
+            boxes.push_back(reach);
+        }
+        parts[c].clear();
+        parts[c].shrink_to_fit();
+    }
+    stats_.beams = beams.size();
+    build_tree(beams, boxes);
+    stats_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void LightBeams::build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes) {
+    beams_.clear();
+    nodes_.clear();
+    if (beams.empty()) return;
+    std::vector<std::uint32_t> order(beams.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<std::uint32_t>(i);
+    nodes_.reserve(2 * beams.size() / 3 + 1);
+    nodes_.push_back({});
+    struct Task {
+        std::uint32_t node, first, count;
+        int depth;
+    };
+    std::vector<Task> tasks{{0, 0, static_cast<std::uint32_t>(beams.size()), 0}};
+    auto centre = [&](std::uint32_t i, int axis) { return boxes[i].lo[axis] + boxes[i].hi[axis]; };
+    while (!tasks.empty()) {
+        const Task t = tasks.back();
+        tasks.pop_back();
+        Box box, cbox;
+        for (std::uint32_t i = t.first; i < t.first + t.count; ++i) {
+            box.grow(boxes[order[i]]);
+            cbox.grow(0.5 * (boxes[order[i]].lo + boxes[order[i]].hi));
+        }
+        nodes_[t.node].box = box;
+        if (t.count <= 4 || t.depth >= 48) {
+            nodes_[t.node].first = t.first;
+            nodes_[t.node].count = t.count;
+            continue;
+        }
+        const Vec3 e = cbox.hi - cbox.lo;
+        const int axis = e.x >= e.y && e.x >= e.z ? 0 : (e.y >= e.z ? 1 : 2);
+        const auto mid = order.begin() + t.first + t.count / 2;
+        std::nth_element(order.begin() + t.first, mid, order.begin() + t.first + t.count,
+                         [&](std::uint32_t a, std::uint32_t b) { return centre(a, axis) < centre(b, axis) || (centre(a, axis) == centre(b, axis) && a < b); });
+        const std::uint32_t left = static_cast<std::uint32_t>(nodes_.size());
+        nodes_.push_back({});
+        nodes_.push_back({});
+        nodes_[t.node].first = left;
+        nodes_[t.node].count = 0;
+        tasks.push_back({left, t.first, t.count / 2, t.depth + 1});
+        tasks.push_back({left + 1, t.first + t.count / 2, t.count - t.count / 2, t.depth + 1});
+    }
+    beams_.reserve(beams.size());
+    for (std::uint32_t i : order) beams_.push_back(beams[i]);
+}
+
+bool LightBeams::contains(const Beam &b, const Vec3 &x) const {
+    if (b.side != 0) {
+        const Vec3 r = x - b.plane_p;
+        const double h = dot(r, b.plane_g), tol = 1e-9 * norm(r) + b.plane_tol;
+        if ((b.side > 0 && h < -tol) || (b.side < 0 && h > tol)) return false;
+    }
+    if (!(b.half < kPi)) return true;
+    Vec3 v[5];
+    for (int j = 0; j < b.nq; ++j) v[j] = x - b.q[j];
+    Vec3 c;
+    double cos_x;
+    if (!bounding_cone(v, b.nq, c, cos_x)) return true;
+    if (!(b.half < kHalfPi)) return angle_between(b.axis, c) <= b.half + std::acos(std::min(1.0, cos_x)) + kAngleSlack;
+    // angle(axis, c) <= half + half_x, in cosines (both half-angles below 90 degrees)
+    const double sin_x = std::sqrt(std::max(0.0, 1.0 - cos_x * cos_x));
+    return dot(b.axis, c) >= b.cos_half * cos_x - b.sin_half * sin_x - 1e-15;
+}
+
+}  // namespace specpoly

@@ -1,0 +1,134 @@
+// Light-side beams: which triangles (one-vertex chains) or triangle pairs (two-vertex chains)
+// can light a receiver point at all, found once per light instead of at every shading point.
+//
+// The light's side of a chain does not depend on the receiver. From the light (a point, or the
+// box of an area light) the build follows every triangle, or every pair (A next to the light,
+// B next to the receiver), that light can leave the light through, and bounds where its light
+// goes next: a *beam*, the rays leaving a region Q of the receiver-side triangle in a cone of
+// directions. Pieces P of the light-side triangle (sub-triangles, 4-way splits) are refined
+// until the beam is narrow, so that a beam bounds little more than the light the piece sends:
+//   * at A (or the one vertex), the directions from the light to P and P's normals bound the
+//     scattered directions (scatter_cone.hpp), kept where they reach the side of A's plane the
+//     law sends light to;
+//   * for a pair, Q is P's footprint on B: the ray parameter to B's plane and B's barycentrics
+//     along those directions are bounded by interval arithmetic, and the box they give is clipped
+//     to the triangle. The chords from P to Q (their cone, or for touching pieces their positive
+//     hull) must meet the scattered directions; they and Q's normals bound the outgoing
+//     directions at B, kept where they reach the side of B's plane the law allows.
+// Every admissible path (METHOD.md section 2, within the solver's residual and inside
+// tolerances) leaves its receiver-side vertex along a direction of some beam of its pair, so a
+// receiver point outside every beam of a candidate has no path through it: the search returns
+// exactly the paths of exhaustive enumeration (tested, image bit for bit).
+//
+// Per shading point, beams are found through a BVH over their boxes (each beam clipped to the
+// bounding boxes of the scene's diffuse receivers), then tested exactly: the cone of directions
+// from the beam's piece to the point must meet the beam's cone, and the point must lie on the
+// beam's side of B's plane where that side is certain.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "specpoly/geometry/bvh.hpp"
+#include "specpoly/math/constants.hpp"
+#include "specpoly/math/vec3.hpp"
+#include "specpoly/render/scatter_cone.hpp"
+
+namespace specpoly {
+
+// A specular triangle as the beams see it.
+struct BeamTriangle {
+    Vec3 p[3];              // corners
+    Vec3 n[3];              // unit vertex normals (outside)
+    Vec3 g;                 // unit geometric normal oriented like the vertex normals
+    double eta = 1.0;       // the index inside (refraction)
+    std::int64_t face = -1; // the scene's face index
+};
+
+struct BeamConfig {
+    // Pieces are refined until the beam's direction cone is at most this wide (radians) ...
+    double target_half = 0.02;
+    // ... or pieces reach 4^-max_depth of their triangle's area ...
+    int max_depth = 5;
+    // ... or a triangle or pair has been refined into this many pieces (each later piece is
+    // emitted as it stands: wider beams, never a lost path; counted in BeamStats::budget_hits).
+    int max_pieces = 256;
+};
+
+struct BeamStats {
+    std::uint64_t candidates = 0;   // triangles or pairs the light reaches (at least one beam)
+    std::uint64_t beams = 0;
+    std::uint64_t pieces = 0;       // refinement nodes examined
+    std::uint64_t budget_hits = 0;  // candidates whose refinement stopped at max_pieces
+    std::uint64_t unbounded = 0;    // beams with no direction bound (they contain every point)
+    double seconds = 0.0;
+};
+
+class LightBeams {
+  public:
+    // k = 1: `near` holds the triangles of chain[0]; k = 2: `near` those of chain[0] (next to the
+    // receiver) and `far` those of chain[1] (next to the light). `light`: the box holding every
+    // light point (a point light: lo == hi). `receivers`: boxes holding every receiver point.
+    // Builds on `threads` threads (the result does not depend on the count).
+    LightBeams(const char *chain, int k, const std::vector<BeamTriangle> &near, const std::vector<BeamTriangle> &far,
+               const Box &light, const std::vector<Box> &receivers, const BeamConfig &cfg, int threads);
+
+    // Calls candidate(f0, f1) (scene face indices counted from the receiver; f1 = -1 for one
+    // vertex) for every beam that may contain x; a candidate may be reported several times.
+    // Returns the number of beams tested.
+    template <class F>
+    std::uint64_t query(const Vec3 &x, F &&candidate) const;
+
+    [[nodiscard]] const BeamStats &stats() const { return stats_; }
+    [[nodiscard]] std::size_t size() const { return beams_.size(); }
+
+  private:
+    struct Beam {
+        Vec3 q[5];                 // the corners of its origin: a piece, or a piece's footprint (polygon)
+        int nq;
+        Vec3 axis;                 // direction cone: unit axis,
+        double cos_half, sin_half; // the cosine and sine of its half-angle (slack included),
+        double half;               // and the half-angle (>= pi: every direction)
+        Vec3 plane_p, plane_g;     // B's plane (a point, the unit normal) ...
+        double plane_tol;          // ... and the rounding tolerance of its side test
+        std::int64_t f0, f1;
+        int side;                  // the side of B's plane a receiver must lie on (0: unknown)
+    };
+    struct Node {
+        Box box;
+        std::uint32_t first = 0, count = 0;  // leaf: beams [first, first + count); inner: first = left child
+    };
+    [[nodiscard]] bool contains(const Beam &b, const Vec3 &x) const;
+    void build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes);
+
+    std::vector<Beam> beams_;
+    std::vector<Node> nodes_;
+    BeamStats stats_;
+};
+
+template <class F>
+std::uint64_t LightBeams::query(const Vec3 &x, F &&candidate) const {
+    if (nodes_.empty()) return 0;
+    std::uint32_t stack[64];
+    int top = 0;
+    stack[top++] = 0;
+    std::uint64_t tested = 0;
+    while (top > 0) {
+        const Node &nd = nodes_[stack[--top]];
+        if (x.x < nd.box.lo.x || x.x > nd.box.hi.x || x.y < nd.box.lo.y || x.y > nd.box.hi.y || x.z < nd.box.lo.z ||
+            x.z > nd.box.hi.z)
+            continue;
+        if (nd.count > 0) {
+            for (std::uint32_t i = nd.first; i < nd.first + nd.count; ++i) {
+                ++tested;
+                if (contains(beams_[i], x)) candidate(beams_[i].f0, beams_[i].f1);
+            }
+            continue;
+        }
+        stack[top++] = nd.first;  // depth <= 48 (build_tree's limit), so 64 entries suffice
+        stack[top++] = nd.first + 1;
+    }
+    return tested;
+}
+
+}  // namespace specpoly

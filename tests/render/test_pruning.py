@@ -1,0 +1,198 @@
+"""Pruning is exact: the light-side beams (src/specpoly/render/beams.hpp) and the specular
+hierarchy (hierarchy.hpp) against exhaustive enumeration of every triangle or triangle pair of
+matching materials, image bit for bit (the surviving candidates are solved in the exhaustive
+order, so the sums round alike) and path counts, for every chain (R, T, RR, RT, TR, TT) on random
+soups of curved triangles and on the built-in meshes (the ring's concave mirror, the closed
+glass ball, the slab), with point lights and with area lights (whose beams bound the light's
+box)."""
+
+import numpy as np
+import pytest
+
+from specpoly import scene as S
+from specpoly.render import Renderer
+from render.test_renderer import _camera_rays, _quad
+
+
+def _check(sc, chains, modes=("hierarchy", "beams"), **kw):
+    """Every mode against exhaustive enumeration; returns the stats per mode."""
+    r = Renderer(sc)
+    full, sf = r.render(chains=chains, max_delta=0, pruning="exhaustive", **kw)
+    out = {"exhaustive": sf}
+    for mode in modes:
+        img, st = r.render(chains=chains, max_delta=0, pruning=mode, **kw)
+        np.testing.assert_array_equal(img, full, err_msg=mode)
+        assert st["chain_paths"] == sf["chain_paths"], mode
+        assert st["candidates"] < sf["candidates"], mode
+        out[mode] = st
+    print(f"\n{sc.name} {','.join(chains)}: paths {sf['chain_paths']}; candidates: "
+          + ", ".join(f"{m} {s['candidates']}" for m, s in out.items()) + f"; beams {out.get('beams', {}).get('beams')}")
+    return out
+
+
+def _random_scene(rng, material, count=150):
+    """A soup of random curved specular triangles above a diffuse floor."""
+    centers = np.c_[rng.uniform(-1, 1, (count, 2)), rng.uniform(0.6, 1.4, count)]
+    P = (centers[:, None, :] + 0.15 * rng.normal(size=(count, 3, 3))).reshape(-1, 3)
+    F = np.arange(len(P)).reshape(-1, 3)
+    g = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    flip = g[:, 2] > 0  # face down, towards the floor
+    F[flip] = F[flip][:, [0, 2, 1]]
+    g[flip] *= -1
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    N = (np.repeat(g, 3, axis=0) + 0.3 * rng.normal(size=(len(P), 3)))
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    spec = S.Mesh(P, N, F, material, "soup")
+    floor = _quad(0.0, 3.0, False, S.Diffuse(), "floor")
+    # R: the light between the soup and the floor; T: above the soup
+    z = rng.uniform(0.2, 0.5) if isinstance(material, S.Conductor) else rng.uniform(1.8, 2.5)
+    light = S.PointLight(np.r_[rng.uniform(-0.5, 0.5, 2), z], (3.0, 3.0, 3.0))
+    cam = S.PerspectiveCamera(np.array([0.0, -2.5, 0.5]), np.array([0.0, 0.0, 0.0]), np.array([0, 0, 1.0]), 60.0, 32, 24)
+    return S.Scene([spec, floor], [light], cam, "soup").validate()
+
+
+def _layer(rng, count, z, down, material, name, extent, size, flatness, noise):
+    """A soup of `count` small curved triangles around the plane at height z (centres within
+    +-extent, corners `size` apart, heights `flatness` of that), facing down or up, with vertex
+    normals tilted by `noise`."""
+    centers = np.c_[rng.uniform(-extent, extent, (count, 2)), np.full(count, z)]
+    P = (centers[:, None, :] + size * np.c_[rng.normal(size=(count * 3, 2)), flatness * rng.normal(size=count * 3)]
+         .reshape(count, 3, 3)).reshape(-1, 3)
+    F = np.arange(len(P)).reshape(-1, 3)
+    g = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    flip = (g[:, 2] > 0) == down
+    F[flip] = F[flip][:, [0, 2, 1]]
+    N = np.tile([0, 0, -1.0 if down else 1.0], (len(P), 1)) + noise * rng.normal(size=(len(P), 3))
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    return S.Mesh(P, N, F, material, name)
+
+
+def _two_mirrors(rng, count=12):
+    """Two soups of small curved mirror triangles facing each other, a light between them."""
+    def soup(z, down):
+        return _layer(rng, count, z, down, S.Conductor(), "top" if down else "bottom", 0.8, 0.12, 0.02, 0.2)
+    floor = _quad(-0.5, 3.0, False, S.Diffuse(), "floor")
+    light = S.PointLight(np.array([0.1, 0.0, 0.4]), (3.0, 3.0, 3.0))
+    cam = S.PerspectiveCamera(np.array([0.0, -2.5, 0.3]), np.array([0.0, 0.0, -0.5]), np.array([0, 0, 1.0]), 60.0, 12, 9)
+    return S.Scene([soup(1.0, True), soup(0.2, False), floor], [light], cam, "mirrors").validate()
+
+
+def _glass_soups(rng, count=12):
+    """A rough glass slab: a soup of small curved triangles facing down (the slab's bottom, its
+    outside below) under a soup facing up (its top), the light above, the floor below."""
+    def soup(z, down):
+        return _layer(rng, count, z, down, S.Dielectric(1.5), "bottom" if down else "top", 0.6, 0.15, 0.05, 0.25)
+    floor = _quad(-0.5, 3.0, False, S.Diffuse(), "floor")
+    light = S.PointLight(np.r_[rng.uniform(-0.3, 0.3, 2), 2.0], (3.0, 3.0, 3.0))
+    cam = S.PerspectiveCamera(np.array([0.0, -2.5, 0.8]), np.array([0.0, 0.0, -0.5]), np.array([0, 0, 1.0]), 50.0, 12, 9)
+    return S.Scene([soup(0.6, False), soup(0.2, True), floor], [light], cam, "glass").validate()
+
+
+def _cloud(rng, count=40):
+    """A cloud of randomly oriented curved triangles, half mirrors and half glass, around a light
+    above the floor: every chain finds paths (RT and TR through a mirror and a glass triangle,
+    at both index sides of the glass)."""
+    centers = np.c_[rng.uniform(-0.8, 0.8, (count, 2)), rng.uniform(0.2, 1.2, count)]
+    P = (centers[:, None, :] + 0.15 * rng.normal(size=(count, 3, 3))).reshape(-1, 3)
+    F = np.arange(len(P)).reshape(-1, 3)
+    g = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    N = np.repeat(g, 3, axis=0) + 0.3 * rng.normal(size=(len(P), 3))
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    h = count // 2
+    mirror = S.Mesh(P[:3 * h], N[:3 * h], F[:h], S.Conductor(), "mirror")
+    glass = S.Mesh(P[3 * h:], N[3 * h:], F[h:] - 3 * h, S.Dielectric(1.5), "glass")
+    floor = _quad(-0.3, 3.0, False, S.Diffuse(), "floor")
+    light = S.PointLight(np.r_[rng.uniform(-0.2, 0.2, 2), 0.7], (3.0, 3.0, 3.0))
+    cam = S.PerspectiveCamera(np.array([0.0, -2.8, 0.6]), np.array([0.0, 0.0, -0.3]), np.array([0, 0, 1.0]), 60.0, 14, 10)
+    return S.Scene([mirror, glass, floor], [light], cam, "cloud").validate()
+
+
+def _mirror_sheets():
+    """Two wavy mirror meshes facing each other (shared vertices: touching pairs within each),
+    the light between them, the floor below."""
+    ht, gt = S._waves(0.05, 6.0, 5.0)
+    hb, gb = S._waves(0.04, 5.0, 7.0, 0.4)
+    top = S.height_field(5, 1.6, ht, gt, z0=1.0, down=True, name="top", material=S.Conductor())
+    bottom = S.height_field(5, 0.8, hb, gb, z0=0.2, name="bottom", material=S.Conductor())
+    floor = _quad(-0.5, 3.0, False, S.Diffuse(), "floor")
+    light = S.PointLight(np.array([0.1, 0.0, 0.4]), (3.0, 3.0, 3.0))
+    cam = S.PerspectiveCamera(np.array([0.0, -2.5, 0.3]), np.array([0.0, 0.0, -0.5]), np.array([0, 0, 1.0]), 60.0, 12, 9)
+    return S.Scene([top, bottom, floor], [light], cam, "sheets").validate()
+
+
+@pytest.mark.parametrize("chain", ["R", "T"])
+def test_one_vertex_soups(chain):
+    rng = np.random.default_rng(ord(chain))
+    for _ in range(3):
+        mat = S.Conductor() if chain == "R" else S.Dielectric(1.5)
+        st = _check(_random_scene(rng, mat), [chain])
+        assert st["exhaustive"]["paths"] > 0
+
+
+def test_one_vertex_builtin_meshes():
+    for name, chain in (("plane", "R"), ("pool", "T"), ("ring", "R"), ("ball", "R")):
+        st = _check(S.builtin(name, 1500 if name in ("plane", "pool") else 600, 20, 20), [chain])
+        assert st["beams"]["candidates"] * 10 < st["exhaustive"]["candidates"]
+        assert st["exhaustive"]["paths"] > 0
+
+
+@pytest.mark.parametrize("case", ["RR-soups", "RR-sheets", "TT-soups", "cloud"])
+def test_two_vertex_soups(case):
+    rng = np.random.default_rng(43 if case == "RR-soups" else 41)
+    if case == "RR-soups":
+        scenes, chains = [_two_mirrors(rng, 30), _two_mirrors(rng, 30)], ["RR"]
+    elif case == "RR-sheets":
+        scenes, chains = [_mirror_sheets()], ["RR"]
+    elif case == "TT-soups":
+        scenes, chains = [_glass_soups(rng), _glass_soups(rng)], ["TT"]
+    else:
+        scenes, chains = [_cloud(np.random.default_rng(1)), _cloud(np.random.default_rng(2))], ["R", "T", "RR", "RT", "TR", "TT"]
+    total = {c: 0 for c in chains}
+    modes = ("hierarchy", "beams") if case in ("RR-sheets", "TT-soups") else ("beams",)  # the hierarchy where it is quick
+    for sc in scenes:
+        st = _check(sc, chains, modes=modes)
+        for c in chains:
+            total[c] += st["exhaustive"]["chain_paths"][c]
+    assert all(n > 0 for c, n in total.items() if c != "TT" or case != "cloud"), total
+
+
+def _aim(sc, px, py, zoom, width, height):
+    """The camera narrowed by `zoom` around pixel (px, py) of its film, with a new film size:
+    a window onto the part of the image that matters, at few shading points."""
+    cam = sc.camera
+    d = _camera_rays(cam)[py, px]
+    sc.camera = S.PerspectiveCamera(cam.origin, cam.origin + d, cam.up, cam.fov / zoom, width, height)
+    return sc
+
+
+@pytest.mark.parametrize("name,chains,triangles,window", [
+    ("slab", ["TT"], 36, None),
+    ("ring", ["RR"], 48, (20, 15, 4, 4, 3)),   # on the RR arcs (exhaustive: ~1 s per point)
+    ("ball", ["TT"], 192, (28, 30, 2, 6, 6)),  # the focused caustic and the floor around it
+])
+def test_two_vertex_builtin_meshes(name, chains, triangles, window):
+    """The slab's touching pairs, the ring's concave mirror (every pair of one mesh, seen at many
+    angles) and the closed glass ball (every pair of one mesh; an odd grid has coplanar
+    neighbours): the hierarchy only on the slab, where it is quick enough."""
+    sc = S.builtin(name, triangles, 10, 8) if window is None else _aim(S.builtin(name, triangles, 40, 40), *window)
+    st = _check(sc, chains, modes=("hierarchy", "beams") if name == "slab" else ("beams",))
+    assert st["exhaustive"]["paths"] > 0
+    assert st["beams"]["candidates"] * 20 < st["exhaustive"]["candidates"]
+
+
+@pytest.mark.parametrize("light", ["sphere", "rectangle"])
+def test_area_lights(light):
+    """Beams built once for the light's whole box serve every sample point on it."""
+    sc = S.builtin("plane", 800, 14, 12)
+    p = sc.lights[0].position
+    if light == "sphere":
+        sc.lights = [S.SphereLight(p, 0.05, (100.0,) * 3)]
+    else:
+        sc.lights = [S.RectangleLight(p, np.array([0.06, 0.0, 0.0]), np.array([0.0, 0.04, 0.0]), (100.0,) * 3)]
+    _check(sc.validate(), ["R"], light_samples=3, spp=2, seed=3)
+    sc = S.builtin("slab", 36, 10, 8)
+    p = sc.lights[0].position
+    sc.lights = [S.SphereLight(p, 0.1, (50.0,) * 3)] if light == "sphere" else \
+        [S.RectangleLight(p, np.array([0.1, 0.0, 0.0]), np.array([0.0, -0.08, 0.0]), (50.0,) * 3)]
+    _check(sc.validate(), ["TT"], modes=("beams",), light_samples=2)
