@@ -385,7 +385,8 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
 }
 
 std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads,
-                                            RenderStats *stats) const {
+                                            RenderStats *stats, const std::atomic<bool> *cancel,
+                                            std::vector<std::uint8_t> *rows_done) const {
     const RenderCamera &cam = s_.camera;
     x0 = std::clamp(x0, 0, cam.width);
     x1 = std::clamp(x1, x0, cam.width);
@@ -406,15 +407,23 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     threads = std::max(1, std::min(threads, h));
     std::vector<RenderStats> per(static_cast<std::size_t>(threads));
+    // every row unfinished until its thread completes it; each thread writes only its own rows' bytes
+    if (rows_done) rows_done->assign(static_cast<std::size_t>(h), 0);
     auto work = [&](int t) {
         RenderStats &st = per[static_cast<std::size_t>(t)];
         clear_upper_vector_state();
         const auto wall0 = std::chrono::steady_clock::now();
         const std::uint64_t tick0 = ticks();
-        for (int y = y0 + t; y < y1; y += threads)
+        // relaxed: the flag only asks to stop; the caller's join publishes what was written
+        bool stopped = false;
+        for (int y = y0 + t; y < y1 && !stopped; y += threads) {
             for (int x = x0; x < x1; ++x) {
                 double acc[3] = {0, 0, 0};
                 for (int s = 0; s < cfg.spp; ++s) {
+                    if (cancel && cancel->load(std::memory_order_relaxed)) {
+                        stopped = true;  // this pixel is left unwritten
+                        break;
+                    }
                     double jx = 0.5, jy = 0.5;
                     const std::uint64_t key = mix(cfg.seed ^ mix((static_cast<std::uint64_t>(y) << 32) ^ static_cast<std::uint64_t>(x)) ^
                                                   mix(static_cast<std::uint64_t>(s)));
@@ -428,9 +437,12 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                     ++st.camera_rays;
                     radiance(cam.origin, f + sx * right + sy * up, 0, one, cfg, key, acc, st);
                 }
+                if (stopped) break;
                 double *px = img.data() + (static_cast<std::size_t>(y - y0) * w + (x - x0)) * 3;
                 for (int k = 0; k < 3; ++k) px[k] = acc[k] / cfg.spp;
             }
+            if (!stopped && rows_done) (*rows_done)[static_cast<std::size_t>(y - y0)] = 1;
+        }
         // the parts' ticks to seconds, by this thread's ratio
         st.total_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
         const double per_tick = st.total_seconds / std::max(1.0, static_cast<double>(ticks() - tick0));

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <mutex>
 #include <string>
@@ -111,8 +112,14 @@ class Renderer {
     explicit Renderer(RenderScene scene);  // builds the BVH; throws std::invalid_argument on bad input
     // Linear RGB radiance of pixels [x0, x1) x [y0, y1), row-major, 3 doubles each. Threads split
     // the rows; the result does not depend on the thread count.
+    // `cancel` (optional, set by another thread): the threads look at it before every pixel and
+    // every pixel sample and stop as soon as it is true; unfinished pixels stay 0 and the stats
+    // count the work done. `rows_done` (optional): resized to the region's height (after
+    // clamping), entry r is 1 when every pixel of row y0 + r was finished, else 0. The pixels of
+    // a finished row are those an uncancelled render gives, bit for bit.
     [[nodiscard]] std::vector<double> render_region(int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads,
-                                                    RenderStats *stats) const;
+                                                    RenderStats *stats, const std::atomic<bool> *cancel = nullptr,
+                                                    std::vector<std::uint8_t> *rows_done = nullptr) const;
 
   private:
     // An emitter as the shading sees it: a point light, or a point y sampled on an area light
