@@ -5,8 +5,9 @@ the path space). Deterministic: the image does not depend on the thread count or
 
     image, stats = render(scene, spp=1, chains=("R", "T"), threads=0)
 
-`image`: (height, width, 3) linear RGB radiance. Ctrl-C stops after the current band of rows and
-returns what is finished (`stats["interrupted"]`, unfinished rows are NaN).
+`image`: (height, width, 3) linear RGB radiance. Ctrl-C stops the render within a pixel sample
+and returns every finished row: `stats["interrupted"]` is True, `stats["rows"]` counts the
+finished rows, unfinished rows are NaN.
 """
 
 from __future__ import annotations
@@ -72,7 +73,10 @@ class Renderer:
         pixel centres); `light_samples`: points on each area light per pixel sample; `chains`:
         the specular chains gathered at diffuse points; `max_delta`: camera-side delta bounces;
         `hierarchy`: prune with the specular hierarchy (False: every triangle tuple, the same
-        image); `progress(rows)` is called after each band. Returns (image, stats)."""
+        image); `progress(rows)` is called after each band with the rows it finished. Ctrl-C
+        (KeyboardInterrupt, during a band or between bands) is not raised: the render stops at
+        once and keeps every finished row, `stats["interrupted"]` is True and the unfinished rows
+        are NaN. Returns (image, stats); `stats["rows"]` counts the finished rows."""
         chains = list(chains)
         for i, c in enumerate(chains):
             if not isinstance(c, str) or not c or len(c) > 2 or set(c) - {"R", "T"}:
@@ -87,22 +91,28 @@ class Renderer:
         image = np.full((h, w, 3), np.nan)
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
-                 "shading_seconds": 0.0, "chain_paths": {c: 0 for c in chains}, "interrupted": False}
+                 "shading_seconds": 0.0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0}
         try:
             for y in range(0, h, band):
-                img, st = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed, threads,
-                                                hierarchy, light_samples)
-                image[y:y + band] = img
+                # a Ctrl-C inside the band comes back as st["interrupted"], with the rows it finished
+                img, st, done = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed,
+                                                      threads, hierarchy, light_samples)
+                image[y:y + len(done)][done] = img[done]
                 for k in st:
                     if k == "chain_paths":
                         for c, n in st[k].items():
                             total[k][c] = total[k].get(c, 0) + n
-                    else:
+                    elif k != "interrupted":
                         total[k] += st[k]
-                if progress is not None:
-                    progress(min(h, y + band) - y)
-        except KeyboardInterrupt:
+                if progress is not None and done.any():
+                    progress(int(done.sum()))
+                if st["interrupted"]:
+                    total["interrupted"] = True
+                    break
+        except KeyboardInterrupt:  # between bands (in Python code, or a progress callback's)
             total["interrupted"] = True
+        # counted from the image itself, which an interrupt at any point leaves consistent
+        total["rows"] = int((~np.isnan(image).all(axis=(1, 2))).sum())
         return image, total
 
 

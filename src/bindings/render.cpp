@@ -2,9 +2,15 @@
 // Python (specpoly/contribution.py); sizes are re-checked here.
 #include <nanobind/stl/string.h>
 
+#include <atomic>
+#include <chrono>
+#include <exception>
+#include <future>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "common.hpp"
 #include "specpoly/geometry/bvh.hpp"
@@ -177,10 +183,51 @@ void def_render(nb::module_ &m) {
                 cfg.seed = seed;
                 RenderStats st;
                 std::vector<double> img;
+                std::vector<std::uint8_t> rows_done;
+                std::atomic<bool> cancel{false};
+                std::exception_ptr failure;                 // from the render, rethrown here
+                std::optional<nb::python_error> signal_error;  // a signal handler's other than KeyboardInterrupt
+                bool interrupted = false;
+                // Python runs signal handlers (Ctrl-C: KeyboardInterrupt) only on its main thread
+                // and only while that holds the GIL, so the render runs on a thread of its own
+                // and this one wakes every 50 ms to run them. A pending handler's exception
+                // cancels the render (it stops within one pixel sample).
+                auto check_signals = [&] {
+                    if (PyErr_CheckSignals() == 0) return false;
+                    if (PyErr_ExceptionMatches(PyExc_KeyboardInterrupt)) {
+                        PyErr_Clear();  // reported as stats["interrupted"]; Python decides what follows
+                        interrupted = true;
+                    } else {
+                        signal_error.emplace();  // takes the error indicator
+                    }
+                    return true;
+                };
                 {
                     nb::gil_scoped_release release;
-                    img = r.render_region(x0, y0, x1, y1, cfg, threads, &st);
+                    std::promise<void> done;
+                    std::future<void> finished = done.get_future();
+                    std::thread worker([&] {
+                        try {
+                            img = r.render_region(x0, y0, x1, y1, cfg, threads, &st, &cancel, &rows_done);
+                        } catch (...) {
+                            failure = std::current_exception();
+                        }
+                        done.set_value();
+                    });
+                    while (finished.wait_for(std::chrono::milliseconds(50)) != std::future_status::ready) {
+                        nb::gil_scoped_acquire acquire;
+                        if (check_signals()) {
+                            cancel.store(true, std::memory_order_relaxed);
+                            break;
+                        }
+                    }
+                    worker.join();
                 }
+                if (failure) std::rethrow_exception(failure);
+                // a Ctrl-C in the last moments of a finished render: the region is complete,
+                // but the caller learns that it should stop
+                if (!interrupted && !signal_error) check_signals();
+                if (signal_error) throw std::move(*signal_error);
                 nb::dict stats;
                 stats["camera_rays"] = st.camera_rays;
                 stats["shading_points"] = st.shading_points;
@@ -196,12 +243,23 @@ void def_render(nb::module_ &m) {
                 stats["solve_seconds"] = st.solve_seconds;
                 stats["ray_seconds"] = st.ray_seconds;
                 stats["shading_seconds"] = st.shading_seconds();
-                const size_t w = static_cast<size_t>(std::max(0, x1 - x0)), h = static_cast<size_t>(std::max(0, y1 - y0));
-                return nb::make_tuple(to_numpy(std::move(img), {h, w, 3}), stats);
+                stats["interrupted"] = interrupted;
+                // the region as render_region clamped it to the film
+                const size_t h = rows_done.size(), w = h ? img.size() / (3 * h) : 0;
+                bool *row_flags = new bool[h];
+                for (size_t i = 0; i < h; ++i) row_flags[i] = rows_done[i] != 0;
+                nb::capsule owner(row_flags, [](void *p) noexcept { delete[] static_cast<bool *>(p); });
+                return nb::make_tuple(to_numpy(std::move(img), {h, w, 3}), stats,
+                                      nb::ndarray<nb::numpy, bool>(row_flags, {h}, owner));
             },
             nb::arg("x0"), nb::arg("y0"), nb::arg("x1"), nb::arg("y1"), nb::arg("spp"), nb::arg("chains"),
             nb::arg("max_delta"), nb::arg("seed"), nb::arg("threads"), nb::arg("hierarchy") = true,
-            nb::arg("light_samples") = 1);
+            nb::arg("light_samples") = 1,
+            "Renders pixels [x0, x1) x [y0, y1) (clamped to the film): (image (h, w, 3), stats, rows_done (h,) "
+            "bool). A KeyboardInterrupt (Ctrl-C) during the render stops it within one pixel sample and is not "
+            "raised: stats['interrupted'] is True, the rows flagged in rows_done are complete, the others may "
+            "be partial (unfinished pixels 0). Another exception from a signal handler is raised once the "
+            "render has stopped.");
     m.def("fresnel_dielectric", &fresnel_dielectric, nb::arg("cos_i"), nb::arg("eta_i"), nb::arg("eta_t"));
     m.def("fresnel_conductor", &fresnel_conductor, nb::arg("cos_i"), nb::arg("eta"), nb::arg("k"));
 }
