@@ -191,11 +191,11 @@ def _cmd_render(args) -> int:
     with tqdm(total=sc.camera.height, unit="row", desc=f"render {sc.name}", disable=args.quiet, file=sys.stderr) as bar:
         image, stats = renderer.render(spp=args.spp, chains=chains, threads=args.threads, max_delta=args.max_delta,
                                        seed=args.seed, light_samples=args.light_samples, progress=bar.update)
-    done = int(np.isfinite(image[..., 0]).all(axis=1).sum())
+    # unfinished rows (NaN) are written as 0
     _write_images(np.nan_to_num(image, nan=0.0), exr, png)
     seconds = time.perf_counter() - t0
     if stats["interrupted"]:
-        print(f"specpoly: interrupted: wrote {exr} with {done} of {sc.camera.height} rows", file=sys.stderr)
+        print(f"specpoly: interrupted: wrote {exr} with {stats['rows']} of {sc.camera.height} rows", file=sys.stderr)
         return 130
     print(f"wrote {exr} and {png} ({sc.camera.width}x{sc.camera.height}, {args.spp} spp, chains {','.join(chains)}, "
           f"{seconds:.1f} s, {stats['paths']} specular paths)")
