@@ -767,7 +767,8 @@ struct Builder {
 }  // namespace
 
 LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle> &near, const std::vector<BeamTriangle> &far,
-                       const Box &light, const std::vector<Box> &receivers, const BeamConfig &cfg, int threads) {
+                       const Box &light, const std::vector<Box> &receivers, const BeamConfig &cfg, int threads,
+                       const std::atomic<bool> *cancel) {
     const auto t0 = std::chrono::steady_clock::now();
     const TriangleTree tree(near);
     Builder bd{chain, k, near, far, {}, 0, light, receivers, cfg, &tree};
@@ -791,6 +792,7 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
         clear_upper_vector_state();
         for (std::size_t c; (c = next.fetch_add(1)) < chunks;)
             for (std::size_t i = c * kChunk; i < std::min(lit.size(), (c + 1) * kChunk); ++i) {
+                if (cancel && cancel->load(std::memory_order_relaxed)) return;
                 if (k == 1)
                     bd.single(lit[i], parts[c], per[c]);
                 else
@@ -804,6 +806,10 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
         std::vector<std::thread> pool;
         for (int t = 0; t < threads; ++t) pool.emplace_back(work);
         for (auto &th : pool) th.join();
+    }
+    if (cancel && cancel->load(std::memory_order_relaxed)) {
+        complete_ = false;
+        return;
     }
     // the beams that reach a receiver, with their boxes
     std::vector<Beam> beams;

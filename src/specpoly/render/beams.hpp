@@ -26,6 +26,7 @@
 // beam's side of B's plane where that side is certain.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <vector>
 
@@ -69,9 +70,12 @@ class LightBeams {
     // k = 1: `near` holds the triangles of chain[0]; k = 2: `near` those of chain[0] (next to the
     // receiver) and `far` those of chain[1] (next to the light). `light`: the box holding every
     // light point (a point light: lo == hi). `receivers`: boxes holding every receiver point.
-    // Builds on `threads` threads (the result does not depend on the count).
+    // Builds on `threads` threads (the result does not depend on the count). A set `cancel` flag
+    // stops the build within one light-side triangle, and the beams are then incomplete (they
+    // must not be used: complete() false).
     LightBeams(const char *chain, int k, const std::vector<BeamTriangle> &near, const std::vector<BeamTriangle> &far,
-               const Box &light, const std::vector<Box> &receivers, const BeamConfig &cfg, int threads);
+               const Box &light, const std::vector<Box> &receivers, const BeamConfig &cfg, int threads,
+               const std::atomic<bool> *cancel = nullptr);
 
     // Calls candidate(f0, f1) (scene face indices counted from the receiver; f1 = -1 for one
     // vertex) for every beam that may contain x; a candidate may be reported several times.
@@ -81,6 +85,7 @@ class LightBeams {
 
     [[nodiscard]] const BeamStats &stats() const { return stats_; }
     [[nodiscard]] std::size_t size() const { return beams_.size(); }
+    [[nodiscard]] bool complete() const { return complete_; }
 
   private:
     struct Beam {
@@ -104,6 +109,7 @@ class LightBeams {
     std::vector<Beam> beams_;
     std::vector<Node> nodes_;
     BeamStats stats_;
+    bool complete_ = true;
 };
 
 template <class F>

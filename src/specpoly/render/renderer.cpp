@@ -217,7 +217,7 @@ Box Renderer::light_box(int light) const {
     return b;
 }
 
-Renderer::BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads) const {
+Renderer::BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const {
     BeamTable bt;
     bt.lights = s_.light_position.size() + s_.area_lights.size();
     if (cfg.pruning != Pruning::beams || receiver_boxes_.empty()) return bt;
@@ -234,10 +234,13 @@ Renderer::BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads
                 };
                 const int k = static_cast<int>(chain.size());
                 const std::vector<BeamTriangle> &near = tris(chain[0]), &far = tris(chain[static_cast<std::size_t>(k - 1)]);
-                it = beam_cache_
-                         .emplace(key, std::make_unique<LightBeams>(chain.c_str(), k, near, far, light_box(static_cast<int>(l)),
-                                                                    receiver_boxes_, cfg.beams, threads))
-                         .first;
+                auto lb = std::make_unique<LightBeams>(chain.c_str(), k, near, far, light_box(static_cast<int>(l)), receiver_boxes_,
+                                                       cfg.beams, threads, cancel);
+                if (!lb->complete()) {  // cancelled: not kept, nothing rendered
+                    bt.cancelled = true;
+                    return bt;
+                }
+                it = beam_cache_.emplace(key, std::move(lb)).first;
             }
             bt.beams[c * bt.lights + l] = it->second.get();
         }
@@ -492,7 +495,8 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
 }
 
 std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads,
-                                            RenderStats *stats) const {
+                                            RenderStats *stats, const std::atomic<bool> *cancel,
+                                            std::vector<std::uint8_t> *rows_done) const {
     const RenderCamera &cam = s_.camera;
     x0 = std::clamp(x0, 0, cam.width);
     x1 = std::clamp(x1, x0, cam.width);
@@ -512,19 +516,28 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                 for (char t : c) (t == 'R' ? reflective_tree_ : dielectric_tree_).prepare_pairs();
             }
     const auto beams0 = std::chrono::steady_clock::now();
-    const BeamTable bt = prepare_beams(cfg, threads);
+    const BeamTable bt = prepare_beams(cfg, threads, cancel);
     const double beam_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - beams0).count();
     threads = std::max(1, std::min(threads, h));
     std::vector<RenderStats> per(static_cast<std::size_t>(threads));
+    // every row unfinished until its thread completes it; each thread writes only its own rows' bytes
+    if (rows_done) rows_done->assign(static_cast<std::size_t>(h), 0);
+    if (bt.cancelled) return img;  // stopped while building the beams: no row finished
     auto work = [&](int t) {
         RenderStats &st = per[static_cast<std::size_t>(t)];
         clear_upper_vector_state();
         const auto wall0 = std::chrono::steady_clock::now();
         const std::uint64_t tick0 = ticks();
-        for (int y = y0 + t; y < y1; y += threads)
+        // relaxed: the flag only asks to stop; the caller's join publishes what was written
+        bool stopped = false;
+        for (int y = y0 + t; y < y1 && !stopped; y += threads) {
             for (int x = x0; x < x1; ++x) {
                 double acc[3] = {0, 0, 0};
                 for (int s = 0; s < cfg.spp; ++s) {
+                    if (cancel && cancel->load(std::memory_order_relaxed)) {
+                        stopped = true;  // this pixel is left unwritten
+                        break;
+                    }
                     double jx = 0.5, jy = 0.5;
                     const std::uint64_t key = mix(cfg.seed ^ mix((static_cast<std::uint64_t>(y) << 32) ^ static_cast<std::uint64_t>(x)) ^
                                                   mix(static_cast<std::uint64_t>(s)));
@@ -538,9 +551,12 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                     ++st.camera_rays;
                     radiance(cam.origin, f + sx * right + sy * up, 0, one, cfg, bt, key, acc, st);
                 }
+                if (stopped) break;
                 double *px = img.data() + (static_cast<std::size_t>(y - y0) * w + (x - x0)) * 3;
                 for (int k = 0; k < 3; ++k) px[k] = acc[k] / cfg.spp;
             }
+            if (!stopped && rows_done) (*rows_done)[static_cast<std::size_t>(y - y0)] = 1;
+        }
         // the parts' ticks to seconds, by this thread's ratio
         st.total_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
         const double per_tick = st.total_seconds / std::max(1.0, static_cast<double>(ticks() - tick0));

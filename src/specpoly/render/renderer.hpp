@@ -16,6 +16,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -133,8 +134,14 @@ class Renderer {
     explicit Renderer(RenderScene scene);  // builds the BVH; throws std::invalid_argument on bad input
     // Linear RGB radiance of pixels [x0, x1) x [y0, y1), row-major, 3 doubles each. Threads split
     // the rows; the result does not depend on the thread count.
+    // `cancel` (optional, set by another thread): the threads look at it before every pixel and
+    // every pixel sample and stop as soon as it is true; unfinished pixels stay 0 and the stats
+    // count the work done. `rows_done` (optional): resized to the region's height (after
+    // clamping), entry r is 1 when every pixel of row y0 + r was finished, else 0. The pixels of
+    // a finished row are those an uncancelled render gives, bit for bit.
     [[nodiscard]] std::vector<double> render_region(int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads,
-                                                    RenderStats *stats) const;
+                                                    RenderStats *stats, const std::atomic<bool> *cancel = nullptr,
+                                                    std::vector<std::uint8_t> *rows_done = nullptr) const;
 
   private:
     // An emitter as the shading sees it: a point light, or a point y sampled on an area light
@@ -151,6 +158,7 @@ class Renderer {
     struct BeamTable {
         std::vector<const LightBeams *> beams;
         std::size_t lights = 0;
+        bool cancelled = false;  // the build was cancelled: nothing may be rendered
         [[nodiscard]] const LightBeams *at(std::size_t chain, int light) const {
             return beams.empty() ? nullptr : beams[chain * lights + static_cast<std::size_t>(light)];
         }
@@ -160,7 +168,7 @@ class Renderer {
     void shade_diffuse(const Vec3 &x, const Vec3 &ng, const Vec3 &wo, const RenderMaterial &m, const RenderConfig &cfg,
                        const BeamTable &bt, std::uint64_t key, double out[3], RenderStats &st) const;
     // The beams of every chain and light of cfg (built on first use, then cached).
-    BeamTable prepare_beams(const RenderConfig &cfg, int threads) const;
+    BeamTable prepare_beams(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const;
     [[nodiscard]] Box light_box(int light) const;
     [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const;
 
