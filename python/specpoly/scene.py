@@ -1,7 +1,9 @@
-"""Scenes for the renderer (issue 4): triangle meshes with vertex normals and a material each,
-point and small area lights, a pinhole camera. Built in (procedural `plane`, `pool`, `slab`), or
-read from a Mitsuba 3 scene file through the `mitsuba` package (variant `scalar_rgb`), and
-exportable to a Mitsuba 3 scene so that the same scene renders in both.
+"""Scenes for the renderer: triangle meshes with vertex normals and a material each,
+point and small area lights, a pinhole camera. Built in (procedural `plane`, `pool`, `slab`,
+`ring`, `ball`), or read from a Mitsuba 3 scene file through the `mitsuba` package (variant
+`scalar_rgb`), and exportable to a Mitsuba 3 scene so that the same scene renders in both. A
+scene analysis (`analyse_chains`: closed and convex meshes, what lies inside them) finds which
+specular chains can find a path.
 
 Units are the scene's own. Colours are linear RGB triples. Normals point to the outside of a
 dielectric (index 1 there); a dielectric mesh carries the index of its inside.
@@ -363,6 +365,350 @@ def builtin(name: str, triangles: int = 2048, width: int = 256, height: int = 25
     return BUILTIN[name](triangles, width, height)
 
 
+# --- which chains can find a path: the scene analysis ----------------------------------------
+#
+# A render gathers, at every diffuse point, each chain it is given, and a chain of two vertices
+# costs far more than one of one (triangle pairs instead of triangles), even where it finds
+# nothing. The analysis below keeps, of the chains a scene's materials allow, those that can
+# find a path; it leaves a chain out only where a geometric argument proves that no path exists.
+# The arguments rest on the renderer's path space (render/renderer.hpp): a path runs from a
+# light to a diffuse receiver through straight segments that meet no surface except at their
+# ends (every segment is a shadow ray), a T vertex has its neighbours on opposite sides of its
+# triangle's plane and an R vertex on the same side (METHOD.md, section 2).
+
+CHAINS = ("R", "T", "RR", "RT", "TR", "TT")  # every chain the renderer gathers, in this order
+
+# Why a chain is left out, one short clause per rule (the CLI prints them).
+WHY_REFRACTIONS_PAIR = "closed dielectrics, lights and receivers outside: refractions pair up"
+WHY_CONVEX = "one convex reflective mesh, lights and receivers outside: no second reflection"
+WHY_PLANAR = "every specular triangle in one plane: no second vertex"
+
+
+def weld(positions, faces):
+    """(positions, faces) with the vertices at equal positions (compared exactly, no tolerance)
+    merged into one: PLY files split vertices where normals or texture coordinates change,
+    which leaves a closed surface looking open."""
+    P = np.asarray(positions, float).reshape(-1, 3)
+    unique, inverse = np.unique(P, axis=0, return_inverse=True)
+    return unique, inverse.reshape(-1)[np.asarray(faces, np.int64)]
+
+
+def _twins(F):
+    """Directed edges (a, b) of the faces (edge j of face f: vertices j and j + 1, at row
+    j * len(F) + f) and, for each, the row of its reverse (b, a), or None when the faces do not
+    close: an edge repeated in the same direction (a third face, or a neighbour wound the other
+    way), or one without a reverse (a boundary), a face with a repeated vertex, or two faces on
+    the same three vertices (a triangle doubled back to back encloses nothing, and a path
+    through it would cross two faces at one vertex)."""
+    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    if np.any(E[:, 0] == E[:, 1]) or len(np.unique(np.sort(F, axis=1), axis=0)) < len(F):
+        return E, None
+    n = int(F.max()) + 1
+    key = E[:, 0] * n + E[:, 1]
+    order = np.argsort(key, kind="stable")
+    sorted_keys = key[order]
+    if np.any(sorted_keys[1:] == sorted_keys[:-1]):
+        return E, None
+    reverse = E[:, 1] * n + E[:, 0]
+    at = np.minimum(np.searchsorted(sorted_keys, reverse), len(key) - 1)
+    if not np.all(sorted_keys[at] == reverse):
+        return E, None
+    return E, order[at]
+
+
+def is_closed(mesh: Mesh) -> bool:
+    """Whether the mesh, welded (`weld`), is closed: every undirected edge is shared by exactly
+    two faces, which traverse it in opposite directions (consistently wound, no boundary, no
+    fins), and no two faces have the same three vertices. A closed mesh separates space into an
+    inside and an outside."""
+    _, F = weld(mesh.positions, mesh.faces)
+    return _twins(F)[1] is not None
+
+
+def _connected(F) -> bool:
+    """Whether the faces form one piece (vertices joined through edges): labels spread to the
+    smallest label of a neighbour, with pointer jumping, until nothing changes."""
+    used = np.unique(F)
+    label = np.arange(int(F.max()) + 1)
+    a, b = np.concatenate([F[:, 0], F[:, 1]]), np.concatenate([F[:, 1], F[:, 2]])
+    while True:
+        low = np.minimum(label[a], label[b])
+        new = label.copy()
+        np.minimum.at(new, a, low)
+        np.minimum.at(new, b, low)
+        new = new[new]
+        if np.array_equal(new, label):
+            return len(np.unique(label[used])) == 1
+        label = new
+
+
+def is_convex(mesh: Mesh) -> bool:
+    """Whether the mesh is the boundary of a convex body: welded, closed, connected, and locally
+    convex, which for a connected closed surface means convex (Hadamard; van Heijenoort).
+    Locally convex: at every edge the neighbouring face's far vertex lies on or behind the
+    face's plane (outside taken from the winding, the sign of the enclosed volume), and at every
+    vertex the face angles sum to at most 2 pi (the faces around it close up once, as around a
+    convex corner, not twice). The tolerance is 1e-6 of the mesh's size or of its distance from
+    the origin, whichever is larger (float32 files round positions to about 1e-7 of it)."""
+    P, F = weld(mesh.positions, mesh.faces)
+    E, twin = _twins(F)
+    if twin is None or not _connected(F):
+        return False
+    A, B, C = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
+    g = np.cross(B - A, C - A)
+    g *= np.sign(np.einsum("ij,ij->", A, np.cross(B, C)))  # outwards (six times the volume > 0)
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    tol = 1e-6 * max(np.linalg.norm(P.max(0) - P.min(0)), np.abs(P).max())
+    nf = len(F)
+    face, other = np.arange(3 * nf) % nf, twin % nf
+    # the far vertex of the neighbour across edge j of that face is its vertex j + 2
+    far = F[other, (twin // nf + 2) % 3]
+    if np.any(np.einsum("ij,ij->i", g[face], P[far] - P[E[:, 0]]) > tol):
+        return False
+    angles = np.zeros(len(P))
+    for k in range(3):
+        u, v = P[F[:, (k + 1) % 3]] - P[F[:, k]], P[F[:, (k + 2) % 3]] - P[F[:, k]]
+        np.add.at(angles, F[:, k], np.arctan2(np.linalg.norm(np.cross(u, v), axis=1), np.einsum("ij,ij->i", u, v)))
+    return bool(np.all(angles <= 2 * np.pi + 1e-9))
+
+
+def winding_number(mesh: Mesh, points) -> np.ndarray:
+    """The generalized winding number (Jacobson, Kavan, Sorkine-Hornung 2013) of the mesh at
+    each point (N, 3): the signed solid angle its faces subtend, over 4 pi (each triangle's by
+    the formula of Van Oosterom and Strackee). For a closed mesh it is an integer, the number of
+    times the surface wraps the point (1 inside an outward-wound mesh, 0 outside), whatever
+    edges or vertices lie in the point's line of sight: no ray can slip through a crack or count
+    an edge twice. Undefined on the surface itself. Cost: points x faces."""
+    P, F = np.asarray(mesh.positions, float), np.asarray(mesh.faces, np.int64)
+    X = np.asarray(points, float).reshape(-1, 3)
+    A, B, C = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
+    out = np.zeros(len(X))
+    step = max(1, 1_000_000 // len(F))
+    for s in range(0, len(X), step):
+        x = X[s:s + step, None, :]
+        a, b, c = A - x, B - x, C - x
+        la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
+        num = np.einsum("kfi,kfi->kf", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("kfi,kfi->kf", a, b) * lc + np.einsum("kfi,kfi->kf", b, c) * la
+               + np.einsum("kfi,kfi->kf", c, a) * lb)
+        out[s:s + step] = np.arctan2(num, den).sum(axis=1) / (2 * np.pi)
+    return out
+
+
+def contains(mesh: Mesh, points) -> np.ndarray:
+    """Whether each point (N, 3) lies inside the closed mesh: an odd winding number (so either
+    winding will do). Points outside the mesh's bounding box are outside without computing it.
+    Raises SceneError for a mesh that is not closed (it has no inside)."""
+    if not is_closed(mesh):
+        raise SceneError(f"mesh {mesh.name!r}: not closed, so it has no inside")
+    P = np.asarray(mesh.positions, float)
+    X = np.asarray(points, float).reshape(-1, 3)
+    inside = np.zeros(len(X), bool)
+    near = np.flatnonzero(np.all((X >= P.min(0)) & (X <= P.max(0)), axis=1))
+    if len(near):
+        inside[near] = np.rint(winding_number(mesh, X[near])).astype(np.int64) % 2 == 1
+    return inside
+
+
+def _dot(a, b):
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _point_segment_distance(X, A, B):
+    d = B - A
+    t = np.clip(_dot(X - A, d) / _dot(d, d), 0.0, 1.0)
+    return np.linalg.norm(X - (A + t[..., None] * d), axis=-1)
+
+
+def _point_triangle_distance(X, A, B, C):
+    """Distance from points X to triangles ABC (arrays that broadcast, (..., 3)): to the plane
+    where the point projects into the triangle, else to the nearest edge."""
+    n = np.cross(B - A, C - A)
+    nn = _dot(n, n)
+    AX = X - A
+    u = _dot(np.cross(AX, C - A), n) / nn  # barycentrics of the projection (weights of B, C)
+    v = _dot(np.cross(B - A, AX), n) / nn
+    plane = np.abs(_dot(AX, n)) / np.sqrt(nn)
+    edges = np.minimum(np.minimum(_point_segment_distance(X, A, B), _point_segment_distance(X, B, C)),
+                       _point_segment_distance(X, C, A))
+    return np.where((u >= 0) & (v >= 0) & (u + v <= 1), plane, edges)
+
+
+def _segment_segment_distance(P1, Q1, P2, Q2):
+    """Distance between segments P1Q1 and P2Q2 (none of zero length), after Ericson, Real-Time
+    Collision Detection, 5.1.9: the closest parameters, clamped to the segments in turn."""
+    d1, d2, r = Q1 - P1, Q2 - P2, P1 - P2
+    a, e, f = _dot(d1, d1), _dot(d2, d2), _dot(d2, r)
+    b, c = _dot(d1, d2), _dot(d1, r)
+    denom = a * e - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(denom > 1e-12 * a * e, np.clip((b * f - c * e) / denom, 0.0, 1.0), 0.0)
+    t = (b * s + f) / e
+    s = np.where(t < 0, np.clip(-c / a, 0.0, 1.0), np.where(t > 1, np.clip((b - c) / a, 0.0, 1.0), s))
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(P1 + s[..., None] * d1 - P2 - t[..., None] * d2, axis=-1)
+
+
+def _segment_pierces(P0, P1, A, B, C):
+    """Whether segments P0P1 cross the planes of triangles ABC strictly between their ends, at
+    a point inside the triangle."""
+    n = np.cross(B - A, C - A)
+    d0, d1 = _dot(P0 - A, n), _dot(P1 - A, n)
+    crossing = d0 * d1 < 0
+    t = np.where(crossing, d0 / np.where(crossing, d0 - d1, 1.0), 0.0)
+    AX = P0 + t[..., None] * (P1 - P0) - A
+    nn = _dot(n, n)
+    u = _dot(np.cross(AX, C - A), n) / nn
+    v = _dot(np.cross(B - A, AX), n) / nn
+    return crossing & (u >= 0) & (v >= 0) & (u + v <= 1)
+
+
+def _pairs_within(S, T, tol):
+    """Whether triangles S[i] and T[i] ((K, 3, 3) each) come within `tol` of each other: they
+    intersect (an edge of one pierces the other), or the nearest points (a vertex and a face,
+    or two edges) are that close."""
+    d = np.full(len(S), np.inf)
+    hit = np.zeros(len(S), bool)
+    for X, Y in ((S, T), (T, S)):
+        for k in range(3):
+            d = np.minimum(d, _point_triangle_distance(X[:, k], Y[:, 0], Y[:, 1], Y[:, 2]))
+            hit |= _segment_pierces(X[:, k], X[:, (k + 1) % 3], Y[:, 0], Y[:, 1], Y[:, 2])
+    for i in range(3):
+        for j in range(3):
+            d = np.minimum(d, _segment_segment_distance(S[:, i], S[:, (i + 1) % 3], T[:, j], T[:, (j + 1) % 3]))
+    return hit | (d <= tol)
+
+
+def _meets(S, T, tol) -> bool:
+    """Whether any triangle of S (N, 3, 3) comes within `tol` of any of T (M, 3, 3): bounding
+    boxes first (each set against the other's box, then pair by pair), exact distances for the
+    pairs whose boxes overlap."""
+    slo, shi = S.min(axis=1) - tol, S.max(axis=1) + tol
+    tlo, thi = T.min(axis=1), T.max(axis=1)
+    keep = np.all((slo <= thi.max(0)) & (shi >= tlo.min(0)), axis=1)
+    S, slo, shi = S[keep], slo[keep], shi[keep]
+    if not len(S):
+        return False
+    keep = np.all((tlo <= shi.max(0)) & (thi >= slo.min(0)), axis=1)
+    T, tlo, thi = T[keep], tlo[keep], thi[keep]
+    if not len(T):
+        return False
+    step = max(1, 1_000_000 // len(T))
+    for s in range(0, len(S), step):
+        i, j = np.nonzero(np.all((slo[s:s + step, None] <= thi[None]) & (shi[s:s + step, None] >= tlo[None]), axis=2))
+        for c in range(0, len(i), 100_000):
+            if np.any(_pairs_within(S[s + i[c:c + 100_000]], T[j[c:c + 100_000]], tol)):
+                return True
+    return False
+
+
+def _triangles(mesh: Mesh) -> np.ndarray:
+    return np.asarray(mesh.positions, float)[np.asarray(mesh.faces, np.int64)]
+
+
+def _light_meets(light, T, tol) -> bool:
+    """Whether any point of the light comes within `tol` of the triangles T (M, 3, 3)."""
+    if isinstance(light, PointLight):
+        x = np.asarray(light.position, float)
+        return bool(_point_triangle_distance(x, T[:, 0], T[:, 1], T[:, 2]).min() <= tol)
+    if isinstance(light, SphereLight):
+        x = np.asarray(light.center, float)
+        return bool(_point_triangle_distance(x, T[:, 0], T[:, 1], T[:, 2]).min() <= light.radius + tol)
+    c, u, v = (np.asarray(x, float) for x in (light.center, light.u, light.v))
+    corners = [c - u - v, c + u - v, c + u + v, c - u + v]
+    return _meets(np.array([corners[:3], [corners[0], corners[2], corners[3]]]), T, tol)
+
+
+def _light_point(light) -> np.ndarray:
+    return np.asarray(light.position if isinstance(light, PointLight) else light.center, float)
+
+
+def _all_outside(scene: Scene, mesh: Mesh, tol) -> bool:
+    """Whether every light and every diffuse receiver lies strictly outside the closed mesh,
+    more than `tol` from its surface. Something that keeps clear of the surface lies wholly on
+    one side of it (it is connected: a light, or one diffuse triangle), so one point of it
+    decides which side: a light's centre, a triangle's vertices."""
+    T = _triangles(mesh)
+    for light in scene.lights:
+        if _light_meets(light, T, tol) or contains(mesh, _light_point(light)[None])[0]:
+            return False
+    for m in scene.meshes:
+        if m.specular:
+            continue
+        if _meets(_triangles(m), T, tol) or np.any(contains(mesh, m.positions)):
+            return False
+    return True
+
+
+def _scene_tolerance(scene: Scene) -> float:
+    """1e-6 of the scene's size (its meshes and lights): what counts as touching. The renderer's
+    shadow rays ignore surfaces within 1e-7 of it from their ends."""
+    pts = [np.asarray(m.positions, float).reshape(-1, 3) for m in scene.meshes]
+    pts += [_light_point(light)[None] for light in scene.lights]
+    pts = np.concatenate(pts)
+    return 1e-6 * float(np.linalg.norm(pts.max(0) - pts.min(0)))
+
+
+@dataclasses.dataclass
+class ChainAnalysis:
+    """What `analyse_chains` found: `chains`, the chains that may find a path (in CHAINS
+    order); `left_out`, each chain the materials allow but a rule proves pathless, with the
+    rule's reason (one of the WHY_ clauses)."""
+    chains: tuple
+    left_out: dict
+
+
+def analyse_chains(scene: Scene, max_vertices: int = 2) -> ChainAnalysis:
+    """The chains of at most `max_vertices` (0, 1 or 2) specular vertices that can find a path
+    in the scene. Of those its materials allow (an R vertex needs a specular triangle, a
+    conductor or a dielectric; a T vertex a dielectric one), a chain is left out where one of
+    the rules below proves it finds no path; nothing is left out on a guess."""
+    if not isinstance(max_vertices, (int, np.integer)) or not 0 <= max_vertices <= 2:
+        raise SceneError(f"max_vertices: expected 0, 1 or 2 specular vertices, got {max_vertices!r}")
+    scene.validate()
+    specular = [m for m in scene.meshes if m.specular]
+    dielectric = [m for m in specular if isinstance(m.material, Dielectric)]
+    allowed = [c for c in CHAINS if len(c) <= max_vertices and (specular or "R" not in c)
+               and (dielectric or "T" not in c)]
+    tol = _scene_tolerance(scene)
+    left_out = {}
+    outside = {}  # id(mesh) -> whether the lights and receivers are all outside it
+
+    def all_outside(m):
+        if id(m) not in outside:
+            outside[id(m)] = _all_outside(scene, m, tol)
+        return outside[id(m)]
+
+    # Every specular triangle in one plane: a path that leaves a vertex on the plane (to the
+    # side its side condition names, strictly off the plane) never comes back to it, so no
+    # chain has a second vertex.
+    if specular:
+        T = np.concatenate([_triangles(m) for m in specular])
+        n = np.cross(T[0, 1] - T[0, 0], T[0, 2] - T[0, 0])
+        n /= np.linalg.norm(n)
+        if np.all(np.abs((T - T[0, 0]) @ n) <= tol):
+            left_out.update({c: WHY_PLANAR for c in allowed if len(c) == 2})
+    # Every dielectric mesh closed, with every light and receiver outside each: a path crosses a
+    # closed mesh only at its T vertices (segments meet no surface in between), and it starts
+    # and ends outside, so it crosses each an even number of times. Chains with an odd number
+    # of T vertices (T, RT, TR) find no path; TT does.
+    if dielectric and all(is_closed(m) and all_outside(m) for m in dielectric):
+        left_out.update({c: WHY_REFRACTIONS_PAIR for c in allowed if c.count("T") % 2 == 1 and c not in left_out})
+    # One specular mesh, closed and convex, everything outside it: a path of R vertices never
+    # enters it (a segment from outside to a face's back would cross the body first), and a
+    # ray reflected off the outside of a convex body leaves the half-space the body lies in,
+    # so it never meets the body again: RR finds no path.
+    if "RR" in allowed and "RR" not in left_out and len(specular) == 1 and is_convex(specular[0]) \
+            and all_outside(specular[0]):
+        left_out["RR"] = WHY_CONVEX
+    return ChainAnalysis(tuple(c for c in allowed if c not in left_out), left_out)
+
+
+def default_chains(scene: Scene, max_vertices: int = 2) -> tuple:
+    """The chains a render of the scene gathers by default: those of `analyse_chains`."""
+    return analyse_chains(scene, max_vertices).chains
+
+
 # --- Mitsuba 3 -------------------------------------------------------------------------------
 
 def _mitsuba():
@@ -387,9 +733,9 @@ _SUPPORTED_BSDFS = {"SmoothDiffuse": "diffuse", "SmoothConductor": "conductor", 
 def load_mitsuba(path: str) -> Scene:
     """A scene from a Mitsuba 3 XML file: meshes in world space with their normals (faceted
     meshes get area-weighted vertex normals), diffuse / conductor / dielectric BSDFs (smooth;
-    others are refused by name), point lights and sphere area lights, the first perspective
-    sensor; area emitters on spheres and rectangles. Raises SceneError with one line for a missing or malformed file, unsupported
-    plugins, bad meshes and a missing camera."""
+    others are refused by name), point lights, the first perspective sensor; area emitters on
+    spheres and rectangles. Raises SceneError with one line for a missing or malformed file,
+    unsupported plugins, bad meshes and a missing camera."""
     if not os.path.isfile(path):
         raise SceneError(f"{path}: no such file")
     mi = _mitsuba()
