@@ -3,7 +3,7 @@ point and small area lights, a pinhole camera. Built in (procedural `plane`, `po
 `ring`, `ball`), or read from a Mitsuba 3 scene file through the `mitsuba` package (variant
 `scalar_rgb`), and exportable to a Mitsuba 3 scene so that the same scene renders in both. A
 scene analysis (`analyse_chains`: closed and convex meshes, what lies inside them) finds which
-specular chains can find a path.
+specular chains can find a path, the defaults of a loaded scene.
 
 Units are the scene's own. Colours are linear RGB triples. Normals point to the outside of a
 dielectric (index 1 there); a dielectric mesh carries the index of its inside.
@@ -106,14 +106,16 @@ class Mesh:
 
 @dataclasses.dataclass
 class Scene:
-    """Meshes, lights and a camera. `chains`: the specular chains a render gathers by default
-    (the built-in scenes name theirs; a loaded scene gets R for conductors and T for
-    dielectrics, since two-vertex chains cost far more)."""
+    """Meshes, lights and a camera. `chains`: the specular chains a render gathers by default.
+    The built-in scenes name theirs; a loaded scene gets those `analyse_chains` finds possible
+    within its integrator's max_depth, and `left_out` says which chains its materials allowed
+    but the analysis proved pathless, and why (chain -> reason)."""
     meshes: list
     lights: list
     camera: PerspectiveCamera
     name: str = "scene"
     chains: tuple = ("R", "T")
+    left_out: dict = dataclasses.field(default_factory=dict)
 
     def validate(self) -> "Scene":
         """Raises SceneError naming the first defect: no camera, no light, NaN/inf values,
@@ -734,8 +736,10 @@ def load_mitsuba(path: str) -> Scene:
     """A scene from a Mitsuba 3 XML file: meshes in world space with their normals (faceted
     meshes get area-weighted vertex normals), diffuse / conductor / dielectric BSDFs (smooth;
     others are refused by name), point lights, the first perspective sensor; area emitters on
-    spheres and rectangles. Raises SceneError with one line for a missing or malformed file,
-    unsupported plugins, bad meshes and a missing camera."""
+    spheres and rectangles. Its default chains are those `analyse_chains` keeps with as many
+    specular vertices as the integrator's max_depth allows (`integrator_max_depth`). Raises
+    SceneError with one line for a missing or malformed file, unsupported plugins, bad meshes
+    and a missing camera."""
     if not os.path.isfile(path):
         raise SceneError(f"{path}: no such file")
     mi = _mitsuba()
@@ -816,8 +820,54 @@ def load_mitsuba(path: str) -> Scene:
     forward, up = m[:3, 2].copy(), m[:3, 1].copy()
     w, h = (int(x) for x in sensor.film().size())
     cam = PerspectiveCamera(origin, origin + forward, up, float(sp["x_fov"]), w, h)
-    chains = tuple(c for c, kind in (("R", Conductor), ("T", Dielectric)) if any(isinstance(m.material, kind) for m in meshes))
-    return Scene(meshes, lights, cam, os.path.splitext(os.path.basename(path))[0], chains or ("R", "T")).validate()
+    scene = Scene(meshes, lights, cam, os.path.splitext(os.path.basename(path))[0]).validate()
+    analysis = analyse_chains(scene, specular_vertices(integrator_max_depth(path, ms)))
+    scene.chains, scene.left_out = analysis.chains, analysis.left_out
+    return scene
+
+
+# Integrators that wrap another one (whose max_depth is the one that counts), and those that
+# render direct light only, without a max_depth of their own.
+_WRAPPING_INTEGRATORS = ("aov", "moment", "stokes")
+_DIRECT_INTEGRATORS = ("direct", "direct_projective")
+
+
+def integrator_max_depth(path: str, ms=None) -> int:
+    """The max_depth of the scene file's integrator, as Mitsuba 3 reads it: -1 (unlimited)
+    where the file gives none, which is every path-tracing integrator's default (path, volpath,
+    volpathmis, ptracer, prb, ...; a scene without an integrator means the same), and 2 for
+    the direct-light integrators, which take none. traverse() does not expose max_depth, so it
+    is read from the file with Mitsuba's own parser (defaults, $parameters and includes
+    resolved), skipping integrators that wrap another; an older Mitsuba, without the
+    `mitsuba.parser` module, prints it in the description of the loaded scene `ms`'s
+    integrator instead."""
+    mi = _mitsuba()
+    parser = getattr(mi, "parser", None)
+    if parser is not None:
+        for node in parser.parse_file(parser.ParserConfig(mi.variant()), path).nodes:
+            if node.type != mi.ObjectType.Integrator or node.props.plugin_name() in _WRAPPING_INTEGRATORS:
+                continue
+            if node.props.plugin_name() in _DIRECT_INTEGRATORS:
+                return 2
+            return int(node.props["max_depth"]) if "max_depth" in node.props else -1
+        return -1
+    integrator = (ms if ms is not None else mi.load_file(path)).integrator()
+    if integrator is None:
+        return -1
+    if integrator.class_name().startswith("Direct"):
+        return 2
+    found = re.search(r"max_depth = (-?\d+)", str(integrator))
+    # Monte Carlo integrators print the unsigned depth: -1 reads 4294967295
+    return -1 if found is None or int(found.group(1)) in (-1, 2**32 - 1) else int(found.group(1))
+
+
+def specular_vertices(max_depth: int) -> int:
+    """How many specular vertices (at most the renderer's two) a Mitsuba max_depth allows
+    between the light and the diffuse point. max_depth counts a path's segments: 2 is direct
+    light (camera to diffuse point to light), each specular vertex adds one; -1 is unlimited.
+    (Mitsuba counts delta bounces between the camera and the diffuse point too; the renderer
+    bounds those by its own max_delta.)"""
+    return 2 if max_depth < 0 else min(2, max(0, max_depth - 2))
 
 
 def _write_ply(path, P, N, F):

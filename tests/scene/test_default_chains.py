@@ -1,5 +1,6 @@
 """The scene analysis (python/specpoly/scene.py, analyse_chains): closed and convex meshes,
-containment, and the chains a scene's defaults keep or leave out."""
+containment, and the chains a scene's defaults keep or leave out; a Mitsuba file's max_depth
+bounding the defaults of the scene loaded from it."""
 
 import os
 
@@ -210,3 +211,59 @@ def test_the_analysis_keeps_the_built_in_scenes_own_chains(name):
     assert set(sc.chains) <= set(chains)
     if name in ("ball", "ring"):  # where the analysis decides every chain, it agrees exactly
         assert chains == sc.chains
+
+
+# --- a Mitsuba file's max_depth ----------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def mi():
+    return pytest.importorskip("mitsuba")
+
+
+@pytest.mark.parametrize("depth,chains", [(2, ()), (3, ("R",)), (4, ("R", "TT")), (-1, ("R", "TT"))])
+def test_mitsuba_max_depth_bounds_the_ball(tmp_path, mi, depth, chains):
+    path = S.export_mitsuba(S.make_ball(48, 8, 8), str(tmp_path / "ball.xml"), max_depth=depth)
+    # what Mitsuba itself reports (the integrator prints it; traverse() does not expose it)
+    assert f"max_depth = {depth}" in str(S._mitsuba().load_file(path).integrator())
+    assert S.integrator_max_depth(path) == depth
+    sc = S.load_mitsuba(path)
+    assert sc.chains == chains
+    assert set(sc.left_out) == {c for c in ("T", "RT", "TR", "RR") if len(c) <= S.specular_vertices(depth)}
+
+
+@pytest.mark.parametrize("depth,chains", [(3, ("R",)), (4, ("R", "RR"))])
+def test_mitsuba_max_depth_conductors(tmp_path, mi, depth, chains):
+    assert S.load_mitsuba(S.export_mitsuba(S.make_ring(100, 8, 8), str(tmp_path / "ring.xml"),
+                                           max_depth=depth)).chains == chains
+    gold = S.load_mitsuba(S.export_mitsuba(_scene([_ball(material=GOLD), _floor()]), str(tmp_path / "gold.xml"),
+                                           max_depth=depth))
+    assert gold.chains == ("R",) and set(gold.left_out) == ({"RR"} if depth == 4 else set())
+
+
+def test_mitsuba_integrators_and_their_defaults(tmp_path, mi, monkeypatch):
+    """Each integrator's max_depth as Mitsuba reads the file (its parser: defaults and
+    $parameters resolved), and the same from the loaded integrator's description (older
+    Mitsuba)."""
+    xml = open(S.export_mitsuba(S.make_ball(48, 8, 8), str(tmp_path / "ball.xml"), max_depth=3)).read()
+    element = '<integrator type="ptracer"><integer name="max_depth" value="3"/></integrator>'
+    assert element in xml
+    cases = {
+        "path": ('<integrator type="path"/>', -1),  # every path tracer defaults to -1
+        "volpath": ('<integrator type="volpath"><integer name="max_depth" value="4"/></integrator>', 4),
+        "none": ("", -1),
+        "direct": ('<integrator type="direct"/>', 2),  # direct light only: no max_depth
+        "moment": ('<integrator type="moment"><integrator type="path"><integer name="max_depth" value="3"/>'
+                   '</integrator></integrator>', 3),  # the wrapped integrator's
+        "default": ('<default name="depth" value="3"/><integrator type="ptracer">'
+                    '<integer name="max_depth" value="$depth"/></integrator>', 3),
+    }
+    paths = {}
+    for name, (text, depth) in cases.items():
+        paths[name] = tmp_path / f"{name}.xml"
+        paths[name].write_text(xml.replace(element, text))
+        assert S.integrator_max_depth(str(paths[name])) == depth, name
+    assert S.load_mitsuba(str(paths["direct"])).chains == ()
+    assert S.load_mitsuba(str(paths["path"])).chains == ("R", "TT")
+    monkeypatch.delattr(S._mitsuba(), "parser")
+    for name, (_, depth) in cases.items():
+        assert S.integrator_max_depth(str(paths[name])) == depth, name
