@@ -154,7 +154,7 @@ def test_render_and_reference_write_exr_and_png(tmp_path):
 
 def test_render_uses_the_scenes_own_chains_and_area_lights(tmp_path):
     """The slab renders its TT caustic by default; a Mitsuba file with a sphere light renders
-    with light samples, and its chains come from its materials."""
+    with light samples, and its chains come from its materials and max_depth."""
     from specpoly import scene as S
     from specpoly.imageio import read_exr
 
@@ -173,10 +173,56 @@ def test_render_uses_the_scenes_own_chains_and_area_lights(tmp_path):
     assert img.shape == (12, 16, 3) and np.isfinite(img).all() and img.max() > 0
 
 
+def _summary(stdout):
+    """The chains, total and per-chain path counts of render's summary line."""
+    import re
+
+    found = re.search(r"chains (\S+), [\d.]+ s, (\d+) specular paths(?:: ([^)]*))?\)", stdout.splitlines()[0])
+    assert found, stdout
+    counts = dict((c, int(n)) for c, n in (x.split() for x in found.group(3).split(", "))) if found.group(3) else {}
+    return found.group(1), int(found.group(2)), counts
+
+
+def test_render_summary_counts_paths_per_chain(tmp_path):
+    """The summary line's per-chain counts are the render's own (the Python API, same
+    settings); chains given with --chains leave nothing to explain."""
+    from specpoly import scene as S
+    from specpoly.render import Renderer
+
+    out = run("render", "ball", "-o", str(tmp_path / "ball.exr"), "--size", "8x8", "--triangles", "48",
+              "--chains", "R,TT", "--quiet")
+    assert out.returncode == 0, out.stderr
+    chains, total, counts = _summary(out.stdout)
+    _, stats = Renderer(S.builtin("ball", 48, 8, 8)).render(chains=["R", "TT"], spp=1, seed=0, light_samples=1)
+    assert chains == "R,TT" and counts == stats["chain_paths"] and total == stats["paths"] == sum(counts.values())
+    assert counts["R"] > 0 and counts["TT"] > 0
+    assert len(out.stdout.strip().splitlines()) == 1
+
+
+def test_render_says_which_default_chains_were_left_out(tmp_path):
+    pytest.importorskip("mitsuba")
+    from specpoly import scene as S
+
+    xml = S.export_mitsuba(S.builtin("ball", 48, 8, 8), str(tmp_path / "ball.xml"), max_depth=-1)
+    out = run("render", xml, "-o", str(tmp_path / "ball.exr"), "--quiet")
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.strip().splitlines()
+    assert _summary(out.stdout)[0] == "R,TT" and len(lines) == 2
+    assert lines[1] == f"left out (no path can exist): T,RT,TR ({S.WHY_REFRACTIONS_PAIR}); RR ({S.WHY_CONVEX})"
+    # asked for, a pathless chain runs anyway, and finds nothing
+    out = run("render", xml, "-o", str(tmp_path / "ball.exr"), "--quiet", "--chains", "T")
+    assert out.returncode == 0 and _summary(out.stdout) == ("T", 0, {"T": 0}) and "left out" not in out.stdout
+    # direct light only (max_depth 2): no chain
+    xml = S.export_mitsuba(S.builtin("ball", 48, 8, 8), str(tmp_path / "direct.xml"), max_depth=2)
+    out = run("render", xml, "-o", str(tmp_path / "direct.exr"), "--quiet")
+    assert out.returncode == 0 and _summary(out.stdout) == ("none", 0, {}), out.stdout
+
+
 @pytest.mark.parametrize("args,match", [
     (["plane", "-o", "x.png"], "must be an .exr file"),
     (["plane", "-o", "/nonexistent/dir/x.exr"], "does not exist"),
     (["plane", "-o", "x.exr", "--chains", "RX"], "--chains"),
+    (["plane", "-o", "x.exr", "--chains", "R,T,r"], "--chains: 'R' is given twice"),
     (["plane", "-o", "x.exr", "--spp", "0"], "--spp"),
     (["plane", "-o", "x.exr", "--light-samples", "0"], "--light-samples"),
     (["nope", "-o", "x.exr"], "neither a built-in scene"),

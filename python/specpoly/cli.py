@@ -4,14 +4,17 @@
     specpoly solve --example NAME        (NAME: see `specpoly solve --list-examples`)
     specpoly render SCENE -o out.exr [--spp N] [--threads T] [--chains R,T,TT] [--size WxH]
             [--triangles N] [--light-samples N] [--seed S]
-        Renders a built-in scene (plane, pool, slab) or a Mitsuba 3 XML file: linear EXR plus a
-        tone-mapped PNG beside it; Ctrl-C writes what has finished. Chains default to the
-        scene's own (plane R, pool T, slab TT).
+        Renders a built-in scene (plane, pool, slab, ring, ball) or a Mitsuba 3 XML file: linear
+        EXR plus a tone-mapped PNG beside it; Ctrl-C writes what has finished. Chains default
+        to the scene's own (plane R, pool T, slab TT, ring R,RR, ball R,TT); a file's are those
+        its materials allow within its integrator's max_depth, less those the scene analysis
+        proves pathless (the summary says which, and why). Prints the paths found per chain.
     specpoly reference SCENE -o ref.exr [--spp N] [--size WxH] [--max-depth D]
         Renders the same scene with Mitsuba 3's light tracer (ptracer), for comparison.
     specpoly export SCENE -o out.xml [--triangles N] [--size WxH] [--spp N]
-        SCENE: a built-in scene (plane, pool, slab) or a Mitsuba 3 XML file; writes a Mitsuba 3
-        scene (XML + PLY meshes) that renders the same scene with Mitsuba's light tracer.
+        SCENE: a built-in scene (plane, pool, slab, ring, ball) or a Mitsuba 3 XML file; writes
+        a Mitsuba 3 scene (XML + PLY meshes) that renders the same scene with Mitsuba's light
+        tracer.
 
 FILE.json: {"chain": "R", "triangles": [{"p": [[x,y,z]*3], "n": [[x,y,z]*3], "eta": 1.5}],
 "start": [x,y,z], "end": [x,y,z]}. Prints {"chain", "count", "paths": [{"uv", "points",
@@ -144,10 +147,27 @@ def _cmd_export(args) -> int:
 
 def _chains(text: str):
     chains = [c.strip().upper() for c in text.split(",") if c.strip()]
-    for c in chains:
+    for i, c in enumerate(chains):
         if len(c) > 2 or set(c) - {"R", "T"}:
             raise CliError(f"--chains: {c!r} is not a chain of one or two letters R, T (e.g. R,T,TT)")
+        if c in chains[:i]:
+            raise CliError(f"--chains: {c!r} is given twice")
     return chains
+
+
+def _summary(sc, chains, spp, seconds, stats, exr, png, defaults):
+    """The lines `render` prints: what it wrote, with the paths each chain found, and, when the
+    chains are the scene's defaults and the scene analysis left some out, which and why."""
+    counts = ", ".join(f"{c} {stats['chain_paths'].get(c, 0)}" for c in chains)
+    lines = [f"wrote {exr} and {png} ({sc.camera.width}x{sc.camera.height}, {spp} spp, "
+             f"chains {','.join(chains) or 'none'}, {seconds:.1f} s, {stats['paths']} specular paths"
+             f"{': ' + counts if counts else ''})"]
+    if defaults and sc.left_out:
+        reasons = {}  # reason -> its chains, in the order the analysis gave them
+        for c, why in sc.left_out.items():
+            reasons.setdefault(why, []).append(c)
+        lines.append("left out (no path can exist): " + "; ".join(f"{','.join(cs)} ({why})" for why, cs in reasons.items()))
+    return "\n".join(lines)
 
 
 def _outputs(path: str):
@@ -197,8 +217,7 @@ def _cmd_render(args) -> int:
     if stats["interrupted"]:
         print(f"specpoly: interrupted: wrote {exr} with {done} of {sc.camera.height} rows", file=sys.stderr)
         return 130
-    print(f"wrote {exr} and {png} ({sc.camera.width}x{sc.camera.height}, {args.spp} spp, chains {','.join(chains)}, "
-          f"{seconds:.1f} s, {stats['paths']} specular paths)")
+    print(_summary(sc, chains, args.spp, seconds, stats, exr, png, defaults=args.chains is None))
     return 0
 
 
@@ -225,7 +244,7 @@ def _cmd_reference(args) -> int:
 
 def _scene_arguments(p, output_help):
     """The arguments every scene command shares: SCENE, -o, --size, --triangles."""
-    p.add_argument("scene", help="built-in scene (plane, pool, slab) or a Mitsuba 3 XML file")
+    p.add_argument("scene", help="built-in scene (plane, pool, slab, ring, ball) or a Mitsuba 3 XML file")
     p.add_argument("-o", "--output", required=True, help=output_help)
     p.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
     p.add_argument("--triangles", type=int, default=2048, help="specular triangles of a built-in scene")
@@ -248,7 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     p_render.add_argument("--threads", type=int, default=0, help="threads (0: all cores)")
     p_render.add_argument("--chains", default=None,
                           help="specular chains to gather, e.g. R,T,TT (default: the scene's own: plane R, pool T, "
-                               "slab TT; a file R for conductors, T for dielectrics)")
+                               "slab TT, ring R,RR, ball R,TT; a file: what its materials allow within its "
+                               "integrator's max_depth, less the chains the scene analysis proves pathless)")
     p_render.add_argument("--light-samples", type=int, default=1,
                           help="points on each area light per pixel sample (default 1)")
     p_render.add_argument("--seed", type=int, default=0, help="seed of pixel jitter and light samples")

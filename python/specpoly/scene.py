@@ -382,8 +382,8 @@ CHAINS = ("R", "T", "RR", "RT", "TR", "TT")  # every chain the renderer gathers,
 
 # Why a chain is left out, one short clause per rule (the CLI prints them).
 WHY_REFRACTIONS_PAIR = "closed dielectrics, lights and receivers outside: refractions pair up"
-WHY_CONVEX = "one convex reflective mesh, lights and receivers outside: no second reflection"
-WHY_PLANAR = "every specular triangle in one plane: no second vertex"
+WHY_CONVEX = "one convex reflector, lights and receivers outside"
+WHY_PLANAR = "all specular triangles in one plane"
 
 
 def weld(positions, faces):
