@@ -427,10 +427,10 @@ def is_closed(mesh: Mesh) -> bool:
     return _twins(F)[1] is not None
 
 
-def _connected(F) -> bool:
-    """Whether the faces form one piece (vertices joined through edges): labels spread to the
-    smallest label of a neighbour, with pointer jumping, until nothing changes."""
-    used = np.unique(F)
+def _components(F) -> np.ndarray:
+    """A label per vertex, the same for vertices joined through edges (and unique to each
+    piece): labels spread to the smallest label of a neighbour, with pointer jumping, until
+    nothing changes. Vertices of no face keep labels of their own."""
     label = np.arange(int(F.max()) + 1)
     a, b = np.concatenate([F[:, 0], F[:, 1]]), np.concatenate([F[:, 1], F[:, 2]])
     while True:
@@ -440,8 +440,13 @@ def _connected(F) -> bool:
         np.minimum.at(new, b, low)
         new = new[new]
         if np.array_equal(new, label):
-            return len(np.unique(label[used])) == 1
+            return label
         label = new
+
+
+def _connected(F) -> bool:
+    """Whether the faces form one piece."""
+    return len(np.unique(_components(F)[np.unique(F)])) == 1
 
 
 def is_convex(mesh: Mesh) -> bool:
@@ -581,10 +586,12 @@ def _pairs_within(S, T, tol):
     return hit | (d <= tol)
 
 
-def _meets(S, T, tol) -> bool:
-    """Whether any triangle of S (N, 3, 3) comes within `tol` of any of T (M, 3, 3): bounding
-    boxes first (each set against the other's box, then pair by pair), exact distances for the
-    pairs whose boxes overlap."""
+def _meets(S, T, tol, depth=0) -> bool:
+    """Whether any triangle of S (N, 3, 3) comes within `tol` of any of T (M, 3, 3). Each set
+    is first cut to the triangles whose boxes (grown by `tol`) reach the other set's box; while
+    many pairs remain, space is halved across its longest side and each half searched (a pair
+    whose boxes overlap lies wholly on one side of the cut in both sets, or straddles it and
+    lands in both halves); the last pairs whose boxes overlap get exact distances."""
     slo, shi = S.min(axis=1) - tol, S.max(axis=1) + tol
     tlo, thi = T.min(axis=1), T.max(axis=1)
     keep = np.all((slo <= thi.max(0)) & (shi >= tlo.min(0)), axis=1)
@@ -595,6 +602,13 @@ def _meets(S, T, tol) -> bool:
     T, tlo, thi = T[keep], tlo[keep], thi[keep]
     if not len(T):
         return False
+    if len(S) * len(T) > 250_000 and depth < 48:
+        lo, hi = np.maximum(slo.min(0), tlo.min(0)), np.minimum(shi.max(0), thi.max(0))
+        axis = int(np.argmax(hi - lo))
+        cut = 0.5 * (lo[axis] + hi[axis])
+        halves = [(slo[:, axis] <= cut, tlo[:, axis] <= cut), (shi[:, axis] >= cut, thi[:, axis] >= cut)]
+        if all(s.sum() + t.sum() < len(S) + len(T) for s, t in halves):  # each half is smaller
+            return any(_meets(S[s], T[t], tol, depth + 1) for s, t in halves if s.any() and t.any())
     step = max(1, 1_000_000 // len(T))
     for s in range(0, len(S), step):
         i, j = np.nonzero(np.all((slo[s:s + step, None] <= thi[None]) & (shi[s:s + step, None] >= tlo[None]), axis=2))
@@ -627,9 +641,10 @@ def _light_point(light) -> np.ndarray:
 
 def _all_outside(scene: Scene, mesh: Mesh, tol) -> bool:
     """Whether every light and every diffuse receiver lies strictly outside the closed mesh,
-    more than `tol` from its surface. Something that keeps clear of the surface lies wholly on
-    one side of it (it is connected: a light, or one diffuse triangle), so one point of it
-    decides which side: a light's centre, a triangle's vertices."""
+    more than `tol` from its surface. Something connected that keeps clear of the surface lies
+    wholly on one side of it, so one point of it decides which side: a light's centre, one
+    vertex of each piece of a diffuse mesh (the vertices joined through its faces; welded, so
+    that split vertices do not cut it into single faces)."""
     T = _triangles(mesh)
     for light in scene.lights:
         if _light_meets(light, T, tol) or contains(mesh, _light_point(light)[None])[0]:
@@ -637,7 +652,11 @@ def _all_outside(scene: Scene, mesh: Mesh, tol) -> bool:
     for m in scene.meshes:
         if m.specular:
             continue
-        if _meets(_triangles(m), T, tol) or np.any(contains(mesh, m.positions)):
+        if _meets(_triangles(m), T, tol):
+            return False
+        P, F = weld(m.positions, m.faces)
+        label = _components(F)
+        if np.any(contains(mesh, P[np.unique(label[F])])):
             return False
     return True
 

@@ -170,6 +170,17 @@ def test_clear_of_the_ball_the_rules_hold():
     assert S.default_chains(sc, 2) == ("R", "TT")
 
 
+@pytest.mark.parametrize("radius,clear", [(0.503, True), (0.4995, False)])
+def test_a_diffuse_shell_around_the_ball(radius, clear):
+    """Thousands of triangles on each side, close everywhere: the search halves space until few
+    pairs remain. A shell clear of the ball holds the light and the ball; one that cuts through
+    the ball's facets (a finer tessellation, a hair smaller) puts receivers inside it."""
+    ball = _ball(center=(0.0, 0.0, 0.0), triangles=3000)
+    shell = S.cube_sphere(4000, radius, (0.0, 0.0, 0.0), name="shell", material=WHITE)
+    sc = _scene([ball, shell], [S.PointLight(np.array([0.0, 0.0, 0.5015]))])
+    assert ("T" not in S.default_chains(sc, 2)) == clear
+
+
 def test_the_pool_keeps_t():
     # an open water sheet: a path can refract once on its way to the floor
     analysis = S.analyse_chains(S.make_pool(200, 8, 8), 1)
