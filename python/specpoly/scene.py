@@ -462,8 +462,10 @@ def is_convex(mesh: Mesh) -> bool:
     if twin is None or not _connected(F):
         return False
     A, B, C = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
-    g = np.cross(B - A, C - A)
-    g *= np.sign(np.einsum("ij,ij->", A, np.cross(B, C)))  # outwards (six times the volume > 0)
+    volume = np.einsum("ij,ij->", A, np.cross(B, C))  # six times the enclosed volume, signed
+    if not volume != 0:
+        return False  # flat (sheets folded onto each other): no body
+    g = np.cross(B - A, C - A) * np.sign(volume)  # outwards
     g /= np.linalg.norm(g, axis=1, keepdims=True)
     tol = 1e-6 * max(np.linalg.norm(P.max(0) - P.min(0)), np.abs(P).max())
     nf = len(F)
@@ -488,17 +490,19 @@ def winding_number(mesh: Mesh, points) -> np.ndarray:
     an edge twice. Undefined on the surface itself. Cost: points x faces."""
     P, F = np.asarray(mesh.positions, float), np.asarray(mesh.faces, np.int64)
     X = np.asarray(points, float).reshape(-1, 3)
-    A, B, C = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
     out = np.zeros(len(X))
-    step = max(1, 1_000_000 // len(F))
-    for s in range(0, len(X), step):
-        x = X[s:s + step, None, :]
-        a, b, c = A - x, B - x, C - x
-        la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
-        num = np.einsum("kfi,kfi->kf", a, np.cross(b, c))
-        den = (la * lb * lc + np.einsum("kfi,kfi->kf", a, b) * lc + np.einsum("kfi,kfi->kf", b, c) * la
-               + np.einsum("kfi,kfi->kf", c, a) * lb)
-        out[s:s + step] = np.arctan2(num, den).sum(axis=1) / (2 * np.pi)
+    faces = min(len(F), 1_000_000)
+    step = max(1, 1_000_000 // faces)
+    for f in range(0, len(F), faces):  # in blocks of at most a million point-face pairs
+        A, B, C = (P[F[f:f + faces, k]] for k in range(3))
+        for s in range(0, len(X), step):
+            x = X[s:s + step, None, :]
+            a, b, c = A - x, B - x, C - x
+            la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
+            num = np.einsum("kfi,kfi->kf", a, np.cross(b, c))
+            den = (la * lb * lc + np.einsum("kfi,kfi->kf", a, b) * lc + np.einsum("kfi,kfi->kf", b, c) * la
+                   + np.einsum("kfi,kfi->kf", c, a) * lb)
+            out[s:s + step] += np.arctan2(num, den).sum(axis=1) / (2 * np.pi)
     return out
 
 
@@ -508,6 +512,11 @@ def contains(mesh: Mesh, points) -> np.ndarray:
     Raises SceneError for a mesh that is not closed (it has no inside)."""
     if not is_closed(mesh):
         raise SceneError(f"mesh {mesh.name!r}: not closed, so it has no inside")
+    return _inside(mesh, points)
+
+
+def _inside(mesh: Mesh, points) -> np.ndarray:
+    """`contains` for a mesh known to be closed."""
     P = np.asarray(mesh.positions, float)
     X = np.asarray(points, float).reshape(-1, 3)
     inside = np.zeros(len(X), bool)
@@ -646,19 +655,17 @@ def _all_outside(scene: Scene, mesh: Mesh, tol) -> bool:
     vertex of each piece of a diffuse mesh (the vertices joined through its faces; welded, so
     that split vertices do not cut it into single faces)."""
     T = _triangles(mesh)
-    for light in scene.lights:
-        if _light_meets(light, T, tol) or contains(mesh, _light_point(light)[None])[0]:
-            return False
+    if any(_light_meets(light, T, tol) for light in scene.lights):
+        return False
+    points = [np.array([_light_point(light) for light in scene.lights])]
     for m in scene.meshes:
         if m.specular:
             continue
         if _meets(_triangles(m), T, tol):
             return False
         P, F = weld(m.positions, m.faces)
-        label = _components(F)
-        if np.any(contains(mesh, P[np.unique(label[F])])):
-            return False
-    return True
+        points.append(P[np.unique(_components(F)[F])])
+    return not np.any(_inside(mesh, np.concatenate(points)))
 
 
 def _scene_tolerance(scene: Scene) -> float:
@@ -710,9 +717,9 @@ def analyse_chains(scene: Scene, max_vertices: int = 2) -> ChainAnalysis:
         if np.all(np.abs((T - T[0, 0]) @ n) <= tol):
             left_out.update({c: WHY_PLANAR for c in allowed if len(c) == 2})
     # Every dielectric mesh closed, with every light and receiver outside each: a path crosses a
-    # closed mesh only at its T vertices (segments meet no surface in between), and it starts
-    # and ends outside, so it crosses each an even number of times. Chains with an odd number
-    # of T vertices (T, RT, TR) find no path; TT does.
+    # closed mesh only at the T vertices it has on it (its segments, shadow rays, meet no
+    # surface in between), and it starts and ends outside, so it has an even number of T
+    # vertices on each, and in all. Chains with an odd number (T, RT, TR) find no path; TT can.
     if dielectric and all(is_closed(m) and all_outside(m) for m in dielectric):
         left_out.update({c: WHY_REFRACTIONS_PAIR for c in allowed if c.count("T") % 2 == 1 and c not in left_out})
     # One specular mesh, closed and convex, everything outside it: a path of R vertices never
