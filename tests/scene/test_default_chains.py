@@ -134,6 +134,16 @@ def test_a_glass_ball_gets_r_and_tt():
     assert S.default_chains(sc, 2) == ("R", "TT")
 
 
+def test_the_renderer_agrees_on_t():
+    """T left out of the ball finds no path in a render; with the light inside, it does."""
+    from specpoly.render import render
+
+    sc = S.make_ball(48, 8, 8)
+    assert render(sc, chains=["T"])[1]["chain_paths"]["T"] == 0
+    sc.lights = [S.PointLight(np.array([0.1, 0.0, 0.8]), (1.0, 1.0, 1.0))]
+    assert "T" in S.default_chains(sc, 1) and render(sc, chains=["T"])[1]["chain_paths"]["T"] > 0
+
+
 def test_a_glass_torus_gets_tt_and_r_off_its_outside():
     # not convex: a ray reflected off the inside of the ring can meet it again (RR stays)
     assert S.default_chains(_scene([_torus(0.5, 0.2), _floor()]), 2) == ("R", "RR", "TT")
