@@ -166,7 +166,8 @@ def _summary(sc, chains, spp, seconds, stats, exr, png, defaults):
         reasons = {}  # reason -> its chains, in the order the analysis gave them
         for c, why in sc.left_out.items():
             reasons.setdefault(why, []).append(c)
-        lines.append("left out (no path can exist): " + "; ".join(f"{','.join(cs)} ({why})" for why, cs in reasons.items()))
+        lines.append("left out (no path can exist): "
+                     + "; ".join(f"{','.join(cs)} ({why})" for why, cs in reasons.items()))
     return "\n".join(lines)
 
 
