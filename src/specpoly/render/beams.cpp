@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <deque>
 #include <cmath>
 #include <limits>
 #include <thread>
@@ -100,16 +101,42 @@ struct Law {
     int sigma = 0;
 };
 
+// A beam's rays as Taylor models over its light-side piece: origin and direction.
+struct RayModel {
+    Tm o[3], d[3];
+};
+
 struct Outgoing {
     static constexpr int kCapacity = 16;  // two index assignments x two branches, at two vertices
     DirCone cone[kCapacity];
     int side[kCapacity];
     Law law[kCapacity];
     int from[kCapacity];  // pairs: the light-side cone it continues
+    bool has_ray[kCapacity];
+    RayModel ray[kCapacity];
     int n = 0;
     [[nodiscard]] double widest() const {
         double h = 0.0;
         for (int i = 0; i < n; ++i) h = std::max(h, cone[i].half);
+        return h;
+    }
+    // How much wider than its rays a beam is: where its rays have Taylor models, their
+    // remainders (the direction's, and the origin's seen from `reach` away: a receiver point
+    // is tested against the models, which are exact but for these); elsewhere its cone.
+    [[nodiscard]] double excess(double reach) const {
+        double h = 0.0;
+        for (int i = 0; i < n; ++i) {
+            if (!has_ray[i]) {
+                h = std::max(h, cone[i].half);
+                continue;
+            }
+            double rd = 0.0, ro = 0.0;
+            for (int k = 0; k < 3; ++k) {
+                rd = std::max(rd, ray[i].d[k].rad);
+                ro = std::max(ro, ray[i].o[k].rad);
+            }
+            h = std::max(h, std::min(cone[i].half, rd + ro / reach));
+        }
         return h;
     }
 };
@@ -125,6 +152,7 @@ void scatter_at(const BeamTriangle &t, bool reflect, int s_prev, const DirCone &
         out.side[out.n] = side;
         out.law[out.n] = law;
         out.from[out.n] = -1;
+        out.has_ray[out.n] = false;
         ++out.n;
     };
     DirCone sc[2];
@@ -177,7 +205,7 @@ TV constant(const Vec3 &c) { return {Tm(c.x), Tm(c.y), Tm(c.z)}; }
 TV constant(const Box &b) {
     auto one = [](double lo, double hi) {
         const double m = 0.5 * (lo + hi), h = 0.5 * (hi - lo);
-        return Tm(m, 0.0, 0.0, Interval(-h, h) + Interval(-1e-15 * std::fabs(m), 1e-15 * std::fabs(m)));
+        return Tm(m, 0.0, 0.0, h + 1e-15 * std::fabs(m));
     };
     return {one(b.lo.x, b.hi.x), one(b.lo.y, b.hi.y), one(b.lo.z, b.hi.z)};
 }
@@ -195,9 +223,9 @@ TV scatter(const TV &d, const TV &n, const Law &law) {
         // The piece straddles the critical angle: where k < 0 there is no refracted ray (and no
         // path), so only k >= 0 matters, where sqrt(k) lies in [0, sqrt(max k)].
         const Interval kr = range(k);
-        if (!kr.ok) return {Tm(0.0, 0.0, 0.0, Interval::whole()), Tm(), Tm()};
+        if (!kr.ok) return {Tm::undefined(), Tm(), Tm()};
         const double h = 0.5 * std::sqrt(std::max(0.0, kr.hi)) * (1.0 + 1e-15);
-        root = Tm(h, 0.0, 0.0, Interval(-h, h));
+        root = Tm(h, 0.0, 0.0, h);
     }
     return Tm(law.r) * dt + (static_cast<double>(law.sigma) * root) * nh;
 }
@@ -228,8 +256,7 @@ struct PathEval {
 TV affine(const Vec3 &o, const Vec3 &e1, const Vec3 &e2) {
     const Vec3 c = o + (1.0 / 3.0) * (e1 + e2);
     const double mag = 1e-15 * (norm(o) + norm(e1) + norm(e2));
-    const Interval r(-mag, mag);
-    return {Tm(c.x, e1.x, e2.x, r), Tm(c.y, e1.y, e2.y, r), Tm(c.z, e1.z, e2.z, r)};
+    return {Tm(c.x, e1.x, e2.x, mag), Tm(c.y, e1.y, e2.y, mag), Tm(c.z, e1.z, e2.z, mag)};
 }
 
 // Traces from the light box through the piece: the point and the scattered direction.
@@ -265,6 +292,10 @@ bool cone_of(const TV &w, DirCone &c) {
     for (int k = 0; k < 8; ++k) v[k] = {(k & 1) ? x.hi : x.lo, (k & 2) ? y.hi : y.lo, (k & 4) ? z.hi : z.lo};
     c = cone_of_vectors(v, 8);
     return c.bounded();
+}
+
+RayModel ray_model(const TV &o, const TV &d) {
+    return {{o.x, o.y, o.z}, {d.x, d.y, d.z}};
 }
 
 // The box of beam origins moved along the cone's directions, clipped to the receiver box R
@@ -507,6 +538,8 @@ int footprint(const Vec3 (&p)[3], const DirCone &c, const BeamTriangle &b, Vec3 
 struct BeamRecord {
     Vec3 q[5];
     int nq;
+    bool has_ray;
+    RayModel ray;
     DirCone cone;
     int side;
     std::int64_t f0, f1;
@@ -530,6 +563,19 @@ struct Builder {
     // The light's side of t's plane (0: the light box straddles it).
     int light_side(const BeamTriangle &t) const { return side_of(t, light_corners, light_count); }
 
+    // The farthest a receiver can be from triangle t (its centroid to the receiver boxes'
+    // corners): how far a beam's origin error spreads, relative to its direction error.
+    double reach(const BeamTriangle &t) const {
+        const Vec3 c = (1.0 / 3.0) * (t.p[0] + t.p[1] + t.p[2]);
+        double r = 0.0;
+        for (const Box &b : receivers) {
+            Vec3 v[8];
+            box_corners(b, v);
+            for (const Vec3 &q : v) r = std::max(r, norm(q - c));
+        }
+        return std::max(r, 1e-300);
+    }
+
     // The outgoing cones at a light-side piece p of triangle a (whose light side is s_light).
     void at_light(const BeamTriangle &a, bool reflect, int s_light, const PieceGeometry &g, Outgoing &out) const {
         out.n = 0;
@@ -550,11 +596,17 @@ struct Builder {
                     if (o.side[i] != 0 && !cone_reaches_side(c, a.g, o.side[i])) continue;
                     o.cone[i] = c;
                 }
+                if (tv_ok(e.a) && tv_ok(e.w1)) {
+                    o.has_ray[i] = true;
+                    o.ray[i] = ray_model(e.a, e.w1);
+                }
             }
             o.cone[kept] = o.cone[i];
             o.side[kept] = o.side[i];
             o.law[kept] = o.law[i];
             o.from[kept] = o.from[i];
+            o.has_ray[kept] = o.has_ray[i];
+            o.ray[kept] = o.ray[i];
             ++kept;
         }
         o.n = kept;
@@ -569,6 +621,8 @@ struct Builder {
             r.nq = nw;
             r.cone = o.cone[i];
             r.side = o.side[i];
+            r.has_ray = o.has_ray[i];
+            r.ray = o.ray[i];
             r.f0 = b.face;
             r.f1 = f1;
             r.b = &b;
@@ -581,12 +635,13 @@ struct Builder {
     void single(const BeamTriangle &a, std::vector<BeamRecord> &out, BeamStats &st) const {
         const bool reflect = chain[0] == 'R';
         const int s_light = light_side(a);
-        std::vector<Piece> stack{whole()};
+        // breadth first: when the budget binds, the pieces emitted are of nearly one depth
+        std::deque<Piece> stack{whole()};
         std::uint64_t pieces = 0;
         bool any = false, hit_budget = false;
         while (!stack.empty()) {
-            const Piece p = stack.back();
-            stack.pop_back();
+            const Piece p = stack.front();
+            stack.pop_front();
             ++pieces;
             const PieceGeometry g = geometry(a, p);
             Outgoing o;
@@ -594,13 +649,14 @@ struct Builder {
             tighten_at_light(a, p, o);
             if (o.n == 0) continue;
             const bool budget = pieces + stack.size() < static_cast<std::uint64_t>(cfg.max_pieces);
-            if (o.widest() > cfg.target_half && p.depth < cfg.max_depth && budget) {
+            const double excess = o.excess(reach(a));
+            if (excess > cfg.target_half && p.depth < cfg.max_depth && budget) {
                 Piece ch[4];
                 split(p, ch);
                 for (const Piece &c : ch) stack.push_back(c);
                 continue;
             }
-            hit_budget = hit_budget || (!budget && o.widest() > cfg.target_half && p.depth < cfg.max_depth);
+            hit_budget = hit_budget || (!budget && excess > cfg.target_half && p.depth < cfg.max_depth);
             emit(g.w, 3, o, a, -1, out, st.unbounded);
             any = true;
         }
@@ -614,14 +670,16 @@ struct Builder {
     void pair(const BeamTriangle &a, const BeamTriangle &b, std::vector<BeamRecord> &out, BeamStats &st) const {
         const bool ra = chain[1] == 'R', rb = chain[0] == 'R';
         const int s_light = light_side(a);
+        const double reach_b = reach(b);
         Vec3 au, av;
         barycentric_gradients(b, au, av);
-        std::vector<Piece> stack{whole()};
+        // breadth first: when the budget binds, the pieces emitted are of nearly one depth
+        std::deque<Piece> stack{whole()};
         std::uint64_t pieces = 0;
         bool any = false, hit_budget = false;
         while (!stack.empty()) {
-            const Piece p = stack.back();
-            stack.pop_back();
+            const Piece p = stack.front();
+            stack.pop_front();
             ++pieces;
             const PieceGeometry gp = geometry(a, p);
             const PieceFrame fr = frame_of(a, p);
@@ -686,6 +744,8 @@ struct Builder {
                 scatter_at(b, rb, side_of(b, gp.w, 3), in, normals, o);
                 int kept = 0;
                 for (int j = 0; j < o.n; ++j) {
+                    bool has_ray = false;
+                    RayModel ray{};
                     if (tm && (o.law[j].reflect || o.law[j].sigma != 0)) {
                         PathEval e2 = e;
                         trace_out(b, o.law[j], e2);
@@ -694,11 +754,17 @@ struct Builder {
                             if (o.side[j] != 0 && !cone_reaches_side(cc, b.g, o.side[j])) continue;
                             o.cone[j] = cc;
                         }
+                        if (tv_ok(e2.xb) && tv_ok(e2.w2)) {
+                            has_ray = true;
+                            ray = ray_model(e2.xb, e2.w2);
+                        }
                     }
                     ob.cone[ob.n] = o.cone[j];  // at most 4 here (4 at a times 4 at b: the capacity)
                     ob.side[ob.n] = o.side[j];
                     ob.law[ob.n] = o.law[j];
                     ob.from[ob.n] = i;
+                    ob.has_ray[ob.n] = has_ray;
+                    ob.ray[ob.n] = ray;
                     ++ob.n;
                     ++kept;
                 }
@@ -714,13 +780,14 @@ struct Builder {
             if (ob.n == 0) continue;
             const bool budget = pieces + stack.size() < static_cast<std::uint64_t>(cfg.max_pieces);
             const bool can = p.depth < cfg.max_depth;
-            if (ob.widest() > cfg.target_half && can && budget) {
+            const double excess = ob.excess(reach_b);
+            if (excess > cfg.target_half && can && budget) {
                 Piece ch[4];
                 split(p, ch);
                 for (const Piece &c : ch) stack.push_back(c);
                 continue;
             }
-            hit_budget = hit_budget || (!budget && ob.widest() > cfg.target_half && can);
+            hit_budget = hit_budget || (!budget && excess > cfg.target_half && can);
             // the beams' origin: the box of the footprints' barycentrics, clipped to b
             const double tol = 1e-12 * (1.0 + std::fabs(ulo) + std::fabs(uhi) + std::fabs(vlo) + std::fabs(vhi));
             Vec3 region[5];
@@ -771,6 +838,8 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
                        const std::atomic<bool> *cancel) {
     const auto t0 = std::chrono::steady_clock::now();
     const TriangleTree tree(near);
+    planes_.reserve(near.size());
+    for (const BeamTriangle &t : near) planes_.push_back({t.p[0], t.g, 1e-9 * (norm(t.p[1] - t.p[0]) + norm(t.p[2] - t.p[0]))});
     Builder bd{chain, k, near, far, {}, 0, light, receivers, cfg, &tree};
     const bool point = light.lo.x == light.hi.x && light.lo.y == light.hi.y && light.lo.z == light.hi.z;
     if (point) {
@@ -837,18 +906,23 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
             reach.lo -= Vec3{pad, pad, pad};
             reach.hi += Vec3{pad, pad, pad};
             Beam b;
-            for (int j = 0; j < r.nq; ++j) b.q[j] = r.q[j];
-            b.nq = r.nq;
+            b.centre = 0.5 * (qb.lo + qb.hi);
+            b.radius = 0.0;
+            for (int j = 0; j < r.nq; ++j) b.radius = std::max(b.radius, norm(r.q[j] - b.centre));
+            b.radius = b.radius * (1.0 + 1e-12) + 1e-15 * norm(b.centre);
             b.axis = r.cone.axis;
             b.half = r.cone.half + kAngleSlack;
             b.cos_half = std::cos(std::min(b.half, kPi));
             b.sin_half = std::sin(std::min(b.half, kPi));
-            b.plane_p = r.b->p[0];
-            b.plane_g = r.b->g;
-            b.plane_tol = 1e-9 * (norm(r.b->p[1] - r.b->p[0]) + norm(r.b->p[2] - r.b->p[0]));
+            b.plane = static_cast<std::uint32_t>(r.b - near.data());
             b.f0 = r.f0;
             b.f1 = r.f1;
             b.side = r.side;
+            b.has_ray = r.has_ray;
+            for (int k = 0; k < 3; ++k) {
+                b.o[k] = r.ray.o[k];
+                b.d[k] = r.ray.d[k];
+            }
             beams.push_back(b);
             boxes.push_back(reach);
         }
@@ -905,22 +979,43 @@ void LightBeams::build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes) {
     for (std::uint32_t i : order) beams_.push_back(beams[i]);
 }
 
+// Whether some ray of the beam's models passes through x: (x - o) x d can vanish and
+// (x - o) . d be positive over the piece (true when the beam has no models).
+bool LightBeams::ray_reaches(const Beam &b, const Vec3 &x) {
+    if (!b.has_ray) return true;
+    const Tm dx = Tm(x.x) - b.o[0], dy = Tm(x.y) - b.o[1], dz = Tm(x.z) - b.o[2];
+    const Tm &wx = b.d[0], &wy = b.d[1], &wz = b.d[2];
+    const Interval c0 = range(dy * wz - dz * wy);
+    if (!c0.contains_zero() && c0.ok) return false;
+    const Interval c1 = range(dz * wx - dx * wz);
+    if (!c1.contains_zero() && c1.ok) return false;
+    const Interval c2 = range(dx * wy - dy * wx);
+    if (!c2.contains_zero() && c2.ok) return false;
+    const Interval along = range(dx * wx + dy * wy + dz * wz);
+    return !(along.ok && along.hi < 0.0);
+}
+
 bool LightBeams::contains(const Beam &b, const Vec3 &x) const {
     if (b.side != 0) {
-        const Vec3 r = x - b.plane_p;
-        const double h = dot(r, b.plane_g), tol = 1e-9 * norm(r) + b.plane_tol;
+        const Plane &pl = planes_[b.plane];
+        const Vec3 r = x - pl.p;
+        const double h = dot(r, pl.g), tol = 1e-9 * norm(r) + pl.tol;
         if ((b.side > 0 && h < -tol) || (b.side < 0 && h > tol)) return false;
     }
-    if (!(b.half < kPi)) return true;
-    Vec3 v[5];
-    for (int j = 0; j < b.nq; ++j) v[j] = x - b.q[j];
-    Vec3 c;
-    double cos_x;
-    if (!bounding_cone(v, b.nq, c, cos_x)) return true;
-    if (!(b.half < kHalfPi)) return angle_between(b.axis, c) <= b.half + std::acos(std::min(1.0, cos_x)) + kAngleSlack;
-    // angle(axis, c) <= half + half_x, in cosines (both half-angles below 90 degrees)
-    const double sin_x = std::sqrt(std::max(0.0, 1.0 - cos_x * cos_x));
-    return dot(b.axis, c) >= b.cos_half * cos_x - b.sin_half * sin_x - 1e-15;
+    if (!(b.half < kPi)) return ray_reaches(b, x);
+    // the directions from the ball around the origin to x: a cone of half-angle asin(r / d)
+    const Vec3 to = x - b.centre;
+    const double d = norm(to);
+    if (!(d > b.radius)) return ray_reaches(b, x);
+    const Vec3 c = (1.0 / d) * to;
+    const double sin_x = b.radius / d, cos_x = std::sqrt(std::max(0.0, 1.0 - sin_x * sin_x));
+    if (!(b.half < kHalfPi)) {
+        if (angle_between(b.axis, c) > b.half + std::asin(std::min(1.0, sin_x)) + kAngleSlack) return false;
+        return ray_reaches(b, x);
+    }
+    // angle(axis, c) <= half + half_x, in cosines (both half-angles below 90 degrees), then the rays
+    if (dot(b.axis, c) < b.cos_half * cos_x - b.sin_half * sin_x - 1e-15) return false;
+    return ray_reaches(b, x);
 }
 
 }  // namespace specpoly

@@ -21,9 +21,11 @@
 // exactly the paths of exhaustive enumeration (tested, image bit for bit).
 //
 // Per shading point, beams are found through a BVH over their boxes (each beam clipped to the
-// bounding boxes of the scene's diffuse receivers), then tested exactly: the cone of directions
-// from the beam's piece to the point must meet the beam's cone, and the point must lie on the
-// beam's side of B's plane where that side is certain.
+// bounding boxes of the scene's diffuse receivers), then tested exactly: the point must lie on
+// the beam's side of B's plane where that side is certain, the cone of directions from the
+// beam's origin (a ball around it) to the point must meet the beam's cone, and, where the path's Taylor models
+// hold, some ray of the piece must pass through the point (its models' cross product with the
+// direction to the point must be able to vanish).
 #pragma once
 
 #include <atomic>
@@ -32,6 +34,7 @@
 
 #include "specpoly/geometry/bvh.hpp"
 #include "specpoly/math/constants.hpp"
+#include "specpoly/math/taylor.hpp"
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/render/scatter_cone.hpp"
 
@@ -89,25 +92,36 @@ class LightBeams {
 
   private:
     struct Beam {
-        Vec3 q[5];                 // the corners of its origin: a piece, or a piece's footprint (polygon)
-        int nq;
+        Vec3 centre;               // a ball holding its origin (a piece, or a piece's footprint) ...
+        double radius;             // ... of this radius
         Vec3 axis;                 // direction cone: unit axis,
         double cos_half, sin_half; // the cosine and sine of its half-angle (slack included),
         double half;               // and the half-angle (>= pi: every direction)
-        Vec3 plane_p, plane_g;     // B's plane (a point, the unit normal) ...
-        double plane_tol;          // ... and the rounding tolerance of its side test
         std::int64_t f0, f1;
+        std::uint32_t plane;       // B's plane in planes_
         int side;                  // the side of B's plane a receiver must lie on (0: unknown)
+        // The rays themselves, as Taylor models over the light-side piece: origin o(s, t) and
+        // direction d(s, t). A point x is reached only if (x - o) x d can vanish and
+        // (x - o) . d be positive: sharper than the cone, since a lens's or a curved mirror's
+        // directions are correlated with their origins.
+        bool has_ray;
+        Tm o[3], d[3];
     };
     struct Node {
         Box box;
         std::uint32_t first = 0, count = 0;  // leaf: beams [first, first + count); inner: first = left child
     };
     [[nodiscard]] bool contains(const Beam &b, const Vec3 &x) const;
+    [[nodiscard]] static bool ray_reaches(const Beam &b, const Vec3 &x);
     void build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes);
 
+    struct Plane {
+        Vec3 p, g;   // a point and the unit normal of a receiver-side triangle's plane,
+        double tol;  // the rounding tolerance of its side test
+    };
     std::vector<Beam> beams_;
     std::vector<Node> nodes_;
+    std::vector<Plane> planes_;  // per triangle of `near`
     BeamStats stats_;
     bool complete_ = true;
 };

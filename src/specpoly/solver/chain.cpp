@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "specpoly/math/double_double.hpp"
 #include "specpoly/solver/law.hpp"
 #include "specpoly/solver/seeds.hpp"
 
@@ -37,8 +38,9 @@ bool make_chain_query(std::span<const char> types, std::span<const Triangle> tri
     q.a = inv * (a - q.origin);
     q.b = inv * (b - q.origin);
     auto side_of = [&](int i, const Vec3 &x) {
-        const double s = dot(x - q.p0[i], q.g[i]);
-        return s > 0.0 ? 1 : (s < 0.0 ? -1 : 0);
+        const Vec3 r = x - q.p0[i];
+        const double s = dot(r, q.g[i]), tol = kSideTolerance * std::max(1.0, norm(r));
+        return s > tol ? 1 : (s < -tol ? -1 : 0);
     };
     const int s0 = side_of(0, q.a), s1 = side_of(k - 1, q.b);
     if (s0 == 0 || s1 == 0) return false;
@@ -82,76 +84,143 @@ double chain_residual(const ChainQuery &q, const double (*uv)[2]) {
     return worst;
 }
 
-bool chain_newton(const ChainQuery &q, double (*uv)[2], int iterations) {
+namespace {
+
+// Newton's system for the exact law at uv: the Jacobian of the tangential components of h x n
+// (in the bases (s1, s2) perpendicular to each vertex's normal) in the first m = 2k columns of
+// J, -F in column m. False where a segment has zero length.
+bool newton_system(const ChainQuery &q, const double (*uv)[2], const Vec3 *s1, const Vec3 *s2,
+                   double (&J)[2 * kMaxChain][2 * kMaxChain + 1]) {
     const int k = q.k, m = 2 * k;
-    Vec3 s1[kMaxChain], s2[kMaxChain];
+    Vec3 x[kMaxChain + 2];
+    chain_points(q, uv, x);
+    for (int r = 0; r < m; ++r)
+        for (int c = 0; c <= m; ++c) J[r][c] = 0.0;
     for (int i = 0; i < k; ++i) {
+        // h = eta_p w_p + eta_n w_n, w = normalize(neighbour - x_i). A neighbour moves with its
+        // own barycentrics (vertex i-1 or i+1), x_i with vertex i's: d w = (I - w w^T) d(neighbour - x_i) / l.
+        const Vec3 dp = x[i] - x[i + 1], dn = x[i + 2] - x[i + 1];
+        const double lp = norm(dp), ln = norm(dn);
+        if (!(lp > 0.0) || !(ln > 0.0)) return false;
+        const Vec3 wp = (1.0 / lp) * dp, wn = (1.0 / ln) * dn;
+        const Vec3 h = q.eta_prev[i] * wp + q.eta_next[i] * wn;
+        const Vec3 n = q.normal(i, uv[i][0], uv[i][1]);
+        const Vec3 c = cross(h, n);
+        J[2 * i][m] = -dot(c, s1[i]);
+        J[2 * i + 1][m] = -dot(c, s2[i]);
+        auto dw = [](const Vec3 &w, double l, const Vec3 &dir) { return (1.0 / l) * (dir - dot(w, dir) * w); };
+        for (int j = std::max(0, i - 1); j <= std::min(k - 1, i + 1); ++j) {
+            for (int c2 = 0; c2 < 2; ++c2) {
+                const Vec3 e = c2 == 0 ? q.e1[j] : q.e2[j];
+                Vec3 dh;  // derivative of h with respect to coordinate c2 of vertex j
+                if (j == i) {
+                    dh = q.eta_prev[i] * dw(wp, lp, -e) + q.eta_next[i] * dw(wn, ln, -e);
+                } else if (j == i - 1) {
+                    dh = q.eta_prev[i] * dw(wp, lp, e);
+                } else {
+                    dh = q.eta_next[i] * dw(wn, ln, e);
+                }
+                Vec3 dc = cross(dh, n);
+                if (j == i) dc += cross(h, c2 == 0 ? q.dn1[i] : q.dn2[i]);
+                J[2 * i][2 * j + c2] = dot(dc, s1[i]);
+                J[2 * i + 1][2 * j + c2] = dot(dc, s2[i]);
+            }
+        }
+    }
+    return true;
+}
+
+// Solves the m x m system J step = J[., m] (Gaussian elimination with partial pivoting); false
+// when it is singular or the step is not finite.
+bool solve_system(int m, double (&J)[2 * kMaxChain][2 * kMaxChain + 1], double *step) {
+    for (int col = 0; col < m; ++col) {
+        int piv = col;
+        for (int r = col + 1; r < m; ++r)
+            if (std::fabs(J[r][col]) > std::fabs(J[piv][col])) piv = r;
+        if (!(std::fabs(J[piv][col]) > 0.0)) return false;
+        if (piv != col)
+            for (int c = 0; c <= m; ++c) std::swap(J[piv][c], J[col][c]);
+        for (int r = col + 1; r < m; ++r) {
+            const double f = J[r][col] / J[col][col];
+            for (int c = col; c <= m; ++c) J[r][c] -= f * J[col][c];
+        }
+    }
+    for (int r = m - 1; r >= 0; --r) {
+        double s = J[r][m];
+        for (int c = r + 1; c < m; ++c) s -= J[r][c] * step[c];
+        step[r] = s / J[r][r];
+        if (!std::isfinite(step[r])) return false;
+    }
+    return true;
+}
+
+bool normal_bases(const ChainQuery &q, const double (*uv)[2], Vec3 *s1, Vec3 *s2) {
+    for (int i = 0; i < q.k; ++i) {
         const Vec3 n = normalize(q.normal(i, uv[i][0], uv[i][1]));
         if (!(norm(n) > 0.0)) return false;
         orthonormal_basis(n, s1[i], s2[i]);
     }
+    return true;
+}
+
+}  // namespace
+
+bool chain_newton(const ChainQuery &q, double (*uv)[2], int iterations) {
+    const int k = q.k, m = 2 * k;
+    Vec3 s1[kMaxChain], s2[kMaxChain];
+    if (!normal_bases(q, uv, s1, s2)) return false;
     for (int it = 0; it < iterations; ++it) {
-        Vec3 x[kMaxChain + 2];
-        chain_points(q, uv, x);
-        double J[2 * kMaxChain][2 * kMaxChain + 1] = {};  // augmented with -F
-        for (int i = 0; i < k; ++i) {
-            // h = eta_p w_p + eta_n w_n, w = normalize(neighbour - x_i). A neighbour moves with its
-            // own barycentrics (vertex i-1 or i+1), x_i with vertex i's: d w = (I - w w^T) d(neighbour - x_i) / l.
-            const Vec3 dp = x[i] - x[i + 1], dn = x[i + 2] - x[i + 1];
-            const double lp = norm(dp), ln = norm(dn);
-            if (!(lp > 0.0) || !(ln > 0.0)) return false;
-            const Vec3 wp = (1.0 / lp) * dp, wn = (1.0 / ln) * dn;
-            const Vec3 h = q.eta_prev[i] * wp + q.eta_next[i] * wn;
-            const Vec3 n = q.normal(i, uv[i][0], uv[i][1]);
-            const Vec3 c = cross(h, n);
-            J[2 * i][m] = -dot(c, s1[i]);
-            J[2 * i + 1][m] = -dot(c, s2[i]);
-            auto dw = [](const Vec3 &w, double l, const Vec3 &dir) { return (1.0 / l) * (dir - dot(w, dir) * w); };
-            for (int j = std::max(0, i - 1); j <= std::min(k - 1, i + 1); ++j) {
-                for (int c2 = 0; c2 < 2; ++c2) {
-                    const Vec3 e = c2 == 0 ? q.e1[j] : q.e2[j];
-                    Vec3 dh;  // derivative of h with respect to coordinate c2 of vertex j
-                    if (j == i) {
-                        dh = q.eta_prev[i] * dw(wp, lp, -e) + q.eta_next[i] * dw(wn, ln, -e);
-                    } else if (j == i - 1) {
-                        dh = q.eta_prev[i] * dw(wp, lp, e);
-                    } else {
-                        dh = q.eta_next[i] * dw(wn, ln, e);
-                    }
-                    Vec3 dc = cross(dh, n);
-                    if (j == i) dc += cross(h, c2 == 0 ? q.dn1[i] : q.dn2[i]);
-                    J[2 * i][2 * j + c2] = dot(dc, s1[i]);
-                    J[2 * i + 1][2 * j + c2] = dot(dc, s2[i]);
-                }
-            }
-        }
-        // Gaussian elimination with partial pivoting on the m x m system.
-        for (int col = 0; col < m; ++col) {
-            int piv = col;
-            for (int r = col + 1; r < m; ++r)
-                if (std::fabs(J[r][col]) > std::fabs(J[piv][col])) piv = r;
-            if (!(std::fabs(J[piv][col]) > 0.0)) return false;
-            if (piv != col)
-                for (int c = 0; c <= m; ++c) std::swap(J[piv][c], J[col][c]);
-            for (int r = col + 1; r < m; ++r) {
-                const double f = J[r][col] / J[col][col];
-                for (int c = col; c <= m; ++c) J[r][c] -= f * J[col][c];
-            }
-        }
+        double J[2 * kMaxChain][2 * kMaxChain + 1];
         double step[2 * kMaxChain];
+        if (!newton_system(q, uv, s1, s2, J) || !solve_system(m, J, step)) return false;
         double largest = 0.0;
-        for (int r = m - 1; r >= 0; --r) {
-            double s = J[r][m];
-            for (int c = r + 1; c < m; ++c) s -= J[r][c] * step[c];
-            step[r] = s / J[r][r];
-            if (!std::isfinite(step[r])) return false;
-            largest = std::max(largest, std::fabs(step[r]));
-        }
+        for (int i = 0; i < 2 * k; ++i) largest = std::max(largest, std::fabs(step[i]));
         for (int i = 0; i < k; ++i) {
             uv[i][0] += step[2 * i];
             uv[i][1] += step[2 * i + 1];
         }
         if (largest < 1e-15) break;
+    }
+    for (int i = 0; i < k; ++i)
+        if (!std::isfinite(uv[i][0]) || !std::isfinite(uv[i][1])) return false;
+    return true;
+}
+
+bool chain_refine(const ChainQuery &q, double (*uv)[2]) {
+    const int k = q.k, m = 2 * k;
+    Vec3 s1[kMaxChain], s2[kMaxChain];
+    if (!normal_bases(q, uv, s1, s2)) return false;
+    DD u[kMaxChain][2];
+    for (int i = 0; i < k; ++i) {
+        u[i][0] = uv[i][0];
+        u[i][1] = uv[i][1];
+    }
+    for (int it = 0; it < kRefineIterations; ++it) {
+        double J[2 * kMaxChain][2 * kMaxChain + 1];
+        if (!newton_system(q, uv, s1, s2, J)) return false;
+        // the law's residual in double-double: -F replaces newton_system's double one
+        DVec3 x[kMaxChain + 2];
+        x[0] = to_dd(q.a);
+        for (int i = 0; i < k; ++i) x[i + 1] = to_dd(q.p0[i]) + u[i][0] * to_dd(q.e1[i]) + u[i][1] * to_dd(q.e2[i]);
+        x[k + 1] = to_dd(q.b);
+        for (int i = 0; i < k; ++i) {
+            const DVec3 dp = x[i] - x[i + 1], dn = x[i + 2] - x[i + 1];
+            const DD lp = sqrt(dot(dp, dp)), ln = sqrt(dot(dn, dn));
+            if (!(lp.hi > 0.0) || !(ln.hi > 0.0)) return false;
+            const DVec3 h = (DD(q.eta_prev[i]) / lp) * dp + (DD(q.eta_next[i]) / ln) * dn;
+            const DVec3 n = to_dd(q.n0[i]) + u[i][0] * to_dd(q.dn1[i]) + u[i][1] * to_dd(q.dn2[i]);
+            const DVec3 c = cross(h, n);
+            J[2 * i][m] = -dot(c, to_dd(s1[i])).hi;
+            J[2 * i + 1][m] = -dot(c, to_dd(s2[i])).hi;
+        }
+        double step[2 * kMaxChain];
+        if (!solve_system(m, J, step)) return false;
+        for (int i = 0; i < k; ++i) {
+            u[i][0] = u[i][0] + DD(step[2 * i]);
+            u[i][1] = u[i][1] + DD(step[2 * i + 1]);
+            uv[i][0] = u[i][0].hi;
+            uv[i][1] = u[i][1].hi;
+        }
     }
     for (int i = 0; i < k; ++i)
         if (!std::isfinite(uv[i][0]) || !std::isfinite(uv[i][1])) return false;
@@ -167,9 +236,12 @@ bool chain_admissible(const ChainQuery &q, const double (*uv)[2], const SolverCo
     Vec3 x[kMaxChain + 2];
     chain_points(q, uv, x);
     for (int i = 0; i < q.k; ++i) {
-        // each neighbour strictly on its required side of vertex i's geometric plane
-        const double sp = dot(x[i] - q.p0[i], q.g[i]), sn = dot(x[i + 2] - q.p0[i], q.g[i]);
-        if (!(sp * q.side_prev[i] > 0.0) || !(sn * q.side_next[i] > 0.0)) return false;
+        // each neighbour on its required side of vertex i's geometric plane (beyond kSideTolerance)
+        const Vec3 rp = x[i] - q.p0[i], rn = x[i + 2] - q.p0[i];
+        const double sp = dot(rp, q.g[i]), sn = dot(rn, q.g[i]);
+        if (!(sp * q.side_prev[i] > kSideTolerance * std::max(1.0, norm(rp))) ||
+            !(sn * q.side_next[i] > kSideTolerance * std::max(1.0, norm(rn))))
+            return false;
     }
     residual = chain_residual(q, uv);
     return residual <= cfg.residual_tolerance;
@@ -182,6 +254,19 @@ bool chain_excluded(const ChainQuery &q) {
         v1[j] = q.p0[0] + (j == 1 ? q.e1[0] : (j == 2 ? q.e2[0] : Vec3{}));
         v2[j] = q.p0[1] + (j == 1 ? q.e1[1] : (j == 2 ? q.e2[1] : Vec3{}));
     }
+    // Sides first: every admissible vertex 2 (triangle 2 grown by the inside tolerance) must lie
+    // beyond kSideTolerance on vertex 1's required side, and vice versa. The side is affine over
+    // a triangle, so its corners bound it; coplanar neighbours (on the plane to rounding) and
+    // neighbours folded the wrong way go here, where subdivision could not tell them apart.
+    auto beyond = [](const Vec3 (&t)[3], const Vec3 &p0, const Vec3 &g, int side) {
+        double best = -std::numeric_limits<double>::infinity(), size = 0.0;
+        for (int j = 0; j < 3; ++j) {
+            best = std::max(best, side * dot(t[j] - p0, g));
+            size = std::max(size, norm(t[j] - t[(j + 1) % 3]) + norm(t[j] - p0));
+        }
+        return best > kSideTolerance - 4e-12 * size - 1e-15 * size;
+    };
+    if (!beyond(v2, q.p0[0], q.g[0], q.side_next[0]) || !beyond(v1, q.p0[1], q.g[1], q.side_prev[1])) return true;
     Vec3 to_start[3], to_end[3], forward[9], backward[9];
     for (int j = 0; j < 3; ++j) {
         to_start[j] = normalize(q.a - v1[j]);

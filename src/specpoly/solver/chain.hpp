@@ -60,6 +60,15 @@ struct ChainSolution {
 // is below 1e-15. Returns false on a singular Jacobian or a non-finite iterate.
 bool chain_newton(const ChainQuery &q, double (*uv)[2], int iterations);
 
+// Finishes a root that chain_newton has converged to (within ~1e-15) by Newton steps whose
+// residual is evaluated in double-double arithmetic (math/double_double.hpp): the iterate comes
+// within ~1e-26 of the root (times its condition), so rounding it to double gives the same
+// value whatever search found it (another piece, another starting point), unless the root lies
+// that close to a point halfway between two doubles. Returns false
+// on a singular Jacobian or a non-finite iterate.
+inline constexpr int kRefineIterations = 2;
+bool chain_refine(const ChainQuery &q, double (*uv)[2]);
+
 // Inside every triangle (cfg.inside_tolerance), every neighbour on its required side, distinct
 // consecutive points, residual <= cfg.residual_tolerance.
 [[nodiscard]] bool chain_admissible(const ChainQuery &q, const double (*uv)[2], const SolverConfig &cfg,

@@ -76,6 +76,15 @@ struct SolveStats {
     }
 };
 
+// Sides (METHOD.md section 2) are decided robustly: a point closer to a vertex's geometric plane
+// than this, relative to the query's scale (the longest edge) and to the point's own distance
+// from the vertex, is on neither side. A path through it would run inside the plane, where the
+// computed side is rounding noise (coplanar neighbours of a mesh, an endpoint on a plane's
+// extension); it carries no light. The band is wider than the inside tolerance's effect on a
+// distance (1e-12 of an edge), so a pair of coplanar triangles is excluded by their corners
+// alone (chain_excluded).
+inline constexpr double kSideTolerance = 1e-10;
+
 // Most solutions one vertex can have from one solve (an R resultant has degree 8, T degree 12).
 inline constexpr int kMaxVertexSolutions = 16;
 

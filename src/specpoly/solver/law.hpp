@@ -35,7 +35,7 @@ struct LocalVertex {
 
 // Builds the local query and applies the side condition: R needs a and b on the same side of
 // the geometric plane, T on opposite sides. Returns false (no path can exist) otherwise, or when
-// an endpoint lies on the plane. `type` is 'R' or 'T'.
+// an endpoint lies on the plane (within kSideTolerance). `type` is 'R' or 'T'.
 [[nodiscard]] inline bool make_local_vertex(char type, const Triangle &tri, const Vec3 &a, const Vec3 &b,
                                             LocalVertex &q) {
     const Vec3 e1w = tri.p[1] - tri.p[0], e2w = tri.p[2] - tri.p[0];
@@ -57,7 +57,8 @@ struct LocalVertex {
     q.b = inv * (b - tri.p[0]);
     q.d = inv * (b - a);
     const double sa = dot(q.a, q.g), sb = dot(q.b, q.g);
-    if (sa == 0.0 || sb == 0.0) return false;
+    if (!(std::fabs(sa) > kSideTolerance * std::max(1.0, norm(q.a))) || !(std::fabs(sb) > kSideTolerance * std::max(1.0, norm(q.b))))
+        return false;  // an endpoint on the plane (within kSideTolerance)
     q.reflect = (type == 'R');
     const bool same_side = (sa > 0.0) == (sb > 0.0);
     if (q.reflect != same_side) return false;

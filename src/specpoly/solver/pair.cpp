@@ -738,7 +738,8 @@ struct Collector {
         uv[0][1] = v1;
         if (!trace_second(q, u1, v1, uv[1][0], uv[1][1])) return;
         ++st.candidates;
-        if (!chain_newton(q, uv, cfg.polish_iterations)) return;
+        // polished, then finished to a value that does not depend on where the search started
+        if (!chain_newton(q, uv, cfg.polish_iterations) || !chain_refine(q, uv)) return;
         double res;
         if (!chain_admissible(q, uv, cfg, res) || res > max_residual) return;
         if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, out, count)) ++st.truncated;
