@@ -46,6 +46,9 @@ Vec3 oriented_normal(const TraceVertex &t) {
     return dot(g, 3.0 * t.n0 + t.dn1 + t.dn2) >= 0.0 ? g : -g;
 }
 
+// 1 / phi, the golden ratio's fractional part: the rank-1 lattice's second generator.
+constexpr double kGoldenFraction = 0.6180339887498949;
+
 double unit(std::uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
 
 // A cheap clock for the time split: the time-stamp counter on x86 (a few ns to read, against
@@ -272,11 +275,19 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
     for (std::size_t li = 0; li < s_.area_lights.size(); ++li) {
         const RenderAreaLight &al = s_.area_lights[li];
         const double w = al.area() / cfg.light_samples;
+        // The points: a rank-1 lattice (the Fibonacci lattice, ((j + 1/2) / N, j / phi) mod 1)
+        // shifted by one random offset per pixel sample and light (Cranley-Patterson rotation),
+        // the same for every shading point of this pixel sample (seeded, thread-independent).
+        // Every point is uniform on the light (unbiased), and together they are stratified: the
+        // variance of a smooth integrand falls faster than 1 / N.
+        const std::uint64_t h = mix(key ^ mix(0x632be59bd9b4e019ULL * (li + 1)));
+        const double r1 = unit(h), r2 = unit(mix(h));
         for (int j = 0; j < cfg.light_samples; ++j) {
-            // the same points for every shading point of this pixel sample (seeded, thread-independent)
-            const std::uint64_t h = mix(key ^ mix(0x632be59bd9b4e019ULL * (li + 1) + static_cast<std::uint64_t>(j)));
+            double s1 = (j + 0.5) / cfg.light_samples + r1, s2 = j * kGoldenFraction + r2;
+            s1 -= std::floor(s1);
+            s2 -= std::floor(s2);
             Emitter em;
-            al.sample(unit(h), unit(mix(h)), em.y, em.n);
+            al.sample(s1, s2, em.y, em.n);
             for (int k = 0; k < 3; ++k) em.I[k] = al.radiance[k] * w;
             em.oriented = true;
             em.light = static_cast<int>(s_.light_position.size() + li);
