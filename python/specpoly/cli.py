@@ -211,6 +211,7 @@ def _cmd_render(args) -> int:
     t0 = time.perf_counter()
     with tqdm(total=sc.camera.height, unit="row", desc=f"render {sc.name}", disable=args.quiet, file=sys.stderr) as bar:
         image, stats = renderer.render(spp=args.spp, chains=chains, threads=args.threads, max_delta=args.max_delta,
+                                       pruning=args.pruning,
                                        seed=args.seed, light_samples=args.light_samples, progress=bar.update)
     # unfinished rows (NaN) are written as 0
     _write_images(np.nan_to_num(image, nan=0.0), exr, png)
@@ -274,6 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
                           help="points on each area light per pixel sample (default 1)")
     p_render.add_argument("--seed", type=int, default=0, help="seed of pixel jitter and light samples")
     p_render.add_argument("--max-delta", type=int, default=4, help="camera-side specular bounces (default 4)")
+    p_render.add_argument("--pruning", choices=["beams", "hierarchy", "exhaustive"], default="beams",
+                          help="how shading points find their candidate triangles and pairs: light-side beams (default), "
+                               "the specular hierarchy, or every tuple (slow; the same image, for checking)")
     p_render.add_argument("--quiet", action="store_true", help="no progress bar")
     p_render.set_defaults(func=_cmd_render)
     p_ref = sub.add_parser("reference", help="render the same scene with Mitsuba 3's light tracer")

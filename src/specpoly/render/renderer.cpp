@@ -146,8 +146,6 @@ Renderer::Renderer(RenderScene scene)
         if (i == 0) dielectric_eta_ = eta;
         if (eta != dielectric_eta_) dielectric_eta_ = 0.0;
     }
-    reflective_tree_ = SpecularHierarchy(reflective_faces_, point, normal);
-    dielectric_tree_ = SpecularHierarchy(dielectric_faces_, point, normal);
     auto beam_triangles = [&](const std::vector<std::int64_t> &faces) {
         std::vector<BeamTriangle> out;
         out.reserve(faces.size());
@@ -520,12 +518,20 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     const Vec3 up = cross(right, f);
     const double tx = std::tan(0.5 * cam.fov * kPi / 180.0), ty = tx * cam.height / cam.width;
     if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    if (cfg.pruning == Pruning::hierarchy)
+    if (cfg.pruning == Pruning::hierarchy) {
+        // built on first use: beams (the default) and exhaustive enumeration do without
+        const std::lock_guard<std::mutex> lock(pairs_mutex_);
+        if (!trees_ready_) {
+            auto point = [&](std::int64_t f, int k) { return s_.positions[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
+            auto normal = [&](std::int64_t f, int k) { return s_.normals[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
+            reflective_tree_ = SpecularHierarchy(reflective_faces_, point, normal);
+            dielectric_tree_ = SpecularHierarchy(dielectric_faces_, point, normal);
+            trees_ready_ = true;
+        }
         for (const std::string &c : cfg.chains)
-            if (c.size() == 2) {
-                const std::lock_guard<std::mutex> lock(pairs_mutex_);
+            if (c.size() == 2)
                 for (char t : c) (t == 'R' ? reflective_tree_ : dielectric_tree_).prepare_pairs();
-            }
+    }
     const auto beams0 = std::chrono::steady_clock::now();
     const BeamTable bt = prepare_beams(cfg, threads, cancel);
     const double beam_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - beams0).count();

@@ -181,9 +181,11 @@ class Renderer {
     // threads start.
     mutable std::map<std::tuple<std::string, int, double, int, int>, std::unique_ptr<LightBeams>> beam_cache_;
     mutable std::mutex beams_mutex_;
-    // mutable: render_region prepares the nearby-triangle bounds of the pair test on the first
-    // two-vertex render (a cache; under pairs_mutex_, before its threads start)
+    // mutable: render_region builds the hierarchies on the first render that prunes with them,
+    // and the nearby-triangle bounds of the pair test on the first two-vertex one (caches; under
+    // pairs_mutex_, before its threads start)
     mutable SpecularHierarchy reflective_tree_, dielectric_tree_;
+    mutable bool trees_ready_ = false;
     mutable std::mutex pairs_mutex_;
     double dielectric_eta_ = 1.5;  // the dielectrics' one index, or 0 when they differ
     double scale_ = 1.0;  // scene size, for ray epsilons
