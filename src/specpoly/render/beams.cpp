@@ -631,38 +631,56 @@ struct Builder {
         }
     }
 
-    // One vertex: the pieces of triangle a and their beams.
-    void single(const BeamTriangle &a, std::vector<BeamRecord> &out, BeamStats &st) const {
-        const bool reflect = chain[0] == 'R';
-        const int s_light = light_side(a);
-        // breadth first: when the budget binds, the pieces emitted are of nearly one depth
-        std::deque<Piece> stack{whole()};
+    // The refinement of a light-side triangle's pieces, breadth first (when the budget binds, the
+    // pieces emitted are of nearly one depth). examine(p, o, origin) fills the outgoing cones of
+    // piece p and the corners of the beams' origin, returning their count (0: nothing leaves p
+    // towards the receiver side); the beams are emitted once their excess (seen from `reach`) is
+    // within the target, or at the depth limit, or past the budget.
+    template <class Examine>
+    void refine(double reach, const BeamTriangle &b, std::int64_t f1, Examine &&examine, std::vector<BeamRecord> &out,
+                BeamStats &st) const {
+        std::deque<Piece> queue{whole()};
         std::uint64_t pieces = 0;
         bool any = false, hit_budget = false;
-        while (!stack.empty()) {
-            const Piece p = stack.front();
-            stack.pop_front();
+        while (!queue.empty()) {
+            const Piece p = queue.front();
+            queue.pop_front();
             ++pieces;
-            const PieceGeometry g = geometry(a, p);
             Outgoing o;
-            at_light(a, reflect, s_light, g, o);
-            tighten_at_light(a, p, o);
-            if (o.n == 0) continue;
-            const bool budget = pieces + stack.size() < static_cast<std::uint64_t>(cfg.max_pieces);
-            const double excess = o.excess(reach(a));
-            if (excess > cfg.target_half && p.depth < cfg.max_depth && budget) {
+            Vec3 origin[5];
+            const int n = examine(p, o, origin);
+            if (n == 0 || o.n == 0) continue;
+            const bool budget = pieces + queue.size() < static_cast<std::uint64_t>(cfg.max_pieces);
+            const bool wide = o.excess(reach) > cfg.target_half && p.depth < cfg.max_depth;
+            if (wide && budget) {
                 Piece ch[4];
                 split(p, ch);
-                for (const Piece &c : ch) stack.push_back(c);
+                for (const Piece &c : ch) queue.push_back(c);
                 continue;
             }
-            hit_budget = hit_budget || (!budget && excess > cfg.target_half && p.depth < cfg.max_depth);
-            emit(g.w, 3, o, a, -1, out, st.unbounded);
+            hit_budget = hit_budget || wide;
+            emit(origin, n, o, b, f1, out, st.unbounded);
             any = true;
         }
         st.pieces += pieces;
         st.candidates += any ? 1 : 0;
         st.budget_hits += hit_budget ? 1 : 0;
+    }
+
+    // One vertex: the pieces of triangle a and their beams.
+    void single(const BeamTriangle &a, std::vector<BeamRecord> &out, BeamStats &st) const {
+        const bool reflect = chain[0] == 'R';
+        const int s_light = light_side(a);
+        refine(
+            reach(a), a, -1,
+            [&](const Piece &p, Outgoing &o, Vec3 (&origin)[5]) {
+                const PieceGeometry g = geometry(a, p);
+                at_light(a, reflect, s_light, g, o);
+                tighten_at_light(a, p, o);
+                for (int j = 0; j < 3; ++j) origin[j] = g.w[j];
+                return 3;
+            },
+            out, st);
     }
 
     // Two vertices: the pair (a next to the light, b next to the receiver), refined by pieces of
@@ -673,19 +691,11 @@ struct Builder {
         const double reach_b = reach(b);
         Vec3 au, av;
         barycentric_gradients(b, au, av);
-        // breadth first: when the budget binds, the pieces emitted are of nearly one depth
-        std::deque<Piece> stack{whole()};
-        std::uint64_t pieces = 0;
-        bool any = false, hit_budget = false;
-        while (!stack.empty()) {
-            const Piece p = stack.front();
-            stack.pop_front();
-            ++pieces;
+        auto examine = [&](const Piece &p, Outgoing &ob, Vec3 (&region)[5]) {
             const PieceGeometry gp = geometry(a, p);
             const PieceFrame fr = frame_of(a, p);
             Outgoing oa;
             at_light(a, ra, s_light, gp, oa);
-            Outgoing ob;
             double ulo = kInf, uhi = -kInf, vlo = kInf, vhi = -kInf;  // the union of the footprints
             for (int i = 0; i < oa.n; ++i) {
                 // the mean value form of the path through p, where the law is one branch
@@ -777,27 +787,12 @@ struct Builder {
                     vhi = std::max(vhi, v);
                 }
             }
-            if (ob.n == 0) continue;
-            const bool budget = pieces + stack.size() < static_cast<std::uint64_t>(cfg.max_pieces);
-            const bool can = p.depth < cfg.max_depth;
-            const double excess = ob.excess(reach_b);
-            if (excess > cfg.target_half && can && budget) {
-                Piece ch[4];
-                split(p, ch);
-                for (const Piece &c : ch) stack.push_back(c);
-                continue;
-            }
-            hit_budget = hit_budget || (!budget && excess > cfg.target_half && can);
+            if (ob.n == 0) return 0;
             // the beams' origin: the box of the footprints' barycentrics, clipped to b
             const double tol = 1e-12 * (1.0 + std::fabs(ulo) + std::fabs(uhi) + std::fabs(vlo) + std::fabs(vhi));
-            Vec3 region[5];
-            const int nr = clip_box_to_triangle(b, ulo - tol, uhi + tol, vlo - tol, vhi + tol, 1.0 + 1e-9 + tol, region);
-            emit(region, nr, ob, b, a.face, out, st.unbounded);
-            any = true;
-        }
-        st.pieces += pieces;
-        st.candidates += any ? 1 : 0;
-        st.budget_hits += hit_budget ? 1 : 0;
+            return clip_box_to_triangle(b, ulo - tol, uhi + tol, vlo - tol, vhi + tol, 1.0 + 1e-9 + tol, region);
+        };
+        refine(reach_b, b, a.face, examine, out, st);
     }
 
     // Two vertices: every receiver-side triangle the light leaving a (whole) can reach.
