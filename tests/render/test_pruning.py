@@ -196,3 +196,15 @@ def test_area_lights(light):
     sc.lights = [S.SphereLight(p, 0.1, (50.0,) * 3)] if light == "sphere" else \
         [S.RectangleLight(p, np.array([0.1, 0.0, 0.0]), np.array([0.0, -0.08, 0.0]), (50.0,) * 3)]
     _check(sc.validate(), ["TT"], modes=("beams",), light_samples=2)
+
+
+def test_beams_do_not_depend_on_threads():
+    """The light-side build splits its triangles into fixed chunks and concatenates their beams in
+    order: one thread and three build the same beams, and render the same image."""
+    sc = S.builtin("ring", 300, 16, 12)
+    out = []
+    for threads in (1, 3):
+        img, st = Renderer(sc).render(chains=["R", "RR"], max_delta=0, threads=threads)
+        out.append((img, st["beams"], st["candidates"]))
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    assert out[0][1:] == out[1][1:] and out[0][1] > 0
