@@ -563,6 +563,14 @@ struct Builder {
     // The light's side of t's plane (0: the light box straddles it).
     int light_side(const BeamTriangle &t) const { return side_of(t, light_corners, light_count); }
 
+    // The angle the light box subtends from triangle t (0 for a point light), roughly: its
+    // diagonal over its distance.
+    double light_extent(const BeamTriangle &t) const {
+        const Vec3 c = (1.0 / 3.0) * (t.p[0] + t.p[1] + t.p[2]);
+        const double d = norm(0.5 * (light.lo + light.hi) - c), e = norm(light.hi - light.lo);
+        return d > e ? e / (d - 0.5 * e) : kPi;
+    }
+
     // The farthest a receiver can be from triangle t (its centroid to the receiver boxes'
     // corners): how far a beam's origin error spreads, relative to its direction error.
     double reach(const BeamTriangle &t) const {
@@ -637,8 +645,11 @@ struct Builder {
     // towards the receiver side); the beams are emitted once their excess (seen from `reach`) is
     // within the target, or at the depth limit, or past the budget.
     template <class Examine>
-    void refine(double reach, const BeamTriangle &b, std::int64_t f1, Examine &&examine, std::vector<BeamRecord> &out,
-                BeamStats &st) const {
+    void refine(double reach, const BeamTriangle &lit, const BeamTriangle &b, std::int64_t f1, Examine &&examine,
+                std::vector<BeamRecord> &out, BeamStats &st) const {
+        // No beam is narrower than the light's own angular size: refining below it only splits
+        // the light's spread into more beams.
+        const double target = std::max(cfg.target_half, light_extent(lit));
         std::deque<Piece> queue{whole()};
         std::uint64_t pieces = 0;
         bool any = false, hit_budget = false;
@@ -651,7 +662,7 @@ struct Builder {
             const int n = examine(p, o, origin);
             if (n == 0 || o.n == 0) continue;
             const bool budget = pieces + queue.size() < static_cast<std::uint64_t>(cfg.max_pieces);
-            const bool wide = o.excess(reach) > cfg.target_half && p.depth < cfg.max_depth;
+            const bool wide = o.excess(reach) > target && p.depth < cfg.max_depth;
             if (wide && budget) {
                 Piece ch[4];
                 split(p, ch);
@@ -672,7 +683,7 @@ struct Builder {
         const bool reflect = chain[0] == 'R';
         const int s_light = light_side(a);
         refine(
-            reach(a), a, -1,
+            reach(a), a, a, -1,
             [&](const Piece &p, Outgoing &o, Vec3 (&origin)[5]) {
                 const PieceGeometry g = geometry(a, p);
                 at_light(a, reflect, s_light, g, o);
@@ -792,7 +803,7 @@ struct Builder {
             const double tol = 1e-12 * (1.0 + std::fabs(ulo) + std::fabs(uhi) + std::fabs(vlo) + std::fabs(vhi));
             return clip_box_to_triangle(b, ulo - tol, uhi + tol, vlo - tol, vhi + tol, 1.0 + 1e-9 + tol, region);
         };
-        refine(reach_b, b, a.face, examine, out, st);
+        refine(reach_b, a, b, a.face, examine, out, st);
     }
 
     // Two vertices: every receiver-side triangle the light leaving a (whole) can reach.

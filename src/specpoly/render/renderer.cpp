@@ -227,6 +227,11 @@ Renderer::BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads
     for (std::size_t c = 0; c < cfg.chains.size(); ++c) {
         const std::string &chain = cfg.chains[c];
         for (std::size_t l = 0; l < bt.lights; ++l) {
+            // Under an area light a one-vertex beam must hold the rays from the whole light: too
+            // wide to beat the hierarchy's node tests at each light sample (measured on `plane`
+            // under a 0.1 x 0.1 rectangle: 280 against 68 us per sample), so those chains keep
+            // the hierarchy (nullptr here); pairs keep their beams (100x cheaper than its pair tests).
+            if (chain.size() == 1 && l >= s_.light_position.size()) continue;
             const auto key = std::make_tuple(chain, static_cast<int>(l), cfg.beams.target_half, cfg.beams.max_depth, cfg.beams.max_pieces);
             auto it = beam_cache_.find(key);
             if (it == beam_cache_.end()) {
@@ -518,7 +523,10 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     const Vec3 up = cross(right, f);
     const double tx = std::tan(0.5 * cam.fov * kPi / 180.0), ty = tx * cam.height / cam.width;
     if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    if (cfg.pruning == Pruning::hierarchy) {
+    bool hierarchy = cfg.pruning == Pruning::hierarchy;  // or the beams' fallback (prepare_beams)
+    if (cfg.pruning == Pruning::beams && !s_.area_lights.empty())
+        for (const std::string &c : cfg.chains) hierarchy = hierarchy || c.size() == 1;
+    if (hierarchy) {
         // built on first use: beams (the default) and exhaustive enumeration do without
         const std::lock_guard<std::mutex> lock(pairs_mutex_);
         if (!trees_ready_) {
