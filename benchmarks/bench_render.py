@@ -1,26 +1,58 @@
-"""Render speed (issue 4): `plane` and `pool` at 512x512, 1 spp, 1 thread and all threads, against
-Mitsuba 3's light tracer (ptracer, scalar_rgb) at the same sample budget (1 spp) in the same run;
-triangles visited (hierarchy nodes) and candidates solved per shading point; the one-thread time
-split into pruning (hierarchy tests), solving (the solver), rays (BVH traversals: camera and shadow
-rays) and shading (the rest: path weights, Fresnel, light sampling). `--slab N` adds the `slab`
-(chain TT) at N x N pixels, which is much slower per pixel. `--equal-error N` adds the
-equal-error comparison at N x N: the caustic region's relative MSE of our 1 and 4 spp images and
-of ptracer at 1, 4, 16, ... spp against our 64-spp image (pixel-integrated; validated against
-ptracer by the tests), and the ptracer time that matches our error (relMSE ~ 1 / spp between the
-two budgets that bracket it).
+"""Render speed: every figure of the renderer's speed acceptance in one run, against Mitsuba 3's
+light tracer (ptracer, scalar_rgb, all threads) in the same process. Prints one table per section
+and writes JSON (machine, commit, config, every printed figure).
 
-    python benchmarks/bench_render.py [--size 512] [--triangles 2048] [--repeats 3] [--slab 64]
-        [--equal-error 128] [--out benchmarks/results/bench_render.json]
+Sections (`--only` names them):
+  pairs    the two-vertex chains alone: RR on the ring (570 triangles), TT on the ball (2028) and on
+           the slab (2048 per face) at 64x64, max_delta 0: the beams' build (the first render of a
+           fresh Renderer; later renders reuse them), then per shading point the thread time (one
+           thread) and the wall time (all threads), candidates and paths. Then the hierarchy
+           against the beams on the same shading points (a 16x16 film: the hierarchy costs up to
+           ~0.1 s per point), and whether both give the same image.
+  images   plane (R) and pool (T) at 512x512, 1 spp, 2048 triangles, pruning beams and hierarchy,
+           1 thread and all threads, against ptracer at 1 spp; the one-thread time split into
+           pruning, solving, rays and shading.
+  equal    equal error in the caustic region at 96x96: plane (R) and pool (T) against ptracer
+           max_depth 3, ring (R, RR) and ball (R, TT) against max_depth 4.
+  area     the same on plane lit by a small rectangle light (0.1 x 0.1, facing the gold sheet)
+           at 48x48: our spp x light-sample budgets against ptracer budgets, the reference our
+           render at 16 spp x 64 light samples.
+  scaling  plane (R) at 2k, 130k and 1M triangles at 1280x720, 1 spp, and ball (TT) at 500, 2k and
+           8k triangles at 64x64, all threads: scene and BVH construction, beam build, render,
+           per shading point, peak memory (VmHWM, reset before each scene).
+
+Equal-error protocol: the caustic region is the pixels whose camera ray (through the pixel
+centre) meets a diffuse surface first and where our reference minus our direct-only image (same
+spp and seed) is > 0. relMSE = mean((img - ref)^2) / mean(ref^2) over the region, against our own
+reference (64 spp; with an area light, spp x light samples as above), which is pixel-integrated
+and validated against ptracer by the tests. Ptracer runs at 1, 4, 16, ... spp until its relMSE is
+below every one of ours (or at the largest budget); the ptracer budget matching our error
+interpolates relMSE ~ 1 / spp from the budget before the first one at or below our error (* =
+extrapolated beyond the largest), its time scales that budget's time per spp. Our time renders
+with a fresh Renderer, so it includes the beam build ("cached": the same render again, beams
+reused); neither renderer's time includes loading the scene (BVH construction, Mitsuba's load).
+"floor" = b of relMSE = b + a / spp through ptracer's two largest budgets: the error that more
+ptracer samples do not remove (our reference's own error, or paths one renderer has and the other
+lacks); where ours is not well above it the ratio means little. "worst10" = the share of the
+squared error in the 10 worst pixels.
+
+    python benchmarks/bench_render.py [--quick] [--only pairs,images,equal,area,scaling]
+        [--repeats 3] [--out benchmarks/results/bench_render.json]
+
+`--quick` runs every section at tiny sizes (a test of the script: ~20 s on 2 cores) and writes
+bench_render_quick.json unless --out is given.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import statistics
+import subprocess
 import sys
 import tempfile
 import time
+from statistics import median
+from typing import NamedTuple
 
 import numpy as np
 
@@ -28,116 +60,463 @@ sys.path.insert(0, os.path.dirname(__file__))
 from bench_solve import machine, write_results  # noqa: E402
 
 from specpoly import scene as S  # noqa: E402
+from specpoly.bvh import Bvh  # noqa: E402
 from specpoly.render import Renderer  # noqa: E402
+
+SECTIONS = ("pairs", "images", "equal", "area", "scaling")
+
+# The issue's sizes. Scenes: (name, triangles, chains[, ptracer max_depth]); budgets: (spp, light samples).
+DEFAULT = dict(
+    pair_scenes=(("ring", 570, ("RR",)), ("ball", 2028, ("TT",)), ("slab", 4096, ("TT",))),
+    pair_film=64, hierarchy_film=16,
+    image_scenes=(("plane", 2048, ("R",)), ("pool", 2048, ("T",))), image_size=512,
+    equal_scenes=(("plane", 2048, ("R",), 3), ("pool", 2048, ("T",), 3), ("ring", 570, ("R", "RR"), 4),
+                  ("ball", 2028, ("R", "TT"), 4)),
+    equal_size=96, equal_budgets=((1, 1), (4, 1)), reference=(64, 1), max_ptracer_spp=16384,
+    area_size=48, area_budgets=((1, 4), (1, 16), (4, 16)), area_reference=(16, 64), area_half_edge=0.05,
+    scaling=(("plane", (2000, 130000, 1000000), ("R",), (1280, 720)), ("ball", (500, 2000, 8000), ("TT",), (64, 64))),
+)
+# --quick: the same scenes, tiny films and budgets
+QUICK = {**DEFAULT, **dict(
+    pair_film=16, hierarchy_film=4, image_size=64, equal_size=24, reference=(16, 1), max_ptracer_spp=1024,
+    area_size=16, area_budgets=((1, 4), (1, 16)), area_reference=(4, 16),
+    scaling=(("plane", (2000, 20000), ("R",), (160, 90)), ("ball", (500, 2000), ("TT",), (16, 16))),
+)}
+
+
+# --- timing helpers ------------------------------------------------------------------------------
+
+class Run(NamedTuple):
+    image: np.ndarray
+    stats: dict
+    seconds: float  # wall time of render() (the beam build included where this call built them)
+
+
+def ours(r: Renderer, chains, threads, **kw) -> Run:
+    """Our render, timed (no camera-side delta bounces: the path space the light tracer shares)."""
+    t0 = time.perf_counter()
+    img, st = r.render(chains=list(chains), threads=threads, max_delta=0, **kw)
+    return Run(img, st, time.perf_counter() - t0)
+
+
+def per_point(run: Run) -> dict:
+    """A render's figures per shading point: thread time (summed over threads) and wall time (the
+    beam build left out), in ms; candidates and nodes (beams or hierarchy nodes tested)."""
+    st = run.stats
+    pts = max(st["shading_points"], 1)
+    return {"shading_points": st["shading_points"], "ms_per_point_thread": st["total_seconds"] / pts * 1e3,
+            "ms_per_point_wall": (run.seconds - st["beam_seconds"]) / pts * 1e3,
+            "candidates_per_point": st["candidates"] / pts, "nodes_per_point": st["nodes"] / pts, "paths": st["paths"]}
+
+
+def load_ptracer(mi, sc: S.Scene, max_depth: int):
+    """The scene exported to Mitsuba 3 (ptracer, `max_depth`) and loaded (meshes read at load)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        return mi.load_file(S.export_mitsuba(sc, os.path.join(tmp, "s.xml"), spp=1, max_depth=max_depth))
+
+
+def ptracer(mi, ms, spp: int, seed: int = 1) -> Run:
+    """Mitsuba's light tracer at `spp`, timed."""
+    t0 = time.perf_counter()
+    img = np.array(mi.render(ms, spp=spp, seed=seed), float)
+    return Run(img, {}, time.perf_counter() - t0)
+
+
+def repeat(repeats: int, fn) -> list:
+    """`fn()` (a timed render) `repeats` times."""
+    return [fn() for _ in range(repeats)]
+
+
+def median_run(runs: list) -> Run:
+    """The run of median wall time (the lower one of an even count)."""
+    return sorted(runs, key=lambda x: x.seconds)[(len(runs) - 1) // 2]
+
+
+def peak_rss_reset() -> bool:
+    """Resets the process's peak resident set (Linux: VmHWM); False where it cannot."""
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def rss_mib(field: str = "VmHWM") -> float:
+    """Resident set in MiB from /proc/self/status: VmHWM (the peak since the last reset) or VmRSS
+    (now); elsewhere the process's lifetime peak."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith(field + ":"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def spec_triangles(sc: S.Scene) -> int:
+    return sum(len(m.faces) for m in sc.meshes if m.specular)
+
+
+# --- printing --------------------------------------------------------------------------------
+
+def table(title: str, rows: list, cols: list, note: str = "") -> None:
+    """Prints `rows` (dicts, which go to the JSON as they are) under `title`; `cols`: (header,
+    key, format) with format a format spec or a function of the row."""
+    cells = [["-" if r.get(k) is None else f(r) if callable(f) else format(r[k], f) for _, k, f in cols] for r in rows]
+    widths = [max([len(h)] + [len(c[i]) for c in cells]) for i, (h, _, _) in enumerate(cols)]
+    print(f"\n{title}")
+    print("  ".join(h.rjust(w) for (h, _, _), w in zip(cols, widths)))
+    for c in cells:
+        print("  ".join(v.rjust(w) for v, w in zip(c, widths)))
+    if note:
+        print(note)
+    sys.stdout.flush()
+
+
+# --- sections ----------------------------------------------------------------------------------
+
+def bench_pairs(cfg, ctx):
+    """Two-vertex chains: beams at the film size, then hierarchy against beams on a small film."""
+    rows, hier = [], []
+    n = cfg["pair_film"]
+    for name, tris, chains in cfg["pair_scenes"]:
+        sc = S.builtin(name, tris, n, n)
+        r = Renderer(sc)
+        first = ours(r, chains, ctx.threads)  # builds the beams (all threads)
+        one, many = [], []
+        for _ in range(ctx.repeats):  # interleaved
+            one.append(ours(r, chains, 1))
+            many.append(ours(r, chains, ctx.threads))
+        one_m, many_m = median_run(one), median_run(many)
+        st = first.stats
+        pts = max(one_m.stats["shading_points"], 1)
+        rows.append({"scene": name, "chain": "+".join(chains), "triangles": spec_triangles(sc), "film": f"{n}x{n}",
+                     "beam_build_seconds": st["beam_seconds"], "beams": st["beams"],
+                     "beam_candidates": st["beam_candidates"], "beam_budget_hits": st["beam_budget_hits"],
+                     "first_render_seconds": first.seconds, "seconds_1t": one_m.seconds,
+                     "seconds_mt": many_m.seconds, **per_point(one_m),
+                     "ms_per_point_wall": per_point(many_m)["ms_per_point_wall"],
+                     "ms_per_point_prune": one_m.stats["prune_seconds"] / pts * 1e3,
+                     "ms_per_point_solve": one_m.stats["solve_seconds"] / pts * 1e3})
+        # the hierarchy on a small film, and the beams on the same shading points
+        m = cfg["hierarchy_film"]
+        small = Renderer(S.builtin(name, tris, m, m))
+        ours(small, chains, ctx.threads)  # the beams, built
+        h = median_run(repeat(ctx.repeats, lambda: ours(small, chains, ctx.threads, pruning="hierarchy")))
+        b = median_run(repeat(ctx.repeats, lambda: ours(small, chains, ctx.threads)))
+        hp, bp = per_point(h), per_point(b)
+        hier.append({"scene": name, "chain": "+".join(chains), "film": f"{m}x{m}",
+                     "shading_points": hp["shading_points"],
+                     **{f"hierarchy_{k}": v for k, v in hp.items() if k != "shading_points"},
+                     **{f"beams_{k}": v for k, v in bp.items() if k != "shading_points"},
+                     "ratio_hierarchy_over_beams": hp["ms_per_point_thread"] / bp["ms_per_point_thread"],
+                     "same_image": bool(np.array_equal(h.image, b.image))})
+    table(f"two-vertex chains, beams, max_delta 0, medians of {ctx.repeats}", rows, [
+        ("scene", "scene", "s"), ("chain", "chain", "s"), ("tris", "triangles", "d"), ("film", "film", "s"),
+        ("build s", "beam_build_seconds", ".3f"), ("beams", "beams", "d"), ("b.cands", "beam_candidates", "d"),
+        ("budget", "beam_budget_hits", "d"), ("1st s", "first_render_seconds", ".2f"), ("pts", "shading_points", "d"),
+        ("ms/pt 1t", "ms_per_point_thread", ".4f"), (f"ms/pt wall {ctx.threads}t", "ms_per_point_wall", ".4f"),
+        ("prune", "ms_per_point_prune", ".4f"), ("solve", "ms_per_point_solve", ".4f"),
+        ("cands/pt", "candidates_per_point", ".2f"), ("paths", "paths", "d")],
+        "build s = the beams' build (wall, all threads) in the first render of a fresh Renderer (1st s, wall), "
+        "later renders reuse them;\nms/pt 1t = thread time per shading point on one thread (prune, solve: its parts); "
+        f"ms/pt wall = wall time per point on {ctx.threads} threads; budget = candidates whose refinement hit its budget")
+    table(f"hierarchy against beams on the same shading points, {ctx.threads} threads, medians of {ctx.repeats}", hier, [
+        ("scene", "scene", "s"), ("chain", "chain", "s"), ("film", "film", "s"), ("pts", "shading_points", "d"),
+        ("hier ms/pt", "hierarchy_ms_per_point_thread", ".3f"), ("beams ms/pt", "beams_ms_per_point_thread", ".4f"),
+        ("ratio", "ratio_hierarchy_over_beams", ".0f"), ("hier wall", "hierarchy_ms_per_point_wall", ".3f"),
+        ("beams wall", "beams_ms_per_point_wall", ".4f"), ("hier cands", "hierarchy_candidates_per_point", ".1f"),
+        ("beams cands", "beams_candidates_per_point", ".2f"), ("hier nodes", "hierarchy_nodes_per_point", ".0f"),
+        ("beams tested", "beams_nodes_per_point", ".0f"), ("paths", "hierarchy_paths", "d"),
+        ("same image", "same_image", lambda r: "yes" if r["same_image"] else "NO")],
+        "ms/pt = thread time per shading point; wall = wall time per point (beam build excluded); "
+        "ratio = hierarchy / beams; nodes = hierarchy nodes tested, tested = beams tested")
+    return {"beams": rows, "hierarchy_vs_beams": hier}
+
+
+def bench_images(cfg, ctx):
+    """plane and pool at 512x512, 1 spp: beams and hierarchy, 1 thread and all, against ptracer 1 spp."""
+    rows = []
+    n = cfg["image_size"]
+    for name, tris, chains in cfg["image_scenes"]:
+        sc = S.builtin(name, tris, n, n)
+        r = Renderer(sc)
+        ms = load_ptracer(ctx.mi, sc, 3)
+        build = ours(r, chains, ctx.threads).stats["beam_seconds"]
+        runs = {p: {"1t": [], "mt": []} for p in ("beams", "hierarchy")}
+        tracer = []
+        for _ in range(ctx.repeats):  # interleaved, ratios within a repeat
+            for p in runs:
+                runs[p]["1t"].append(ours(r, chains, 1, pruning=p))
+                runs[p]["mt"].append(ours(r, chains, ctx.threads, pruning=p))
+            tracer.append(ptracer(ctx.mi, ms, 1).seconds)
+        for p, v in runs.items():
+            mid = median_run(v["1t"])
+            st = mid.stats
+            one, many = [x.seconds for x in v["1t"]], [x.seconds for x in v["mt"]]
+            rows.append({"scene": name, "chain": "+".join(chains), "triangles": spec_triangles(sc), "size": n, "spp": 1,
+                         "pruning": p, "beam_build_seconds": build if p == "beams" else None,
+                         "seconds_1t": median(one), "seconds_mt": median(many), "ptracer_seconds": median(tracer),
+                         "ratio_1t_over_ptracer": median([a / b for a, b in zip(one, tracer)]),
+                         "ratio_mt_over_ptracer": median([a / b for a, b in zip(many, tracer)]), **per_point(mid),
+                         "pruning_seconds_1t": st["prune_seconds"], "solving_seconds_1t": st["solve_seconds"],
+                         "rays_seconds_1t": st["ray_seconds"], "shading_seconds_1t": st["shading_seconds"]})
+    table(f"images at {n}x{n}, 1 spp, max_delta 0, seconds per image, medians of {ctx.repeats}", rows, [
+        ("scene", "scene", "s"), ("chain", "chain", "s"), ("tris", "triangles", "d"), ("pruning", "pruning", "s"),
+        ("build", "beam_build_seconds", ".3f"), ("ours 1t", "seconds_1t", ".2f"),
+        (f"ours {ctx.threads}t", "seconds_mt", ".2f"),
+        ("ptracer", "ptracer_seconds", ".3f"), ("1t/pt", "ratio_1t_over_ptracer", ".1f"),
+        (f"{ctx.threads}t/pt", "ratio_mt_over_ptracer", ".1f"), ("pts", "shading_points", "d"),
+        ("nodes/pt", "nodes_per_point", ".1f"), ("cands/pt", "candidates_per_point", ".2f"), ("paths", "paths", "d"),
+        ("prune", "pruning_seconds_1t", ".2f"), ("solve", "solving_seconds_1t", ".2f"), ("rays", "rays_seconds_1t", ".2f"),
+        ("shade", "shading_seconds_1t", ".2f")],
+        f"ptracer = Mitsuba 3 light tracer, 1 spp, scalar_rgb, all threads; x/pt = ours / ptracer; build = the beams' "
+        "build (once per Renderer, not in the image times);\nnodes = beams or hierarchy nodes tested per point; "
+        "prune .. shade: the one-thread time's parts (s)")
+    return rows
+
+
+def first_hit_diffuse(sc: S.Scene) -> np.ndarray:
+    """Pixels whose camera ray through the pixel centre meets a diffuse surface first (not a
+    specular one, nor a rectangle light)."""
+    cam = sc.camera
+    f = (cam.target - cam.origin) / np.linalg.norm(cam.target - cam.origin)
+    right = np.cross(f, cam.up)
+    right /= np.linalg.norm(right)
+    up = np.cross(right, f)
+    tx = np.tan(np.radians(cam.fov) / 2)
+    ty = tx * cam.height / cam.width
+    ys, xs = np.mgrid[0:cam.height, 0:cam.width]
+    d = (f + ((2 * (xs + 0.5) / cam.width - 1) * tx)[..., None] * right
+         + ((1 - 2 * (ys + 0.5) / cam.height) * ty)[..., None] * up).reshape(-1, 3)
+    P, F, diffuse = [], [], []
+    for m in sc.meshes:
+        F.append(np.asarray(m.faces) + sum(len(p) for p in P))
+        P.append(np.asarray(m.positions, float))
+        diffuse += [not m.specular] * len(m.faces)
+    for light in sc.lights:
+        if isinstance(light, S.RectangleLight):
+            c, u, v = (np.asarray(x, float) for x in (light.center, light.u, light.v))
+            F.append(np.array([[0, 1, 2], [0, 2, 3]]) + sum(len(p) for p in P))
+            P.append(np.array([c - u - v, c + u - v, c + u + v, c - u + v]))
+            diffuse += [False, False]
+    _, face, _ = Bvh(np.concatenate(P), np.concatenate(F)).intersect(np.tile(cam.origin, (len(d), 1)), d)
+    return ((face >= 0) & np.array(diffuse)[np.maximum(face, 0)]).reshape(cam.height, cam.width)
+
+
+def ptracer_at(target: float, tracer: list):
+    """The ptracer budget (spp, seconds) at relMSE `target`: relMSE ~ 1 / spp from the budget before
+    the first one at or below it (beyond the largest: extrapolated from it, flagged)."""
+    match = next((k for k, t in enumerate(tracer) if t["relmse"] <= target), None)
+    extrapolated = match is None
+    if extrapolated:
+        match = len(tracer) - 1
+    k = match if extrapolated else max(match - 1, 0)
+    spp = tracer[k]["spp"] * tracer[k]["relmse"] / target
+    return spp, tracer[match]["seconds"] * spp / tracer[match]["spp"], extrapolated
+
+
+def equal_error(ctx, sc: S.Scene, chains, max_depth: int, budgets, reference, max_spp: int, label: str) -> dict:
+    """The equal-error protocol of the module docstring: our budgets (spp, light samples) against
+    ptracer at 1, 4, 16, ... spp on the caustic region of `sc`."""
+    r = Renderer(sc)
+    ref_spp, ref_ls = reference
+    ref = ours(r, chains, ctx.threads, spp=ref_spp, light_samples=ref_ls, seed=7)
+    direct = ours(r, (), ctx.threads, spp=ref_spp, light_samples=ref_ls, seed=7)
+    region = first_hit_diffuse(sc) & ((ref.image - direct.image).sum(-1) > 0)
+    scale = (ref.image[region] ** 2).mean()
+
+    def rel(img):
+        return float(((img - ref.image)[region] ** 2).mean() / scale)
+
+    def worst10(img):
+        e = ((img - ref.image)[region] ** 2).sum(-1)
+        return float(np.sort(e)[-10:].sum() / max(e.sum(), 1e-300))
+
+    mine = []
+    for spp, ls in budgets:
+        kw = dict(spp=spp, light_samples=ls, seed=11)
+        fresh = median_run(repeat(ctx.repeats, lambda: ours(Renderer(sc), chains, ctx.threads, **kw)))
+        cached = median_run(repeat(ctx.repeats, lambda: ours(r, chains, ctx.threads, **kw)))
+        mine.append({"spp": spp, "light_samples": ls, "relmse": rel(fresh.image), "worst10": worst10(fresh.image),
+                     "seconds": fresh.seconds, "beam_build_seconds": fresh.stats["beam_seconds"],
+                     "seconds_cached": cached.seconds, "paths": fresh.stats["paths"]})
+    ms = load_ptracer(ctx.mi, sc, max_depth)
+    tracer = []
+    spp = 1
+    while spp <= max_spp:  # until below every one of our errors
+        t = ptracer(ctx.mi, ms, spp, seed=3)
+        tracer.append({"spp": spp, "relmse": rel(t.image), "worst10": worst10(t.image), "seconds": t.seconds,
+                       "energy_ratio": float(t.image[region].sum() / ref.image[region].sum())})
+        if tracer[-1]["relmse"] < min(m["relmse"] for m in mine):
+            break
+        spp *= 4
+    floor = 0.0
+    if len(tracer) >= 2:  # relMSE = b + a / spp through the two largest budgets
+        (s0, e0), (s1, e1) = ((t["spp"], t["relmse"]) for t in tracer[-2:])
+        a = (e0 - e1) / (1 / s0 - 1 / s1)
+        floor = max(0.0, e1 - a / s1)
+    for m in mine:
+        eq_spp, eq_seconds, extrapolated = ptracer_at(m["relmse"], tracer)
+        m.update(ptracer_spp_at_equal_error=eq_spp, ptracer_seconds_at_equal_error=eq_seconds,
+                 extrapolated=extrapolated, ratio_ours_over_ptracer=m["seconds"] / eq_seconds,
+                 ratio_cached_over_ptracer=m["seconds_cached"] / eq_seconds,
+                 above_floor=m["relmse"] / floor if floor else None)
+    rows = [{"budget": f"ours {m['spp']}x{m['light_samples']}", **m} for m in mine] + \
+           [{"budget": f"ptracer {t['spp']}", **t} for t in tracer]
+    table(f"{label}: {region.sum()} caustic pixels of {region.size}; ptracer floor {floor:.2e}", rows, [
+        ("budget", "budget", "s"), ("relMSE", "relmse", ".2e"), ("worst10", "worst10", ".2f"), ("time", "seconds", ".2f"),
+        ("build", "beam_build_seconds", ".3f"), ("cached", "seconds_cached", ".2f"),
+        ("ptracer spp at equal error", "ptracer_spp_at_equal_error",
+         lambda r: f"{r['ptracer_spp_at_equal_error']:.0f}{'*' if r['extrapolated'] else ''}"),
+        ("its time", "ptracer_seconds_at_equal_error", ".2f"), ("ratio", "ratio_ours_over_ptracer", ".3f"),
+        ("ratio cached", "ratio_cached_over_ptracer", ".3f"), ("/floor", "above_floor", ".1f"),
+        ("energy", "energy_ratio", ".3f")])
+    return {"scene": sc.name, "chains": list(chains), "size": [sc.camera.width, sc.camera.height],
+            "ptracer_max_depth": max_depth, "reference": {"spp": ref_spp, "light_samples": ref_ls, "seconds": ref.seconds},
+            "region_pixels": int(region.sum()), "ptracer_floor": floor, "ours": mine, "ptracer": tracer}
+
+
+EQUAL_NOTE = ("ours AxB = A spp x B light samples, with a fresh Renderer (time includes the beam build, build; cached = "
+              "beams reused);\nratio = our time / ptracer's time at equal error (* extrapolated); /floor = our relMSE / "
+              "ptracer's floor; energy = ptracer / our reference in the region; {t} threads for both")
+
+
+def bench_equal(cfg, ctx):
+    n = cfg["equal_size"]
+    out = {}
+    for name, tris, chains, depth in cfg["equal_scenes"]:
+        out[name] = equal_error(ctx, S.builtin(name, tris, n, n), chains, depth, cfg["equal_budgets"], cfg["reference"],
+                                cfg["max_ptracer_spp"], f"equal error, {name} ({'+'.join(chains)}) at {n}x{n}, ptracer "
+                                f"max_depth {depth}, reference ours {cfg['reference'][0]} spp")
+    print(EQUAL_NOTE.format(t=ctx.threads))
+    return out
+
+
+def area_plane(tris: int, size: int, half: float) -> S.Scene:
+    """plane lit by a small rectangle (half-edges `half`) at the point light's position, facing up
+    to the gold sheet (the sheet hangs above the light, facing down). Radiance I / A: along its
+    normal, towards the sheet, its intensity Le A matches the point light's I."""
+    sc = S.builtin("plane", tris, size, size)
+    p = sc.lights[0]
+    area = (2 * half) ** 2
+    sc.lights = [S.RectangleLight(np.asarray(p.position, float), np.array([half, 0.0, 0.0]), np.array([0.0, half, 0.0]),
+                                  tuple(np.asarray(p.intensity, float) / area))]
+    sc.name = "plane_rect"
+    return sc.validate()
+
+
+def bench_area(cfg, ctx):
+    n, half = cfg["area_size"], cfg["area_half_edge"]
+    sc = area_plane(2048, n, half)
+    s, ls = cfg["area_reference"]
+    res = equal_error(ctx, sc, ("R",), 3, cfg["area_budgets"], cfg["area_reference"], cfg["max_ptracer_spp"],
+                      f"equal error, plane (R) lit by a {2 * half:g} x {2 * half:g} rectangle at {n}x{n}, ptracer "
+                      f"max_depth 3, reference ours {s} spp x {ls} light samples")
+    print(EQUAL_NOTE.format(t=ctx.threads))
+    res["light"] = {"center": sc.lights[0].center.tolist(), "u": sc.lights[0].u.tolist(), "v": sc.lights[0].v.tolist(),
+                    "radiance": list(sc.lights[0].radiance)}
+    return res
+
+
+def scale_one(ctx, name, tris, chains, w, h) -> dict:
+    """One scene of the scaling table, from building it (its memory is freed on return)."""
+    reset, before = peak_rss_reset(), rss_mib("VmRSS")
+    t0 = time.perf_counter()
+    sc = S.builtin(name, tris, w, h)
+    t1 = time.perf_counter()
+    r = Renderer(sc)
+    t2 = time.perf_counter()
+    first = ours(r, chains, ctx.threads)
+    mid = median_run(repeat(ctx.repeats, lambda: ours(r, chains, ctx.threads)))
+    st = first.stats
+    return {"scene": name, "chain": "+".join(chains), "triangles": spec_triangles(sc), "film": f"{w}x{h}",
+            "scene_seconds": t1 - t0, "renderer_seconds": t2 - t1, "beam_build_seconds": st["beam_seconds"],
+            "beams": st["beams"], "beam_candidates": st["beam_candidates"], "beam_budget_hits": st["beam_budget_hits"],
+            "first_render_seconds": first.seconds, "render_seconds": mid.seconds, **per_point(mid),
+            "rss_before_mib": before, "peak_rss_mib": rss_mib(), "peak_rss_since_scene": reset}
+
+
+def bench_scaling(cfg, ctx):
+    rows = [scale_one(ctx, name, tris, chains, w, h)
+            for name, counts, chains, (w, h) in cfg["scaling"] for tris in counts]
+    table(f"scaling, 1 spp, max_delta 0, {ctx.threads} threads, medians of {ctx.repeats}", rows, [
+        ("scene", "scene", "s"), ("chain", "chain", "s"), ("tris", "triangles", "d"), ("film", "film", "s"),
+        ("scene s", "scene_seconds", ".2f"), ("Renderer s", "renderer_seconds", ".2f"),
+        ("build s", "beam_build_seconds", ".2f"), ("beams", "beams", "d"), ("b.cands", "beam_candidates", "d"),
+        ("1st s", "first_render_seconds", ".2f"), ("render s", "render_seconds", ".2f"), ("pts", "shading_points", "d"),
+        ("ms/pt thread", "ms_per_point_thread", ".4f"), ("ms/pt wall", "ms_per_point_wall", ".4f"),
+        ("cands/pt", "candidates_per_point", ".2f"), ("paths", "paths", "d"), ("RSS before", "rss_before_mib", ".0f"),
+        ("peak MiB", "peak_rss_mib", ".0f")],
+        "scene s = building the scene (Python); Renderer s = its BVH and tables; 1st s = the first render (the beam "
+        "build, build s, included); render s = later renders;\nRSS before = the process's resident set (MiB) before "
+        "the scene's build, peak MiB = its peak from then (VmHWM, reset per scene)")
+    return rows
+
+
+def uncommitted() -> bool | None:
+    """Whether the checkout differs from its commit (the JSON's commit then does not say it all)."""
+    try:
+        return bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                                   text=True, cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip())
+    except OSError:
+        return None
+
+
+# --- main ----------------------------------------------------------------------------------------
+
+class Context(NamedTuple):
+    mi: object
+    threads: int
+    repeats: int
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--size", type=int, default=512)
-    ap.add_argument("--triangles", type=int, default=2048)
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--slab", type=int, default=0, help="also the slab (TT) at this film size (0: no)")
-    ap.add_argument("--equal-error", type=int, default=0, help="also the equal-error comparison at this size (0: no)")
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "bench_render.json"))
+    ap.add_argument("--quick", action="store_true", help="every section at tiny sizes (a test of the script)")
+    ap.add_argument("--only", default=",".join(SECTIONS), help=f"sections to run, comma-separated: {','.join(SECTIONS)}")
+    ap.add_argument("--repeats", type=int, default=None, help="repeats for medians (default 3; --quick 1)")
+    ap.add_argument("--out", default=None, help="JSON path (default benchmarks/results/bench_render.json; "
+                    "--quick: bench_render_quick.json)")
     args = ap.parse_args()
+    only = [s.strip() for s in args.only.split(",") if s.strip()]
+    unknown = set(only) - set(SECTIONS)
+    if unknown or not only:
+        ap.error(f"--only: expected some of {','.join(SECTIONS)}, got {args.only!r}")
+    repeats = args.repeats if args.repeats is not None else (1 if args.quick else 3)
+    if repeats < 1:
+        ap.error("--repeats: must be at least 1")
+    out = args.out or os.path.join(os.path.dirname(os.path.abspath(__file__)), "results",
+                                   "bench_render_quick.json" if args.quick else "bench_render.json")
+    cfg = QUICK if args.quick else DEFAULT
     mi = S._mitsuba()
     mi.logger().clear_appenders()  # no progress bars (errors still raise)
-    nthreads = os.cpu_count() or 1
-    figures = {}
-    print(f"{'scene':6s} {'tris':>6s} | {'ours 1t':>8s} {'ours mt':>8s} {'ptracer':>8s} {'ratio':>6s} | "
-          f"{'shade pts':>9s} {'nodes/pt':>8s} {'cands/pt':>8s} {'paths':>7s} | {'prune':>6s} {'solve':>6s} "
-          f"{'rays':>6s} {'shade':>6s}")
-    runs = [("plane", ["R"], args.size), ("pool", ["T"], args.size)]
-    if args.slab:
-        runs.append(("slab", ["TT"], args.slab))
-    for name, chains, size in runs:
-        sc = S.builtin(name, args.triangles, size, size)
-        with tempfile.TemporaryDirectory() as tmp:
-            xml = S.export_mitsuba(sc, os.path.join(tmp, "s.xml"), spp=1, max_depth=3)
-            ms = mi.load_file(xml)
-            r = Renderer(sc)
-            t1, tm, tp, st = [], [], [], None
-            for _ in range(args.repeats):
-                t0 = time.perf_counter()
-                _, st = r.render(chains=chains, threads=1, max_delta=0)
-                t1.append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
-                r.render(chains=chains, threads=nthreads, max_delta=0)
-                tm.append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
-                np.array(mi.render(ms, spp=1, seed=1))
-                tp.append(time.perf_counter() - t0)
-        med = {k: statistics.median(v) for k, v in (("ours_1t", t1), ("ours_mt", tm), ("ptracer", tp))}
-        ratio = statistics.median([a / b for a, b in zip(t1, tp)])
-        pts = max(st["shading_points"], 1)
-        fig = {"triangles": sum(len(m.faces) for m in sc.meshes if m.specular), "size": size, "chains": chains, "spp": 1,
-               "seconds": med, "ratio_ours_1t_over_ptracer": ratio, "shading_points": st["shading_points"],
-               "nodes_per_point": st["nodes"] / pts, "candidates_per_point": st["candidates"] / pts,
-               "ratio_ours_mt_over_ptracer": statistics.median([a / b for a, b in zip(tm, tp)]),
-               "paths": st["paths"], "split_seconds_1t": {"pruning": st["prune_seconds"], "solving": st["solve_seconds"],
-                                                           "rays": st["ray_seconds"], "shading": st["shading_seconds"]}}
-        figures[name] = fig
-        sp = fig["split_seconds_1t"]
-        print(f"{name:6s} {fig['triangles']:6d} | {med['ours_1t']:8.2f} {med['ours_mt']:8.2f} {med['ptracer']:8.2f} "
-              f"{ratio:6.2f} | {st['shading_points']:9d} {fig['nodes_per_point']:8.1f} {fig['candidates_per_point']:8.2f} "
-              f"{st['paths']:7d} | {sp['pruning']:6.2f} {sp['solving']:6.2f} {sp['rays']:6.2f} {sp['shading']:6.2f}")
-    print(f"seconds per image (medians of {args.repeats}); mt = {nthreads} threads; ptracer = Mitsuba 3 light tracer, "
-          "1 spp, scalar_rgb, all threads; ratio = ours (1 thread) / ptracer")
-    equal = {}
-    if args.equal_error:
-        print(f"\nequal error, {args.equal_error}x{args.equal_error}, caustic region, relMSE against our 64 spp; "
-              f"times on {nthreads} threads")
-        print(f"{'scene':6s} | {'ours spp':>8s} {'relMSE':>9s} {'time':>7s} | {'ptracer spp':>11s} {'time':>7s} | "
-              f"{'ptracer spp at equal error':>26s} {'time':>7s} {'ratio':>7s}   (* extrapolated, relMSE ~ 1/spp)")
-        for name, chains in (("plane", ["R"]), ("pool", ["T"])):
-            equal[name] = equal_error(S.builtin(name, args.triangles, args.equal_error, args.equal_error), chains, mi,
-                                      nthreads, name)
-    write_results({"machine": machine(), "config": vars(args), "figures": figures, "equal_error": equal}, args.out)
-
-
-def equal_error(sc, chains, mi, nthreads, name):
-    r = Renderer(sc)
-    ref, _ = r.render(chains=chains, max_delta=0, spp=64, seed=7, threads=nthreads)
-    direct, _ = r.render(chains=[], max_delta=0, spp=64, seed=7, threads=nthreads)
-    region = (ref - direct).sum(-1) > 0
-    scale = (ref[region] ** 2).mean()
-
-    def rel(img):
-        return float(((img - ref)[region] ** 2).mean() / scale)
-
-    with tempfile.TemporaryDirectory() as tmp:
-        ms = mi.load_file(S.export_mitsuba(sc, os.path.join(tmp, "s.xml"), spp=1, max_depth=3))
-        tracer = []  # (spp, relMSE, seconds)
-        spp = 1
-        while spp <= 16384:
-            t0 = time.perf_counter()
-            img = np.array(mi.render(ms, spp=spp, seed=3), float)
-            tracer.append((spp, rel(img), time.perf_counter() - t0))
-            spp *= 4
-    out = []
-    for ours_spp in (1, 4):
-        t0 = time.perf_counter()
-        img, _ = r.render(chains=chains, max_delta=0, spp=ours_spp, seed=11, threads=nthreads)
-        seconds = time.perf_counter() - t0
-        target = rel(img)
-        # the first budget at or below our error, and relMSE ~ 1 / spp from the one before it
-        # (beyond the largest budget: extrapolated from it, marked)
-        match = next((k for k, t in enumerate(tracer) if t[1] <= target), None)
-        extrapolated = match is None
-        if extrapolated:
-            match = len(tracer) - 1
-        k = match if extrapolated else max(match - 1, 0)
-        eq_spp = tracer[k][0] * tracer[k][1] / target
-        eq_time = tracer[match][2] * eq_spp / tracer[match][0]
-        row = {"ours_spp": ours_spp, "ours_relmse": target, "ours_seconds": seconds, "ptracer_spp_at_equal_error": eq_spp,
-               "ptracer_seconds_at_equal_error": eq_time, "extrapolated": extrapolated,
-               "ratio_ours_over_ptracer": seconds / eq_time}
-        out.append(row)
-        print(f"{name:6s} | {ours_spp:8d} {target:9.2e} {seconds:7.2f} | "
-              f"{'':>11s} {'':>7s} | {eq_spp:25.0f}{'*' if extrapolated else ' '} {eq_time:7.2f} {seconds / eq_time:7.3f}")
-    for spp, e, t in tracer:
-        print(f"{'':6s} | {'':8s} {e:9.2e} {'':7s} | {spp:11d} {t:7.2f} |")
-    return {"ours": out, "ptracer": [{"spp": a, "relmse": b, "seconds": c} for a, b, c in tracer]}
+    ctx = Context(mi, os.cpu_count() or 1, repeats)
+    info = machine()
+    info["uncommitted_changes"] = uncommitted()
+    print(f"{info['cpu']}, {info['cores']} cores, commit {info['commit']}; Mitsuba {mi.__version__}; "
+          f"{'quick sizes' if args.quick else 'the issue sizes'}; sections {','.join(only)}; repeats {repeats}")
+    results = {"machine": info, "mitsuba": mi.__version__,
+               "config": {"quick": args.quick, "only": only, "repeats": repeats, "threads": ctx.threads, "out": out,
+                          "sizes": cfg},
+               "section_seconds": {}}
+    run = {"pairs": bench_pairs, "images": bench_images, "equal": bench_equal, "area": bench_area,
+           "scaling": bench_scaling}
+    t0 = time.perf_counter()
+    for name in SECTIONS:
+        if name in only:
+            s0 = time.perf_counter()
+            results[name] = run[name](cfg, ctx)
+            results["section_seconds"][name] = time.perf_counter() - s0
+            print(f"[{name}: {results['section_seconds'][name]:.0f} s]")
+            write_results(results, out)  # after every section: a long run keeps what it finished
+    results["run_seconds"] = time.perf_counter() - t0
+    print("\nsections: " + ", ".join(f"{k} {v:.0f} s" for k, v in results["section_seconds"].items()) +
+          f"; whole run {results['run_seconds']:.0f} s ({results['run_seconds'] / 60:.1f} min)")
+    write_results(results, out)
 
 
 if __name__ == "__main__":
