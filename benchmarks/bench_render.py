@@ -16,7 +16,9 @@ Sections (`--only` names them):
            max_depth 3, ring (R, RR) and ball (R, TT) against max_depth 4.
   area     the same on plane lit by a small rectangle light (0.1 x 0.1, facing the gold sheet)
            at 48x48: our spp x light-sample budgets against ptracer budgets, the reference our
-           render at 16 spp x 64 light samples.
+           render at 16 spp x 64 light samples. Against the exported scene, where Mitsuba's
+           rectangle occludes (it shadows the caustic below it; our lights are not geometry), and
+           against the same with a null BSDF on the rectangle (max_depth 4 for the crossing).
   scaling  plane (R) at 2k, 130k and 1M triangles at 1280x720, 1 spp, and ball (TT) at 500, 2k and
            8k triangles at 64x64, all threads: scene and BVH construction, beam build, render,
            per shading point, peak memory (VmHWM, reset before each scene).
@@ -33,8 +35,9 @@ with a fresh Renderer, so it includes the beam build ("cached": the same render 
 reused); neither renderer's time includes loading the scene (BVH construction, Mitsuba's load).
 "floor" = b of relMSE = b + a / spp through ptracer's two largest budgets: the error that more
 ptracer samples do not remove (our reference's own error, or paths one renderer has and the other
-lacks); where ours is not well above it the ratio means little. "worst10" = the share of the
-squared error in the 10 worst pixels.
+lacks); where ours is not well above it the ratio means little ("ratio-floor": the floor taken out
+of both errors before interpolating; the plain ratio counts it in both, which favours ptracer).
+"worst10" = the share of the squared error in the 10 worst pixels.
 
     python benchmarks/bench_render.py [--quick] [--only pairs,images,equal,area,scaling]
         [--repeats 3] [--out benchmarks/results/bench_render.json]
@@ -109,10 +112,18 @@ def per_point(run: Run) -> dict:
             "candidates_per_point": st["candidates"] / pts, "nodes_per_point": st["nodes"] / pts, "paths": st["paths"]}
 
 
-def load_ptracer(mi, sc: S.Scene, max_depth: int):
-    """The scene exported to Mitsuba 3 (ptracer, `max_depth`) and loaded (meshes read at load)."""
+def load_ptracer(mi, sc: S.Scene, max_depth: int, transparent_lights: bool = False):
+    """The scene exported to Mitsuba 3 (ptracer, `max_depth`) and loaded (meshes are read at load).
+    `transparent_lights`: rectangle lights get a null BSDF (light passes through them, one bounce
+    each; else an emitter's shape occludes, as ours do not)."""
     with tempfile.TemporaryDirectory() as tmp:
-        return mi.load_file(S.export_mitsuba(sc, os.path.join(tmp, "s.xml"), spp=1, max_depth=max_depth))
+        path = S.export_mitsuba(sc, os.path.join(tmp, "s.xml"), spp=1, max_depth=max_depth)
+        if transparent_lights:
+            with open(path) as fh:
+                xml = fh.read().replace('<shape type="rectangle">', '<shape type="rectangle"><bsdf type="null"/>')
+            with open(path, "w") as fh:
+                fh.write(xml)
+        return mi.load_file(path)
 
 
 def ptracer(mi, ms, spp: int, seed: int = 1) -> Run:
@@ -307,91 +318,133 @@ def first_hit_diffuse(sc: S.Scene) -> np.ndarray:
     return ((face >= 0) & np.array(diffuse)[np.maximum(face, 0)]).reshape(cam.height, cam.width)
 
 
-def ptracer_at(target: float, tracer: list):
-    """The ptracer budget (spp, seconds) at relMSE `target`: relMSE ~ 1 / spp from the budget before
-    the first one at or below it (beyond the largest: extrapolated from it, flagged)."""
+class Caustic:
+    """Our reference image of a scene and its caustic region (the module docstring), and the
+    errors of other images against it there."""
+
+    def __init__(self, ctx, sc: S.Scene, chains, reference):
+        self.renderer = Renderer(sc)
+        spp, ls = reference
+        self.ref = ours(self.renderer, chains, ctx.threads, spp=spp, light_samples=ls, seed=7)
+        direct = ours(self.renderer, (), ctx.threads, spp=spp, light_samples=ls, seed=7)
+        self.region = first_hit_diffuse(sc) & ((self.ref.image - direct.image).sum(-1) > 0)
+        self._scale = (self.ref.image[self.region] ** 2).mean()
+
+    def errors(self, img) -> dict:
+        """relMSE, the share of its squared error in the 10 worst pixels, energy against ours."""
+        e = ((img - self.ref.image)[self.region] ** 2).sum(-1)
+        return {"relmse": float(e.mean() / 3 / self._scale),
+                "worst10": float(np.sort(e)[-10:].sum() / max(e.sum(), 1e-300)),
+                "energy_ratio": float(img[self.region].sum() / self.ref.image[self.region].sum())}
+
+
+def our_budgets(ctx, sc: S.Scene, chains, budgets, caustic: Caustic) -> list:
+    """Our renders at `budgets` (spp, light samples): with a fresh Renderer (the beam build
+    included) and again with the reference's (beams reused)."""
+    rows = []
+    for spp, ls in budgets:
+        kw = dict(spp=spp, light_samples=ls, seed=11)
+        fresh = median_run(repeat(ctx.repeats, lambda: ours(Renderer(sc), chains, ctx.threads, **kw)))
+        cached = median_run(repeat(ctx.repeats, lambda: ours(caustic.renderer, chains, ctx.threads, **kw)))
+        err = caustic.errors(fresh.image)
+        del err["energy_ratio"]
+        rows.append({"budget": f"ours {spp}x{ls}", "spp": spp, "light_samples": ls, **err, "seconds": fresh.seconds,
+                     "beam_build_seconds": fresh.stats["beam_seconds"], "seconds_cached": cached.seconds,
+                     "paths": fresh.stats["paths"]})
+    return rows
+
+
+def ptracer_budgets(ctx, ms, caustic: Caustic, target: float, max_spp: int):
+    """Ptracer at 1, 4, 16, ... spp until its relMSE is below `target` (or at `max_spp`), and its
+    floor: b of relMSE = b + a / spp through the two largest budgets."""
+    rows = []
+    spp = 1
+    while spp <= max_spp:
+        t = ptracer(ctx.mi, ms, spp, seed=3)
+        rows.append({"budget": f"ptracer {spp}", "spp": spp, **caustic.errors(t.image), "seconds": t.seconds})
+        if rows[-1]["relmse"] < target:
+            break
+        spp *= 4
+    floor = 0.0
+    if len(rows) >= 2:
+        (s0, e0), (s1, e1) = ((t["spp"], t["relmse"]) for t in rows[-2:])
+        floor = max(0.0, e1 - (e0 - e1) / (1 / s0 - 1 / s1) / s1)
+    return rows, floor
+
+
+def ptracer_at(target: float, tracer: list, floor: float = 0.0):
+    """The ptracer budget (spp, seconds, extrapolated) at relMSE `target`: relMSE - floor ~ 1 / spp
+    from the budget before the first one at or below it (beyond the largest: from it, flagged);
+    (None, None, False) where the target is not above the floor."""
+    if target <= floor:
+        return None, None, False
     match = next((k for k, t in enumerate(tracer) if t["relmse"] <= target), None)
     extrapolated = match is None
     if extrapolated:
         match = len(tracer) - 1
     k = match if extrapolated else max(match - 1, 0)
-    spp = tracer[k]["spp"] * tracer[k]["relmse"] / target
+    spp = tracer[k]["spp"] * (tracer[k]["relmse"] - floor) / (target - floor)
     return spp, tracer[match]["seconds"] * spp / tracer[match]["spp"], extrapolated
 
 
-def equal_error(ctx, sc: S.Scene, chains, max_depth: int, budgets, reference, max_spp: int, label: str) -> dict:
-    """The equal-error protocol of the module docstring: our budgets (spp, light samples) against
-    ptracer at 1, 4, 16, ... spp on the caustic region of `sc`."""
-    r = Renderer(sc)
-    ref_spp, ref_ls = reference
-    ref = ours(r, chains, ctx.threads, spp=ref_spp, light_samples=ref_ls, seed=7)
-    direct = ours(r, (), ctx.threads, spp=ref_spp, light_samples=ref_ls, seed=7)
-    region = first_hit_diffuse(sc) & ((ref.image - direct.image).sum(-1) > 0)
-    scale = (ref.image[region] ** 2).mean()
-
-    def rel(img):
-        return float(((img - ref.image)[region] ** 2).mean() / scale)
-
-    def worst10(img):
-        e = ((img - ref.image)[region] ** 2).sum(-1)
-        return float(np.sort(e)[-10:].sum() / max(e.sum(), 1e-300))
-
-    mine = []
-    for spp, ls in budgets:
-        kw = dict(spp=spp, light_samples=ls, seed=11)
-        fresh = median_run(repeat(ctx.repeats, lambda: ours(Renderer(sc), chains, ctx.threads, **kw)))
-        cached = median_run(repeat(ctx.repeats, lambda: ours(r, chains, ctx.threads, **kw)))
-        mine.append({"spp": spp, "light_samples": ls, "relmse": rel(fresh.image), "worst10": worst10(fresh.image),
-                     "seconds": fresh.seconds, "beam_build_seconds": fresh.stats["beam_seconds"],
-                     "seconds_cached": cached.seconds, "paths": fresh.stats["paths"]})
-    ms = load_ptracer(ctx.mi, sc, max_depth)
-    tracer = []
-    spp = 1
-    while spp <= max_spp:  # until below every one of our errors
-        t = ptracer(ctx.mi, ms, spp, seed=3)
-        tracer.append({"spp": spp, "relmse": rel(t.image), "worst10": worst10(t.image), "seconds": t.seconds,
-                       "energy_ratio": float(t.image[region].sum() / ref.image[region].sum())})
-        if tracer[-1]["relmse"] < min(m["relmse"] for m in mine):
-            break
-        spp *= 4
-    floor = 0.0
-    if len(tracer) >= 2:  # relMSE = b + a / spp through the two largest budgets
-        (s0, e0), (s1, e1) = ((t["spp"], t["relmse"]) for t in tracer[-2:])
-        a = (e0 - e1) / (1 / s0 - 1 / s1)
-        floor = max(0.0, e1 - a / s1)
+def at_equal_error(mine: list, tracer: list, floor: float) -> list:
+    """Per budget of ours, the ptracer budget and time at its error and the time ratios: by the
+    protocol (relMSE ~ 1 / spp), and with ptracer's floor taken out of both errors."""
+    rows = []
     for m in mine:
-        eq_spp, eq_seconds, extrapolated = ptracer_at(m["relmse"], tracer)
-        m.update(ptracer_spp_at_equal_error=eq_spp, ptracer_seconds_at_equal_error=eq_seconds,
-                 extrapolated=extrapolated, ratio_ours_over_ptracer=m["seconds"] / eq_seconds,
-                 ratio_cached_over_ptracer=m["seconds_cached"] / eq_seconds,
-                 above_floor=m["relmse"] / floor if floor else None)
-    rows = [{"budget": f"ours {m['spp']}x{m['light_samples']}", **m} for m in mine] + \
-           [{"budget": f"ptracer {t['spp']}", **t} for t in tracer]
-    table(f"{label}: {region.sum()} caustic pixels of {region.size}; ptracer floor {floor:.2e}", rows, [
-        ("budget", "budget", "s"), ("relMSE", "relmse", ".2e"), ("worst10", "worst10", ".2f"), ("time", "seconds", ".2f"),
-        ("build", "beam_build_seconds", ".3f"), ("cached", "seconds_cached", ".2f"),
-        ("ptracer spp at equal error", "ptracer_spp_at_equal_error",
-         lambda r: f"{r['ptracer_spp_at_equal_error']:.0f}{'*' if r['extrapolated'] else ''}"),
-        ("its time", "ptracer_seconds_at_equal_error", ".2f"), ("ratio", "ratio_ours_over_ptracer", ".3f"),
-        ("ratio cached", "ratio_cached_over_ptracer", ".3f"), ("/floor", "above_floor", ".1f"),
-        ("energy", "energy_ratio", ".3f")])
-    return {"scene": sc.name, "chains": list(chains), "size": [sc.camera.width, sc.camera.height],
-            "ptracer_max_depth": max_depth, "reference": {"spp": ref_spp, "light_samples": ref_ls, "seconds": ref.seconds},
-            "region_pixels": int(region.sum()), "ptracer_floor": floor, "ours": mine, "ptracer": tracer}
+        spp, seconds, extrapolated = ptracer_at(m["relmse"], tracer)
+        _, floored, _ = ptracer_at(m["relmse"], tracer, floor)
+        rows.append({"spp": m["spp"], "light_samples": m["light_samples"], "ptracer_spp_at_equal_error": spp,
+                     "ptracer_seconds_at_equal_error": seconds, "extrapolated": extrapolated,
+                     "ratio_ours_over_ptracer": m["seconds"] / seconds,
+                     "ratio_cached_over_ptracer": m["seconds_cached"] / seconds,
+                     "ratio_floor_removed": m["seconds"] / floored if floored else None,
+                     "over_floor": m["relmse"] / floor if floor else None})
+    return rows
 
 
-EQUAL_NOTE = ("ours AxB = A spp x B light samples, with a fresh Renderer (time includes the beam build, build; cached = "
-              "beams reused);\nratio = our time / ptracer's time at equal error (* extrapolated); /floor = our relMSE / "
-              "ptracer's floor; energy = ptracer / our reference in the region; {t} threads for both")
+EQUAL_COLUMNS = [
+    ("budget", "budget", "s"), ("relMSE", "relmse", ".2e"), ("worst10", "worst10", ".2f"), ("time", "seconds", ".2f"),
+    ("build", "beam_build_seconds", ".3f"), ("cached", "seconds_cached", ".2f"),
+    ("ptracer spp at equal error", "ptracer_spp_at_equal_error",
+     lambda r: f"{r['ptracer_spp_at_equal_error']:.0f}{'*' if r['extrapolated'] else ''}"),
+    ("its time", "ptracer_seconds_at_equal_error", ".2f"), ("ratio", "ratio_ours_over_ptracer", ".3f"),
+    ("ratio cached", "ratio_cached_over_ptracer", ".3f"), ("ratio-floor", "ratio_floor_removed", ".3f"),
+    ("/floor", "over_floor", ".1f"), ("energy", "energy_ratio", ".3f")]
+EQUAL_NOTE = ("ours AxB = A spp x B light samples with a fresh Renderer (time: the beam build, build, included; cached: "
+              "beams reused); ratio = our time / ptracer's time at equal error\n(* extrapolated), ratio-floor the same "
+              "with ptracer's floor taken out of both errors; /floor = our relMSE / the floor; energy = ptracer / our "
+              "reference in the region; {t} threads for both")
+
+
+def equal_error(ctx, sc: S.Scene, chains, budgets, reference, tracers, max_spp: int, title: str) -> dict:
+    """The equal-error protocol (module docstring): our `budgets` (spp, light samples) against
+    ptracer at 1, 4, 16, ... spp, for each of `tracers`: (label, max_depth, transparent lights)."""
+    caustic = Caustic(ctx, sc, chains, reference)
+    mine = our_budgets(ctx, sc, chains, budgets, caustic)
+    out = {"scene": sc.name, "chains": list(chains), "size": [sc.camera.width, sc.camera.height],
+           "reference": {"spp": reference[0], "light_samples": reference[1], "seconds": caustic.ref.seconds},
+           "region_pixels": int(caustic.region.sum()), "ours": mine, "ptracer": {}}
+    for label, depth, transparent in tracers:
+        ms = load_ptracer(ctx.mi, sc, depth, transparent)
+        tracer, floor = ptracer_budgets(ctx, ms, caustic, min(m["relmse"] for m in mine), max_spp)
+        eq = at_equal_error(mine, tracer, floor)
+        out["ptracer"][label] = {"max_depth": depth, "transparent_lights": transparent, "floor": floor,
+                                 "budgets": tracer, "equal_error": eq}
+        table(f"{title}; ptracer max_depth {depth}{', ' + label if len(tracers) > 1 else ''}: "
+              f"{caustic.region.sum()} caustic pixels of {caustic.region.size}, ptracer floor {floor:.2e}",
+              [{**m, **e} for m, e in zip(mine, eq)] + tracer, EQUAL_COLUMNS)
+    return out
 
 
 def bench_equal(cfg, ctx):
     n = cfg["equal_size"]
     out = {}
     for name, tris, chains, depth in cfg["equal_scenes"]:
-        out[name] = equal_error(ctx, S.builtin(name, tris, n, n), chains, depth, cfg["equal_budgets"], cfg["reference"],
-                                cfg["max_ptracer_spp"], f"equal error, {name} ({'+'.join(chains)}) at {n}x{n}, ptracer "
-                                f"max_depth {depth}, reference ours {cfg['reference'][0]} spp")
+        out[name] = equal_error(ctx, S.builtin(name, tris, n, n), chains, cfg["equal_budgets"], cfg["reference"],
+                                [("exported", depth, False)], cfg["max_ptracer_spp"],
+                                f"equal error, {name} ({'+'.join(chains)}) at {n}x{n}, reference ours "
+                                f"{cfg['reference'][0]} spp")
     print(EQUAL_NOTE.format(t=ctx.threads))
     return out
 
@@ -413,12 +466,18 @@ def bench_area(cfg, ctx):
     n, half = cfg["area_size"], cfg["area_half_edge"]
     sc = area_plane(2048, n, half)
     s, ls = cfg["area_reference"]
-    res = equal_error(ctx, sc, ("R",), 3, cfg["area_budgets"], cfg["area_reference"], cfg["max_ptracer_spp"],
-                      f"equal error, plane (R) lit by a {2 * half:g} x {2 * half:g} rectangle at {n}x{n}, ptracer "
-                      f"max_depth 3, reference ours {s} spp x {ls} light samples")
+    # Mitsuba's rectangle is geometry (it shadows the caustic under it); ours is not: the second
+    # comparison gives it a null BSDF, which passes light through at the cost of one bounce.
+    res = equal_error(ctx, sc, ("R",), cfg["area_budgets"], cfg["area_reference"],
+                      [("as exported", 3, False), ("null BSDF", 4, True)], cfg["max_ptracer_spp"],
+                      f"equal error, plane (R) lit by a {2 * half:g} x {2 * half:g} rectangle at {n}x{n}, "
+                      f"reference ours {s} spp x {ls} light samples")
     print(EQUAL_NOTE.format(t=ctx.threads))
-    res["light"] = {"center": sc.lights[0].center.tolist(), "u": sc.lights[0].u.tolist(), "v": sc.lights[0].v.tolist(),
-                    "radiance": list(sc.lights[0].radiance)}
+    print("as exported: Mitsuba's rectangle occludes (it shadows the caustic below it; ours is not geometry); "
+          "null BSDF: the rectangle lets light through, max_depth 4 for that crossing")
+    light = sc.lights[0]
+    res["light"] = {"center": light.center.tolist(), "u": light.u.tolist(), "v": light.v.tolist(),
+                    "radiance": list(light.radiance)}
     return res
 
 
