@@ -15,8 +15,8 @@ Sections (`--only` names them):
   equal    equal error in the caustic region at 96x96: plane (R) and pool (T) against ptracer
            max_depth 3, ring (R, RR) and ball (R, TT) against max_depth 4.
   area     the same on plane lit by a small rectangle light (0.1 x 0.1, facing the gold sheet)
-           at 48x48: our spp x light-sample budgets against ptracer budgets, the reference our
-           render at 16 spp x 64 light samples. Against the exported scene, where Mitsuba's
+           at 128x128 (the issue's film for this comparison): our spp x light-sample budgets
+           against ptracer budgets, the reference our render at 8 spp x 64 light samples. Against the exported scene, where Mitsuba's
            rectangle occludes (it shadows the caustic below it; our lights are not geometry), and
            against the same with a null BSDF on the rectangle (max_depth 4 for the crossing).
   scaling  plane (R) at 2k, 130k and 1M triangles at 1280x720, 1 spp, and ball (TT) at 500, 2k and
@@ -76,7 +76,7 @@ DEFAULT = dict(
     equal_scenes=(("plane", 2048, ("R",), 3), ("pool", 2048, ("T",), 3), ("ring", 570, ("R", "RR"), 4),
                   ("ball", 2028, ("R", "TT"), 4)),
     equal_size=96, equal_budgets=((1, 1), (4, 1)), reference=(64, 1), max_ptracer_spp=16384,
-    area_size=48, area_budgets=((1, 4), (1, 16), (4, 16)), area_reference=(16, 64), area_half_edge=0.05,
+    area_size=128, area_budgets=((1, 4), (1, 16), (4, 16)), area_reference=(8, 64), area_half_edge=0.05,
     scaling=(("plane", (2000, 130000, 1000000), ("R",), (1280, 720)), ("ball", (500, 2000, 8000), ("TT",), (64, 64))),
 )
 # --quick: the same scenes, tiny films and budgets
