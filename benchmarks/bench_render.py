@@ -331,10 +331,17 @@ class Caustic:
         self._scale = (self.ref.image[self.region] ** 2).mean()
 
     def errors(self, img) -> dict:
-        """relMSE, the share of its squared error in the 10 worst pixels, energy against ours."""
-        e = ((img - self.ref.image)[self.region] ** 2).sum(-1)
+        """relMSE (the squared error over the mean squared reference), the share of its squared
+        error in the 10 worst pixels, METHOD.md section 7's per-pixel relative MSE
+        (x - ref)^2 / (ref^2 + 1e-2) with the top 0.1% of pixels dropped, and the energy against
+        ours."""
+        d = (img - self.ref.image)[self.region]
+        e = (d ** 2).sum(-1)
+        px = np.sort(((d ** 2) / (self.ref.image[self.region] ** 2 + 1e-2)).mean(-1))
+        keep = px[:max(1, int(np.floor(len(px) * 0.999)))]
         return {"relmse": float(e.mean() / 3 / self._scale),
                 "worst10": float(np.sort(e)[-10:].sum() / max(e.sum(), 1e-300)),
+                "relmse_px": float(keep.mean()),
                 "energy_ratio": float(img[self.region].sum() / self.ref.image[self.region].sum())}
 
 
@@ -354,15 +361,15 @@ def our_budgets(ctx, sc: S.Scene, chains, budgets, caustic: Caustic) -> list:
     return rows
 
 
-def ptracer_budgets(ctx, ms, caustic: Caustic, target: float, max_spp: int):
-    """Ptracer at 1, 4, 16, ... spp until its relMSE is below `target` (or at `max_spp`), and its
-    floor: b of relMSE = b + a / spp through the two largest budgets."""
+def ptracer_budgets(ctx, ms, caustic: Caustic, targets: dict, max_spp: int):
+    """Ptracer at 1, 4, 16, ... spp until every error metric is below its target (or at
+    `max_spp`), and its floor: b of relMSE = b + a / spp through the two largest budgets."""
     rows = []
     spp = 1
     while spp <= max_spp:
         t = ptracer(ctx.mi, ms, spp, seed=3)
         rows.append({"budget": f"ptracer {spp}", "spp": spp, **caustic.errors(t.image), "seconds": t.seconds})
-        if rows[-1]["relmse"] < target:
+        if all(rows[-1][k] < v for k, v in targets.items()):
             break
         spp *= 4
     floor = 0.0
@@ -372,18 +379,18 @@ def ptracer_budgets(ctx, ms, caustic: Caustic, target: float, max_spp: int):
     return rows, floor
 
 
-def ptracer_at(target: float, tracer: list, floor: float = 0.0):
-    """The ptracer budget (spp, seconds, extrapolated) at relMSE `target`: relMSE - floor ~ 1 / spp
-    from the budget before the first one at or below it (beyond the largest: from it, flagged);
-    (None, None, False) where the target is not above the floor."""
+def ptracer_at(target: float, tracer: list, floor: float = 0.0, key: str = "relmse"):
+    """The ptracer budget (spp, seconds, extrapolated) at error `target` (metric `key`): error -
+    floor ~ 1 / spp from the budget before the first one at or below it (beyond the largest: from
+    it, flagged); (None, None, False) where the target is not above the floor."""
     if target <= floor:
         return None, None, False
-    match = next((k for k, t in enumerate(tracer) if t["relmse"] <= target), None)
+    match = next((k for k, t in enumerate(tracer) if t[key] <= target), None)
     extrapolated = match is None
     if extrapolated:
         match = len(tracer) - 1
     k = match if extrapolated else max(match - 1, 0)
-    spp = tracer[k]["spp"] * (tracer[k]["relmse"] - floor) / (target - floor)
+    spp = tracer[k]["spp"] * (tracer[k][key] - floor) / (target - floor)
     return spp, tracer[match]["seconds"] * spp / tracer[match]["spp"], extrapolated
 
 
@@ -394,12 +401,15 @@ def at_equal_error(mine: list, tracer: list, floor: float) -> list:
     for m in mine:
         spp, seconds, extrapolated = ptracer_at(m["relmse"], tracer)
         _, floored, _ = ptracer_at(m["relmse"], tracer, floor)
+        spp_px, seconds_px, extrapolated_px = ptracer_at(m["relmse_px"], tracer, key="relmse_px")
         rows.append({"spp": m["spp"], "light_samples": m["light_samples"], "ptracer_spp_at_equal_error": spp,
                      "ptracer_seconds_at_equal_error": seconds, "extrapolated": extrapolated,
                      "ratio_ours_over_ptracer": m["seconds"] / seconds,
                      "ratio_cached_over_ptracer": m["seconds_cached"] / seconds,
                      "ratio_floor_removed": m["seconds"] / floored if floored else None,
-                     "over_floor": m["relmse"] / floor if floor else None})
+                     "over_floor": m["relmse"] / floor if floor else None,
+                     "ptracer_spp_at_equal_error_px": spp_px, "extrapolated_px": extrapolated_px,
+                     "ratio_px": m["seconds"] / seconds_px})
     return rows
 
 
@@ -410,11 +420,15 @@ EQUAL_COLUMNS = [
      lambda r: f"{r['ptracer_spp_at_equal_error']:.0f}{'*' if r['extrapolated'] else ''}"),
     ("its time", "ptracer_seconds_at_equal_error", ".2f"), ("ratio", "ratio_ours_over_ptracer", ".3f"),
     ("ratio cached", "ratio_cached_over_ptracer", ".3f"), ("ratio-floor", "ratio_floor_removed", ".3f"),
-    ("/floor", "over_floor", ".1f"), ("energy", "energy_ratio", ".3f")]
+    ("/floor", "over_floor", ".1f"), ("relMSE-px", "relmse_px", ".2e"),
+    ("ptracer spp (px)", "ptracer_spp_at_equal_error_px",
+     lambda r: f"{r['ptracer_spp_at_equal_error_px']:.0f}{'*' if r['extrapolated_px'] else ''}"),
+    ("ratio-px", "ratio_px", ".3f"), ("energy", "energy_ratio", ".3f")]
 EQUAL_NOTE = ("ours AxB = A spp x B light samples with a fresh Renderer (time: the beam build, build, included; cached: "
               "beams reused); ratio = our time / ptracer's time at equal error\n(* extrapolated), ratio-floor the same "
-              "with ptracer's floor taken out of both errors; /floor = our relMSE / the floor; energy = ptracer / our "
-              "reference in the region; {t} threads for both")
+              "with ptracer's floor taken out of both errors; /floor = our relMSE / the floor; relMSE-px = METHOD.md "
+              "section 7's per-pixel relative MSE (eps 1e-2, top 0.1% dropped),\nratio-px = the ratio at equal relMSE-px; "
+              "energy = ptracer / our reference in the region; {t} threads for both")
 
 
 def equal_error(ctx, sc: S.Scene, chains, budgets, reference, tracers, max_spp: int, title: str) -> dict:
@@ -427,7 +441,8 @@ def equal_error(ctx, sc: S.Scene, chains, budgets, reference, tracers, max_spp: 
            "region_pixels": int(caustic.region.sum()), "ours": mine, "ptracer": {}}
     for label, depth, transparent in tracers:
         ms = load_ptracer(ctx.mi, sc, depth, transparent)
-        tracer, floor = ptracer_budgets(ctx, ms, caustic, min(m["relmse"] for m in mine), max_spp)
+        targets = {k: min(m[k] for m in mine) for k in ("relmse", "relmse_px")}
+        tracer, floor = ptracer_budgets(ctx, ms, caustic, targets, max_spp)
         eq = at_equal_error(mine, tracer, floor)
         out["ptracer"][label] = {"max_depth": depth, "transparent_lights": transparent, "floor": floor,
                                  "budgets": tracer, "equal_error": eq}
