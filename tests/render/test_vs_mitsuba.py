@@ -1,7 +1,8 @@
 """The renderer against an independent renderer: Mitsuba 3's light tracer (`ptracer`, variant
 scalar_rgb) on the exported built-in scenes `plane` (reflective caustics, chain R) and `pool`
 (refractive caustics, chain T), `plane` lit by a small sphere light of the same power, and the
-`slab` (chain TT, seen from below), rendered by the test.
+`slab` (chain TT, seen from below), rendered by the test; and, at max_depth 4 with two-vertex
+chains, the `ring` (R, RR) and the `ball` (R, TT; seen by a camera framing its caustic).
 
 Path space compared: Mitsuba with max_depth 3 renders light -> (one specular vertex) -> diffuse
 -> camera and direct light; our renderer with chains [R] or [T] and no camera-side delta bounces
@@ -13,7 +14,8 @@ ref = (r1 + r2) / 2 and an unbiased estimate of its per-pixel variance (r1 - r2)
 noise = mean((r1 - r2)^2 / 4) / mean(ref^2), a correct renderer has E[relMSE] = noise + own, where
 own is our own pixel-integration error (4 jittered samples against 16; with an area light it also
 holds our light-sampling noise). We require
-relMSE <= 2 (noise + own), and the total caustic-region energy within 3%.
+relMSE <= 2 (noise + own), and the total caustic-region energy within 3%. The ring and the ball
+bound the caustic's own energy, that of (image - our direct light), within 2%.
 """
 
 import os
@@ -57,18 +59,49 @@ def _references(sc, tmp_path, spp, max_depth):
     return np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
 
 
-def _check_against(r1, r2, ours, fine, region, label):
-    """The bounds of the module docstring on `region`: relMSE <= 2 (noise + own), energy within 3%."""
+def _eroded(mask):
+    """`mask` without the pixels that have one of their eight neighbours outside it: one pixel
+    off at silhouettes (METHOD.md section 7). The film's border is no silhouette: beyond it, a
+    pixel counts as its nearest inside."""
+    h, w = mask.shape
+    padded = np.pad(mask, 1, mode="edge")
+    out = mask.copy()
+    for dy in (0, 1, 2):
+        for dx in (0, 1, 2):
+            out &= padded[dy:dy + h, dx:dx + w]
+    return out
+
+
+def _pooled(a, na, b, nb):
+    """Two renders of na and nb samples per pixel (independent seeds) as one of na + nb."""
+    return (na * a + nb * b) / (na + nb)
+
+
+def _check_against(r1, r2, ours, fine, region, label, tolerance=0.03, direct=None, energy_image=None):
+    """The bounds of the module docstring on `region`: relMSE <= 2 (noise + own), energy within
+    `tolerance`. The energy is that of `energy_image` (default `ours`). With `direct` (our
+    direct light alone, rendered with the same samples as `energy_image`), the caustic energy,
+    that of (image - direct) on both sides, is bounded too."""
     ref = 0.5 * (r1 + r2)
     scale = (ref[region] ** 2).mean()
     noise = ((r1 - r2)[region] ** 2 / 4).mean() / scale
     own = ((ours - fine)[region] ** 2).mean() / scale
     rel = ((ours - ref)[region] ** 2).mean() / scale
-    energy = ours[region].sum() / ref[region].sum()
-    print(f"\n{label}: relMSE {rel:.4g} (noise {noise:.4g}, own {own:.4g}), energy ratio {energy:.4f}, "
-          f"{region.sum()} pixels")
+    image = ours if energy_image is None else energy_image
+    energy = image[region].sum() / ref[region].sum()
+    line = (f"\n{label}: relMSE {rel:.4g} (noise {noise:.4g}, own {own:.4g}), total energy ratio {energy:.4f}, "
+            f"{region.sum()} pixels")
+    if direct is not None:
+        caustic = (image - direct)[region].sum() / (ref - direct)[region].sum()
+        per_seed = [(image - direct)[region].sum() / (r - direct)[region].sum() for r in (r1, r2)]
+        line += (f"\n  caustic energy ratio {caustic:.4f} (against each reference: {per_seed[0]:.4f}, "
+                 f"{per_seed[1]:.4f}; the caustic is {(ref - direct)[region].sum() / ref[region].sum():.3f} "
+                 f"of the reference's energy)")
+    print(line)
     assert rel <= 2.0 * (noise + own)
-    assert abs(energy - 1.0) < 0.03
+    assert abs(energy - 1.0) < tolerance
+    if direct is not None:
+        assert abs(caustic - 1.0) < tolerance
 
 
 @pytest.mark.parametrize("name,chain,light", [("plane", "R", "point"), ("pool", "T", "point"), ("plane", "R", "sphere")])
@@ -107,3 +140,90 @@ def test_tt_caustic_under_the_slab_matches_mitsuba(tmp_path):
     region = _first_hit_diffuse(sc) & (t > 0) & (np.abs(x[..., 0]) < 0.45) & (np.abs(x[..., 1]) < 0.45)
     assert region.sum() > 150 and st["paths"] > 500
     _check_against(r1, r2, ours, fine, region, "slab (TT)")
+
+
+def test_ring_caustics_match_mitsuba(tmp_path):
+    """The ring (chains R and RR) exported as built, against ptracer at max_depth 4, over the
+    floor pixels (camera ray meets the floor first, eroded by one pixel at silhouettes).
+
+    Path space: max_depth 4 renders light -> up to two specular vertices -> floor -> camera,
+    ours with chains [R, RR]; it could also render light -> floor -> mirror -> floor -> camera
+    (diffuse interreflection through the mirror), which ours does not. Here that term is zero:
+    the ring's triangles are vertical and its normals horizontal, so a reflection keeps a ray's
+    vertical component, and a ray leaving the floor (upwards) never comes back down to it.
+    Measured: with the floor's albedo at 0.8 and 0.4 and the same seed, Mitsuba's image is
+    rho A + rho^2 B exactly (the floor is the only diffuse surface, and a plane cannot see
+    itself), and B came out 0 in every pixel.
+
+    Sidedness: our conductor reflects on both sides, Mitsuba's on its front only (the side the
+    normals face, the inside). It does not matter here: the light, on the circle at the open
+    side, sees only the inside, and a ray reflected off the inside runs through the cylinder's
+    convex hull and leaves it once, so it can meet the ring again only from the inside.
+
+    Caustic energy: `direct`, our direct light alone with the same samples, is the part of our
+    image without a specular vertex (validated analytically in test_renderer.py); image - direct
+    is then our caustic, and ref - direct Mitsuba's (the direct parts agree in expectation), so
+    their sums over the region compare the caustic's energy, which the total (mostly direct
+    light) would hide: within 2%, and relMSE <= 2 (noise + own). The energy compares ours and
+    fine pooled (24 samples per pixel): the caustic's folds and cusps make the energy of one
+    point-sampled render noisy (measured over eight seeds: 0.8% standard deviation at 128x96
+    and 4 samples per pixel, 2% at 64x48)."""
+    sc = S.builtin("ring", 570, 128, 96)
+    r1, r2 = _references(sc, tmp_path, 1024, 4)
+    R = Renderer(sc)
+    chains = ["R", "RR"]
+    ours, st = R.render(chains=chains, max_delta=0, spp=8, seed=1)
+    fine, _ = R.render(chains=chains, max_delta=0, spp=16, seed=2)
+    direct, _ = R.render(chains=[], max_delta=0, spp=8, seed=1)
+    direct_fine, _ = R.render(chains=[], max_delta=0, spp=16, seed=2)
+    region = _eroded(_first_hit_diffuse(sc))
+    print(f"\nring paths per chain: {st['chain_paths']}")
+    assert region.sum() > 100 and st["chain_paths"]["R"] > 10000 and st["chain_paths"]["RR"] > 2000
+    _check_against(r1, r2, ours, fine, region, "ring (R, RR)", tolerance=0.02,
+                   direct=_pooled(direct, 8, direct_fine, 16), energy_image=_pooled(ours, 8, fine, 16))
+
+
+def test_ball_caustics_match_mitsuba(tmp_path):
+    """The ball (chains R and TT), exported as built, against ptracer at max_depth 4, seen by
+    a camera that frames its TT caustic: 48x36 pixels over about 0.19 x 0.20 of the floor
+    around the focus (where the line from the light through the ball's centre meets the
+    floor), all floor, all in the ball's shadow. The built-in view resolves the caustic in
+    about five pixels at 64x48, where the energy of our point-sampled pixels is far too noisy
+    for a 2% bound (measured: 20% standard deviation per render at 4 samples per pixel).
+
+    Path space: max_depth 4 renders light -> up to two specular vertices -> floor -> camera,
+    ours with chains [R, TT]; it also renders light -> floor -> glass (R) -> floor -> camera
+    (the same through the glass, TT, needs depth 5), which ours does not. Measured by rendering
+    the reference at floor albedos 0.8 and 0.4 with the same seed (the image is rho A +
+    rho^2 B exactly): B is under 0.01% of the caustic energy in this frame (0.55% over the
+    built-in view's floor), so it is left in the reference.
+
+    R: light reflected off the glass lands only on directly lit floor (a point in the ball's
+    shadow sees no lit point of the ball), where it is at most 5% of the direct light (0.9% in
+    all) and ptracer's direct-light noise (0.2% per seed at 64x48 and 8192 samples) hides its
+    energy; here R finds no path, and its energy is not bounded by this test.
+
+    Caustic energy: as for the ring (direct light is zero in the shadow; the total is the
+    caustic), within 2%, and relMSE <= 2 (noise + own). The caustic's rim (a fold) and its
+    focus make our point samples heavy-tailed (their second moment diverges logarithmically):
+    one render's energy has a standard deviation of 1.7% (measured over ten seeds), so the
+    energy compares ours and fine pooled (20 samples per pixel, about 0.75%). Mitsuba's light
+    tracer multiplies each scattering by the adjoint shading-normal factor |cos_s(wi)
+    cos_g(wo) / (cos_s(wo) cos_g(wi))|, which a flux-conserving renderer does not have; traced
+    over this frame its flux-weighted mean is 1.0001 (0.998 with 768 triangles)."""
+    sc = S.builtin("ball", 2028, 48, 36)
+    light, centre = np.asarray(sc.lights[0].position), sc.meshes[0].positions.mean(0)
+    focus = light + (centre - light) * light[2] / (light[2] - centre[2])
+    sc.camera = S.PerspectiveCamera(focus + [0.0, -1.2, 1.1], focus, np.array([0, 0, 1.0]), 6.5, 48, 36)
+    r1, r2 = _references(sc, tmp_path, 4096, 4)
+    R = Renderer(sc)
+    chains = ["R", "TT"]
+    ours, st = R.render(chains=chains, max_delta=0, spp=4, seed=1)
+    fine, _ = R.render(chains=chains, max_delta=0, spp=16, seed=2)
+    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1)
+    direct_fine, _ = R.render(chains=[], max_delta=0, spp=16, seed=2)
+    region = _eroded(_first_hit_diffuse(sc))
+    print(f"\nball paths per chain: {st['chain_paths']}")
+    assert region.sum() > 1000 and st["chain_paths"]["TT"] > 5000
+    _check_against(r1, r2, ours, fine, region, "ball (R, TT)", tolerance=0.02,
+                   direct=_pooled(direct, 4, direct_fine, 16), energy_image=_pooled(ours, 4, fine, 16))

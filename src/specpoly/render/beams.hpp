@@ -53,10 +53,14 @@ struct BeamConfig {
     // Pieces are refined until the beam's direction cone is at most this wide (radians) ...
     double target_half = 0.02;
     // ... or pieces reach 4^-max_depth of their triangle's area ...
-    int max_depth = 5;
+    int max_depth = 6;
     // ... or a triangle or pair has been refined into this many pieces (each later piece is
     // emitted as it stands: wider beams, never a lost path; counted in BeamStats::budget_hits).
-    int max_pieces = 256;
+    // Measured on `ball` (2028 triangles, TT, 64x64, 2 threads): depth 5 / 256 pieces leaves 6.7
+    // candidates and 0.54 ms per point (505 pairs at the budget, build 0.88 s, 158k beams); depth
+    // 6 / 1024 pieces 3.5 candidates and 0.46 ms (51 at the budget, build 1.04 s, 221k beams).
+    // `ring` and `slab` reach the target before either limit.
+    int max_pieces = 1024;
 };
 
 struct BeamStats {
