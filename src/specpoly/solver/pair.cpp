@@ -4,9 +4,6 @@
 #include <cmath>
 #include <type_traits>
 #include <vector>
-#include <cstdio>
-#include <cstdlib>
-static const bool kDbg = std::getenv("SPECPOLY_DEBUG") != nullptr;
 
 #include "specpoly/math/cone.hpp"
 #include "specpoly/polynomial/bernstein.hpp"
@@ -971,7 +968,6 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
         }
         const Range rcn = net_range<N>(p.C), rln = net_range<N>(p.L);
         const double tc = tol_of(tol.C, rcn, N), tl = tol_of(tol.L, rln, N);
-        if (kDbg) std::fprintf(stderr, "d=%d size %.3g K[%g %g] C[%g %g] tc %g L[%g %g] tl %g\n", p.depth, p.size, rk.lo, rk.hi, rcn.lo, rcn.hi, tc, rln.lo, rln.hi, tl);
         if (rcn.excludes_zero(tc) || rln.excludes_zero(tl)) continue;
         // precondition by the inverse of the mean Jacobian over the piece (any invertible matrix
         // keeps the roots; this one makes G close to the identity map near a root)
@@ -1004,7 +1000,6 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
             const double w2 = std::fabs(M[1][0]) * dc + std::fabs(M[1][1]) * dl + 2.0 * N * 4.0 * kEps * max_abs(r2);
             sys.J = {widen(g1u, w1), widen(g1v, w1), widen(g2u, w2), widen(g2v, w2)};
             unique = jacobian_regular(sys.J.cu, sys.J.cv, sys.J.lu, sys.J.lv);
-            if (kDbg) std::fprintf(stderr, "   G1[%g %g] t1 %g G2[%g %g] t2 %g J [%g %g][%g %g][%g %g][%g %g] w %g %g unique %d\n", r1.lo, r1.hi, t1, r2.lo, r2.hi, t2, sys.J.cu.lo, sys.J.cu.hi, sys.J.cv.lo, sys.J.cv.hi, sys.J.lu.lo, sys.J.lu.hi, sys.J.lv.lo, sys.J.lv.hi, w1, w2, unique);
         }
         if (unique || finest) {
             net_to_monomial<N>(p.C, sys.C);
