@@ -76,7 +76,8 @@ class Renderer:
         light-side beams, built once per light and chain and kept for later renders),
         "hierarchy" (the specular hierarchy's tests at every point) or "exhaustive" (every
         tuple); all give the same image. `beams`: a dict overriding the beams' refinement
-        (target: the widest direction cone in radians, max_depth, max_pieces; see
+        (target: the widest direction cone in radians, max_depth, max_pieces, light_grid: an area
+        light's beams per cell of a light_grid^2 grid, 0 automatic; see
         src/specpoly/render/beams.hpp). `progress(rows)` is called after each band with the rows it
         finished. Ctrl-C (KeyboardInterrupt, during a band or between bands) is not raised: the
         render stops at once and keeps every finished row, `stats["interrupted"]` is True and the
@@ -95,8 +96,8 @@ class Renderer:
             raise ValueError(f"pruning: expected 'beams', 'hierarchy' or 'exhaustive', got {pruning!r}")
         beam_args = {}
         for key, value in (beams or {}).items():
-            if key not in ("target", "max_depth", "max_pieces"):
-                raise ValueError(f"beams: unknown option {key!r} (target, max_depth, max_pieces)")
+            if key not in ("target", "max_depth", "max_pieces", "light_grid"):
+                raise ValueError(f"beams: unknown option {key!r} (target, max_depth, max_pieces, light_grid)")
             beam_args["beam_" + key] = value
         w, h = self.scene.camera.width, self.scene.camera.height
         image = np.full((h, w, 3), np.nan)

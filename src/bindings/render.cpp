@@ -165,7 +165,7 @@ void def_render(nb::module_ &m) {
             "render_region",
             [](const Renderer &r, int x0, int y0, int x1, int y1, int spp, const std::vector<std::string> &chains,
                int max_delta, std::uint64_t seed, int threads, const std::string &pruning, int light_samples,
-               double beam_target, int beam_max_depth, int beam_max_pieces) {
+               double beam_target, int beam_max_depth, int beam_max_pieces, int beam_light_grid) {
                 if (light_samples < 1) throw std::invalid_argument("light_samples: must be at least 1");
                 if (chains.size() > static_cast<size_t>(kMaxRenderChains))
                     throw std::invalid_argument("chains: at most 6 (R, T, RR, RT, TR, TT)");
@@ -190,6 +190,8 @@ void def_render(nb::module_ &m) {
                     throw std::invalid_argument("beam_target: must be a positive angle in radians");
                 if (beam_max_depth < 0 || beam_max_depth > 20) throw std::invalid_argument("beam_max_depth: must be in 0..20");
                 if (beam_max_pieces < 1) throw std::invalid_argument("beam_max_pieces: must be at least 1");
+                if (beam_light_grid < 0 || beam_light_grid > 64) throw std::invalid_argument("beam_light_grid: must be in 0..64 (0: automatic)");
+                cfg.beams.light_grid = beam_light_grid;
                 cfg.beams.target_half = beam_target;
                 cfg.beams.max_depth = beam_max_depth;
                 cfg.beams.max_pieces = beam_max_pieces;
@@ -276,7 +278,7 @@ void def_render(nb::module_ &m) {
             nb::arg("x0"), nb::arg("y0"), nb::arg("x1"), nb::arg("y1"), nb::arg("spp"), nb::arg("chains"),
             nb::arg("max_delta"), nb::arg("seed"), nb::arg("threads"), nb::arg("pruning") = "beams",
             nb::arg("light_samples") = 1, nb::arg("beam_target") = BeamConfig{}.target_half,
-            nb::arg("beam_max_depth") = BeamConfig{}.max_depth, nb::arg("beam_max_pieces") = BeamConfig{}.max_pieces,
+            nb::arg("beam_max_depth") = BeamConfig{}.max_depth, nb::arg("beam_max_pieces") = BeamConfig{}.max_pieces, nb::arg("beam_light_grid") = BeamConfig{}.light_grid,
             "Renders pixels [x0, x1) x [y0, y1) (clamped to the film): (image (h, w, 3), stats, rows_done (h,) "
             "bool). A KeyboardInterrupt (Ctrl-C) during the render stops it within one pixel sample and is not "
             "raised: stats['interrupted'] is True, the rows flagged in rows_done are complete, the others may "

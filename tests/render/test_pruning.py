@@ -181,21 +181,38 @@ def test_two_vertex_builtin_meshes(name, chains, triangles, window):
     assert st["beams"]["candidates"] * 20 < st["exhaustive"]["candidates"]
 
 
+@pytest.mark.parametrize("grid", [0, 1, 3])
 @pytest.mark.parametrize("light", ["sphere", "rectangle"])
-def test_area_lights(light):
-    """Beams built once for the light's whole box serve every sample point on it."""
+def test_area_lights(light, grid):
+    """An area light's beams are built per cell of a grid over its sample parameters (each for
+    its cell's box) and serve every sample in their cell: the automatic grid (0) and grids of 1
+    and 3 (a sphere's cells of 120 degrees in phi hold extremes of cos and sin inside them);
+    two-vertex chains with one cell (their default) and with the grid."""
     sc = S.builtin("plane", 800, 14, 12)
     p = sc.lights[0].position
     if light == "sphere":
         sc.lights = [S.SphereLight(p, 0.05, (100.0,) * 3)]
     else:
         sc.lights = [S.RectangleLight(p, np.array([0.06, 0.0, 0.0]), np.array([0.0, 0.04, 0.0]), (100.0,) * 3)]
-    _check(sc.validate(), ["R"], light_samples=3, spp=2, seed=3)
+    st = _check(sc.validate(), ["R"], light_samples=5, spp=2, seed=3, beams={"light_grid": grid})
+    assert st["beams"]["candidates"] < st["hierarchy"]["candidates"] or grid == 1
     sc = S.builtin("slab", 36, 10, 8)
     p = sc.lights[0].position
     sc.lights = [S.SphereLight(p, 0.1, (50.0,) * 3)] if light == "sphere" else \
         [S.RectangleLight(p, np.array([0.1, 0.0, 0.0]), np.array([0.0, -0.08, 0.0]), (50.0,) * 3)]
-    _check(sc.validate(), ["TT"], modes=("beams",), light_samples=2)
+    _check(sc.validate(), ["T", "TT"], modes=("beams",), light_samples=3, beams={"light_grid": grid})
+
+
+def test_light_cells_narrow_the_candidates():
+    """Cells of a rectangle light hold fewer light points than the whole light: their beams
+    are narrower, and a sample's candidates fewer (the same image, tested above)."""
+    sc = S.builtin("plane", 800, 14, 12)
+    sc.lights = [S.RectangleLight(sc.lights[0].position, np.array([0.06, 0.0, 0.0]), np.array([0.0, 0.06, 0.0]),
+                                  (100.0,) * 3)]
+    r = Renderer(sc.validate())
+    cands = [r.render(chains=["R"], max_delta=0, light_samples=8, beams={"light_grid": g})[1]["candidates"]
+             for g in (1, 2, 4)]
+    assert cands[0] > cands[1] > cands[2]
 
 
 def test_beams_do_not_depend_on_threads():

@@ -61,6 +61,10 @@ struct BeamConfig {
     // 6 / 1024 pieces 3.5 candidates and 0.46 ms (51 at the budget, build 1.04 s, 221k beams).
     // `ring` and `slab` reach the target before either limit.
     int max_pieces = 1024;
+    // An area light's beams are built per cell of a light_grid x light_grid grid over its
+    // sample parameters (a sample uses its cell's beams); 0: chosen from the light's angular
+    // size (Renderer::light_grid).
+    int light_grid = 0;
 };
 
 struct BeamStats {

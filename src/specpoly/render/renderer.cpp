@@ -77,6 +77,19 @@ class ScopedTimer {
     std::uint64_t t0_;
 };
 
+// An area light's beam cells: each about kLightCellWidth x the beams' target half-angle wide as
+// seen from the light-side triangles, at most kMaxLightGrid^2 of them, and at most
+// kMaxLightCellTriangles cells x light-side triangles (each cell's beams are about as many as a
+// point light's, a few per triangle). Measured on `plane` (2048 triangles) under a 0.1 x 0.1
+// rectangle (0.59 rad from the nearest point of the sheet's box, ~0.3 from most of the sheet),
+// 128x128, 16 light samples, one thread: grids 1, 2, 4, 8, 16
+// cost 24.2, 17.5, 14.1, 12.9, 12.1 us per light sample (candidates 34, 14, 7.3, 4.5, 3.4;
+// against 29.9 with the hierarchy) for builds of 0, 0.05, 0.36, 2.2, 6.8 s (2k to 3.3M beams):
+// the rule picks 4.
+constexpr double kLightCellWidth = 8.0;
+constexpr int kMaxLightGrid = 8;
+constexpr double kMaxLightCellTriangles = 1 << 20;
+
 }  // namespace
 
 double RenderAreaLight::area() const {
@@ -199,7 +212,7 @@ Renderer::Renderer(RenderScene scene)
     }
 }
 
-Box Renderer::light_box(int light) const {
+Box Renderer::light_box(int light, int grid, int cell) const {
     Box b;
     const std::size_t np = s_.light_position.size();
     if (static_cast<std::size_t>(light) < np) {
@@ -207,48 +220,107 @@ Box Renderer::light_box(int light) const {
         return b;
     }
     const RenderAreaLight &al = s_.area_lights[static_cast<std::size_t>(light) - np];
+    // the cell's sample parameters: s1 in [a0, a1], s2 in [c0, c1]
+    const double a0 = static_cast<double>(cell / grid) / grid, a1 = static_cast<double>(cell / grid + 1) / grid;
+    const double c0 = static_cast<double>(cell % grid) / grid, c1 = static_cast<double>(cell % grid + 1) / grid;
+    double margin;  // RenderAreaLight::sample rounds its points: the box holds them with room to spare
     if (al.shape == 0) {
-        const Vec3 r{al.radius, al.radius, al.radius};
-        b.grow(al.center - r);
-        b.grow(al.center + r);
+        // z = 1 - 2 s1, phi = 2 pi s2 (RenderAreaLight::sample): the patch's box from the ranges
+        // of z, of r = sqrt(1 - z^2) and of cos, sin over [phi0, phi1]
+        const double z0 = 1.0 - 2.0 * a1, z1 = 1.0 - 2.0 * a0;
+        auto r_of = [](double t) { return std::sqrt(std::max(0.0, 1.0 - t * t)); };
+        const double r0 = std::min(r_of(z0), r_of(z1)), r1 = z0 <= 0.0 && z1 >= 0.0 ? 1.0 : std::max(r_of(z0), r_of(z1));
+        const double p0 = 2.0 * kPi * c0, p1 = 2.0 * kPi * c1;
+        double cs[2] = {std::min(std::cos(p0), std::cos(p1)), std::max(std::cos(p0), std::cos(p1))};
+        double sn[2] = {std::min(std::sin(p0), std::sin(p1)), std::max(std::sin(p0), std::sin(p1))};
+        for (int q = 1; q < 4; ++q) {  // cos and sin reach -1, 0 or 1 at the multiples of pi / 2 inside
+            const double a = 0.5 * kPi * q;
+            if (a > p0 && a < p1) {
+                const double c = q == 2 ? -1.0 : 0.0, si = q == 1 ? 1.0 : (q == 3 ? -1.0 : 0.0);
+                cs[0] = std::min(cs[0], c), cs[1] = std::max(cs[1], c);
+                sn[0] = std::min(sn[0], si), sn[1] = std::max(sn[1], si);
+            }
+        }
+        // r >= 0: the products' extremes are at r0 or r1
+        const double x0 = std::min(r0 * cs[0], r1 * cs[0]), x1 = std::max(r0 * cs[1], r1 * cs[1]);
+        const double y0 = std::min(r0 * sn[0], r1 * sn[0]), y1 = std::max(r0 * sn[1], r1 * sn[1]);
+        b.grow(al.center + al.radius * Vec3{x0, y0, z0});
+        b.grow(al.center + al.radius * Vec3{x1, y1, z1});
+        margin = 1e-9 * al.radius;
     } else {
-        for (double a : {-1.0, 1.0})
-            for (double c : {-1.0, 1.0}) b.grow(al.center + a * al.u + c * al.v);
+        for (double a : {a0, a1})
+            for (double c : {c0, c1}) b.grow(al.center + (2.0 * a - 1.0) * al.u + (2.0 * c - 1.0) * al.v);
+        margin = 1e-9 * (norm(al.u) + norm(al.v));
     }
+    margin += 1e-15 * (std::fabs(al.center.x) + std::fabs(al.center.y) + std::fabs(al.center.z));
+    b.lo = b.lo - Vec3{margin, margin, margin};
+    b.hi = b.hi + Vec3{margin, margin, margin};
     return b;
+}
+
+int Renderer::light_grid(int light, const std::vector<BeamTriangle> &far, const BeamConfig &cfg) const {
+    if (static_cast<std::size_t>(light) < s_.light_position.size() || far.empty()) return 1;
+    if (cfg.light_grid > 0) return cfg.light_grid;
+    // Cells about as wide, seen from the light-side triangles, as the beams' target cone: the
+    // light's diagonal over its distance to the box of those triangles (pi when it is inside).
+    Box tris;
+    for (const BeamTriangle &t : far)
+        for (const Vec3 &p : t.p) tris.grow(p);
+    const Box lb = light_box(light);
+    const Vec3 c = 0.5 * (lb.lo + lb.hi), e = lb.hi - lb.lo;
+    const Vec3 q{std::clamp(c.x, tris.lo.x, tris.hi.x), std::clamp(c.y, tris.lo.y, tris.hi.y), std::clamp(c.z, tris.lo.z, tris.hi.z)};
+    const double d = norm(c - q), diag = norm(e);
+    const double angle = d > diag ? diag / (d - 0.5 * diag) : kPi;
+    const int by_memory = static_cast<int>(std::sqrt(kMaxLightCellTriangles / static_cast<double>(far.size())));
+    const int g = static_cast<int>(std::min(64.0, std::ceil(angle / (kLightCellWidth * cfg.target_half))));
+    return std::clamp(std::min(g, by_memory), 1, kMaxLightGrid);
 }
 
 Renderer::BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const {
     BeamTable bt;
     bt.lights = s_.light_position.size() + s_.area_lights.size();
     if (cfg.pruning != Pruning::beams || receiver_boxes_.empty()) return bt;
-    bt.beams.assign(cfg.chains.size() * bt.lights, nullptr);
+    bt.beams.assign(cfg.chains.size() * bt.lights, {});
+    bt.grid.assign(bt.lights, 1);
     const std::lock_guard<std::mutex> lock(beams_mutex_);
+    const auto &tris = [&](char t) -> const std::vector<BeamTriangle> & {
+        return t == 'R' ? reflective_beam_tris_ : dielectric_beam_tris_;
+    };
+    // one grid per light (the cell of a sample does not depend on the chain): the finest the
+    // one-vertex chains ask for; two-vertex chains keep one cell unless light_grid says otherwise
+    // (a pair's beams are many: ~221k on `ball` for one point light)
+    for (std::size_t l = 0; l < bt.lights; ++l)
+        for (const std::string &chain : cfg.chains)
+            if (chain.size() == 1 || cfg.beams.light_grid > 0)
+                bt.grid[l] = std::max(bt.grid[l], light_grid(static_cast<int>(l), tris(chain[chain.size() - 1]), cfg.beams));
     for (std::size_t c = 0; c < cfg.chains.size(); ++c) {
         const std::string &chain = cfg.chains[c];
+        const int k = static_cast<int>(chain.size());
+        const std::vector<BeamTriangle> &near = tris(chain[0]), &far = tris(chain[static_cast<std::size_t>(k - 1)]);
         for (std::size_t l = 0; l < bt.lights; ++l) {
-            // Under an area light a one-vertex beam must hold the rays from the whole light: too
-            // wide to beat the hierarchy's node tests at each light sample (measured on `plane`
-            // under a 0.1 x 0.1 rectangle: 280 against 68 us per sample), so those chains keep
-            // the hierarchy (nullptr here); pairs keep their beams (100x cheaper than its pair tests).
-            if (chain.size() == 1 && l >= s_.light_position.size()) continue;
-            const auto key = std::make_tuple(chain, static_cast<int>(l), cfg.beams.target_half, cfg.beams.max_depth, cfg.beams.max_pieces);
-            auto it = beam_cache_.find(key);
-            if (it == beam_cache_.end()) {
-                const auto &tris = [&](char t) -> const std::vector<BeamTriangle> & {
-                    return t == 'R' ? reflective_beam_tris_ : dielectric_beam_tris_;
-                };
-                const int k = static_cast<int>(chain.size());
-                const std::vector<BeamTriangle> &near = tris(chain[0]), &far = tris(chain[static_cast<std::size_t>(k - 1)]);
-                auto lb = std::make_unique<LightBeams>(chain.c_str(), k, near, far, light_box(static_cast<int>(l)), receiver_boxes_,
-                                                       cfg.beams, threads, cancel);
-                if (!lb->complete()) {  // cancelled: not kept, nothing rendered
-                    bt.cancelled = true;
-                    return bt;
+            const int g = k == 1 || cfg.beams.light_grid > 0 ? bt.grid[l] : 1;
+            auto &cells = bt.beams[c * bt.lights + l];
+            for (int cell = 0; cell < bt.grid[l] * bt.grid[l]; ++cell) {
+                // a chain with one cell serves every cell of the light's grid
+                const int own = g == 1 ? 0 : cell;
+                if (own != cell) {
+                    cells.push_back(cells.front());
+                    continue;
                 }
-                it = beam_cache_.emplace(key, std::move(lb)).first;
+                const auto key = std::make_tuple(chain, static_cast<int>(l), g, own, cfg.beams.target_half, cfg.beams.max_depth,
+                                                 cfg.beams.max_pieces);
+                auto it = beam_cache_.find(key);
+                if (it == beam_cache_.end()) {
+                    auto lb = std::make_unique<LightBeams>(chain.c_str(), k, near, far, light_box(static_cast<int>(l), g, own),
+                                                           receiver_boxes_, cfg.beams, threads, cancel);
+                    if (!lb->complete()) {  // cancelled: not kept, nothing rendered
+                        bt.cancelled = true;
+                        return bt;
+                    }
+                    it = beam_cache_.emplace(key, std::move(lb)).first;
+                }
+                cells.push_back(it->second.get());
             }
-            bt.beams[c * bt.lights + l] = it->second.get();
         }
     }
     return bt;
@@ -294,6 +366,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
             for (int k = 0; k < 3; ++k) em.I[k] = al.radiance[k] * w;
             em.oriented = true;
             em.light = static_cast<int>(s_.light_position.size() + li);
+            em.cell = bt.cell(em.light, s1, s2);
             emitters.push_back(em);
         }
     }
@@ -392,7 +465,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     found.clear();
                     {
                         const ScopedTimer timer(st.prune_seconds);
-                        if (const LightBeams *lb = bt.at(ci, em.light))
+                        if (const LightBeams *lb = bt.at(ci, em.light, em.cell))
                             st.nodes += lb->query(x, [&](std::int64_t f, std::int64_t) { found.push_back(f); });
                         else
                             st.nodes += tree_for(chain[0]).visit(x, L, law_for(chain[0]), [&](std::int64_t f) { found.push_back(f); });
@@ -421,7 +494,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     found.clear();
                     {
                         const ScopedTimer timer(st.prune_seconds);
-                        if (const LightBeams *lb = bt.at(ci, em.light))
+                        if (const LightBeams *lb = bt.at(ci, em.light, em.cell))
                             st.nodes += lb->query(x, [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); });
                         else
                             st.nodes += SpecularHierarchy::visit_pairs(tree_for(chain[0]), tree_for(chain[1]), x, L, law_for(chain[0]),
@@ -523,10 +596,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     const Vec3 up = cross(right, f);
     const double tx = std::tan(0.5 * cam.fov * kPi / 180.0), ty = tx * cam.height / cam.width;
     if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    bool hierarchy = cfg.pruning == Pruning::hierarchy;  // or the beams' fallback (prepare_beams)
-    if (cfg.pruning == Pruning::beams && !s_.area_lights.empty())
-        for (const std::string &c : cfg.chains) hierarchy = hierarchy || c.size() == 1;
-    if (hierarchy) {
+    if (cfg.pruning == Pruning::hierarchy) {
         // built on first use: beams (the default) and exhaustive enumeration do without
         const std::lock_guard<std::mutex> lock(pairs_mutex_);
         if (!trees_ready_) {
@@ -598,13 +668,15 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     }
     if (stats) {
         for (const auto &p : per) *stats += p;
-        for (const LightBeams *lb : bt.beams)
-            if (lb) {
-                stats->beams += lb->size();
-                stats->beam_candidates += lb->stats().candidates;
-                stats->beam_unbounded += lb->stats().unbounded;
-                stats->beam_budget_hits += lb->stats().budget_hits;
-            }
+        for (const auto &cells : bt.beams)
+            for (std::size_t i = 0; i < cells.size(); ++i)
+                if (cells[i] && (i == 0 || cells[i] != cells[0])) {  // a cell shared by every sample counts once
+                    const LightBeams *lb = cells[i];
+                    stats->beams += lb->size();
+                    stats->beam_candidates += lb->stats().candidates;
+                    stats->beam_unbounded += lb->stats().unbounded;
+                    stats->beam_budget_hits += lb->stats().budget_hits;
+                }
         stats->beam_seconds += beam_seconds;
     }
     return img;

@@ -152,15 +152,28 @@ class Renderer {
         Vec3 y, n;
         double I[3];
         bool oriented;
-        int light;  // point lights 0.., then area lights
+        int light;     // point lights 0.., then area lights
+        int cell = 0;  // an area light's sample: its cell of the light's beam grid
     };
     // The light-side beams of one render: per chain (in RenderConfig::chains order), per light.
+    // A light's beams are one set for a point light, and one per cell of a grid x grid grid over
+    // an area light's sample parameters (row-major in (s1, s2)).
     struct BeamTable {
-        std::vector<const LightBeams *> beams;
+        std::vector<std::vector<const LightBeams *>> beams;  // per chain and light: the cells
+        std::vector<int> grid;                                // per light
         std::size_t lights = 0;
         bool cancelled = false;  // the build was cancelled: nothing may be rendered
-        [[nodiscard]] const LightBeams *at(std::size_t chain, int light) const {
-            return beams.empty() ? nullptr : beams[chain * lights + static_cast<std::size_t>(light)];
+        [[nodiscard]] const LightBeams *at(std::size_t chain, int light, int cell) const {
+            if (beams.empty()) return nullptr;
+            const auto &cells = beams[chain * lights + static_cast<std::size_t>(light)];
+            return cells.empty() ? nullptr : cells[static_cast<std::size_t>(cell)];
+        }
+        // the cell of sample parameters (s1, s2) in [0, 1)^2 of `light`
+        [[nodiscard]] int cell(int light, double s1, double s2) const {
+            if (grid.empty()) return 0;
+            const int g = grid[static_cast<std::size_t>(light)];
+            const int i = std::min(g - 1, static_cast<int>(s1 * g)), j = std::min(g - 1, static_cast<int>(s2 * g));
+            return i * g + j;
         }
     };
     void radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
@@ -169,7 +182,10 @@ class Renderer {
                        const BeamTable &bt, std::uint64_t key, double out[3], RenderStats &st) const;
     // The beams of every chain and light of cfg (built on first use, then cached).
     BeamTable prepare_beams(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const;
-    [[nodiscard]] Box light_box(int light) const;
+    // The box of light `light`'s points, or of its cell `cell` in a grid x grid grid.
+    [[nodiscard]] Box light_box(int light, int grid = 1, int cell = 0) const;
+    // The grid of `light`'s beams for a chain whose light-side triangles are `far`.
+    [[nodiscard]] int light_grid(int light, const std::vector<BeamTriangle> &far, const BeamConfig &cfg) const;
     [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const;
 
     RenderScene s_;
@@ -179,7 +195,7 @@ class Renderer {
     std::vector<Box> receiver_boxes_;  // boxes holding every diffuse triangle
     // Light-side beams by (chain, light, refinement), built under beams_mutex_ before a render's
     // threads start.
-    mutable std::map<std::tuple<std::string, int, double, int, int>, std::unique_ptr<LightBeams>> beam_cache_;
+    mutable std::map<std::tuple<std::string, int, int, int, double, int, int>, std::unique_ptr<LightBeams>> beam_cache_;
     mutable std::mutex beams_mutex_;
     // mutable: render_region builds the hierarchies on the first render that prunes with them,
     // and the nearby-triangle bounds of the pair test on the first two-vertex one (caches; under
