@@ -53,11 +53,16 @@ CATEGORIES = ["scale", "normals", "edge", "multi", "close_pair", "parallel", "ti
 SEEDS = {
     "scale": 2001, "normals": 2002, "edge": 2003, "multi": 2004,
     "close_pair": 2005, "parallel": 2006, "tir": 2007, "random": 2008,
+    "shading_side": 2009,
 }
 BASE_TARGETS = {
     "scale": 40, "normals": 40, "edge": 36, "multi": 30, "close_pair": 24,
-    "parallel": 30, "tir": 20, "random": 30,
+    "parallel": 30, "tir": 20, "random": 30, "shading_side": 200,
 }
+# Written to oracle_double_audit.npz by --audit (the classes independent checks found missing;
+# the default run's file keeps the categories above).
+AUDIT_CATEGORIES = ["shading_side"]
+AUDIT_PATH = os.path.join(HERE, "oracle_double_audit.npz")
 
 
 def targets(cat, chain):
@@ -247,6 +252,32 @@ def scatter(w, nrm, e_from, e_to, is_t):
     return tt - np.sqrt(1.0 - s2) * ns
 
 
+def scatter_branch(w, nrm, e_from, e_to, is_t, mirrored):
+    """scatter(), or for T with ``mirrored`` the law's other root: the direction on w's own side
+    of the shading plane. METHOD.md section 2 decides sides by the geometric plane only, so this
+    branch is admissible wherever it crosses the geometric plane (strongly tilted normals)."""
+    if not (is_t and mirrored):
+        return scatter(w, nrm, e_from, e_to, is_t)
+    nn = unit(nrm)
+    ns = nn if w @ nn >= 0 else -nn
+    tt = -(e_from / e_to) * (w - (w @ ns) * ns)
+    s2 = tt @ tt
+    if s2 >= 1.0:
+        return None
+    return tt + np.sqrt(1.0 - s2) * ns
+
+
+def sides_disagree(is_t, w_prev, w_next, nrm, g, margin=1e-3):
+    """The vertex's shading sides disagree with its geometric ones (by ``margin`` in cosine):
+    T, w_prev and w_next on one side of the shading plane (they are on opposite geometric sides);
+    R, both on the shading plane's other side than the geometric plane's."""
+    nn = unit(nrm)
+    a, b = w_prev @ nn, w_next @ nn
+    if is_t:
+        return a * b > 0 and min(abs(a), abs(b)) > margin
+    return (a * (w_prev @ g) < 0 and b * (w_next @ g) < 0 and min(abs(a), abs(b)) > margin)
+
+
 def case(chain, p, n, eta, a, b, sub, planted=None, tir=None):
     eta = np.array([eta[k] if chain[k] == "T" else 1.0 for k in range(2)], float)
     return dict(chain=chain, p=np.array(p, float), n=np.array(n, float), eta=eta,
@@ -255,11 +286,12 @@ def case(chain, p, n, eta, a, b, sub, planted=None, tir=None):
                 tir=None if tir is None else np.array(tir, float).reshape(2, 2))
 
 
-def plant_path(chain, p, n, eta, uv1, uv2, dA, dB, side_margin=1e-6):
+def plant_path(chain, p, n, eta, uv1, uv2, dA, dB, side_margin=1e-6, mirrored=(False, False)):
     """Forward construction: given both vertices, derive the start direction
     (law at vertex 1, inverted; the law is symmetric) and the end direction
     (law at vertex 2). Returns (start, end) or a string naming the failure
-    ('tir1', 'tir2', 'side1', 'side2', 'plane')."""
+    ('tir1', 'tir2', 'side1', 'side2', 'plane'). ``mirrored``: per vertex, a T
+    vertex takes the law's other root (scatter_branch)."""
     x1, x2 = bary_point(p[0], uv1), bary_point(p[1], uv2)
     g1, g2 = geo_normal(p[0], n[0]), geo_normal(p[1], n[1])
     n1, n2 = interp_normal(n[0], uv1), interp_normal(n[1], uv2)
@@ -275,12 +307,12 @@ def plant_path(chain, p, n, eta, uv1, uv2, dA, dB, side_margin=1e-6):
     e_prev1 = eta[0] if (t1 and sA < 0) else 1.0
     e_prev2 = eta[1] if (t2 and s21 < 0) else 1.0
     e_next2 = eta[1] if (t2 and sB < 0) else 1.0
-    wA = scatter(w12, n1, e_next1, e_prev1, t1)
+    wA = scatter_branch(w12, n1, e_next1, e_prev1, t1, mirrored[0])
     if wA is None:
         return "tir1"
     if (wA @ g1) * sA < side_margin:
         return "side1"
-    wB = scatter(-w12, n2, e_prev2, e_next2, t2)
+    wB = scatter_branch(-w12, n2, e_prev2, e_next2, t2, mirrored[1])
     if wB is None:
         return "tir2"
     if (wB @ g2) * sB < side_margin:
@@ -363,6 +395,46 @@ def gen_planted(rng, chain, size1, size2, dist, normals, dA, dB, sub, uv1=None, 
     if isinstance(r, str):
         return None
     return case(chain, p, n, eta, r[0], r[1], sub, planted=np.stack((uv1, uv2)))
+
+
+def flipped_normals(rng, p, g):
+    """Normals whose interpolation turns to the geometric back over part of the triangle: one
+    along g (long), two tilted 100-150 degrees. An R vertex can see both directions behind its
+    shading plane while they lie in front of its geometric plane only where n . g < 0 (for
+    n . g > 0, w_next . g = 2 (w . n)(n . g) - w . g has the sign of w . n)."""
+    n = tilted_normals(rng, g, 150 * DEG, 100 * DEG, lengths=(0.5, 1.0))
+    n[rng.integers(3)] = (g + 0.3 * random_tangent(rng, g)) * rng.uniform(2.0, 4.0)
+    return n
+
+
+def gen_shading_side(rng, chain):
+    """A planted path with a vertex (the first, the second or both, by draw) whose shading side
+    disagrees with its geometric side (sides_disagree): strongly tilted normals; T vertices take
+    the law's root on the incoming direction's side of the shading plane, R vertices see both
+    directions behind the shading plane. The oracle adds every other path of the case."""
+    eta = (pick_eta(rng), pick_eta(rng))
+    which = int(rng.integers(3))
+    want = (which in (0, 2), which in (1, 2))
+    plain = tilt_fn(30 * DEG)
+    normals = [(tilt_fn(88 * DEG, 40 * DEG) if chain[k] == "T" else flipped_normals) if want[k] else plain
+               for k in range(2)]
+    calls = iter(normals)
+    size1, size2 = log_uniform(rng, 0.05, 1.0), log_uniform(rng, 0.05, 1.0)
+    p, n, uv1, uv2 = random_pair(rng, chain, size1, size2, log_uniform(rng, 0.3, 3.0),
+                                 lambda r, pp, g: next(calls)(r, pp, g), max_turn=88 * DEG)
+    dA, dB = log_uniform(rng, 0.3, 10.0), log_uniform(rng, 0.3, 10.0)
+    r = plant_path(chain, p, n, eta, uv1, uv2, dA, dB, side_margin=1e-3,
+                   mirrored=(want[0] and chain[0] == "T", want[1] and chain[1] == "T"))
+    if isinstance(r, str):
+        return None
+    a, b = r
+    x1, x2 = bary_point(p[0], uv1), bary_point(p[1], uv2)
+    dirs = ((unit(a - x1), unit(x2 - x1)), (unit(x1 - x2), unit(b - x2)))
+    for k in range(2):
+        if want[k] and not sides_disagree(chain[k] == "T", *dirs[k], interp_normal(n[k], (uv1, uv2)[k]),
+                                          geo_normal(p[k], n[k])):
+            return None
+    return case(chain, p, n, eta, a, b, ("v1", "v2", "both")[which], planted=np.stack((uv1, uv2)))
 
 
 def gen_scale(rng, chain):
@@ -803,6 +875,7 @@ def _close_pair(sols):
 GENERATORS = {
     "scale": gen_scale, "normals": gen_normals, "edge": gen_edge, "multi": gen_multi,
     "parallel": gen_parallel, "tir": gen_tir, "random": gen_random, "close_pair": gen_close_pair,
+    "shading_side": gen_shading_side,
 }
 
 
@@ -903,10 +976,15 @@ def main():
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=OUT_PATH)
     ap.add_argument("--only", default=None, help="comma-separated categories (testing)")
+    ap.add_argument("--audit", action="store_true", help=f"the audit categories {AUDIT_CATEGORIES} into {AUDIT_PATH}")
     ap.add_argument("--scale-targets", type=float, default=1.0, help="testing: shrink targets")
     args = ap.parse_args()
     t0 = time.time()
     cats = CATEGORIES if args.only is None else args.only.split(",")
+    if args.audit:
+        cats = AUDIT_CATEGORIES
+        if args.out == OUT_PATH:
+            args.out = AUDIT_PATH
     jobs = [(cat, ch, int(np.ceil(targets(cat, ch) * args.scale_targets))) for cat in cats for ch in CHAINS]
     jobs = [j for j in jobs if j[2] > 0]
     heavy = {"close_pair": 0, "multi": 1, "tir": 2}

@@ -42,8 +42,12 @@ CATEGORIES = [
 SEEDS = {
     "glint": 1001, "caustic": 1002, "multi": 1003, "edge": 1004, "grazing": 1005,
     "refract_in": 1006, "refract_out": 1007, "scale": 1008, "degenerate": 1009,
-    "random": 1010,
+    "random": 1010, "shading_side": 1011,
 }
+# Written to oracle_single_audit.npz by --audit (the classes independent checks found missing;
+# the default run's file keeps the categories above).
+AUDIT_TARGETS = {"shading_side": {"R": 200, "T": 200}}
+AUDIT_PATH = os.path.join(HERE, "oracle_single_audit.npz")
 # cases per (category, chain); refraction categories are T only.
 TARGETS = {
     "glint": {"R": 130, "T": 130},
@@ -645,7 +649,50 @@ def gen_random(rng, chain):
     return case(chain, p, n, pick_eta(rng), a, b, sub="random")
 
 
+def gen_shading_side(rng, chain):
+    """A planted path whose shading side disagrees with its geometric side: for T, both
+    directions on one side of the shading plane (the law's other root) while on opposite
+    geometric sides; for R, both behind the shading plane while in front of the geometric one,
+    which needs n . g < 0 at the vertex (for n . g > 0, w_b . g = 2 (w_a . n)(n . g) - w_a . g
+    has the sign of w_a . n): one normal along g, two tilted 100-150 degrees."""
+    size = log_uniform(rng, 1e-2, 1.0)
+    p, g = rand_triangle(rng, size)
+    if chain == "T":
+        n = tilted_normals(rng, g, 88 * DEG, 40 * DEG)
+    else:
+        n = tilted_normals(rng, g, 150 * DEG, 100 * DEG, lengths=(0.5, 1.0))
+        n[rng.integers(3)] = (g + 0.3 * random_tangent(rng, g)) * rng.uniform(2.0, 4.0)
+    g = geo_normal(p, n)
+    eta = pick_eta(rng)
+    uv = rand_uv(rng)
+    x = bary_point(p, uv)
+    nh = unit(interp_normal(n, uv))
+    a_side = random_side(rng, 0.5)
+    ns = nh if rng.uniform() < 0.5 else -nh
+    t = random_tangent(rng, nh)
+    theta = rng.uniform(0, 89 * DEG)
+    wa = np.cos(theta) * ns + np.sin(theta) * t
+    if chain == "T":
+        ea, eb = (1.0, eta) if a_side > 0 else (eta, 1.0)
+        s2 = ea / eb * np.sin(theta)
+        if s2 >= 1.0:
+            return None
+        wb = -s2 * t + np.sqrt(1.0 - s2 * s2) * ns  # on wa's side of the shading plane
+        want_b = -a_side
+    else:
+        wb = 2.0 * (wa @ nh) * nh - wa
+        want_b = a_side
+        if (wa @ nh) * (wa @ g) * a_side >= 0:  # wa must lie behind the shading plane
+            return None
+    margin = 1e-3
+    if (wa @ g) * a_side <= margin or (wb @ g) * want_b <= margin or min(abs(wa @ nh), abs(wb @ nh)) <= margin:
+        return None
+    return case(chain, p, n, eta, x + log_uniform(rng, 0.1, 10) * wa, x + log_uniform(rng, 0.1, 10) * wb,
+                planted=uv, sub="shading_side")
+
+
 GENERATORS = {
+    "shading_side": gen_shading_side,
     "glint": gen_glint, "caustic": gen_caustic, "multi": gen_multi, "edge": gen_edge,
     "grazing": gen_grazing, "refract_in": gen_refract_in, "refract_out": gen_refract_out,
     "scale": gen_scale, "degenerate": gen_degenerate, "random": gen_random,
@@ -732,9 +779,13 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=OUT_PATH)
+    ap.add_argument("--audit", action="store_true", help=f"the audit categories into {AUDIT_PATH}")
     args = ap.parse_args()
     t0 = time.time()
-    jobs = [(cat, ch, TARGETS[cat][ch]) for cat in CATEGORIES for ch in TARGETS[cat]]
+    targets = AUDIT_TARGETS if args.audit else TARGETS
+    if args.audit and args.out == OUT_PATH:
+        args.out = AUDIT_PATH
+    jobs = [(cat, ch, targets[cat][ch]) for cat in targets for ch in targets[cat]]
     # longest jobs first so the pool stays busy
     order = sorted(range(len(jobs)), key=lambda i: jobs[i][0] != "multi")
     if args.workers > 1:

@@ -130,8 +130,10 @@ ChainQuery sub_query(const ChainQuery &q, const double (&c)[3][2]) {
 
 // The exactly scattered direction at vertex 1 of q at (u1, v1), traced into triangle 2's plane:
 // (u2, v2) and whether the ray runs forwards. False where it is undefined (total internal
-// reflection, a ray parallel to the plane).
-bool trace_second(const ChainQuery &q, double u1, double v1, double &u2, double &v2) {
+// reflection, a ray parallel to the plane). A refraction has two roots of its law: `mirrored`
+// false takes the one across the shading plane from the start, true the one on the start's
+// side (admissible where it crosses the geometric plane, METHOD.md section 2).
+bool trace_second(const ChainQuery &q, double u1, double v1, double &u2, double &v2, bool mirrored = false) {
     const Vec3 x1 = q.position(0, u1, v1), n = q.normal(0, u1, v1);
     const Vec3 d = x1 - q.a;
     Vec3 dir;
@@ -142,7 +144,7 @@ bool trace_second(const ChainQuery &q, double u1, double v1, double &u2, double 
         const double c = dot(i, m), er = q.eta_prev[0] / q.eta_next[0];
         const double k = 1.0 - er * er * (1.0 - c * c);
         if (!(k >= 0.0)) return false;
-        dir = er * i + ((c >= 0.0 ? 1.0 : -1.0) * std::sqrt(k) - er * c) * m;
+        dir = er * i + (((c >= 0.0) != mirrored ? 1.0 : -1.0) * std::sqrt(k) - er * c) * m;
     }
     const Vec3 f1 = q.e1[1], f2 = q.e2[1];
     const double kappa = -dot(dir, cross(f1, f2));
@@ -519,18 +521,6 @@ struct RefractFirst {
     JacobianBounds J;  // of M (C, L)
     double M[2][2];
 
-    // The crossing signs sigma that may occur on the piece: bit 0 for +1, bit 1 for -1.
-    static int sigmas(const ChainQuery &qs) {
-        const VPoly2<1> n1 = VPoly2<1>::affine(qs.n0[0], qs.dn1[0], qs.dn2[0]);
-        VPoly2<1> d = constant_minus(qs.a, VPoly2<1>::affine(qs.p0[0], qs.e1[0], qs.e2[0]));
-        d *= -1.0;
-        const Range r = Bernstein2<2>(dot(d, n1)).range();
-        const double t = tolerance(2, ME{}, 4.0 * l1(d) * l1(n1));
-        if (r.lo > t) return 1;
-        if (r.hi < -t) return 2;
-        return 3;
-    }
-
     bool examine(const ChainQuery &qs, double margin, double sigma, bool &unique) {
         unique = false;
         const VPoly2<1> x1 = VPoly2<1>::affine(qs.p0[0], qs.e1[0], qs.e2[0]);
@@ -572,6 +562,20 @@ struct RefractFirst {
         dir.z = {tang.z, sigma * n1.z};
         const double ldir = size(dir.x) + size(dir.y) + size(dir.z);
         const ME edir = sized(add(mul(exact(er * ld), mul(exact(ln), exact(ln))), mul(exact(er * ld * ln), exact(ln))), ldir);
+        {
+            // Sides are geometric (METHOD.md section 2): x2 = x1 + t dir (t > 0) lies across
+            // triangle 1's plane from the start, so dir . g and (a - x1) . g have opposite
+            // signs. Both crossing signs sigma are searched, and this test, not the sign of
+            // d . n1, removes the one that cannot hold: with shading normals the refracted
+            // direction may stay on the start's side of the shading plane (sigma against the
+            // sign of d . n1) and still cross the geometric plane.
+            const Vec3 g = cross(qs.e1[0], qs.e2[0]);
+            const double side_a = dot(qs.a - qs.p0[0], g);
+            const SPoly<3> dg = sdot(dir, g);
+            const Range rg = rng(dg);
+            const double tg = tolerance(3, mul(edir, exact(l1(g))), size(dg));
+            if (side_a > 0.0 ? rg.lo > tg : rg.hi < -tg) return false;
+        }
         const Vec3 &f1 = qs.e1[1], &f2 = qs.e2[1];
         VPoly2<1> r = x1;
         r.x.c[0][0] -= qs.p0[1].x;
@@ -729,17 +733,21 @@ struct Collector {
 
     // Polish (u1, v1) on the exact law of both vertices and keep it if admissible (and its
     // residual is at most max_residual).
+    // A refraction first is traced on both roots of its law (the search's pieces hold both
+    // crossing signs, and a root found on one must be traced on its own).
     void offer(double u1, double v1, double max_residual = 1.0) {
-        double uv[kMaxChain][2];
-        uv[0][0] = u1;
-        uv[0][1] = v1;
-        if (!trace_second(q, u1, v1, uv[1][0], uv[1][1])) return;
-        ++st.candidates;
-        // polished, then finished to a value that does not depend on where the search started
-        if (!chain_newton(q, uv, cfg.polish_iterations) || !chain_refine(q, uv)) return;
-        double res;
-        if (!chain_admissible(q, uv, cfg, res) || res > max_residual) return;
-        if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, out, count)) ++st.truncated;
+        for (int branch = 0; branch < (q.reflect[0] ? 1 : 2); ++branch) {
+            double uv[kMaxChain][2];
+            uv[0][0] = u1;
+            uv[0][1] = v1;
+            if (!trace_second(q, u1, v1, uv[1][0], uv[1][1], branch == 1)) continue;
+            ++st.candidates;
+            // polished, then finished to a value that does not depend on where the search started
+            if (!chain_newton(q, uv, cfg.polish_iterations) || !chain_refine(q, uv)) continue;
+            double res;
+            if (!chain_admissible(q, uv, cfg, res) || res > max_residual) continue;
+            if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, out, count)) ++st.truncated;
+        }
     }
 };
 
@@ -1120,21 +1128,19 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
             run(sys);
         }
     } else {
-        RefractFirst plus, minus;
-        search(q, cfg, col, [&](const ChainQuery &qs, bool finest, bool &unique, double &al, double &be, int &found) {
-            const int which = RefractFirst::sigmas(qs);
-            bool up = false, um = false;
-            const bool sp = (which & 1) && plus.examine(qs, margin, 1.0, up);
-            const bool sm = (which & 2) && minus.examine(qs, margin, -1.0, um);
-            if (!sp && !sm) return false;
-            if (sp != sm) {
-                // one crossing sign on the piece's surviving part
-                unique = sp ? up : um;
-                if (unique) return resolve(sp ? plus : minus, al, be, found);
-            }
-            if (finest && (piece_newton(plus, al, be) || piece_newton(minus, al, be))) found = 1;
-            return true;
-        });
+        // One search per crossing sign sigma (the sign of the refracted direction against n1):
+        // each root of the law is a smooth branch with its own uniqueness certificates, and a
+        // piece where both branches survive (near grazing refraction, where they meet) is
+        // refined only by the branch that holds a root there.
+        for (const double sigma : {1.0, -1.0}) {
+            RefractFirst sys;
+            search(q, cfg, col, [&](const ChainQuery &qs, bool finest, bool &unique, double &al, double &be, int &found) {
+                if (!sys.examine(qs, margin, sigma, unique)) return false;
+                if (unique) return resolve(sys, al, be, found);
+                if (finest && piece_newton(sys, al, be)) found = 1;
+                return true;
+            });
+        }
     }
     const int count = col.count;
     finish_chain_solutions(q, out, count);
