@@ -41,7 +41,8 @@ def light_jacobian(chain: str, triangles, path: Path, start, light, receiver_nor
     N = np.ascontiguousarray([triangles[i].n for i in order], float)
     eta = np.ascontiguousarray([triangles[i].eta if triangles[i].eta is not None else 1.0 for i in order], float)
     d = pts[-1] - L
-    out = _core.render.light_jacobian("".join(chain[i] for i in order), L, d / np.linalg.norm(d), P, N, eta, a, nr)
+    out = _core.render.light_jacobian("".join(chain[i] for i in order), L, d / np.linalg.norm(d), P, N, eta, a, nr,
+                                      np.ascontiguousarray(pts[order], float))
     out["landing"] = np.array(out["landing"])
     out["cos_in"] = out["cos_in"][::-1]
     return out

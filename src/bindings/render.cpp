@@ -26,15 +26,16 @@ void def_render(nb::module_ &m) {
     m.def(
         "light_jacobian",
         [](const std::string &chain, const InArray &light, const InArray &dir, const InArray &positions,
-           const InArray &normals, const InArray &eta, const InArray &receiver, const InArray &receiver_normal) {
+           const InArray &normals, const InArray &eta, const InArray &receiver, const InArray &receiver_normal,
+           const InArray &points) {
             const size_t k = chain.size();
             if (k < 1 || k > 8) throw std::invalid_argument("chain: expected 1 to 8 letters");
             for (char c : chain)
                 if (c != 'R' && c != 'T') throw std::invalid_argument("chain: letters must be 'R' or 'T'");
             if (light.size() != 3 || dir.size() != 3 || receiver.size() != 3 || receiver_normal.size() != 3)
                 throw std::invalid_argument("light, dir, receiver, receiver_normal: expected 3 values each");
-            if (positions.size() != 9 * k || normals.size() != 9 * k || eta.size() != k)
-                throw std::invalid_argument("positions, normals, eta: expected (k, 3, 3), (k, 3, 3), (k,)");
+            if (positions.size() != 9 * k || normals.size() != 9 * k || eta.size() != k || points.size() != 3 * k)
+                throw std::invalid_argument("positions, normals, eta, points: expected (k, 3, 3), (k, 3, 3), (k,), (k, 3)");
             TraceVertex tv[8];
             auto v3 = [](const double *p) { return Vec3{p[0], p[1], p[2]}; };
             for (size_t i = 0; i < k; ++i) {
@@ -48,6 +49,13 @@ void def_render(nb::module_ &m) {
                 tv[i].eta = eta.data()[i];
                 tv[i].reflect = chain[i] == 'R';
             }
+            // each refraction on the root of its law the path takes (its neighbours: the light,
+            // the path's points in trace order, the receiver)
+            for (size_t i = 0; i < k; ++i) {
+                const Vec3 from = i == 0 ? v3(light.data()) : v3(points.data() + 3 * (i - 1));
+                const Vec3 to = i + 1 == k ? v3(receiver.data()) : v3(points.data() + 3 * (i + 1));
+                tv[i].mirrored = !tv[i].reflect && refraction_mirrored(tv[i], from, v3(points.data() + 3 * i), to);
+            }
             const LightJacobian J = light_jacobian(v3(light.data()), normalize(v3(dir.data())), tv, static_cast<int>(k),
                                                    v3(receiver.data()), normalize(v3(receiver_normal.data())));
             nb::dict out;
@@ -60,8 +68,9 @@ void def_render(nb::module_ &m) {
             return out;
         },
         nb::arg("chain"), nb::arg("light"), nb::arg("dir"), nb::arg("positions"), nb::arg("normals"), nb::arg("eta"),
-        nb::arg("receiver"), nb::arg("receiver_normal"),
-        "|dA/domega| of the chain (vertices in trace order, the light's side first): see contribution.hpp.");
+        nb::arg("receiver"), nb::arg("receiver_normal"), nb::arg("points"),
+        "|dA/domega| of the chain (vertices and the path's points in trace order, the light's side first): see "
+        "contribution.hpp.");
     using IndexArray = nb::ndarray<const std::int64_t, nb::c_contig, nb::device::cpu>;
     nb::class_<Bvh>(m, "Bvh", "A BVH over triangles (binned SAH); see geometry/bvh.hpp.")
         .def(

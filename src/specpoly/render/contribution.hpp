@@ -60,7 +60,29 @@ struct TraceVertex {
     Vec3 p0, e1, e2, n0, dn1, dn2;
     double eta = 1.0;
     bool reflect = true;
+    // A refraction on its law's other root: the path leaves on its incoming side of the shading
+    // plane. METHOD.md section 2 decides sides (and indices) by the geometric plane, so with
+    // tilted shading normals a path can cross the geometric plane this way (refraction_mirrored).
+    bool mirrored = false;
 };
+
+// The geometric normal of a trace vertex's triangle, oriented like its vertex normals.
+[[nodiscard]] inline Vec3 oriented_normal(const TraceVertex &t) {
+    const Vec3 g = cross(t.e1, t.e2);
+    return dot(g, 3.0 * t.n0 + t.dn1 + t.dn2) >= 0.0 ? g : -g;
+}
+
+// Whether a path refracted at x on t's triangle, from `from` to `to` (on opposite sides of its
+// geometric plane), takes the law's other root. The law makes h = eta_f w_f + eta_t w_t (unit
+// directions to the neighbours, indices of their geometric sides) parallel to the shading normal,
+// so both directions lie on one side of the shading plane exactly when w_f . h and w_t . h have
+// one sign; no normal is needed.
+[[nodiscard]] inline bool refraction_mirrored(const TraceVertex &t, const Vec3 &from, const Vec3 &x, const Vec3 &to) {
+    const Vec3 g = oriented_normal(t);
+    const double ef = dot(from - t.p0, g) > 0.0 ? 1.0 : t.eta, et = dot(to - t.p0, g) > 0.0 ? 1.0 : t.eta;
+    const double c = dot(normalize(from - x), normalize(to - x));
+    return (ef + et * c) * (ef * c + et) > 0.0;
+}
 
 struct LightJacobian {
     bool valid = false;   // false: the ray misses a plane, or is totally reflected
@@ -102,19 +124,20 @@ struct LightJacobian {
         if (tv.reflect) {
             d = d + (2.0 * c) * n;
         } else {
-            double eta_i = 1.0, eta_t = tv.eta;
-            if (c.v < 0.0) {  // leaving the inside
+            // indices by the geometric side the ray comes from (METHOD.md section 2)
+            const bool outside = dot(Vec3{o.x.v, o.y.v, o.z.v} - tv.p0, oriented_normal(tv)) > 0.0;
+            const double eta_i = outside ? 1.0 : tv.eta, eta_t = outside ? tv.eta : 1.0;
+            if (c.v < 0.0) {  // n towards the incoming side
                 n = Dual2{-1.0} * n;
                 c = -c;
-                eta_i = tv.eta;
-                eta_t = 1.0;
             }
             out.eta_i[i] = eta_i;
             out.eta_t[i] = eta_t;
             const double ratio = eta_i / eta_t;
             const Dual2 k2 = Dual2{1.0} - (ratio * ratio) * (Dual2{1.0} - c * c);
             if (!(k2.v >= 0.0)) return out;  // total internal reflection
-            d = ratio * d + (ratio * c - sqrt(k2)) * n;
+            // across the shading plane, or (mirrored) back to the incoming side of it
+            d = ratio * d + (ratio * c - (tv.mirrored ? -1.0 : 1.0) * sqrt(k2)) * n;
         }
         out.cos_in[i] = std::fabs(c.v);
         o = x;

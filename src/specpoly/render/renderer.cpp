@@ -40,11 +40,6 @@ std::uint64_t mix(std::uint64_t x) {
     x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
     return x ^ (x >> 31);
 }
-// The geometric normal of a trace vertex's triangle, oriented like its vertex normals.
-Vec3 oriented_normal(const TraceVertex &t) {
-    const Vec3 g = cross(t.e1, t.e2);
-    return dot(g, 3.0 * t.n0 + t.dn1 + t.dn2) >= 0.0 ? g : -g;
-}
 
 // 1 / phi, the golden ratio's fractional part: the rank-1 lattice's second generator.
 constexpr double kGoldenFraction = 0.6180339887498949;
@@ -416,6 +411,9 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     const Triangle t = triangle(fs[kv - 1 - i]);
                     tv[i] = {t.p[0], t.p[1] - t.p[0], t.p[2] - t.p[0], t.n[0], t.n[1] - t.n[0], t.n[2] - t.n[0], t.eta,
                              chain[static_cast<std::size_t>(kv - 1 - i)] == 'R'};
+                    // the path's neighbours of this vertex, in trace order
+                    const Vec3 &from = i == 0 ? L : xs[kv - i], &to = i == kv - 1 ? x : xs[kv - 2 - i];
+                    tv[i].mirrored = !tv[i].reflect && refraction_mirrored(tv[i], from, xs[kv - 1 - i], to);
                 }
                 const Vec3 w0 = normalize(xs[kv - 1] - L);  // the path's direction leaving the light
                 const double cy = em.oriented ? dot(em.n, w0) : 1.0;
@@ -439,7 +437,10 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     for (int k = 0; k < 3; ++k) {
                         if (tv[i].reflect)
                             T[k] *= fresnel_conductor(J.cos_in[i], mm.eta3[k], mm.k3[k]) * mm.specular[k];
-                        else
+                        else  // a refraction, on either root of its law (TraceVertex::mirrored): the
+                              // transmittance by |cos| against the shading normal and the indices
+                              // of the geometric sides, in [0, 1] (a path exists, so no total
+                              // internal reflection: never NaN, never negative)
                             T[k] *= 1.0 - fresnel_dielectric(J.cos_in[i], J.eta_i[i], J.eta_t[i]);
                     }
                 }
