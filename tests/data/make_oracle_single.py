@@ -42,11 +42,12 @@ CATEGORIES = [
 SEEDS = {
     "glint": 1001, "caustic": 1002, "multi": 1003, "edge": 1004, "grazing": 1005,
     "refract_in": 1006, "refract_out": 1007, "scale": 1008, "degenerate": 1009,
-    "random": 1010, "shading_side": 1011,
+    "random": 1010, "shading_side": 1011, "fold": 1012,
 }
 # Written to oracle_single_audit.npz by --audit (the classes independent checks found missing;
 # the default run's file keeps the categories above).
-AUDIT_TARGETS = {"shading_side": {"R": 200, "T": 200}}
+AUDIT_TARGETS = {"shading_side": {"R": 200, "T": 200}, "fold": {"R": 100, "T": 100}}
+FOLD_PAIR = (1e-6, 1e-3)  # a fold case keeps a pair of solutions this far apart in (u, v)
 AUDIT_PATH = os.path.join(HERE, "oracle_single_audit.npz")
 # cases per (category, chain); refraction categories are T only.
 TARGETS = {
@@ -691,7 +692,74 @@ def gen_shading_side(rng, chain):
                 planted=uv, sub="shading_side")
 
 
+def _scatter_from(chain, p, n, eta, a, uv):
+    """The vertex x(uv) and the unit direction leaving it for light from a (the physical root)."""
+    x = bary_point(p, uv)
+    g = geo_normal(p, n)
+    nh = unit(interp_normal(n, uv))
+    w = unit(a - x)
+    if chain == "R":
+        return x, 2.0 * (w @ nh) * nh - w
+    ea, eb = (1.0, eta) if (a - p[0]) @ g > 0 else (eta, 1.0)
+    ns = nh if w @ nh >= 0 else -nh
+    tt = -(ea / eb) * (w - (w @ ns) * ns)
+    s2 = tt @ tt
+    if s2 >= 1.0:
+        return None
+    return x, tt - np.sqrt(1.0 - s2) * ns
+
+
+def gen_fold(rng, chain):
+    """An endpoint just across a caustic (fold) of the light field from the start through a
+    curved triangle: the map from (u, v, t) to x(u, v) + t d(u, v) is singular where
+    det(x_u + t d_u, x_v + t d_v, d) = 0 (quadratic in t), and an endpoint moved off that surface
+    by 10^-11 .. 10^-6 (relative), to its side with two paths, has two solutions about the square
+    root of that apart in (u, v): 1e-6 .. 1e-3."""
+    ang = np.array([0, 2 * np.pi / 3, 4 * np.pi / 3]) + rng.uniform(-0.4, 0.4, 3)
+    pl = np.stack((np.cos(ang), np.sin(ang), np.zeros(3)), axis=1)
+    n, k = _curved_field(rng, pl, -1 if rng.uniform() < 0.5 else 1, (0.3, 2.0))
+    eta = pick_eta(rng)
+    a = np.r_[rng.normal(size=2) * 0.3, rng.uniform(0.3, 3.0) * (1 if rng.uniform() < 0.7 else -1)]
+    uv = rand_uv(rng, 0.1)
+    base = _scatter_from(chain, pl, n, eta, a, uv)
+    if base is None:
+        return None
+    x, d = base
+    h = 1e-6
+    cx, cd = [], []
+    for e in (np.array([h, 0.0]), np.array([0.0, h])):
+        fp, fm = _scatter_from(chain, pl, n, eta, a, uv + e), _scatter_from(chain, pl, n, eta, a, uv - e)
+        if fp is None or fm is None:
+            return None
+        cx.append((fp[0] - fm[0]) / (2 * h))
+        cd.append((fp[1] - fm[1]) / (2 * h))
+
+    def det(t):
+        return np.linalg.det(np.stack((cx[0] + t * cd[0], cx[1] + t * cd[1], d)))
+
+    f0, f1, fm1 = det(0.0), det(1.0), det(-1.0)
+    c2, c1, c0 = 0.5 * (f1 + fm1) - f0, 0.5 * (f1 - fm1), f0
+    roots = np.roots([c2, c1, c0]) if abs(c2) > 1e-300 else np.array([-c0 / c1])
+    roots = np.sort([r.real for r in roots if abs(r.imag) < 1e-12 and 0.05 < r.real < 50])
+    if len(roots) == 0:
+        return None
+    t = roots[0] if rng.uniform() < 0.7 else roots[-1]
+    m = unit(np.cross(cx[0] + t * cd[0], d))
+    if not np.all(np.isfinite(m)):
+        return None
+    m = unit(m - d * (m @ d))
+    b = x + t * d + (1 if rng.uniform() < 0.5 else -1) * max(1.0, t) * 10.0 ** rng.uniform(-11, -6) * m
+    R = random_rotation(rng)
+    sc = log_uniform(rng, 0.3, 3)
+    tr_ = rng.normal(size=3) * 2
+
+    def tr(q):
+        return sc * q @ R.T + tr_
+    return case(chain, tr(pl), n @ R.T, eta, tr(a), tr(b), sub="fold")
+
+
 GENERATORS = {
+    "fold": gen_fold,
     "shading_side": gen_shading_side,
     "glint": gen_glint, "caustic": gen_caustic, "multi": gen_multi, "edge": gen_edge,
     "grazing": gen_grazing, "refract_in": gen_refract_in, "refract_out": gen_refract_out,
@@ -702,7 +770,9 @@ GENERATORS = {
 # --------------------------------------------------------------------------
 # job: draw, solve, check, accept
 # --------------------------------------------------------------------------
-def _ambiguous(roots):
+def _ambiguous(roots, allow_pairs=False):
+    """allow_pairs: near-fold pairs are kept unless closer than FOLD_PAIR[0] (a numerically
+    double root)."""
     if len(roots) == 0:
         return None
     edge = np.min(np.c_[roots, 1 - roots.sum(axis=1)], axis=1)
@@ -712,9 +782,17 @@ def _ambiguous(roots):
     if len(near) > 1:
         d = np.linalg.norm(near[:, None] - near[None], axis=2)
         d[np.diag_indices(len(near))] = np.inf
-        if d.min() < AMBIG_PAIR:
-            return "reject_fold"
+        if d.min() < (FOLD_PAIR[0] if allow_pairs else AMBIG_PAIR):
+            return "reject_double" if allow_pairs else "reject_fold"
     return None
+
+
+def _has_fold_pair(sols):
+    if len(sols) < 2:
+        return False
+    d = np.linalg.norm(sols[:, None] - sols[None], axis=2)
+    d[np.diag_indices(len(sols))] = np.inf
+    return FOLD_PAIR[0] < d.min() < FOLD_PAIR[1]
 
 
 def run_job(job):
@@ -762,7 +840,9 @@ def run_job(job):
                 stats["tir"] += 1
                 if len(sols):
                     failures.append(f"{cat}/{chain}/tir: solutions {sols} under total internal reflection")
-            why = _ambiguous(o["roots"])
+            why = _ambiguous(o["roots"], allow_pairs=cat == "fold")
+            if not why and cat == "fold" and not _has_fold_pair(sols):
+                why = "reject_no_pair"
             if why:
                 stats[why] += 1
                 continue

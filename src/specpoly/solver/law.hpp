@@ -89,31 +89,45 @@ struct LocalVertex {
 // starting normal; the analytic Jacobian uses d w / d u = -(I - w w^T) e1 / |x_end - x|.
 // Runs at most `iterations` steps and stops once a step is below 1e-15 (barycentric). Returns
 // false if the iteration produced a non-finite value or a singular Jacobian.
+// F(u, v) = ((h x n) . s1, (h x n) . s2) and its Jacobian J (rows: F's components, columns: u,
+// v). False where a direction is undefined (an endpoint on the vertex).
+inline bool law_system(const LocalVertex &q, double u, double v, const Vec3 &s1, const Vec3 &s2, double (&f)[2],
+                       double (&J)[2][2]) {
+    const Vec3 x = q.position(u, v);
+    const Vec3 da = q.a - x, db = q.b - x;
+    const double la = norm(da), lb = norm(db);
+    if (!(la > 0.0) || !(lb > 0.0)) return false;
+    const Vec3 wa = (1.0 / la) * da, wb = (1.0 / lb) * db;
+    const Vec3 wa_u = (1.0 / la) * (dot(wa, q.e1) * wa - q.e1);
+    const Vec3 wa_v = (1.0 / la) * (dot(wa, q.e2) * wa - q.e2);
+    const Vec3 wb_u = (1.0 / lb) * (dot(wb, q.e1) * wb - q.e1);
+    const Vec3 wb_v = (1.0 / lb) * (dot(wb, q.e2) * wb - q.e2);
+    const Vec3 h = q.eta_a * wa + q.eta_b * wb;
+    const Vec3 h_u = q.eta_a * wa_u + q.eta_b * wb_u;
+    const Vec3 h_v = q.eta_a * wa_v + q.eta_b * wb_v;
+    const Vec3 n = q.normal(u, v);
+    const Vec3 c = cross(h, n);
+    const Vec3 c_u = cross(h_u, n) + cross(h, q.dn1);
+    const Vec3 c_v = cross(h_v, n) + cross(h, q.dn2);
+    f[0] = dot(c, s1);
+    f[1] = dot(c, s2);
+    J[0][0] = dot(c_u, s1);
+    J[0][1] = dot(c_v, s1);
+    J[1][0] = dot(c_u, s2);
+    J[1][1] = dot(c_v, s2);
+    return true;
+}
+
 inline bool newton_refine(const LocalVertex &q, double &u, double &v, int iterations) {
     Vec3 s1, s2;
     const Vec3 n_start = normalize(q.normal(u, v));
     if (!(norm(n_start) > 0.0)) return false;
     orthonormal_basis(n_start, s1, s2);
     for (int it = 0; it < iterations; ++it) {
-        const Vec3 x = q.position(u, v);
-        const Vec3 da = q.a - x, db = q.b - x;
-        const double la = norm(da), lb = norm(db);
-        if (!(la > 0.0) || !(lb > 0.0)) return false;
-        const Vec3 wa = (1.0 / la) * da, wb = (1.0 / lb) * db;
-        const Vec3 wa_u = (1.0 / la) * (dot(wa, q.e1) * wa - q.e1);
-        const Vec3 wa_v = (1.0 / la) * (dot(wa, q.e2) * wa - q.e2);
-        const Vec3 wb_u = (1.0 / lb) * (dot(wb, q.e1) * wb - q.e1);
-        const Vec3 wb_v = (1.0 / lb) * (dot(wb, q.e2) * wb - q.e2);
-        const Vec3 h = q.eta_a * wa + q.eta_b * wb;
-        const Vec3 h_u = q.eta_a * wa_u + q.eta_b * wb_u;
-        const Vec3 h_v = q.eta_a * wa_v + q.eta_b * wb_v;
-        const Vec3 n = q.normal(u, v);
-        const Vec3 c = cross(h, n);
-        const Vec3 c_u = cross(h_u, n) + cross(h, q.dn1);
-        const Vec3 c_v = cross(h_v, n) + cross(h, q.dn2);
-        const double f1 = dot(c, s1), f2 = dot(c, s2);
-        const double j11 = dot(c_u, s1), j12 = dot(c_v, s1);
-        const double j21 = dot(c_u, s2), j22 = dot(c_v, s2);
+        double f[2], J[2][2];
+        if (!law_system(q, u, v, s1, s2, f, J)) return false;
+        const double f1 = f[0], f2 = f[1];
+        const double j11 = J[0][0], j12 = J[0][1], j21 = J[1][0], j22 = J[1][1];
         const double det = j11 * j22 - j12 * j21;
         if (!(std::fabs(det) > 0.0) || !std::isfinite(det)) return false;
         const double du = -(j22 * f1 - j12 * f2) / det;

@@ -191,27 +191,103 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
     return !degenerate;
 }
 
-// Polishes, validates and de-duplicates candidates into `out`.
+// Below this ratio of the law Jacobian's singular values a solution is near a fold (a caustic
+// of the light field) and is given a twin search (fold_twins).
+constexpr double kFoldSingularity = 0.05;
+
+// The smaller singular value's ratio to the larger and its right singular vector e (unit) of a
+// 2x2 matrix.
+double near_null(const double (&J)[2][2], double (&e)[2]) {
+    const double a = J[0][0] * J[0][0] + J[1][0] * J[1][0], b = J[0][0] * J[0][1] + J[1][0] * J[1][1];
+    const double c = J[0][1] * J[0][1] + J[1][1] * J[1][1];
+    const double mid = 0.5 * (a + c), rad = std::hypot(0.5 * (a - c), b);
+    const double lo = std::max(0.0, mid - rad), hi = mid + rad;
+    // eigenvector of J^T J for lo: (b, lo - a) or (lo - c, b), the better conditioned
+    double x = b, y = lo - a;
+    if (std::hypot(x, y) < std::hypot(lo - c, b)) x = lo - c, y = b;
+    const double l = std::hypot(x, y);
+    if (!(l > 0.0)) x = 1.0, y = 0.0; else x /= l, y /= l;
+    e[0] = x;
+    e[1] = y;
+    return hi > 0.0 ? std::sqrt(lo / hi) : 1.0;
+}
+
+// Polishes (u, v) and, if admissible and not within duplicate_distance of a kept solution, keeps
+// it (a duplicate keeps the smaller residual).
+// `converged`: only if Newton's method has converged there (kSettled): near a fold the law is nearly quadratic, Newton's method is slow there, and an iterate
+// short of the root can pass the residual test while lying ~1e-5 from it.
+// Every candidate's polish goes on, up to kSlowPolishIterations more steps, until it converges:
+// near a fold Newton's method halves the error per step (measured: 8 steps left a T root 1e-5
+// off, its residual below 1e-9).
+constexpr int kSlowPolishIterations = 60;
+// Converged: one more Newton step moves the iterate less than this. Not 1e-15: at a root of a
+// close pair the Jacobian's singular values differ by ~1e6, so rounding alone moves it ~1e-10.
+constexpr double kSettled = 1e-9;
+
+void keep_solution(const LocalVertex &q, double u, double v, int iterations, const SolverConfig &cfg, VertexSolution *out,
+                   int max_out, int &count, bool converged = false) {
+    if (!newton_refine(q, u, v, iterations)) return;
+    auto settled = [&] {
+        double u1 = u, v1 = v;
+        return newton_refine(q, u1, v1, 1) && std::max(std::fabs(u1 - u), std::fabs(v1 - v)) < kSettled;
+    };
+    if (!settled()) {
+        double u1 = u, v1 = v;
+        if (newton_refine(q, u1, v1, kSlowPolishIterations)) u = u1, v = v1;
+        if (converged && !settled()) return;
+    }
+    double res;
+    if (!admissible(q, u, v, cfg, res)) return;
+    for (int j = 0; j < count; ++j) {
+        if (std::max(std::fabs(out[j].u - u), std::fabs(out[j].v - v)) <= cfg.duplicate_distance) {
+            if (res < out[j].residual) out[j] = {u, v, q.world_position(u, v), res};
+            return;
+        }
+    }
+    if (count < max_out) out[count++] = {u, v, q.world_position(u, v), res};
+}
+
+// Near a fold two solutions lie close together, about along the direction e that the law's
+// Jacobian nearly annihilates; their v are a near-double root of the resultant, which rounding
+// merges or turns complex (measured: pairs 6e-6 to 4e-5 apart in (u, v) lost one of the two), so
+// the candidates hold only one. For a solution x near a fold, the fold's middle along e is where
+// det J(x + t e) vanishes (one secant step from x gives t_m), and the twin lies near x + 2 t_m e:
+// Newton's method from there (and from 1.5 and 3 t_m, as the fold is curved) keeps a distinct
+// admissible solution.
+void fold_twins(const LocalVertex &q, int iterations, const SolverConfig &cfg, VertexSolution *out, int max_out,
+                int &count) {
+    const int found = count;
+    for (int i = 0; i < found; ++i) {
+        const double u0 = out[i].u, v0 = out[i].v;
+        Vec3 s1, s2;
+        const Vec3 n0 = normalize(q.normal(u0, v0));
+        orthonormal_basis(n0, s1, s2);
+        double f[2], J[2][2], e[2];
+        if (!law_system(q, u0, v0, s1, s2, f, J) || !(near_null(J, e) < kFoldSingularity)) continue;
+        auto det_at = [&](double t, double &d) {
+            double ff[2], JJ[2][2];
+            if (!law_system(q, u0 + t * e[0], v0 + t * e[1], s1, s2, ff, JJ)) return false;
+            d = JJ[0][0] * JJ[1][1] - JJ[0][1] * JJ[1][0];
+            return true;
+        };
+        constexpr double h = 1e-6;
+        double d0, dp, dm;
+        if (!det_at(0.0, d0) || !det_at(h, dp) || !det_at(-h, dm) || !(std::fabs(dp - dm) > 0.0)) continue;
+        const double tm = -d0 * 2.0 * h / (dp - dm);
+        if (!std::isfinite(tm) || std::fabs(tm) > 0.1) continue;
+        for (const double k : {2.0, 1.5, 3.0})
+            keep_solution(q, u0 + k * tm * e[0], v0 + k * tm * e[1], iterations, cfg, out, max_out, count, true);
+    }
+}
+
+// Polishes, validates and de-duplicates candidates into `out`, then looks for the twins of
+// solutions near a fold.
 int finish(const LocalVertex &q, const CandidateList &cands, int iterations, const SolverConfig &cfg,
            VertexSolution *out, int max_out, SolveStats &st) {
     int count = 0;
     st.candidates += cands.count;
-    for (int i = 0; i < cands.count; ++i) {
-        double u = cands.items[i].u, v = cands.items[i].v;
-        if (!newton_refine(q, u, v, iterations)) continue;
-        double res;
-        if (!admissible(q, u, v, cfg, res)) continue;
-        bool duplicate = false;
-        for (int j = 0; j < count; ++j) {
-            if (std::max(std::fabs(out[j].u - u), std::fabs(out[j].v - v)) <= cfg.duplicate_distance) {
-                if (res < out[j].residual) out[j] = {u, v, q.world_position(u, v), res};
-                duplicate = true;
-                break;
-            }
-        }
-        if (duplicate) continue;
-        if (count < max_out) out[count++] = {u, v, q.world_position(u, v), res};
-    }
+    for (int i = 0; i < cands.count; ++i) keep_solution(q, cands.items[i].u, cands.items[i].v, iterations, cfg, out, max_out, count);
+    fold_twins(q, iterations, cfg, out, max_out, count);
     std::sort(out, out + count, [](const VertexSolution &x, const VertexSolution &y) {
         return x.v < y.v || (x.v == y.v && x.u < y.u);
     });
