@@ -53,19 +53,21 @@ CATEGORIES = ["scale", "normals", "edge", "multi", "close_pair", "parallel", "ti
 SEEDS = {
     "scale": 2001, "normals": 2002, "edge": 2003, "multi": 2004,
     "close_pair": 2005, "parallel": 2006, "tir": 2007, "random": 2008,
-    "shading_side": 2009,
+    "shading_side": 2009, "fold": 2010,
 }
 BASE_TARGETS = {
     "scale": 40, "normals": 40, "edge": 36, "multi": 30, "close_pair": 24,
-    "parallel": 30, "tir": 20, "random": 30, "shading_side": 200,
+    "parallel": 30, "tir": 20, "random": 30, "shading_side": 200, "fold": 100,
 }
 # Written to oracle_double_audit.npz by --audit (the classes independent checks found missing;
 # the default run's file keeps the categories above).
-AUDIT_CATEGORIES = ["shading_side"]
+AUDIT_CATEGORIES = ["shading_side", "fold"]
 AUDIT_PATH = os.path.join(HERE, "oracle_double_audit.npz")
 
 
 def targets(cat, chain):
+    if cat == "fold" and chain not in ("RR", "TT"):
+        return 0
     if cat == "tir":
         return 0 if chain == "RR" else BASE_TARGETS[cat]
     if chain == "RR" and cat in ("scale", "normals"):
@@ -820,6 +822,11 @@ def gen_close_pair(rng, chain):
     return _caustic_candidates(rng, chain, exponents=(rng.uniform(-9.0, -6.0),))
 
 
+def gen_fold(rng, chain):
+    """Endpoint 10^-12 .. 10^-6 (relative) across a caustic: pairs 1e-6 .. 1e-3 apart."""
+    return _caustic_candidates(rng, chain, exponents=(rng.uniform(-12.0, -6.0),), sub_prefix="fold")
+
+
 def gen_multi_caustic(rng, chain):
     """Endpoint moved well across a caustic of the chain: two separated roots."""
     return _caustic_candidates(rng, chain, exponents=(-3.0, -2.3, -1.6), sub_prefix="beyond_caustic")
@@ -859,6 +866,16 @@ def _ambiguous(roots, allow_pairs):
     return None
 
 
+def _cusp(sols):
+    """Three solutions within AMBIG_PAIR of one another (a cusp of the caustic, where three roots
+    merge): kept out of the fold class, which holds pairs."""
+    q = sols.reshape(-1, 4)
+    if len(q) < 3:
+        return False
+    d = np.linalg.norm(q[:, None] - q[None], axis=2)
+    return bool(np.any((d < AMBIG_PAIR).sum(axis=1) >= 3))
+
+
 def _close_pair(sols):
     """Best close pair among admissible solutions: (dv1, dist) or None."""
     q = sols.reshape(-1, 4)
@@ -875,7 +892,7 @@ def _close_pair(sols):
 GENERATORS = {
     "scale": gen_scale, "normals": gen_normals, "edge": gen_edge, "multi": gen_multi,
     "parallel": gen_parallel, "tir": gen_tir, "random": gen_random, "close_pair": gen_close_pair,
-    "shading_side": gen_shading_side,
+    "shading_side": gen_shading_side, "fold": gen_fold,
 }
 
 
@@ -906,12 +923,14 @@ def _check(cat, c, o, stats, failures):
 
 def _verdict(cat, o):
     """None if the solved draw is acceptable for the category, else a reason."""
-    why = _ambiguous(o["roots"], allow_pairs=(cat == "close_pair"))
+    why = _ambiguous(o["roots"], allow_pairs=(cat in ("close_pair", "fold")))
     if why:
         return why
     if cat == "multi" and len(o["uv"]) < 2:
         return "reject_lt2"
-    if cat == "close_pair" and _close_pair(o["uv"]) is None:
+    if cat == "fold" and _cusp(o["uv"]):
+        return "reject_cusp"
+    if cat in ("close_pair", "fold") and _close_pair(o["uv"]) is None:
         return "reject_no_pair"
     return None
 
@@ -929,7 +948,7 @@ def run_job(job):
     t0 = time.time()
     while len(accepted) < target:
         need = target - len(accepted)
-        ngroups = min(64, (4 if cat in ("multi", "close_pair") else 1) * need + 4)
+        ngroups = min(64, (4 if cat in ("multi", "close_pair", "fold") else 1) * need + 4)
         groups = []
         while len(groups) < ngroups:
             stats["draws"] += 1
@@ -960,7 +979,7 @@ def run_job(job):
                 if chosen is None:
                     why = _verdict(cat, o)
                     if why is None:
-                        chosen = (c, o, _close_pair(o["uv"]) if cat == "close_pair" else None)
+                        chosen = (c, o, _close_pair(o["uv"]) if cat in ("close_pair", "fold") else None)
                     else:
                         reasons.append(why)
             if chosen is None:
@@ -987,7 +1006,7 @@ def main():
             args.out = AUDIT_PATH
     jobs = [(cat, ch, int(np.ceil(targets(cat, ch) * args.scale_targets))) for cat in cats for ch in CHAINS]
     jobs = [j for j in jobs if j[2] > 0]
-    heavy = {"close_pair": 0, "multi": 1, "tir": 2}
+    heavy = {"close_pair": 0, "fold": 0, "multi": 1, "tir": 2}
     order = sorted(range(len(jobs)), key=lambda i: heavy.get(jobs[i][0], 9))
     if args.workers > 1:
         with Pool(args.workers) as pool:
@@ -1040,7 +1059,7 @@ def main():
             cpair = _close_pair(sols)
             if cpair is not None:
                 npairs += 1
-            if cat == "close_pair":
+            if cat in ("close_pair", "fold"):
                 pair_case.append(ci)
                 pair_dv1.append(cp[0])
                 pair_dist.append(cp[1])

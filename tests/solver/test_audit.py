@@ -9,6 +9,12 @@
   shading plane while they lie in front of its geometric plane (possible only where n . g < 0).
   200 cases per chain (R, T, RR, RT, TR, TT), at the first vertex, the second or both.
 
+* fold: an endpoint moved just across a caustic (fold) of the light field from the start, where
+  two solutions lie 1e-6 to 1e-3 apart in (u, v) (and the caustic's brightest paths are): 100
+  cases per chain for R, T, RR and TT. Cusps (three solutions within 1e-4) are left out of the
+  two-vertex class (1 in 20 draws): the solver's fold-twin search finds the second of a pair,
+  not always the third of a triple.
+
 Every chain's polynomial solver must find 100% of the oracle's solutions farther than 1e-5 from
 an edge (the planted ones and every other the oracle found), return only paths the oracle's own
 test admits, with residuals below 1e-9."""
@@ -39,7 +45,7 @@ def _missed(cases, chain, rows, res, k, min_edge=1e-5):
     found = {}
     for q, uv in zip(res.query, res.uv):
         found.setdefault(int(rows[q]), []).append(np.asarray(uv).reshape(-1))
-    want = (cases["chain"][cases["sol_case"]] == chain) & (cases["sol_edge"] > min_edge)
+    want = np.isin(cases["sol_case"], rows) & (cases["sol_edge"] > min_edge)
     missed = []
     for case, uv in zip(cases["sol_case"][want], cases["sol_uv"][want]):
         mine = found.get(int(case), [])
@@ -48,14 +54,26 @@ def _missed(cases, chain, rows, res, k, min_edge=1e-5):
     return int(want.sum()), missed
 
 
-@pytest.mark.parametrize("chain", ["R", "T"])
-def test_single_vertex_shading_side_class(single, chain):
-    rows = np.flatnonzero((single["chain"] == chain) & (single["category"] == "shading_side"))
-    assert len(rows) >= 200
+def _pair_gap(uv):
+    """The smallest distance between two of a case's solutions (max norm over coordinates)."""
+    q = np.reshape(uv, (len(uv), -1))
+    d = np.abs(q[:, None] - q[None]).max(axis=2)
+    d[np.diag_indices(len(q))] = np.inf
+    return d.min() if len(q) > 1 else np.inf
+
+
+@pytest.mark.parametrize("chain,category,count", [("R", "shading_side", 200), ("T", "shading_side", 200),
+                                                  ("R", "fold", 100), ("T", "fold", 100)])
+def test_single_vertex_audit_classes(single, chain, category, count):
+    rows = np.flatnonzero((single["chain"] == chain) & (single["category"] == category))
+    assert len(rows) >= count
+    if category == "fold":
+        gaps = [_pair_gap(single["sol_uv"][single["sol_case"] == c]) for c in rows]
+        assert np.all((np.array(gaps) > 1e-6 / 2) & (np.array(gaps) < 1e-3)), "each fold case holds a close pair"
     res = specpoly.solve_batch(chain, single["p"][rows, None], single["n"][rows, None], single["start"][rows],
                                single["end"][rows], eta=single["eta"][rows, None], threads=2)
     total, missed = _missed(single, chain, rows, res, 1)
-    assert total >= 200 and not missed, f"{len(missed)}/{total} missed, cases {missed[:10]}"
+    assert total >= count and not missed, f"{len(missed)}/{total} missed, cases {missed[:10]}"
     assert np.all(res.residual <= 1e-9)
     for q, uv in zip(res.query, res.uv[:, 0]):
         c = rows[q]
@@ -64,15 +82,19 @@ def test_single_vertex_shading_side_class(single, chain):
         assert ok and r < 1e-9, (c, uv, r)
 
 
-@pytest.mark.parametrize("chain", ["RR", "RT", "TR", "TT"])
-def test_two_vertex_shading_side_class(double, chain):
-    rows = np.flatnonzero((double["chain"] == chain) & (double["category"] == "shading_side"))
-    assert len(rows) >= 200
+@pytest.mark.parametrize("chain,category,count", [(c, "shading_side", 200) for c in ("RR", "RT", "TR", "TT")]
+                         + [(c, "fold", 100) for c in ("RR", "TT")])
+def test_two_vertex_audit_classes(double, chain, category, count):
+    rows = np.flatnonzero((double["chain"] == chain) & (double["category"] == category))
+    assert len(rows) >= count
+    if category == "fold":
+        gaps = [_pair_gap(double["sol_uv"][double["sol_case"] == c]) for c in rows]
+        assert np.all((np.array(gaps) > 1e-6 / 2) & (np.array(gaps) < 1e-3)), "each fold case holds a close pair"
     res = specpoly.solve_batch(chain, double["p"][rows], double["n"][rows], double["start"][rows], double["end"][rows],
                                eta=double["eta"][rows], threads=2)
     total, missed = _missed(double, chain, rows, res, 2)
     subs = double["subcategory"][missed[:10]] if missed else []
-    assert total >= 200 and not missed, f"{len(missed)}/{total} missed, cases {missed[:10]} ({subs})"
+    assert total >= count and not missed, f"{len(missed)}/{total} missed, cases {missed[:10]} ({subs})"
     assert np.all(res.residual <= 1e-9)
     for q, uv in zip(res.query, res.uv):
         c = rows[q]

@@ -311,6 +311,97 @@ bool add_chain_solution(int k, const double (*uv)[2], double residual, double du
     return true;
 }
 
+namespace {
+
+// Below this ratio of the law Jacobian's smallest singular value (estimated) to its Frobenius
+// norm, a chain solution is near a fold and is given a twin search.
+constexpr double kChainFoldSingularity = 0.02;
+
+// The determinant of the m x m Jacobian at uv (in the bases s1, s2), by elimination.
+bool jacobian_det(const ChainQuery &q, const double (*uv)[2], const Vec3 *s1, const Vec3 *s2, double &det) {
+    const int m = 2 * q.k;
+    double J[2 * kMaxChain][2 * kMaxChain + 1];
+    if (!newton_system(q, uv, s1, s2, J)) return false;
+    det = 1.0;
+    for (int col = 0; col < m; ++col) {
+        int piv = col;
+        for (int r = col + 1; r < m; ++r)
+            if (std::fabs(J[r][col]) > std::fabs(J[piv][col])) piv = r;
+        if (piv != col) {
+            for (int c = 0; c < m; ++c) std::swap(J[piv][c], J[col][c]);
+            det = -det;
+        }
+        det *= J[col][col];
+        if (!(std::fabs(J[col][col]) > 0.0)) return true;
+        for (int r = col + 1; r < m; ++r) {
+            const double f = J[r][col] / J[col][col];
+            for (int c = col; c < m; ++c) J[r][c] -= f * J[col][c];
+        }
+    }
+    return std::isfinite(det);
+}
+
+}  // namespace
+
+int chain_fold_twins(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, int count) {
+    const int k = q.k, m = 2 * k, found = count;
+    for (int s = 0; s < found; ++s) {
+        double uv0[kMaxChain][2];
+        for (int i = 0; i < k; ++i) uv0[i][0] = out[s].uv[i][0], uv0[i][1] = out[s].uv[i][1];
+        Vec3 s1[kMaxChain], s2[kMaxChain];
+        if (!normal_bases(q, uv0, s1, s2)) continue;
+        // the near-null direction e by inverse iteration (three solves of J e' = e)
+        double J[2 * kMaxChain][2 * kMaxChain + 1];
+        if (!newton_system(q, uv0, s1, s2, J)) continue;
+        double frob = 0.0;
+        for (int r = 0; r < m; ++r)
+            for (int c = 0; c < m; ++c) frob += J[r][c] * J[r][c];
+        frob = std::sqrt(frob);
+        double e[2 * kMaxChain];
+        for (int c = 0; c < m; ++c) e[c] = 1.0 / std::sqrt(static_cast<double>(m)) * (c % 2 == 0 ? 1.0 : -1.0);
+        double sigma = 0.0;
+        bool ok = true;
+        for (int it = 0; it < 3 && ok; ++it) {
+            double A[2 * kMaxChain][2 * kMaxChain + 1], x[2 * kMaxChain];
+            for (int r = 0; r < m; ++r) {
+                for (int c = 0; c < m; ++c) A[r][c] = J[r][c];
+                A[r][m] = e[r];
+            }
+            ok = solve_system(m, A, x);
+            double l = 0.0;
+            for (int c = 0; c < m; ++c) l += x[c] * x[c];
+            l = std::sqrt(l);
+            ok = ok && l > 0.0 && std::isfinite(l);
+            if (!ok) break;
+            sigma = 1.0 / l;  // |e| = 1: the smallest singular value, from above
+            for (int c = 0; c < m; ++c) e[c] = x[c] / l;
+        }
+        if (!ok || !(sigma < kChainFoldSingularity * frob)) continue;
+        // the fold's middle along e: det J(uv0 + t e) = 0, one secant step
+        auto shifted = [&](double t, double (*uv)[2]) {
+            for (int i = 0; i < k; ++i) uv[i][0] = uv0[i][0] + t * e[2 * i], uv[i][1] = uv0[i][1] + t * e[2 * i + 1];
+        };
+        constexpr double h = 1e-6;
+        double up[kMaxChain][2], um[kMaxChain][2], d0, dp, dm;
+        shifted(h, up);
+        shifted(-h, um);
+        if (!jacobian_det(q, uv0, s1, s2, d0) || !jacobian_det(q, up, s1, s2, dp) || !jacobian_det(q, um, s1, s2, dm) ||
+            !(std::fabs(dp - dm) > 0.0))
+            continue;
+        const double tm = -d0 * 2.0 * h / (dp - dm);
+        if (!std::isfinite(tm) || std::fabs(tm) > 0.1) continue;
+        for (const double f : {2.0, 1.5, 3.0}) {
+            double uv[kMaxChain][2];
+            shifted(f * tm, uv);
+            if (!chain_newton(q, uv, cfg.polish_iterations) || !chain_refine(q, uv)) continue;
+            double res;
+            if (!chain_admissible(q, uv, cfg, res)) continue;
+            (void)add_chain_solution(k, uv, res, cfg.duplicate_distance, out, count);
+        }
+    }
+    return count;
+}
+
 void sort_chain_solutions(std::span<ChainSolution> out, int count) {
     std::sort(out.begin(), out.begin() + count, [](const ChainSolution &x, const ChainSolution &y) {
         return x.uv[0][1] < y.uv[0][1] || (x.uv[0][1] == y.uv[0][1] && x.uv[0][0] < y.uv[0][0]);

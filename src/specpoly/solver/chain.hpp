@@ -92,6 +92,14 @@ void sort_chain_solutions(std::span<ChainSolution> out, int count);
 // World positions of out[0..count), then sort_chain_solutions.
 void finish_chain_solutions(const ChainQuery &q, std::span<ChainSolution> out, int count);
 
+// Near a fold (a caustic of the light field) two solutions lie close together, about along the
+// direction e that the law's Jacobian nearly annihilates, and a search that separates roots to a
+// finite depth may hold only one. For each of out[0..count) whose Jacobian is nearly singular,
+// the fold's middle along e (where det J(uv + t e) vanishes, one secant step: t_m) is mirrored,
+// and Newton's method from uv + (2, 1.5, 3) t_m e adds a distinct admissible twin. Returns the
+// new count.
+int chain_fold_twins(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, int count);
+
 // The Newton baseline for a chain: cfg.newton_iterations steps from every combination of
 // per-triangle seeds (cfg.newton_seeds per triangle; 1 = the centroids), validated and
 // de-duplicated; with cfg.exclusion_test, queries proven empty by chain_excluded are skipped. Writes up to out.size() solutions and returns the count.

@@ -1142,7 +1142,7 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
             });
         }
     }
-    const int count = col.count;
+    const int count = chain_fold_twins(q, cfg, out, col.count);
     finish_chain_solutions(q, out, count);
     st.accepted += count;
     return count;
