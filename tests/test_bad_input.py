@@ -115,3 +115,64 @@ def test_empty_batch():
     pos, nor = _batch(0)
     res = specpoly.solve_batch("R", pos, nor, [0, 0, 1], [0, 0, 2])
     assert len(res) == 0 and res.uv.shape == (0, 1, 2) and res.points.shape == (0, 1, 3)
+
+
+@pytest.mark.parametrize("field,value", [
+    ("residual_tolerance", np.nan), ("residual_tolerance", -1e-9), ("residual_tolerance", 0.0),
+    ("residual_tolerance", np.inf), ("inside_tolerance", np.nan), ("inside_tolerance", -1e-12),
+    ("domain_margin", -1e-5), ("domain_margin", np.inf), ("duplicate_distance", np.nan),
+    ("duplicate_distance", -1.0), ("stop_after_stage", -7), ("stop_after_stage", 0), ("stop_after_stage", 5),
+    ("newton_iterations", -1), ("newton_iterations", 2**31 - 1), ("polish_iterations", -2),
+    ("newton_seeds", 0), ("newton_seeds", 2**31 - 1),
+])
+@pytest.mark.parametrize("method", ["polynomial", "newton"])
+def test_config_fields_are_validated(field, value, method):
+    """A bad field is refused by name (it silently gave no paths, or never returned)."""
+    cfg = specpoly.SolverConfig()
+    setattr(cfg, field, value)
+    with pytest.raises(ValueError, match=f"config.{field}: expected"):
+        specpoly.solve("R", [tri()], [0.2, 0.2, 1], [0.3, 0.2, 2], method=method, config=cfg)
+    pos, nor = _batch()
+    with pytest.raises(ValueError, match=f"config.{field}: expected"):
+        specpoly.solve_batch("R", pos, nor, [0.2, 0.2, 1], [0.3, 0.2, 2], method=method, config=cfg)
+
+
+def test_config_at_its_bounds_still_solves():
+    """The bounds are inclusive where documented: the mirror's one path is found."""
+    cfg = specpoly.SolverConfig()
+    cfg.inside_tolerance = 0.0
+    cfg.domain_margin = 0.0
+    cfg.duplicate_distance = 0.0
+    (path,) = specpoly.solve("R", [tri()], [0.2, 0.2, 1], [0.4, 0.2, 1], config=cfg)
+    np.testing.assert_allclose(path.points[0], [0.3, 0.2, 0.0], atol=1e-14)
+
+
+@pytest.mark.parametrize("where", ["p", "n", "start", "end", "eta", "positions"])
+def test_complex_input_is_refused(where):
+    """Complex numbers were cast to real with a warning, losing the imaginary part."""
+    import warnings
+
+    c = lambda x: np.asarray(x, complex) + 1e-3j  # noqa: E731
+    pos, nor = _batch(2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ComplexWarning either
+        with pytest.raises(ValueError, match=f"{where}: expected real numbers, got complex"):
+            if where in ("p", "n"):
+                tri(**{where: c(P if where == "p" else N)})
+            elif where in ("start", "end"):
+                ends = {"start": [0.2, 0.2, 1], "end": [0.3, 0.2, 2]}
+                ends[where] = c(ends[where])
+                specpoly.solve("R", [tri()], ends["start"], ends["end"])
+            elif where == "eta":
+                specpoly.solve_batch("T", pos, nor, [0.2, 0.2, 1], [0.3, 0.2, -1], eta=c(np.full((2, 1), 1.5)))
+            else:
+                specpoly.solve_batch("R", c(pos), nor, [0.2, 0.2, 1], [0.3, 0.2, 2])
+
+
+def test_complex_polynomial_coefficients_are_refused():
+    from specpoly.polynomial import real_roots
+
+    with pytest.raises(ValueError, match="coefficients: expected real numbers"):
+        real_roots(np.array([1, 0, -1], complex))
+    with pytest.raises(ValueError, match="lo, hi"):
+        real_roots([1, 0, -1], 1j, 2.0)

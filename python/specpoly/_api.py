@@ -14,13 +14,27 @@ _METHODS = {"polynomial": _core.solver.Method.polynomial, "newton": _core.solver
 _IMPLEMENTED_LENGTHS = {"polynomial": 2, "newton": 2}  # longest chain per method
 
 
-def _finite_array(x, name, shape=None):
+def _real_array(x, name):
+    """x as a float64 array; complex input is refused (a cast would drop the imaginary part)."""
     try:
-        arr = np.asarray(x, dtype=np.float64)
-        if arr.ndim:
-            arr = np.ascontiguousarray(arr)
-    except (TypeError, ValueError) as exc:
+        raw = np.asarray(x)
+        if raw.dtype.kind == "c":
+            raise ValueError(f"{name}: expected real numbers, got complex values")
+        if raw.dtype.kind not in "biuf":
+            raw = np.asarray(x, dtype=np.float64)  # lists of Python numbers, objects: converted or refused
+        return np.asarray(raw, dtype=np.float64)
+    except ValueError as exc:
+        if str(exc).startswith(f"{name}: "):
+            raise
         raise ValueError(f"{name}: expected an array of numbers ({exc})") from None
+    except TypeError as exc:
+        raise ValueError(f"{name}: expected an array of numbers ({exc})") from None
+
+
+def _finite_array(x, name, shape=None):
+    arr = _real_array(x, name)
+    if arr.ndim:
+        arr = np.ascontiguousarray(arr)
     if shape is not None and arr.shape != shape:
         raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -56,8 +70,7 @@ def _config(method, config) -> SolverConfig:
                      "pair_reference"):
             setattr(cfg, name, getattr(config, name))
     cfg.method = _METHODS[method]
-    if cfg.newton_iterations < 0 or cfg.newton_seeds < 1 or cfg.polish_iterations < 0:
-        raise ValueError("config: iteration and seed counts must be non-negative (seeds >= 1)")
+    # every field's range is checked by the core (check_config), which names the field
     return cfg
 
 
@@ -117,7 +130,8 @@ class BatchResult:
     ``uv`` (M, k, 2), ``points`` (M, k, 3), ``residual`` (M,). ``skipped`` counts rows whose
     triangles were degenerate (zero area, zero or unorientable normals, bad eta): they yield no path.
     ``stats``: solver counters (queries, side_rejected, excluded, candidates,
-    accepted, degenerate, truncated)."""
+    accepted, degenerate, truncated: root isolation ran out of space or budget, dropped:
+    admissible solutions beyond the output buffer, pieces)."""
 
     query: np.ndarray
     uv: np.ndarray

@@ -35,7 +35,7 @@ void def_solver(nb::module_ &m) {
         .def(nb::init<>())
         .def_rw("method", &SolverConfig::method)
         .def_rw("newton_iterations", &SolverConfig::newton_iterations, "Newton baseline: iterations per seed (5).")
-        .def_rw("newton_seeds", &SolverConfig::newton_seeds, "Newton baseline: seeds per triangle (1 = centroid).")
+        .def_rw("newton_seeds", &SolverConfig::newton_seeds, "Newton baseline: seeds per triangle (1 = centroid; newton_seeds^k <= 2^24 for k vertices).")
         .def_rw("polish_iterations", &SolverConfig::polish_iterations, "Newton polish steps after elimination (8).")
         .def_rw("residual_tolerance", &SolverConfig::residual_tolerance, "Admissible |h^ x n^| (1e-9).")
         .def_rw("inside_tolerance", &SolverConfig::inside_tolerance, "Barycentric inside tolerance (1e-12).")
@@ -147,6 +147,7 @@ void def_solver(nb::module_ &m) {
         [](const std::string &chain, const InArray &positions, const InArray &normals, const InArray &eta,
            const InArray &start, const InArray &end, const SolverConfig &cfg, int threads) {
             check_chain(chain, cfg.method);
+            check_config(cfg, static_cast<int>(chain.size()));
             const size_t k = chain.size();
             if (positions.ndim() < 1) throw std::invalid_argument("positions: expected shape (N, k, 3, 3)");
             const size_t rows = positions.shape(0);
@@ -179,6 +180,7 @@ void def_solver(nb::module_ &m) {
             stats["accepted"] = out.stats.accepted;
             stats["degenerate"] = out.stats.degenerate;
             stats["truncated"] = out.stats.truncated;
+            stats["dropped"] = out.stats.dropped;
             stats["pieces"] = out.stats.pieces;
             stats["sink"] = out.stats.sink;
             return nb::make_tuple(to_numpy(std::move(out.query), {mcount}), to_numpy(std::move(out.uv), {mcount, k, 2}),

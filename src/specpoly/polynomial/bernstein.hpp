@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "specpoly/polynomial/binomial.hpp"
 #include "specpoly/polynomial/poly2.hpp"
 
 namespace specpoly {
@@ -17,23 +18,6 @@ struct Range {
     double lo = 0.0, hi = 0.0;
     [[nodiscard]] bool excludes_zero(double tol) const { return lo > tol || hi < -tol; }
 };
-
-namespace detail {
-
-inline constexpr int kMaxBinomial = 64;
-
-struct BinomialTable {
-    double c[kMaxBinomial + 1][kMaxBinomial + 1] = {};
-    constexpr BinomialTable() {
-        for (int n = 0; n <= kMaxBinomial; ++n) {
-            c[n][0] = 1.0;
-            for (int k = 1; k <= n; ++k) c[n][k] = c[n - 1][k - 1] + (k < n ? c[n - 1][k] : 0.0);
-        }
-    }
-};
-inline constexpr BinomialTable kBinomial{};
-
-}  // namespace detail
 
 // Bernstein coefficients b[i][j] (i + j <= D) of p on the unit triangle: p = sum b_ij B_ijk with
 // B_ijk = D! / (i! j! k!) u^i v^j (1 - u - v)^k, k = D - i - j. From u^k v^l = sum over i >= k,

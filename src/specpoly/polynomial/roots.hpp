@@ -23,6 +23,8 @@
 #include <cmath>
 #include <limits>
 
+#include "specpoly/polynomial/binomial.hpp"
+
 namespace specpoly {
 
 struct RootStatus {
@@ -43,28 +45,12 @@ struct RootConfig {
     double x_tol = 1e-13;
 };
 
-namespace detail {
-
-// Binomial coefficients up to n = 63, built once at compile time.
-struct BinomialTable {
-    double c[64][64] = {};
-    constexpr BinomialTable() {
-        for (int n = 0; n < 64; ++n) {
-            c[n][0] = 1.0;
-            for (int k = 1; k <= n; ++k) c[n][k] = c[n - 1][k - 1] + (k < n ? c[n - 1][k] : 0.0);
-        }
-    }
-};
-inline constexpr BinomialTable binomial{};
-
-}  // namespace detail
-
 // Real roots of p(x) = sum_{i<=deg} coef[i] x^i in [lo, hi], written in increasing order to
-// out[0..max_out). Requires deg <= MaxDeg <= 63 and lo < hi.
+// out[0..max_out). Requires deg <= MaxDeg <= 64 and lo < hi.
 template <int MaxDeg>
 RootStatus find_real_roots(const double *coef, int deg, double lo, double hi, double *out, int max_out,
                            const RootConfig &cfg = {}) {
-    static_assert(MaxDeg >= 1 && MaxDeg <= 63);
+    static_assert(MaxDeg >= 1 && MaxDeg <= detail::kMaxBinomial);
     RootStatus st;
     while (deg >= 0 && coef[deg] == 0.0) --deg;  // exact zeros only: tiny leading terms are harmless here
     if (deg <= 0) {
@@ -85,7 +71,7 @@ RootStatus find_real_roots(const double *coef, int deg, double lo, double hi, do
     double scale = 0.0;
     for (int k = 0; k <= deg; ++k) {
         double s = 0.0;
-        for (int i = 0; i <= k; ++i) s += detail::binomial.c[k][i] / detail::binomial.c[deg][i] * q[i];
+        for (int i = 0; i <= k; ++i) s += detail::kBinomial.c[k][i] / detail::kBinomial.c[deg][i] * q[i];
         b0[k] = s;
         scale = std::max(scale, std::fabs(s));
     }

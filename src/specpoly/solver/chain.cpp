@@ -331,23 +331,22 @@ int solve_chain_newton(const ChainQuery &q, const SolverConfig &cfg, std::span<C
         ++st.excluded;
         return 0;
     }
-    constexpr int kMaxSeeds = 64;
-    double seeds[kMaxSeeds][2];
-    const int ns = newton_seeds(cfg.newton_seeds, seeds, kMaxSeeds);
-    int combos = 1;
+    // every k-tuple of per-triangle seeds, computed as needed (no buffer: the boundary bounds
+    // newton_seeds^k by kMaxNewtonSeedTuples, so the count fits in 64 bits)
+    const SeedGrid seeds(cfg.newton_seeds);
+    const std::int64_t ns = seeds.size();
+    std::int64_t combos = 1;
     for (int i = 0; i < q.k; ++i) combos *= ns;
     int count = 0;
-    for (int c = 0; c < combos; ++c) {
+    for (std::int64_t c = 0; c < combos; ++c) {
         double uv[kMaxChain][2];
-        for (int i = 0, rest = c; i < q.k; ++i, rest /= ns) {
-            uv[i][0] = seeds[rest % ns][0];
-            uv[i][1] = seeds[rest % ns][1];
-        }
+        std::int64_t rest = c;
+        for (int i = 0; i < q.k; ++i, rest /= ns) seeds.seed(rest % ns, uv[i][0], uv[i][1]);
         ++st.candidates;
         if (!chain_newton(q, uv, cfg.newton_iterations)) continue;
         double res;
         if (!chain_admissible(q, uv, cfg, res)) continue;
-        (void)add_chain_solution(q.k, uv, res, cfg.duplicate_distance, out, count);
+        if (!add_chain_solution(q.k, uv, res, cfg.duplicate_distance, out, count)) ++st.dropped;
     }
     finish_chain_solutions(q, out, count);
     st.accepted += count;

@@ -14,8 +14,9 @@ enum class Method : int {
 
 struct SolverConfig {
     Method method = Method::polynomial;
-    // Newton baseline: iterations per seed, and seeds per triangle (1 = the centroid; more = the
-    // centroids of a regular subdivision of the triangle into at least that many pieces).
+    // Newton baseline: iterations per seed, and seeds per triangle (1 = the centroid; more =
+    // centroids of sub-triangles spread over the whole triangle: seeds.hpp). A k-vertex chain
+    // tries every k-tuple of seeds, newton_seeds^k <= kMaxNewtonSeedTuples (check_config).
     int newton_iterations = 5;
     int newton_seeds = 1;
     // Newton steps on the exact constraints after the polynomial solve (stops early on convergence).
@@ -59,6 +60,7 @@ struct SolveStats {
     std::uint64_t accepted = 0;     // paths that passed validation after polishing
     std::uint64_t degenerate = 0;   // elimination found a resultant that vanishes identically
     std::uint64_t truncated = 0;    // root isolation ran out of output space or budget
+    std::uint64_t dropped = 0;      // admissible distinct solutions not returned: the output was full
     std::uint64_t pieces = 0;       // two-vertex chains: pieces of triangle 1 examined by subdivision
     double sink = 0.0;              // benchmarks: keeps partial pipelines from being optimised away
 
@@ -70,6 +72,7 @@ struct SolveStats {
         accepted += o.accepted;
         degenerate += o.degenerate;
         truncated += o.truncated;
+        dropped += o.dropped;
         pieces += o.pieces;
         sink += o.sink;
         return *this;
@@ -85,7 +88,18 @@ struct SolveStats {
 // alone (chain_excluded).
 inline constexpr double kSideTolerance = 1e-10;
 
-// Most solutions one vertex can have from one solve (an R resultant has degree 8, T degree 12).
+// Most solutions one vertex returns from one solve. An isolated solution is a common root of
+// coplanarity (degree 2) and the law (R: degree 4, T: 6), so by Bezout's theorem there are at
+// most 8 (R) or 12 (T) of them; more arise only where the solutions form a curve (normals all
+// pointing at coincident endpoints: every point reflects), and those beyond the buffer are counted
+// in SolveStats::dropped.
 inline constexpr int kMaxVertexSolutions = 16;
+
+// Bounds of the configuration, checked at the API boundary (check_config): the Newton baseline
+// tries newton_seeds^k seed tuples per k-vertex query, at most 2^24 (measured about 0.3 us per
+// seed for one vertex and 1 us per tuple for two: seconds per query at the bound), and runs
+// at most kMaxIterations steps per seed or polish.
+inline constexpr std::int64_t kMaxNewtonSeedTuples = std::int64_t{1} << 24;
+inline constexpr int kMaxIterations = 10000;
 
 }  // namespace specpoly

@@ -739,7 +739,7 @@ struct Collector {
         if (!chain_newton(q, uv, cfg.polish_iterations) || !chain_refine(q, uv)) return;
         double res;
         if (!chain_admissible(q, uv, cfg, res) || res > max_residual) return;
-        if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, out, count)) ++st.truncated;
+        if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, out, count)) ++st.dropped;
     }
 };
 

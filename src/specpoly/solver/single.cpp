@@ -191,32 +191,42 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
     return !degenerate;
 }
 
-// Polishes, validates and de-duplicates candidates into `out`.
-int finish(const LocalVertex &q, const CandidateList &cands, int iterations, const SolverConfig &cfg,
-           VertexSolution *out, int max_out, SolveStats &st) {
-    int count = 0;
-    st.candidates += cands.count;
-    for (int i = 0; i < cands.count; ++i) {
-        double u = cands.items[i].u, v = cands.items[i].v;
-        if (!newton_refine(q, u, v, iterations)) continue;
-        double res;
-        if (!admissible(q, u, v, cfg, res)) continue;
-        bool duplicate = false;
-        for (int j = 0; j < count; ++j) {
-            if (std::max(std::fabs(out[j].u - u), std::fabs(out[j].v - v)) <= cfg.duplicate_distance) {
-                if (res < out[j].residual) out[j] = {u, v, q.world_position(u, v), res};
-                duplicate = true;
-                break;
-            }
+// Polishes candidate (u, v), validates it and adds it to out[0..count) unless a solution within
+// cfg.duplicate_distance is there already (which then keeps the smaller residual). A new solution
+// that finds out full is counted in st.dropped.
+void offer(const LocalVertex &q, double u, double v, int iterations, const SolverConfig &cfg, VertexSolution *out,
+           int max_out, int &count, SolveStats &st) {
+    ++st.candidates;
+    if (!newton_refine(q, u, v, iterations)) return;
+    double res;
+    if (!admissible(q, u, v, cfg, res)) return;
+    for (int j = 0; j < count; ++j) {
+        if (std::max(std::fabs(out[j].u - u), std::fabs(out[j].v - v)) <= cfg.duplicate_distance) {
+            if (res < out[j].residual) out[j] = {u, v, q.world_position(u, v), res};
+            return;
         }
-        if (duplicate) continue;
-        if (count < max_out) out[count++] = {u, v, q.world_position(u, v), res};
     }
+    if (count < max_out)
+        out[count++] = {u, v, q.world_position(u, v), res};
+    else
+        ++st.dropped;
+}
+
+// Sorts out[0..count) by v, then u, and counts them as accepted.
+int sort_solutions(VertexSolution *out, int count, SolveStats &st) {
     std::sort(out, out + count, [](const VertexSolution &x, const VertexSolution &y) {
         return x.v < y.v || (x.v == y.v && x.u < y.u);
     });
     st.accepted += count;
     return count;
+}
+
+// Polishes, validates and de-duplicates candidates into `out`.
+int finish(const LocalVertex &q, const CandidateList &cands, int iterations, const SolverConfig &cfg,
+           VertexSolution *out, int max_out, SolveStats &st) {
+    int count = 0;
+    for (int i = 0; i < cands.count; ++i) offer(q, cands.items[i].u, cands.items[i].v, iterations, cfg, out, max_out, count, st);
+    return sort_solutions(out, count, st);
 }
 
 // Barycentric coordinates of the point where line a + t d meets the triangle's plane.
@@ -558,11 +568,15 @@ int solve_newton(const LocalVertex &q, const SolverConfig &cfg, VertexSolution *
         ++st.excluded;
         return 0;
     }
-    double seeds[kMaxCandidates][2];
-    const int ns = newton_seeds(cfg.newton_seeds, seeds, kMaxCandidates);
-    CandidateList cands;
-    for (int i = 0; i < ns; ++i) cands.push(seeds[i][0], seeds[i][1]);
-    return finish(q, cands, cfg.newton_iterations, cfg, out, max_out, st);
+    // seed by seed: any number of seeds without a buffer (the boundary bounds newton_seeds)
+    const SeedGrid seeds(cfg.newton_seeds);
+    int count = 0;
+    for (std::int64_t i = 0; i < seeds.size(); ++i) {
+        double u, v;
+        seeds.seed(i, u, v);
+        offer(q, u, v, cfg.newton_iterations, cfg, out, max_out, count, st);
+    }
+    return sort_solutions(out, count, st);
 }
 
 }  // namespace
