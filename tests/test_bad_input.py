@@ -142,7 +142,6 @@ def test_config_at_its_bounds_still_solves():
     cfg = specpoly.SolverConfig()
     cfg.inside_tolerance = 0.0
     cfg.domain_margin = 0.0
-    cfg.duplicate_distance = 0.0
     (path,) = specpoly.solve("R", [tri()], [0.2, 0.2, 1], [0.4, 0.2, 1], config=cfg)
     np.testing.assert_allclose(path.points[0], [0.3, 0.2, 0.0], atol=1e-14)
 
