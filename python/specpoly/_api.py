@@ -42,6 +42,31 @@ def _finite_array(x, name, shape=None):
     return arr
 
 
+def scaled_norms(v):
+    """Lengths of the vectors along the last axis without under- or overflow of their squares
+    (np.linalg.norm loses vectors below 1e-154 and above 1e154)."""
+    v = np.asarray(v, float)
+    m = np.abs(v).max(axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = m[..., 0] * np.linalg.norm(np.where(m > 0, v / np.where(m > 0, m, 1.0), 0.0), axis=-1)
+    return np.where(m[..., 0] > 0, out, 0.0)
+
+
+def degenerate_triangles(T):
+    """Which triangles (..., 3, 3) (corners, coordinates) have no usable plane: the sine of the
+    smallest angle below about 1e-12, or coincident corners (the core's check_triangle). The
+    edges are divided by their largest component first, so that the test does not depend on the
+    triangle's size (a 1e-100 or 1e160 triangle is judged like a unit one)."""
+    T = np.asarray(T, float)
+    E = np.stack([T[..., 1, :] - T[..., 0, :], T[..., 2, :] - T[..., 0, :], T[..., 2, :] - T[..., 1, :]], -2)
+    s = np.abs(E).max(axis=(-2, -1))
+    ok = s > 0
+    E = E / np.where(ok, s, 1.0)[..., None, None]
+    l2 = np.einsum("...ij,...ij->...i", E, E).max(axis=-1)
+    g = np.linalg.norm(np.cross(E[..., 0, :], E[..., 1, :]), axis=-1)
+    return ~(ok & (g > 1e-12 * l2))
+
+
 def _check_chain(chain, method="polynomial") -> str:
     if not isinstance(chain, str):
         raise ValueError(f"chain: expected a string over 'R', 'T', got {type(chain).__name__}")
@@ -89,14 +114,15 @@ class Triangle:
     def __init__(self, p, n, eta=None):
         p = _finite_array(p, "p", (3, 3))
         n = _finite_array(n, "n", (3, 3))
-        e1, e2, e3 = p[1] - p[0], p[2] - p[0], p[2] - p[1]
-        l2 = max(e1 @ e1, e2 @ e2, e3 @ e3)
-        if not l2 > 0 or not np.linalg.norm(np.cross(e1, e2)) > 1e-12 * l2:
+        with np.errstate(over="ignore", invalid="ignore"):
+            if not np.all(np.isfinite(p[[1, 2, 2]] - p[[0, 0, 1]])):
+                raise ValueError("p: the triangle's edges overflow (coordinates too far apart)")
+        if degenerate_triangles(p[None])[0]:
             raise ValueError("p: triangle has zero area (collinear or coincident vertices)")
-        lengths = np.linalg.norm(n, axis=1)
+        lengths = scaled_norms(n)
         if not np.all(lengths > 0):
             raise ValueError(f"n: vertex normal {int(np.argmin(lengths))} is zero")
-        if not np.linalg.norm(n.sum(axis=0)) > 1e-12 * lengths.max():
+        if not scaled_norms(n.sum(axis=0)) > 1e-12 * lengths.max():
             raise ValueError("n: n0 + n1 + n2 is zero, so the outside of the triangle is undefined")
         if eta is not None:
             if not isinstance(eta, numbers.Real) or not np.isfinite(eta) or eta <= 0 or eta == 1:

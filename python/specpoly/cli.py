@@ -39,6 +39,37 @@ class CliError(Exception):
     """A user error: printed as one line, exit status 2."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (`specpoly: error: ...`, status 2), like CliError."""
+
+    def error(self, message):
+        self.exit(2, f"specpoly: error: {message}\n")
+
+
+def _int_in(lo, hi):
+    """An argparse type: an integer in lo..hi (argparse names the option in its message)."""
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"expected an integer in {lo}..{hi}, got {value}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+# Option bounds. Samples are ints in the core; the camera-side delta bounces branch in two at
+# every dielectric, so max_delta D costs up to 2^D rays per camera ray (16: 65536).
+MAX_SPP = 1 << 20
+MAX_LIGHT_SAMPLES = 1 << 16
+MAX_THREADS = 4096
+MAX_DELTA = 16
+MAX_SEED = 2**64 - 1
+
+
 def _load_case(args) -> dict:
     if args.example is not None:
         if args.example not in EXAMPLES:
@@ -98,12 +129,16 @@ def _cmd_solve(args) -> int:
 
 
 def _size(text: str):
+    from . import scene as S
+
     try:
         w, h = (int(x) for x in text.lower().split("x"))
     except ValueError:
         raise CliError(f"--size: expected WxH (e.g. 512x512), got {text!r}") from None
-    if w < 1 or h < 1 or w * h > 16384 * 16384:
-        raise CliError(f"--size: {w}x{h} is out of range")
+    try:
+        S.check_film(w, h)
+    except S.SceneError as exc:
+        raise CliError(f"--size: {exc}") from None
     return w, h
 
 
@@ -128,14 +163,8 @@ def load_scene(spec: str, triangles: int = 2048, size=None):
 def _cmd_export(args) -> int:
     from . import scene as S
 
-    if args.triangles < 2:
-        raise CliError("--triangles: must be at least 2")
-    if args.spp < 1:
-        raise CliError("--spp: must be at least 1")
+    _check_output(args.output)
     sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None)
-    out_dir = os.path.dirname(os.path.abspath(args.output))
-    if not os.path.isdir(out_dir):
-        raise CliError(f"{args.output}: directory {out_dir} does not exist")
     try:
         S.export_mitsuba(sc, args.output, spp=args.spp)
     except (OSError, S.SceneError) as exc:
@@ -147,6 +176,8 @@ def _cmd_export(args) -> int:
 
 def _chains(text: str):
     chains = [c.strip().upper() for c in text.split(",") if c.strip()]
+    if not chains:
+        raise CliError(f"--chains: {text!r} names no chain (e.g. R,T,TT)")
     for i, c in enumerate(chains):
         if len(c) > 2 or set(c) - {"R", "T"}:
             raise CliError(f"--chains: {c!r} is not a chain of one or two letters R, T (e.g. R,T,TT)")
@@ -171,21 +202,31 @@ def _summary(sc, chains, spp, seconds, stats, exr, png, defaults):
     return "\n".join(lines)
 
 
+def _check_output(path: str):
+    """CliError unless `path` can be written (checked before any work: a render can take hours)."""
+    from .imageio import check_writable
+
+    try:
+        check_writable(path)
+    except OSError as exc:
+        raise CliError(f"{path}: cannot write ({exc.strerror or exc})") from None
+
+
 def _outputs(path: str):
     if not path.lower().endswith(".exr"):
         raise CliError(f"{path}: the output must be an .exr file (a .png is written beside it)")
-    out_dir = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(out_dir):
-        raise CliError(f"{path}: directory {out_dir} does not exist")
-    return path, os.path.splitext(path)[0] + ".png"
+    png = os.path.splitext(path)[0] + ".png"
+    _check_output(path)
+    _check_output(png)
+    return path, png
 
 
-def _write_images(image, exr: str, png: str):
+def _write_images(image, exr: str, png: str, text=None):
     from .imageio import write_exr, write_png
 
     try:
         write_exr(exr, image)
-        write_png(png, image)
+        write_png(png, image, text=text)
     except OSError as exc:
         raise CliError(f"{exr}: {exc}") from None
 
@@ -197,13 +238,11 @@ def _cmd_render(args) -> int:
 
     from .render import Renderer
 
-    if args.spp < 1:
-        raise CliError("--spp: must be at least 1")
     exr, png = _outputs(args.output)
+    chains = _chains(args.chains) if args.chains is not None else None
     sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None)
-    chains = _chains(args.chains) if args.chains is not None else list(sc.chains)
-    if args.light_samples < 1:
-        raise CliError("--light-samples: must be at least 1")
+    if chains is None:
+        chains = list(sc.chains)
     try:
         renderer = Renderer(sc)
     except ValueError as exc:
@@ -213,11 +252,14 @@ def _cmd_render(args) -> int:
         image, stats = renderer.render(spp=args.spp, chains=chains, threads=args.threads, max_delta=args.max_delta,
                                        pruning=args.pruning,
                                        seed=args.seed, light_samples=args.light_samples, progress=bar.update)
-    # unfinished rows (NaN) are written as 0
-    _write_images(np.nan_to_num(image, nan=0.0), exr, png)
+    # unfinished rows stay NaN in the EXR (0 would read as black, a valid radiance); the PNG
+    # shows them black and says in its metadata how many rows finished
+    rows = f"{stats['rows']} of {sc.camera.height}"
+    _write_images(image, exr, png, {"specpoly:rows": rows})
     seconds = time.perf_counter() - t0
     if stats["interrupted"]:
-        print(f"specpoly: interrupted: wrote {exr} with {stats['rows']} of {sc.camera.height} rows", file=sys.stderr)
+        print(f"specpoly: interrupted: wrote {exr} and {png} with {rows} rows finished (the others NaN in the "
+              "EXR, black in the PNG)", file=sys.stderr)
         return 130
     print(_summary(sc, chains, args.spp, seconds, stats, exr, png, defaults=args.chains is None))
     return 0
@@ -228,8 +270,6 @@ def _cmd_reference(args) -> int:
 
     from . import scene as S
 
-    if args.spp < 1:
-        raise CliError("--spp: must be at least 1")
     exr, png = _outputs(args.output)
     sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None)
     try:
@@ -249,11 +289,12 @@ def _scene_arguments(p, output_help):
     p.add_argument("scene", help="built-in scene (plane, pool, slab, ring, ball) or a Mitsuba 3 XML file")
     p.add_argument("-o", "--output", required=True, help=output_help)
     p.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
-    p.add_argument("--triangles", type=int, default=2048, help="specular triangles of a built-in scene")
+    p.add_argument("--triangles", type=_int_in(2, 2_000_000), default=2048,
+                   help="specular triangles of a built-in scene (2 to 2000000)")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="specpoly", description="Every specular light path, deterministically.")
+    parser = _Parser(prog="specpoly", description="Every specular light path, deterministically.")
     parser.add_argument("--version", action="version", version=f"specpoly {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     p_solve = sub.add_parser("solve", help="solve one specular chain and print its paths as JSON")
@@ -261,20 +302,21 @@ def build_parser() -> argparse.ArgumentParser:
     p_solve.add_argument("--example", metavar="NAME", help="solve a built-in case instead of a file")
     p_solve.add_argument("--list-examples", action="store_true", help="list the built-in cases")
     p_solve.add_argument("--method", choices=["polynomial", "newton"], default="polynomial")
-    p_solve.add_argument("--indent", type=int, default=2, help="JSON indentation (default 2; 0: one line)")
+    p_solve.add_argument("--indent", type=_int_in(0, 64), default=2, help="JSON indentation (default 2; 0: one line)")
     p_solve.set_defaults(func=_cmd_solve)
     p_render = sub.add_parser("render", help="render a scene's caustics (EXR + PNG)")
     _scene_arguments(p_render, "the EXR file to write (a PNG is written beside it)")
-    p_render.add_argument("--spp", type=int, default=1, help="samples per pixel (1: pixel centres)")
-    p_render.add_argument("--threads", type=int, default=0, help="threads (0: all cores)")
+    p_render.add_argument("--spp", type=_int_in(1, MAX_SPP), default=1, help="samples per pixel (1: pixel centres)")
+    p_render.add_argument("--threads", type=_int_in(0, MAX_THREADS), default=0, help="threads (0: all cores)")
     p_render.add_argument("--chains", default=None,
                           help="specular chains to gather, e.g. R,T,TT (default: the scene's own: plane R, pool T, "
                                "slab TT, ring R,RR, ball R,TT; a file: what its materials allow within its "
                                "integrator's max_depth, less the chains the scene analysis proves pathless)")
-    p_render.add_argument("--light-samples", type=int, default=1,
+    p_render.add_argument("--light-samples", type=_int_in(1, MAX_LIGHT_SAMPLES), default=1,
                           help="points on each area light per pixel sample (default 1)")
-    p_render.add_argument("--seed", type=int, default=0, help="seed of pixel jitter and light samples")
-    p_render.add_argument("--max-delta", type=int, default=4, help="camera-side specular bounces (default 4)")
+    p_render.add_argument("--seed", type=_int_in(0, MAX_SEED), default=0, help="seed of pixel jitter and light samples")
+    p_render.add_argument("--max-delta", type=_int_in(0, MAX_DELTA), default=4,
+                          help=f"camera-side specular bounces (default 4, at most {MAX_DELTA})")
     p_render.add_argument("--pruning", choices=["beams", "hierarchy", "exhaustive"], default="beams",
                           help="how shading points find their candidate triangles and pairs: light-side beams (default), "
                                "the specular hierarchy, or every tuple (slow; the same image, for checking)")
@@ -282,13 +324,14 @@ def build_parser() -> argparse.ArgumentParser:
     p_render.set_defaults(func=_cmd_render)
     p_ref = sub.add_parser("reference", help="render the same scene with Mitsuba 3's light tracer")
     _scene_arguments(p_ref, "the EXR file to write (a PNG is written beside it)")
-    p_ref.add_argument("--spp", type=int, default=256, help="light-tracer samples per pixel")
-    p_ref.add_argument("--max-depth", type=int, default=3, help="Mitsuba's max_depth (3: one specular vertex)")
-    p_ref.add_argument("--seed", type=int, default=0)
+    p_ref.add_argument("--spp", type=_int_in(1, MAX_SPP), default=256, help="light-tracer samples per pixel")
+    p_ref.add_argument("--max-depth", type=_int_in(-1, 1024), default=3,
+                       help="Mitsuba's max_depth (3: one specular vertex; -1: unlimited)")
+    p_ref.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0)
     p_ref.set_defaults(func=_cmd_reference)
     p_export = sub.add_parser("export", help="write a scene as a Mitsuba 3 scene (XML + PLY)")
     _scene_arguments(p_export, "the XML file to write")
-    p_export.add_argument("--spp", type=int, default=64, help="samples per pixel written to the sensor")
+    p_export.add_argument("--spp", type=_int_in(1, MAX_SPP), default=64, help="samples per pixel written to the sensor")
     p_export.set_defaults(func=_cmd_export)
     return parser
 

@@ -1,27 +1,55 @@
 """Image files: linear EXR (OpenEXR) and tone-mapped PNG (Pillow), both written atomically
-(a temporary file in the same directory, then os.replace)."""
+(a temporary file in the same directory, then os.replace; see `atomic_write`)."""
 
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 
 import numpy as np
 
 
-def _atomic(path, write):
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.splitext(path)[1])
+def atomic_write(path, write):
+    """Calls write(tmp) on a temporary file beside the destination, then renames it over the
+    destination, so that a reader sees the old file or the new one, never a part. A symlink is
+    written through (its target is replaced, the link stays); an existing file keeps its mode,
+    a new one gets 0666 less the umask (mkstemp's 0600 would hide it from other users)."""
+    target = os.path.realpath(path) if os.path.islink(path) else path
+    d = os.path.dirname(os.path.abspath(target))
+    try:
+        mode = stat.S_IMODE(os.stat(target).st_mode)
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.splitext(target)[1])
     os.close(fd)
     try:
         write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600
-        os.replace(tmp, path)
+        os.chmod(tmp, mode)
+        os.replace(tmp, target)
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+def check_writable(path) -> None:
+    """Raises OSError (with the reason) unless `path` can be written by atomic_write: its directory
+    (the symlink target's, for a link) exists and takes new files, and an existing destination is
+    a regular file. Nothing is left behind."""
+    target = os.path.realpath(path) if os.path.islink(path) else path
+    d = os.path.dirname(os.path.abspath(target))
+    if not os.path.isdir(d):
+        raise OSError(f"directory {d} does not exist")
+    if os.path.exists(target) and not os.path.isfile(target):
+        raise OSError("exists and is not a regular file")
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-")  # raises PermissionError where it cannot
+    os.close(fd)
+    os.remove(tmp)
+
+
+_atomic = atomic_write
 
 
 def write_exr(path: str, image: np.ndarray) -> None:
@@ -59,7 +87,11 @@ def tonemap(image: np.ndarray, exposure: float | None = None) -> np.ndarray:
     return (srgb * 255 + 0.5).astype(np.uint8)
 
 
-def write_png(path: str, image: np.ndarray, exposure: float | None = None) -> None:
-    from PIL import Image
+def write_png(path: str, image: np.ndarray, exposure: float | None = None, text: dict | None = None) -> None:
+    """Tone-mapped 8-bit sRGB (NaN pixels black); `text`: PNG text chunks (key: value)."""
+    from PIL import Image, PngImagePlugin
 
-    _atomic(path, lambda tmp: Image.fromarray(tonemap(image, exposure)).save(tmp, format="PNG"))
+    info = PngImagePlugin.PngInfo()
+    for key, value in (text or {}).items():
+        info.add_text(key, str(value))
+    _atomic(path, lambda tmp: Image.fromarray(tonemap(image, exposure)).save(tmp, format="PNG", pnginfo=info))

@@ -88,10 +88,18 @@ class Renderer:
                 raise ValueError(f"chains: {c!r} is not a chain of 1 or 2 letters 'R', 'T'")
             if c in chains[:i]:
                 raise ValueError(f"chains: {c!r} is given twice")
-        if spp < 1:
-            raise ValueError("spp: must be at least 1")
-        if light_samples < 1:
-            raise ValueError("light_samples: must be at least 1")
+        def integer(name, value, lo, hi):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
+                raise ValueError(f"{name}: expected an integer in {lo}..{hi}, got {value!r}")
+            return int(value)
+
+        # ints of the core; max_delta: the dielectrics' two branches make 2^max_delta rays at most
+        spp = integer("spp", spp, 1, 1 << 20)
+        light_samples = integer("light_samples", light_samples, 1, 1 << 16)
+        threads = integer("threads", threads, 0, 4096)
+        max_delta = integer("max_delta", max_delta, 0, 16)
+        seed = integer("seed", seed, 0, 2**64 - 1)
+        band = integer("band", band, 1, 1 << 20)
         if pruning not in ("beams", "hierarchy", "exhaustive"):
             raise ValueError(f"pruning: expected 'beams', 'hierarchy' or 'exhaustive', got {pruning!r}")
         beam_args = {}

@@ -20,9 +20,19 @@ from typing import Union
 
 import numpy as np
 
+from ._api import degenerate_triangles
+
 
 class SceneError(ValueError):
     """A scene that cannot be used, with a one-line reason naming what is wrong."""
+
+
+# Film bounds: the renderer keeps the image in float64 RGB (24 bytes a pixel), so 2^26 pixels
+# (8192 x 8192) take 1.5 GiB, and a side of 16384 keeps every index in an int.
+MAX_FILM_SIDE = 16384
+MAX_FILM_PIXELS = 1 << 26
+# Specular triangles of a built-in scene.
+MAX_TRIANGLES = 2_000_000
 
 
 # --- materials, lights, camera ---------------------------------------------------------------
@@ -122,6 +132,8 @@ class Scene:
         indices out of range, zero normals, degenerate triangles, bad material parameters."""
         if self.camera is None:
             raise SceneError(f"{self.name}: the scene has no camera (sensor)")
+        if not self.meshes:
+            raise SceneError(f"{self.name}: the scene has no shapes (triangle meshes) to render")
         if not self.lights:
             raise SceneError(f"{self.name}: the scene has no light")
         for i, light in enumerate(self.lights):
@@ -133,8 +145,9 @@ class Scene:
                 raise SceneError(f"camera: {field} must be 3 finite numbers")
         if np.linalg.norm(np.subtract(cam.target, cam.origin)) == 0:
             raise SceneError("camera: origin and target coincide")
-        if not (0 < cam.fov < 180) or cam.width < 1 or cam.height < 1:
-            raise SceneError("camera: fov must be in (0, 180) degrees and the film at least 1x1")
+        if not (0 < cam.fov < 180):
+            raise SceneError(f"camera: fov must be in (0, 180) degrees, got {cam.fov}")
+        check_film(cam.width, cam.height)
         for m in self.meshes:
             p, n, f = np.asarray(m.positions), np.asarray(m.normals), np.asarray(m.faces)
             if p.ndim != 2 or p.shape[1] != 3 or n.shape != p.shape:
@@ -148,12 +161,24 @@ class Scene:
                                  f"out of range for {len(p)} vertices")
             if np.any(np.linalg.norm(n, axis=1) == 0):
                 raise SceneError(f"mesh {m.name!r}: a vertex normal is zero")
-            area = np.linalg.norm(np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]]), axis=1)
-            if np.any(area == 0):
-                raise SceneError(f"mesh {m.name!r}: face {int(np.argmin(area))} has zero area")
+            flat = degenerate_triangles(p[f])
+            if np.any(flat):
+                bad = int(np.argmax(flat))
+                raise SceneError(f"mesh {m.name!r}: face {bad} (vertices {f[bad].tolist()}) has zero area "
+                                 "(collinear or coincident vertices)")
             if isinstance(m.material, Dielectric) and not (m.material.eta > 0 and m.material.eta != 1):
                 raise SceneError(f"mesh {m.name!r}: dielectric eta must be > 0 and != 1")
         return self
+
+
+def check_film(width, height):
+    """Raises SceneError unless the film is width x height integers in 1..MAX_FILM_SIDE with at
+    most MAX_FILM_PIXELS pixels."""
+    if not all(isinstance(x, (int, np.integer)) and not isinstance(x, bool) for x in (width, height)):
+        raise SceneError(f"camera: the film size must be integers, got {width!r} x {height!r}")
+    if not (1 <= width <= MAX_FILM_SIDE and 1 <= height <= MAX_FILM_SIDE) or width * height > MAX_FILM_PIXELS:
+        raise SceneError(f"camera: film {width}x{height} is out of range (each side 1 to {MAX_FILM_SIDE}, "
+                         f"at most {MAX_FILM_PIXELS} pixels)")
 
 
 def _check_light(light, i):
@@ -188,10 +213,15 @@ def _check_light(light, i):
 
 # --- procedural scenes -----------------------------------------------------------------------
 
+def _check_triangles(triangles) -> int:
+    if isinstance(triangles, bool) or not isinstance(triangles, (int, np.integer)) or \
+            not 2 <= triangles <= MAX_TRIANGLES:
+        raise SceneError(f"triangles: expected 2 to {MAX_TRIANGLES} specular triangles, got {triangles!r}")
+    return int(triangles)
+
+
 def _grid_for(triangles: int) -> int:
-    if not 2 <= triangles <= 2_000_000:
-        raise SceneError(f"triangles: expected 2 to 2000000 specular triangles, got {triangles}")
-    return max(1, int(round(math.sqrt(triangles / 2))))
+    return max(1, int(round(math.sqrt(_check_triangles(triangles) / 2))))
 
 
 def height_field(grid: int, size: float, height, gradient, z0=0.0, down=False, name="surface", material=None) -> Mesh:
@@ -364,6 +394,8 @@ BUILTIN = {"plane": make_plane, "pool": make_pool, "slab": make_slab, "ring": ma
 def builtin(name: str, triangles: int = 2048, width: int = 256, height: int = 256) -> Scene:
     if name not in BUILTIN:
         raise SceneError(f"unknown built-in scene {name!r}; choose one of: {', '.join(sorted(BUILTIN))}")
+    _check_triangles(triangles)
+    check_film(width, height)
     return BUILTIN[name](triangles, width, height)
 
 
@@ -774,6 +806,7 @@ def load_mitsuba(path: str) -> Scene:
     except Exception as exc:  # Mitsuba reports XML, plugin and mesh errors as RuntimeError
         msg = " ".join(str(exc).split())
         raise SceneError(f"{path}: Mitsuba could not load the scene: {msg[:300]}") from None
+    _check_ply_indices(path, mi)
     meshes, lights = [], []
     for shape in ms.shapes():
         name = shape.id() or f"shape{len(meshes)}"
@@ -789,6 +822,10 @@ def load_mitsuba(path: str) -> Scene:
                 raise SceneError(f"{path}: shape {name!r}: only a constant (rgb or spectrum) area radiance is supported")
             radiance = _rgb(ep["radiance.value"])
             if cls == "Sphere":
+                # to_world is translate(center) scale(radius): a negative radius flips it
+                if not np.linalg.det(m[:3, :3]) > 0:
+                    raise SceneError(f"{path}: shape {name!r}: a sphere light needs a radius > 0 (its to_world "
+                                     f"scales by {m[0, 0]:g})")
                 lights.append(SphereLight(m[:3, 3].copy(), float(np.linalg.norm(m[:3, 0])), radiance))
             else:
                 u, v = m[:3, 0].copy(), m[:3, 1].copy()
@@ -807,11 +844,21 @@ def load_mitsuba(path: str) -> Scene:
             raise SceneError(f"{path}: shape {name!r}: unsupported BSDF plugin {bsdf.class_name()} "
                              "(supported: diffuse, conductor, dielectric)")
         bp = mi.traverse(bsdf)
+
+        def constant(param):  # a constant (rgb or spectrum) BSDF parameter; textures are refused
+            if param + ".value" not in bp:
+                raise SceneError(f"{path}: shape {name!r}: BSDF {bsdf.class_name()}: {param} is a texture; "
+                                 "only constant (rgb or spectrum) values are supported")
+            return _rgb(bp[param + ".value"])
+
         if kind == "diffuse":
-            mat = Diffuse(_rgb(bp["reflectance.value"]))
+            mat = Diffuse(constant("reflectance"))
         elif kind == "conductor":
-            mat = Conductor(_rgb(bp["eta.value"]), _rgb(bp["k.value"]), _rgb(bp["specular_reflectance.value"]))
+            mat = Conductor(constant("eta"), constant("k"), constant("specular_reflectance"))
         else:
+            for param in ("specular_reflectance", "specular_transmittance"):
+                if any(k.startswith(param + ".") for k in bp.keys()) and param + ".value" not in bp:
+                    constant(param)
             mat = Dielectric(float(np.ravel(bp["eta"])[0]))
         P = np.array(shape.vertex_positions_buffer(), float).reshape(-1, 3)
         F = np.array(shape.faces_buffer(), np.int64).reshape(-1, 3)
@@ -850,6 +897,109 @@ def load_mitsuba(path: str) -> Scene:
     analysis = analyse_chains(scene, specular_vertices(integrator_max_depth(path, ms)))
     scene.chains, scene.left_out = analysis.chains, analysis.left_out
     return scene
+
+
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+              "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+              "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+
+
+def ply_bad_index(ply: str):
+    """(face, index, vertices) for the first face of a PLY file with a vertex index outside
+    0..vertices-1, or None. Mitsuba reads a negative index as 0 (a face that then looks
+    degenerate or wrong), so the file itself is read: its header, the elements before the faces
+    (skipped by size) and the faces' index lists. Files this reader does not follow (a list
+    property before the faces, faces of mixed sizes) return None and are left to Mitsuba."""
+    with open(ply, "rb") as fh:
+        if fh.readline().strip() != b"ply":
+            return None
+        fmt, elements = None, []
+        for line in fh:
+            words = line.decode("ascii", "replace").split()
+            if not words:
+                continue
+            if words[0] == "format":
+                fmt = words[1]
+            elif words[0] == "element":
+                elements.append((words[1], int(words[2]), []))
+            elif words[0] == "property" and elements:
+                elements[-1][2].append(words[1:])
+            elif words[0] == "end_header":
+                break
+        data = fh.read()
+    sizes = {name: n for name, n, _ in elements}
+    if "vertex" not in sizes or "face" not in sizes:
+        return None
+    nv, offset, lines = sizes["vertex"], 0, 0
+    for name, n, props in elements:
+        if name == "face":
+            break
+        if any(p[0] == "list" or p[0] not in _PLY_TYPES for p in props):
+            return None
+        offset += n * sum(np.dtype(_PLY_TYPES[p[0]]).itemsize for p in props)
+        lines += n
+    face_props = next(props for name, _, props in elements if name == "face")
+    lists = [i for i, p in enumerate(face_props) if p[0] == "list" and p[-1] in ("vertex_indices", "vertex_index")]
+    if not lists or any(p[0] == "list" and i != lists[0] for i, p in enumerate(face_props)):
+        return None
+    if fmt == "ascii":
+        if len(face_props) != 1:
+            return None
+        rows = data.decode("ascii", "replace").splitlines()[lines:lines + sizes["face"]]
+        faces = [np.array(r.split()[1:], np.int64) for r in rows]
+    elif fmt in ("binary_little_endian", "binary_big_endian"):
+        end = "<" if fmt == "binary_little_endian" else ">"
+        prop = face_props[lists[0]]
+        if prop[1] not in _PLY_TYPES or prop[2] not in _PLY_TYPES:
+            return None
+        count_t = np.dtype(end + _PLY_TYPES[prop[1]])
+        before = sum(np.dtype(_PLY_TYPES[p[0]]).itemsize for p in face_props[:lists[0]] if p[0] in _PLY_TYPES)
+        if offset + before + count_t.itemsize > len(data):
+            return None
+        c = int(np.frombuffer(data, count_t, 1, offset + before)[0])
+        fields = []
+        for i, p in enumerate(face_props):
+            if i == lists[0]:
+                fields += [("n", count_t), ("i", end + _PLY_TYPES[prop[2]], (c,))]
+            elif p[0] in _PLY_TYPES:
+                fields.append((f"p{i}", end + _PLY_TYPES[p[0]]))
+            else:
+                return None
+        dt = np.dtype(fields)
+        if offset + dt.itemsize * sizes["face"] > len(data):
+            return None
+        rec = np.frombuffer(data, dt, sizes["face"], offset)
+        if np.any(rec["n"] != c):
+            return None
+        faces = rec["i"].astype(np.int64).reshape(len(rec), c)
+    else:
+        return None
+    for f, idx in enumerate(faces):
+        bad = (idx < 0) | (idx >= nv)
+        if np.any(bad):
+            return f, int(idx[np.argmax(bad)]), nv
+    return None
+
+
+def _check_ply_indices(path: str, mi) -> None:
+    """SceneError naming the PLY file, face and index where a mesh of the scene file has a vertex
+    index out of range (through Mitsuba's parser, which resolves defaults and includes)."""
+    parser = getattr(mi, "parser", None)
+    if parser is None:
+        return
+    for node in parser.parse_file(parser.ParserConfig(mi.variant()), path).nodes:
+        if node.type != mi.ObjectType.Shape or node.props.plugin_name() != "ply" or "filename" not in node.props:
+            continue
+        ply = str(node.props["filename"])
+        if not os.path.isabs(ply):
+            ply = os.path.join(os.path.dirname(os.path.abspath(path)), ply)
+        if not os.path.isfile(ply):
+            continue
+        found = ply_bad_index(ply)
+        if found is not None:
+            f, idx, nv = found
+            raise SceneError(f"{path}: {os.path.basename(ply)}: face {f} has vertex index {idx}, out of range "
+                             f"for {nv} vertices")
 
 
 # Integrators that wrap another one (whose max_depth is the one that counts), and those that
@@ -913,14 +1063,13 @@ def _write_ply(path, P, N, F):
 
 
 def _atomic_write(path, text):
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.basename(path))
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600
-    os.replace(tmp, path)
+    from .imageio import atomic_write
+
+    def write(tmp):
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+
+    atomic_write(path, write)
 
 
 def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, integrator: str = "ptracer") -> str:

@@ -37,22 +37,31 @@ enum class TriangleDefect {
     return "unknown defect";
 }
 
-// The checks are relative (scale-free) so that a 1e-4 triangle and a 1e3 triangle are judged alike.
+// The checks are relative (scale-free) so that a 1e-100 triangle and a 1e160 triangle are judged
+// alike: edges are divided by their largest component before the area test (whose squares would
+// under- or overflow otherwise), and normal lengths are taken by scaled_norm.
 [[nodiscard]] inline TriangleDefect check_triangle(const Triangle &t, bool refractive) {
     for (int i = 0; i < 3; ++i)
         if (!is_finite(t.p[i]) || !is_finite(t.n[i])) return TriangleDefect::non_finite;
-    const Vec3 e1 = t.p[1] - t.p[0], e2 = t.p[2] - t.p[0], e3 = t.p[2] - t.p[1];
+    Vec3 e1 = t.p[1] - t.p[0], e2 = t.p[2] - t.p[0], e3 = t.p[2] - t.p[1];
+    const double s = std::max(max_abs(e1), std::max(max_abs(e2), max_abs(e3)));
+    if (!std::isfinite(s)) return TriangleDefect::non_finite;  // the edges overflow
+    if (!(s > 0.0)) return TriangleDefect::zero_area;
+    e1 = Vec3{e1.x / s, e1.y / s, e1.z / s};
+    e2 = Vec3{e2.x / s, e2.y / s, e2.z / s};
+    e3 = Vec3{e3.x / s, e3.y / s, e3.z / s};
     const double l2 = std::max(dot(e1, e1), std::max(dot(e2, e2), dot(e3, e3)));
     const Vec3 g = cross(e1, e2);
-    // sin of the smallest angle below ~1e-12 (or an exactly zero edge): no usable plane.
-    if (!(l2 > 0.0) || !(norm(g) > 1e-12 * l2)) return TriangleDefect::zero_area;
+    // sin of the smallest angle below ~1e-12: no usable plane.
+    if (!(norm(g) > 1e-12 * l2)) return TriangleDefect::zero_area;
     double nmax = 0.0;
     for (int i = 0; i < 3; ++i) {
-        const double l = norm(t.n[i]);
+        const double l = scaled_norm(t.n[i]);
         if (!(l > 0.0)) return TriangleDefect::zero_normal;
         nmax = std::max(nmax, l);
     }
-    if (!(norm(t.n[0] + t.n[1] + t.n[2]) > 1e-12 * nmax)) return TriangleDefect::unorientable;
+    // the sum of three normals overflows only if one is within a factor 3 of the largest double
+    if (!(scaled_norm(t.n[0] + t.n[1] + t.n[2]) > 1e-12 * nmax)) return TriangleDefect::unorientable;
     if (refractive && !(std::isfinite(t.eta) && t.eta > 0.0 && t.eta != 1.0)) return TriangleDefect::bad_eta;
     return TriangleDefect::none;
 }

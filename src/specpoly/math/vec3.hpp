@@ -29,6 +29,15 @@ struct Vec3 {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
 [[nodiscard]] inline double norm(const Vec3 &a) { return std::sqrt(dot(a, a)); }
+[[nodiscard]] inline double max_abs(const Vec3 &a) { return std::max(std::fabs(a.x), std::max(std::fabs(a.y), std::fabs(a.z))); }
+// The length without under- or overflow of the squares (norm() loses vectors below 1e-154 and
+// above 1e154): the largest component times the length of the vector divided by it. For the
+// set-up of a query and its checks, not for kernels (a division and a branch more).
+[[nodiscard]] inline double scaled_norm(const Vec3 &a) {
+    const double m = max_abs(a);
+    if (!(m > 0.0) || !std::isfinite(m)) return m;
+    return m * norm(Vec3{a.x / m, a.y / m, a.z / m});
+}
 // Returns the zero vector for a zero input instead of NaN; callers test the norm when it matters.
 [[nodiscard]] inline Vec3 normalize(const Vec3 &a) {
     const double l = norm(a);

@@ -17,13 +17,13 @@ bool make_chain_query(std::span<const char> types, std::span<const Triangle> tri
     q.k = k;
     double scale = 0.0;
     for (int i = 0; i < k; ++i)
-        for (int j = 0; j < 3; ++j) scale = std::max(scale, norm(tris[i].p[(j + 1) % 3] - tris[i].p[j]));
+        for (int j = 0; j < 3; ++j) scale = std::max(scale, scaled_norm(tris[i].p[(j + 1) % 3] - tris[i].p[j]));
     const double inv = 1.0 / scale;
     q.origin = tris[0].p[0];
     q.scale = scale;
     for (int i = 0; i < k; ++i) {
         const Triangle &t = tris[i];
-        const double nmax = std::max(norm(t.n[0]), std::max(norm(t.n[1]), norm(t.n[2])));
+        const double nmax = std::max(scaled_norm(t.n[0]), std::max(scaled_norm(t.n[1]), scaled_norm(t.n[2])));
         q.p0[i] = inv * (t.p[0] - q.origin);
         q.e1[i] = inv * (t.p[1] - t.p[0]);
         q.e2[i] = inv * (t.p[2] - t.p[0]);

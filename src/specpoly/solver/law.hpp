@@ -39,9 +39,10 @@ struct LocalVertex {
 [[nodiscard]] inline bool make_local_vertex(char type, const Triangle &tri, const Vec3 &a, const Vec3 &b,
                                             LocalVertex &q) {
     const Vec3 e1w = tri.p[1] - tri.p[0], e2w = tri.p[2] - tri.p[0];
-    const double scale = std::max(norm(e1w), std::max(norm(e2w), norm(tri.p[2] - tri.p[1])));
+    // scaled_norm: tiny (1e-100) and huge (1e160) triangles and normals get the same local frame
+    const double scale = std::max(scaled_norm(e1w), std::max(scaled_norm(e2w), scaled_norm(tri.p[2] - tri.p[1])));
     const double inv = 1.0 / scale;
-    const double nmax = std::max(norm(tri.n[0]), std::max(norm(tri.n[1]), norm(tri.n[2])));
+    const double nmax = std::max(scaled_norm(tri.n[0]), std::max(scaled_norm(tri.n[1]), scaled_norm(tri.n[2])));
     const double ninv = 1.0 / nmax;
     q.origin = tri.p[0];
     q.scale = scale;
