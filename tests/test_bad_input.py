@@ -175,3 +175,25 @@ def test_complex_polynomial_coefficients_are_refused():
         real_roots(np.array([1, 0, -1], complex))
     with pytest.raises(ValueError, match="lo, hi"):
         real_roots([1, 0, -1], 1j, 2.0)
+
+
+@pytest.mark.parametrize("scale", [1e-100, 1e-160, 1e160, 1e200])
+@pytest.mark.parametrize("normal_scale", [1.0, 1e-170, 1e170])
+def test_tiny_and_huge_triangles_solve_like_unit_ones(scale, normal_scale):
+    """The zero-area test squared the edges (and the query frame their lengths), which under-
+    or overflowed: such triangles were called degenerate. The mirror's one path scales along."""
+    p = np.array(P, float) * scale
+    n = np.array(N, float) * normal_scale
+    a, b = np.array([0.2, 0.2, 1.0]) * scale, np.array([0.4, 0.2, 1.0]) * scale
+    (path,) = specpoly.solve("R", [specpoly.Triangle(p, n)], a, b)
+    np.testing.assert_allclose(path.uv, [[0.3, 0.2]], atol=1e-14)
+    np.testing.assert_allclose(path.points / scale, [[0.3, 0.2, 0.0]], atol=1e-14)
+    res = specpoly.solve_batch("R", p[None, None], n[None, None], a, b)
+    assert res.skipped == 0 and len(res) == 1
+    np.testing.assert_array_equal(res.uv[0], path.uv)
+    # still a sliver test, not a size test: collinear corners stay degenerate at every scale
+    flat = p.copy()
+    flat[2] = 0.5 * (flat[0] + flat[1])
+    with pytest.raises(ValueError, match="p: triangle has zero area"):
+        specpoly.Triangle(flat, n)
+    assert specpoly.solve_batch("R", flat[None, None], n[None, None], a, b).skipped == 1

@@ -249,5 +249,95 @@ def test_ctrl_c_writes_what_has_finished(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in err
     img = read_exr(str(exr))
-    rows = (img.max(axis=(1, 2)) > 0).sum()
+    # unfinished rows are NaN (not 0, which reads as black), finished ones finite and lit
+    finished = ~np.isnan(img).all(axis=(1, 2))
+    rows = int(finished.sum())
     assert img.shape == (256, 256, 3) and 0 < rows < 256
+    assert np.isfinite(img[finished]).all() and img[finished].max() > 0
+    from PIL import Image
+
+    png = Image.open(str(tmp_path / "big.png"))
+    assert png.text["specpoly:rows"] == f"{rows} of 256"
+    assert f"{rows} of 256 rows finished" in err
+
+
+@pytest.mark.parametrize("args,match", [
+    (["--seed", "-1"], "argument --seed: expected an integer in 0.."),
+    (["--seed", "18446744073709551616"], "argument --seed"),
+    (["--spp", "99999999999"], "argument --spp: expected an integer in 1.."),
+    (["--threads", "-1"], "argument --threads"),
+    (["--threads", "99999999999"], "argument --threads"),
+    (["--size", "99999999999x2"], "--size: camera: film"),
+    (["--size", "100000x100000"], "--size: camera: film"),
+    (["--size", "0x5"], "--size: camera: film"),
+    (["--triangles", "99999999999"], "argument --triangles"),
+    (["--triangles", "-5"], "argument --triangles"),
+    (["--light-samples", "99999999999"], "argument --light-samples"),
+    (["--max-delta", "99999999999"], "argument --max-delta"),
+    (["--max-delta", "-1"], "argument --max-delta"),
+    (["--spp", "abc"], "argument --spp: expected an integer, got 'abc'"),
+    (["--chains", ","], "--chains: ',' names no chain"),
+    (["--chains", " , "], "--chains"),
+])
+def test_render_integer_options_out_of_range(tmp_path, args, match):
+    """Each gave a Python traceback (or, for --chains ',', rendered nothing and exited 0)."""
+    out = subprocess.run([sys.executable, "-m", "specpoly", "render", "ring", "-o", "x.exr", *args],
+                         capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode == 2 and len(lines) == 1 and lines[0].startswith("specpoly: error:"), out.stderr
+    assert match in lines[0], lines[0]
+    assert not os.path.exists(tmp_path / "x.exr")
+
+
+@pytest.mark.parametrize("command,args", [
+    ("solve", ["--example", "mirror", "--indent", "99999999999"]),
+    ("reference", ["plane", "-o", "x.exr", "--seed", "-1"]),
+    ("reference", ["plane", "-o", "x.exr", "--max-depth", "-2"]),
+    ("export", ["plane", "-o", "x.xml", "--spp", "99999999999"]),
+    ("export", ["ring", "-o", "x.xml", "--triangles", "-5"]),
+])
+def test_other_integer_options_out_of_range(tmp_path, command, args):
+    out = subprocess.run([sys.executable, "-m", "specpoly", command, *args], capture_output=True, text=True,
+                         timeout=60, cwd=tmp_path)
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode == 2 and len(lines) == 1 and lines[0].startswith("specpoly: error: argument"), out.stderr
+
+
+def test_unwritable_output_is_found_before_rendering(tmp_path):
+    """The render would take minutes; the error comes at once and nothing is written."""
+    import time
+
+    (tmp_path / "dir.png").mkdir()  # the PNG beside the EXR cannot be written
+    t0 = time.perf_counter()
+    out = run("render", "plane", "-o", str(tmp_path / "dir.exr"), "--size", "256x256", "--spp", "1024", "--quiet")
+    assert out.returncode == 2 and "dir.png: cannot write" in out.stderr, out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
+    assert time.perf_counter() - t0 < 30  # the render itself takes many minutes
+    assert not (tmp_path / "dir.exr").exists()
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip("running as a user who can write anywhere")
+        out = run("render", "plane", "-o", str(locked / "x.exr"), "--size", "256x256", "--spp", "1024", "--quiet")
+        assert out.returncode == 2 and "cannot write" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    finally:
+        locked.chmod(0o700)
+
+
+def test_outputs_keep_their_mode_and_symlinks(tmp_path):
+    """Writing over an existing image keeps its permissions, and a symlink stays a link to the
+    file that gets the new image."""
+    from specpoly.imageio import read_exr
+
+    target = tmp_path / "real.exr"
+    target.write_bytes(b"old")
+    target.chmod(0o640)
+    link = tmp_path / "link.exr"
+    link.symlink_to(target)
+    out = run("render", "plane", "-o", str(link), "--size", "8x6", "--triangles", "50", "--quiet")
+    assert out.returncode == 0, out.stderr
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    assert read_exr(str(target)).shape == (6, 8, 3)
+    assert (target.stat().st_mode & 0o777) == 0o640

@@ -112,7 +112,7 @@ class Renderer:
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
                  "shading_seconds": 0.0, "beams": 0, "beam_candidates": 0, "beam_unbounded": 0, "beam_budget_hits": 0,
-                 "beam_seconds": 0.0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0}
+                 "beam_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0}
         try:
             for y in range(0, h, band):
                 # a Ctrl-C inside the band comes back as st["interrupted"], with the rows it finished

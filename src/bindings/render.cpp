@@ -266,6 +266,8 @@ void def_render(nb::module_ &m) {
                 stats["beam_unbounded"] = st.beam_unbounded;
                 stats["beam_budget_hits"] = st.beam_budget_hits;
                 stats["beam_seconds"] = st.beam_seconds;
+                stats["solver_truncated"] = st.solver.truncated;
+                stats["solver_dropped"] = st.solver.dropped;
                 stats["interrupted"] = interrupted;
                 // the region as render_region clamped it to the film
                 const size_t h = rows_done.size(), w = h ? img.size() / (3 * h) : 0;

@@ -162,3 +162,75 @@ def test_rectangle_light_orientation_from_mitsuba(tmp_path, transform):
         si = shape.ray_intersect(mi.Ray3f(mi.Point3f(0.01, 0.02, z), mi.Vector3f(0, 0, dz)))
         emits = float(np.max(np.array(shape.emitter().eval(si)))) > 0
         assert emits == (light.normal[2] * z > 0)  # emits towards the side the ray came from
+
+
+BIG_SENSOR = SENSOR.replace('value="8"/><integer name="height" value="8"', 'value="100000"/><integer name="height" '
+                                                                            'value="100000"')
+
+
+@pytest.mark.parametrize("body,match", [
+    # the film would have taken 224 GiB of float64 RGB
+    (f"<scene version='3.0.0'>{BIG_SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='diffuse'/></shape></scene>",
+     "camera: film 100000x100000 is out of range"),
+    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}</scene>", "no shapes"),
+    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='diffuse'>"
+     "<texture type='checkerboard' name='reflectance'/></bsdf></shape></scene>",
+     "BSDF SmoothDiffuse: reflectance is a texture"),
+    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='conductor'>"
+     "<texture type='checkerboard' name='specular_reflectance'/></bsdf></shape></scene>",
+     "specular_reflectance is a texture"),
+    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='dielectric'>"
+     "<texture type='checkerboard' name='specular_transmittance'/></bsdf></shape></scene>",
+     "specular_transmittance is a texture"),
+    (f"<scene version='3.0.0'>{SENSOR}<shape type='sphere'><float name='radius' value='-1'/>"
+     "<emitter type='area'/></shape><shape type='rectangle'><bsdf type='diffuse'/></shape></scene>",
+     "a sphere light needs a radius > 0"),
+])
+def test_more_bad_scene_files(tmp_path, body, match):
+    """Each ended in a traceback, a numpy message, a huge allocation or a sphere of radius 1."""
+    pytest.importorskip("mitsuba")
+    with pytest.raises(S.SceneError, match=match) as exc:
+        S.load_mitsuba(_write(tmp_path, body))
+    assert "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("bad", [-1, -7, 36])
+def test_ply_index_out_of_range_is_reported_by_index(tmp_path, bad):
+    """Mitsuba reads a negative index as 0, which made face 0 look like a zero-area face."""
+    pytest.importorskip("mitsuba")
+    import struct
+
+    xml = S.export_mitsuba(S.builtin("plane", 50, 8, 8), str(tmp_path / "s.xml"))
+    ply = tmp_path / "s.mesh0.ply"
+    data = bytearray(ply.read_bytes())
+    start = data.index(b"end_header\n") + len(b"end_header\n") + 36 * 24  # 36 vertices of 6 floats
+    face = 3
+    struct.pack_into("<i", data, start + 13 * face + 1 + 4, bad)  # its second index
+    ply.write_bytes(bytes(data))
+    with pytest.raises(S.SceneError, match=f"s.mesh0.ply: face {face} has vertex index {bad}, out of range for "
+                                           "36 vertices"):
+        S.load_mitsuba(xml)
+
+
+def test_ply_reader_agrees_with_mitsuba_on_good_files(tmp_path):
+    pytest.importorskip("mitsuba")
+    for name in ("plane", "ball"):
+        S.export_mitsuba(S.builtin(name, 200, 8, 8), str(tmp_path / f"{name}.xml"))
+        assert S.ply_bad_index(str(tmp_path / f"{name}.mesh0.ply")) is None
+    ascii_ply = tmp_path / "a.ply"
+    ascii_ply.write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                         "property float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n"
+                         "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 -1 2\n")
+    assert S.ply_bad_index(str(ascii_ply)) == (1, -1, 3)
+
+
+@pytest.mark.parametrize("scale", [1e-100, 1e160])
+def test_tiny_and_huge_faces_are_not_zero_area(scale):
+    """The area test squared the edges, which under- or overflowed: both meshes were refused."""
+    sc = S.builtin("plane", 50, 8, 8)
+    for m in sc.meshes:
+        m.positions = m.positions * scale
+    sc.validate()
+    sc.meshes[0].positions[sc.meshes[0].faces[2, 2]] = sc.meshes[0].positions[sc.meshes[0].faces[2, 0]]
+    with pytest.raises(S.SceneError, match="face 2 .* has zero area"):
+        sc.validate()

@@ -454,7 +454,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     int n;
                     {
                         const ScopedTimer timer(st.solve_seconds);
-                        n = solve_vertex(chain[0], triangle(f), x, L, cfg.solver, sols);
+                        n = solve_vertex(chain[0], triangle(f), x, L, cfg.solver, sols, &st.solver);
                     }
                     for (int j = 0; j < n; ++j) add_path(&f, &sols[j].x);
                 };
@@ -484,7 +484,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                     int n;
                     {
                         const ScopedTimer timer(st.solve_seconds);
-                        n = solve_two_vertex(chain.data(), tris, x, L, cfg.solver, sols, nullptr);
+                        n = solve_two_vertex(chain.data(), tris, x, L, cfg.solver, sols, &st.solver);
                     }
                     const std::int64_t fs[2] = {f0, f1};
                     for (int j = 0; j < n; ++j) add_path(fs, sols[j].x);

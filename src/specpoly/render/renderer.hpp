@@ -102,6 +102,9 @@ struct RenderStats {
     std::uint64_t beam_unbounded = 0;   // beams without a direction bound (they hold every point)
     std::uint64_t beam_budget_hits = 0; // candidates whose refinement stopped at its budget
     double beam_seconds = 0.0;
+    // The solver's counters over every query of the render: `truncated` (root isolation out of
+    // space or budget) and `dropped` (solutions beyond a full output buffer) say what was lost.
+    SolveStats solver;
     // Thread time (summed over threads), in exclusive parts: total = prune + solve + rays + shading.
     double total_seconds = 0.0;  // everything render_region's threads did
     double prune_seconds = 0.0;  // finding candidates: beam queries or the hierarchy's node tests
@@ -121,6 +124,7 @@ struct RenderStats {
         beam_unbounded += o.beam_unbounded;
         beam_budget_hits += o.beam_budget_hits;
         beam_seconds += o.beam_seconds;
+        solver += o.solver;
         total_seconds += o.total_seconds;
         prune_seconds += o.prune_seconds;
         solve_seconds += o.solve_seconds;
