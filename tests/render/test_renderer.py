@@ -109,3 +109,13 @@ def test_bad_render_arguments():
         Renderer(sc)
     with pytest.raises(ValueError, match="light_samples"):
         Renderer(_mirror_scene(8, 8)).render(light_samples=0)
+
+
+def test_render_reports_what_the_solver_lost():
+    """The solver's truncated and dropped counters reach the render's stats (nothing is lost on
+    a smooth height field)."""
+    from specpoly import scene as S
+    from specpoly.render import Renderer
+
+    _, st = Renderer(S.builtin("plane", 200, 12, 8)).render(chains=["R"], threads=1)
+    assert st["paths"] > 0 and st["solver_dropped"] == 0 and st["solver_truncated"] == 0

@@ -74,6 +74,10 @@ class Bvh {
         Hit hit;
         if (nodes_.empty()) return hit;
         const Vec3 inv{1.0 / d.x, 1.0 / d.y, 1.0 / d.z};
+        // Depth-first, one node popped for at most two pushed: the stack holds at most depth + 1
+        // nodes. build() splits by SAH to depth 48 at most, then at medians (each child at most
+        // half the triangles), so depth <= 48 + log2(triangles) <= 48 + 63 < 128: the guards
+        // below never drop a node.
         std::int64_t stack[128];
         int top = 0;
         stack[top++] = 0;

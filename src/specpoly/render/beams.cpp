@@ -107,7 +107,9 @@ struct RayModel {
 };
 
 struct Outgoing {
-    static constexpr int kCapacity = 16;  // two index assignments x two branches, at two vertices
+    // scatter_at adds at most 4 cones (R: 1; T: two index assignments x two branches), and a
+    // pair's second vertex continues each of the first's at most 4: 4 x 4 = 16, never more.
+    static constexpr int kCapacity = 16;
     DirCone cone[kCapacity];
     int side[kCapacity];
     Law law[kCapacity];

@@ -18,8 +18,10 @@ struct Candidate {
     double u, v;
 };
 
-// Upper bound on candidates collected per solve (roots of r times roots in u, over all passes
-// and sub-triangles).
+// Candidates collected per solve (roots of r times roots in u, over all passes and
+// sub-triangles). One elimination gives at most 12 roots v with at most 8 candidates u each, and
+// a piece runs at most 4 (two normal models, two passes); near-endpoint splitting multiplies the
+// pieces, so no bound holds in general: a full list sets SolveStats::truncated.
 constexpr int kMaxCandidates = 256;
 
 struct CandidateList {
