@@ -100,17 +100,17 @@ def test_cli_ctrl_c_stops_at_once_and_writes_every_finished_row(tmp_path):
             proc.wait()
     reader.join(5)
     err = b"".join(chunks).decode(errors="replace")
-    m = re.search(r"specpoly: interrupted: wrote (.+) with (\d+) of (\d+) rows", err)
+    m = re.search(r"specpoly: interrupted: wrote (.+) and (.+) with (\d+) of (\d+) rows finished", err)
     print(f"\nCLI: exited {answered:.3f} s after SIGINT with {m and m.group(2)} rows (a first row: {cost:.2f} s CPU)")
     assert answered < 2.0, err
     assert proc.returncode == 130, err
-    assert m and m.group(1) == str(exr) and int(m.group(3)) == H, err
-    finished = int(m.group(2))
+    assert m and m.group(1) == str(exr) and m.group(2) == str(tmp_path / "slab.png") and int(m.group(4)) == H, err
+    finished = int(m.group(3))
     img = read_exr(str(exr))
     assert img.shape == (H, W, 3) and (tmp_path / "slab.png").exists()
-    lit = img.max(axis=(1, 2)) > 0
+    lit = ~np.isnan(img).all(axis=(1, 2))  # unfinished rows are NaN, every pixel of them
     assert 1 <= finished < H and lit.sum() == finished, err
-    assert (img[~lit] == 0).all()
+    assert np.isnan(img[~lit]).all() and np.isfinite(img[lit]).all()
     for y in np.flatnonzero(lit):
         ref = reference[y] if y in reference else _row(r, y, spp)
         np.testing.assert_array_equal(img[y], ref.astype(np.float32), err_msg=f"row {y}")
