@@ -88,10 +88,18 @@ class Renderer:
                 raise ValueError(f"chains: {c!r} is not a chain of 1 or 2 letters 'R', 'T'")
             if c in chains[:i]:
                 raise ValueError(f"chains: {c!r} is given twice")
-        if spp < 1:
-            raise ValueError("spp: must be at least 1")
-        if light_samples < 1:
-            raise ValueError("light_samples: must be at least 1")
+        def integer(name, value, lo, hi):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
+                raise ValueError(f"{name}: expected an integer in {lo}..{hi}, got {value!r}")
+            return int(value)
+
+        # ints of the core; max_delta: the dielectrics' two branches make 2^max_delta rays at most
+        spp = integer("spp", spp, 1, 1 << 20)
+        light_samples = integer("light_samples", light_samples, 1, 1 << 16)
+        threads = integer("threads", threads, 0, 4096)
+        max_delta = integer("max_delta", max_delta, 0, 16)
+        seed = integer("seed", seed, 0, 2**64 - 1)
+        band = integer("band", band, 1, 1 << 20)
         if pruning not in ("beams", "hierarchy", "exhaustive"):
             raise ValueError(f"pruning: expected 'beams', 'hierarchy' or 'exhaustive', got {pruning!r}")
         beam_args = {}
@@ -104,7 +112,7 @@ class Renderer:
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
                  "shading_seconds": 0.0, "beams": 0, "beam_candidates": 0, "beam_unbounded": 0, "beam_budget_hits": 0,
-                 "beam_seconds": 0.0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0}
+                 "beam_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0}
         try:
             for y in range(0, h, band):
                 # a Ctrl-C inside the band comes back as st["interrupted"], with the rows it finished

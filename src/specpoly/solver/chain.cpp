@@ -17,13 +17,13 @@ bool make_chain_query(std::span<const char> types, std::span<const Triangle> tri
     q.k = k;
     double scale = 0.0;
     for (int i = 0; i < k; ++i)
-        for (int j = 0; j < 3; ++j) scale = std::max(scale, norm(tris[i].p[(j + 1) % 3] - tris[i].p[j]));
+        for (int j = 0; j < 3; ++j) scale = std::max(scale, scaled_norm(tris[i].p[(j + 1) % 3] - tris[i].p[j]));
     const double inv = 1.0 / scale;
     q.origin = tris[0].p[0];
     q.scale = scale;
     for (int i = 0; i < k; ++i) {
         const Triangle &t = tris[i];
-        const double nmax = std::max(norm(t.n[0]), std::max(norm(t.n[1]), norm(t.n[2])));
+        const double nmax = std::max(scaled_norm(t.n[0]), std::max(scaled_norm(t.n[1]), scaled_norm(t.n[2])));
         q.p0[i] = inv * (t.p[0] - q.origin);
         q.e1[i] = inv * (t.p[1] - t.p[0]);
         q.e2[i] = inv * (t.p[2] - t.p[0]);
@@ -343,7 +343,7 @@ bool jacobian_det(const ChainQuery &q, const double (*uv)[2], const Vec3 *s1, co
 
 }  // namespace
 
-int chain_fold_twins(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, int count) {
+int chain_fold_twins(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, int count, SolveStats &st) {
     const int k = q.k, m = 2 * k, found = count;
     for (int s = 0; s < found; ++s) {
         double uv0[kMaxChain][2];
@@ -396,7 +396,7 @@ int chain_fold_twins(const ChainQuery &q, const SolverConfig &cfg, std::span<Cha
             if (!chain_newton(q, uv, cfg.polish_iterations) || !chain_refine(q, uv)) continue;
             double res;
             if (!chain_admissible(q, uv, cfg, res)) continue;
-            (void)add_chain_solution(k, uv, res, cfg.duplicate_distance, out, count);
+            if (!add_chain_solution(k, uv, res, cfg.duplicate_distance, out, count)) ++st.dropped;
         }
     }
     return count;
@@ -422,23 +422,22 @@ int solve_chain_newton(const ChainQuery &q, const SolverConfig &cfg, std::span<C
         ++st.excluded;
         return 0;
     }
-    constexpr int kMaxSeeds = 64;
-    double seeds[kMaxSeeds][2];
-    const int ns = newton_seeds(cfg.newton_seeds, seeds, kMaxSeeds);
-    int combos = 1;
+    // every k-tuple of per-triangle seeds, computed as needed (no buffer: the boundary bounds
+    // newton_seeds^k by kMaxNewtonSeedTuples, so the count fits in 64 bits)
+    const SeedGrid seeds(cfg.newton_seeds);
+    const std::int64_t ns = seeds.size();
+    std::int64_t combos = 1;
     for (int i = 0; i < q.k; ++i) combos *= ns;
     int count = 0;
-    for (int c = 0; c < combos; ++c) {
+    for (std::int64_t c = 0; c < combos; ++c) {
         double uv[kMaxChain][2];
-        for (int i = 0, rest = c; i < q.k; ++i, rest /= ns) {
-            uv[i][0] = seeds[rest % ns][0];
-            uv[i][1] = seeds[rest % ns][1];
-        }
+        std::int64_t rest = c;
+        for (int i = 0; i < q.k; ++i, rest /= ns) seeds.seed(rest % ns, uv[i][0], uv[i][1]);
         ++st.candidates;
         if (!chain_newton(q, uv, cfg.newton_iterations)) continue;
         double res;
         if (!chain_admissible(q, uv, cfg, res)) continue;
-        (void)add_chain_solution(q.k, uv, res, cfg.duplicate_distance, out, count);
+        if (!add_chain_solution(q.k, uv, res, cfg.duplicate_distance, out, count)) ++st.dropped;
     }
     finish_chain_solutions(q, out, count);
     st.accepted += count;

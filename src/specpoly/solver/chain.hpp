@@ -98,7 +98,8 @@ void finish_chain_solutions(const ChainQuery &q, std::span<ChainSolution> out, i
 // the fold's middle along e (where det J(uv + t e) vanishes, one secant step: t_m) is mirrored,
 // and Newton's method from uv + (2, 1.5, 3) t_m e adds a distinct admissible twin. Returns the
 // new count.
-int chain_fold_twins(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, int count);
+// A twin that finds out full is counted in st.dropped.
+int chain_fold_twins(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, int count, SolveStats &st);
 
 // The Newton baseline for a chain: cfg.newton_iterations steps from every combination of
 // per-triangle seeds (cfg.newton_seeds per triangle; 1 = the centroids), validated and

@@ -746,7 +746,7 @@ struct Collector {
             if (!chain_newton(q, uv, cfg.polish_iterations) || !chain_refine(q, uv)) continue;
             double res;
             if (!chain_admissible(q, uv, cfg, res) || res > max_residual) continue;
-            if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, out, count)) ++st.truncated;
+            if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, out, count)) ++st.dropped;
         }
     }
 };
@@ -1142,7 +1142,7 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
             });
         }
     }
-    const int count = chain_fold_twins(q, cfg, out, col.count);
+    const int count = chain_fold_twins(q, cfg, out, col.count, st);
     finish_chain_solutions(q, out, count);
     st.accepted += count;
     return count;

@@ -18,8 +18,10 @@ struct Candidate {
     double u, v;
 };
 
-// Upper bound on candidates collected per solve (roots of r times roots in u, over all passes
-// and sub-triangles).
+// Candidates collected per solve (roots of r times roots in u, over all passes and
+// sub-triangles). One elimination gives at most 12 roots v with at most 8 candidates u each, and
+// a piece runs at most 4 (two normal models, two passes); near-endpoint splitting multiplies the
+// pieces, so no bound holds in general: a full list sets SolveStats::truncated.
 constexpr int kMaxCandidates = 256;
 
 struct CandidateList {
@@ -212,29 +214,33 @@ double near_null(const double (&J)[2][2], double (&e)[2]) {
     return hi > 0.0 ? std::sqrt(lo / hi) : 1.0;
 }
 
-// Polishes (u, v) and, if admissible and not within duplicate_distance of a kept solution, keeps
-// it (a duplicate keeps the smaller residual).
-// `converged`: only if Newton's method has converged there (kSettled): near a fold the law is nearly quadratic, Newton's method is slow there, and an iterate
-// short of the root can pass the residual test while lying ~1e-5 from it.
-// Every candidate's polish goes on, up to kSlowPolishIterations more steps, until it converges:
-// near a fold Newton's method halves the error per step (measured: 8 steps left a T root 1e-5
-// off, its residual below 1e-9).
-constexpr int kSlowPolishIterations = 60;
-// Converged: one more Newton step moves the iterate less than this. Not 1e-15: at a root of a
+// With `settle`, a polish goes on, up to kSlowPolishIterations more steps, until Newton's method
+// settles (one more step moves it less than kSettled): near a fold it halves the error per step
+// (measured: 8 steps left a T root 1e-5 off, its residual below 1e-9). Not 1e-15: at a root of a
 // close pair the Jacobian's singular values differ by ~1e6, so rounding alone moves it ~1e-10.
+constexpr int kSlowPolishIterations = 60;
 constexpr double kSettled = 1e-9;
+enum class Polish {
+    plain,    // the given iterations (the Newton baseline)
+    settle,   // and on until settled, kept either way (the polynomial solver's candidates)
+    settled,  // and on until settled, kept only then (fold twins)
+};
 
-void keep_solution(const LocalVertex &q, double u, double v, int iterations, const SolverConfig &cfg, VertexSolution *out,
-                   int max_out, int &count, bool converged = false) {
+// Polishes candidate (u, v), validates it and adds it to out[0..count) unless a solution within
+// cfg.duplicate_distance is there already (which then keeps the smaller residual). A new solution
+// that finds out full is counted in st.dropped.
+void offer(const LocalVertex &q, double u, double v, int iterations, const SolverConfig &cfg, VertexSolution *out,
+           int max_out, int &count, SolveStats &st, Polish polish = Polish::plain) {
+    ++st.candidates;
     if (!newton_refine(q, u, v, iterations)) return;
     auto settled = [&] {
         double u1 = u, v1 = v;
         return newton_refine(q, u1, v1, 1) && std::max(std::fabs(u1 - u), std::fabs(v1 - v)) < kSettled;
     };
-    if (!settled()) {
+    if (polish != Polish::plain && !settled()) {
         double u1 = u, v1 = v;
         if (newton_refine(q, u1, v1, kSlowPolishIterations)) u = u1, v = v1;
-        if (converged && !settled()) return;
+        if (polish == Polish::settled && !settled()) return;
     }
     double res;
     if (!admissible(q, u, v, cfg, res)) return;
@@ -244,7 +250,10 @@ void keep_solution(const LocalVertex &q, double u, double v, int iterations, con
             return;
         }
     }
-    if (count < max_out) out[count++] = {u, v, q.world_position(u, v), res};
+    if (count < max_out)
+        out[count++] = {u, v, q.world_position(u, v), res};
+    else
+        ++st.dropped;
 }
 
 // Near a fold two solutions lie close together, about along the direction e that the law's
@@ -255,7 +264,7 @@ void keep_solution(const LocalVertex &q, double u, double v, int iterations, con
 // Newton's method from there (and from 1.5 and 3 t_m, as the fold is curved) keeps a distinct
 // admissible solution.
 void fold_twins(const LocalVertex &q, int iterations, const SolverConfig &cfg, VertexSolution *out, int max_out,
-                int &count) {
+                int &count, SolveStats &st) {
     const int found = count;
     for (int i = 0; i < found; ++i) {
         const double u0 = out[i].u, v0 = out[i].v;
@@ -276,8 +285,17 @@ void fold_twins(const LocalVertex &q, int iterations, const SolverConfig &cfg, V
         const double tm = -d0 * 2.0 * h / (dp - dm);
         if (!std::isfinite(tm) || std::fabs(tm) > 0.1) continue;
         for (const double k : {2.0, 1.5, 3.0})
-            keep_solution(q, u0 + k * tm * e[0], v0 + k * tm * e[1], iterations, cfg, out, max_out, count, true);
+            offer(q, u0 + k * tm * e[0], v0 + k * tm * e[1], iterations, cfg, out, max_out, count, st, Polish::settled);
     }
+}
+
+// Sorts out[0..count) by v, then u, and counts them as accepted.
+int sort_solutions(VertexSolution *out, int count, SolveStats &st) {
+    std::sort(out, out + count, [](const VertexSolution &x, const VertexSolution &y) {
+        return x.v < y.v || (x.v == y.v && x.u < y.u);
+    });
+    st.accepted += count;
+    return count;
 }
 
 // Polishes, validates and de-duplicates candidates into `out`, then looks for the twins of
@@ -285,14 +303,10 @@ void fold_twins(const LocalVertex &q, int iterations, const SolverConfig &cfg, V
 int finish(const LocalVertex &q, const CandidateList &cands, int iterations, const SolverConfig &cfg,
            VertexSolution *out, int max_out, SolveStats &st) {
     int count = 0;
-    st.candidates += cands.count;
-    for (int i = 0; i < cands.count; ++i) keep_solution(q, cands.items[i].u, cands.items[i].v, iterations, cfg, out, max_out, count);
-    fold_twins(q, iterations, cfg, out, max_out, count);
-    std::sort(out, out + count, [](const VertexSolution &x, const VertexSolution &y) {
-        return x.v < y.v || (x.v == y.v && x.u < y.u);
-    });
-    st.accepted += count;
-    return count;
+    for (int i = 0; i < cands.count; ++i)
+        offer(q, cands.items[i].u, cands.items[i].v, iterations, cfg, out, max_out, count, st, Polish::settle);
+    fold_twins(q, iterations, cfg, out, max_out, count, st);
+    return sort_solutions(out, count, st);
 }
 
 // Barycentric coordinates of the point where line a + t d meets the triangle's plane.
@@ -634,11 +648,15 @@ int solve_newton(const LocalVertex &q, const SolverConfig &cfg, VertexSolution *
         ++st.excluded;
         return 0;
     }
-    double seeds[kMaxCandidates][2];
-    const int ns = newton_seeds(cfg.newton_seeds, seeds, kMaxCandidates);
-    CandidateList cands;
-    for (int i = 0; i < ns; ++i) cands.push(seeds[i][0], seeds[i][1]);
-    return finish(q, cands, cfg.newton_iterations, cfg, out, max_out, st);
+    // seed by seed: any number of seeds without a buffer (the boundary bounds newton_seeds)
+    const SeedGrid seeds(cfg.newton_seeds);
+    int count = 0;
+    for (std::int64_t i = 0; i < seeds.size(); ++i) {
+        double u, v;
+        seeds.seed(i, u, v);
+        offer(q, u, v, cfg.newton_iterations, cfg, out, max_out, count, st);
+    }
+    return sort_solutions(out, count, st);
 }
 
 }  // namespace
