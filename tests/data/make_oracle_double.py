@@ -47,6 +47,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, ".."))  # tests/, as conftest.py does
 from oracle.brute_force_double import admissible_double_batch, solve_double_batch  # noqa: E402
 
+sys.path.insert(0, HERE)
+from make_oracle_single import caustic_distances  # noqa: E402
+
 OUT_PATH = os.path.join(HERE, "oracle_double.npz")
 CHAINS = ("RR", "RT", "TR", "TT")
 CATEGORIES = ["scale", "normals", "edge", "multi", "close_pair", "parallel", "tir", "random"]
@@ -789,13 +792,7 @@ def _caustic_candidates(rng, chain, exponents, sub_prefix="caustic"):
         cols_x.append((fp[0] - fm[0]) / (2 * h))
         cols_d.append((fp[2] - fm[2]) / (2 * h))
 
-    def det(t):
-        return np.linalg.det(np.stack((cols_x[0] + t * cols_d[0], cols_x[1] + t * cols_d[1], d)))
-
-    f0, f1, fm1 = det(0.0), det(1.0), det(-1.0)
-    c2, c1, c0 = 0.5 * (f1 + fm1) - f0, 0.5 * (f1 - fm1), f0
-    roots = np.roots([c2, c1, c0]) if abs(c2) > 1e-300 else np.array([-c0 / c1])
-    roots = np.sort([r.real for r in roots if abs(r.imag) < 1e-12 and 0.1 * H < r.real < 30 * H])
+    roots = caustic_distances(cols_x, cols_d, d, 0.1 * H, 30 * H)
     if len(roots) == 0:
         return []
     t = roots[0] if rng.uniform() < 0.7 else roots[-1]

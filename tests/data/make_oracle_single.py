@@ -709,6 +709,19 @@ def _scatter_from(chain, p, n, eta, a, uv):
     return x, tt - np.sqrt(1.0 - s2) * ns
 
 
+def caustic_distances(cx, cd, d, lo, hi):
+    """The distances t in (lo, hi), ascending, at which the ray field x(u, v) + t d(u, v) (x_u,
+    x_v = cx, d_u, d_v = cd at the ray d) is singular: det(x_u + t d_u, x_v + t d_v, d) = 0, a
+    quadratic in t, from its values at t = -1, 0, 1."""
+    def det(t):
+        return np.linalg.det(np.stack((cx[0] + t * cd[0], cx[1] + t * cd[1], d)))
+
+    f0, f1, fm1 = det(0.0), det(1.0), det(-1.0)
+    c2, c1, c0 = 0.5 * (f1 + fm1) - f0, 0.5 * (f1 - fm1), f0
+    roots = np.roots([c2, c1, c0]) if abs(c2) > 1e-300 else np.array([-c0 / c1])
+    return np.sort([r.real for r in roots if abs(r.imag) < 1e-12 and lo < r.real < hi])
+
+
 def gen_fold(rng, chain):
     """An endpoint just across a caustic (fold) of the light field from the start through a
     curved triangle: the map from (u, v, t) to x(u, v) + t d(u, v) is singular where
@@ -734,13 +747,7 @@ def gen_fold(rng, chain):
         cx.append((fp[0] - fm[0]) / (2 * h))
         cd.append((fp[1] - fm[1]) / (2 * h))
 
-    def det(t):
-        return np.linalg.det(np.stack((cx[0] + t * cd[0], cx[1] + t * cd[1], d)))
-
-    f0, f1, fm1 = det(0.0), det(1.0), det(-1.0)
-    c2, c1, c0 = 0.5 * (f1 + fm1) - f0, 0.5 * (f1 - fm1), f0
-    roots = np.roots([c2, c1, c0]) if abs(c2) > 1e-300 else np.array([-c0 / c1])
-    roots = np.sort([r.real for r in roots if abs(r.imag) < 1e-12 and 0.05 < r.real < 50])
+    roots = caustic_distances(cx, cd, d, 0.05, 50.0)
     if len(roots) == 0:
         return None
     t = roots[0] if rng.uniform() < 0.7 else roots[-1]

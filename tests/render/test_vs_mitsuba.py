@@ -142,6 +142,22 @@ def test_tt_caustic_under_the_slab_matches_mitsuba(tmp_path):
     _check_against(r1, r2, ours, fine, region, "slab (TT)")
 
 
+def _check_caustic(sc, r1, r2, chains, spp, label):
+    """Ours at `spp` and 16 samples per pixel (independent seeds) and our direct light alone at
+    both, against the references over the floor pixels eroded by one: the caustic energy of the
+    pooled renders within 2% and relMSE <= 2 (noise + own). Returns our stats and the region."""
+    R = Renderer(sc)
+    ours, st = R.render(chains=chains, max_delta=0, spp=spp, seed=1)
+    fine, _ = R.render(chains=chains, max_delta=0, spp=16, seed=2)
+    direct, _ = R.render(chains=[], max_delta=0, spp=spp, seed=1)
+    direct_fine, _ = R.render(chains=[], max_delta=0, spp=16, seed=2)
+    region = _eroded(_first_hit_diffuse(sc))
+    print(f"\n{label} paths per chain: {st['chain_paths']}")
+    _check_against(r1, r2, ours, fine, region, label, tolerance=0.02,
+                   direct=_pooled(direct, spp, direct_fine, 16), energy_image=_pooled(ours, spp, fine, 16))
+    return st, region
+
+
 def test_ring_caustics_match_mitsuba(tmp_path):
     """The ring (chains R and RR) exported as built, against ptracer at max_depth 4, over the
     floor pixels (camera ray meets the floor first, eroded by one pixel at silhouettes).
@@ -170,17 +186,8 @@ def test_ring_caustics_match_mitsuba(tmp_path):
     and 4 samples per pixel, 2% at 64x48)."""
     sc = S.builtin("ring", 570, 128, 96)
     r1, r2 = _references(sc, tmp_path, 1024, 4)
-    R = Renderer(sc)
-    chains = ["R", "RR"]
-    ours, st = R.render(chains=chains, max_delta=0, spp=8, seed=1)
-    fine, _ = R.render(chains=chains, max_delta=0, spp=16, seed=2)
-    direct, _ = R.render(chains=[], max_delta=0, spp=8, seed=1)
-    direct_fine, _ = R.render(chains=[], max_delta=0, spp=16, seed=2)
-    region = _eroded(_first_hit_diffuse(sc))
-    print(f"\nring paths per chain: {st['chain_paths']}")
+    st, region = _check_caustic(sc, r1, r2, ["R", "RR"], 8, "ring (R, RR)")
     assert region.sum() > 100 and st["chain_paths"]["R"] > 10000 and st["chain_paths"]["RR"] > 2000
-    _check_against(r1, r2, ours, fine, region, "ring (R, RR)", tolerance=0.02,
-                   direct=_pooled(direct, 8, direct_fine, 16), energy_image=_pooled(ours, 8, fine, 16))
 
 
 def test_ball_caustics_match_mitsuba(tmp_path):
@@ -216,14 +223,5 @@ def test_ball_caustics_match_mitsuba(tmp_path):
     focus = light + (centre - light) * light[2] / (light[2] - centre[2])
     sc.camera = S.PerspectiveCamera(focus + [0.0, -1.2, 1.1], focus, np.array([0, 0, 1.0]), 6.5, 48, 36)
     r1, r2 = _references(sc, tmp_path, 4096, 4)
-    R = Renderer(sc)
-    chains = ["R", "TT"]
-    ours, st = R.render(chains=chains, max_delta=0, spp=4, seed=1)
-    fine, _ = R.render(chains=chains, max_delta=0, spp=16, seed=2)
-    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1)
-    direct_fine, _ = R.render(chains=[], max_delta=0, spp=16, seed=2)
-    region = _eroded(_first_hit_diffuse(sc))
-    print(f"\nball paths per chain: {st['chain_paths']}")
+    st, region = _check_caustic(sc, r1, r2, ["R", "TT"], 4, "ball (R, TT)")
     assert region.sum() > 1000 and st["chain_paths"]["TT"] > 5000
-    _check_against(r1, r2, ours, fine, region, "ball (R, TT)", tolerance=0.02,
-                   direct=_pooled(direct, 4, direct_fine, 16), energy_image=_pooled(ours, 4, fine, 16))
