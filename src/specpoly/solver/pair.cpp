@@ -775,7 +775,18 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
     while (top > 0) {
         const Piece p = stack[--top];
         if (++pieces > static_cast<std::uint64_t>(kPairMaxPieces)) {
+            // Out of budget (most often spent at a fold, whose close pair the fold-twin search
+            // completes): the pieces still waiting get the exact law's Newton from their
+            // centroids, kept only if it converges fully, so that a root elsewhere is not lost
+            // with them (measured: 3 of 100 TT fold cases lost a distant third root).
             unresolved = true;
+            for (int i = 0; i <= top; ++i) {
+                const Piece &w = i == top ? p : stack[i];
+                double c[3][2], u, v;
+                grown(w, c);
+                piece_point(c, 1.0 / 3.0, 1.0 / 3.0, u, v);
+                col.offer(u, v, kStrictResidual);
+            }
             break;
         }
         double c[3][2];
