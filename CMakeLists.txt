@@ -15,6 +15,23 @@ endif()
 
 find_package(Threads REQUIRED)
 
+# AddressSanitizer + UndefinedBehaviorSanitizer for the core and the extension (.ci/sanitize).
+# Any UB report aborts (-fno-sanitize-recover) instead of printing and going on; -g gives the
+# reports file:line. The extension then needs the ASan runtime loaded first: run Python with
+# LD_PRELOAD=$(gcc -print-file-name=libasan.so), as .ci/sanitize does.
+option(SPECPOLY_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+set(SPECPOLY_SANITIZE_FLAGS -fsanitize=address,undefined -fno-omit-frame-pointer
+    -fno-sanitize-recover=undefined)
+if(SPECPOLY_SANITIZE AND NOT CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  message(FATAL_ERROR "SPECPOLY_SANITIZE needs GCC or Clang")
+endif()
+function(specpoly_sanitize target)
+  if(SPECPOLY_SANITIZE)
+    target_compile_options(${target} PRIVATE ${SPECPOLY_SANITIZE_FLAGS} -g)
+    target_link_options(${target} PRIVATE ${SPECPOLY_SANITIZE_FLAGS})
+  endif()
+endfunction()
+
 # The C++ core: no Python includes.
 add_library(specpoly_core STATIC
   src/specpoly/solver/single.cpp
@@ -25,6 +42,7 @@ add_library(specpoly_core STATIC
   src/specpoly/render/renderer.cpp)
 target_include_directories(specpoly_core PUBLIC src)
 target_link_libraries(specpoly_core PUBLIC Threads::Threads)
+specpoly_sanitize(specpoly_core)
 
 if(SKBUILD)
   find_package(Python 3.9 COMPONENTS Interpreter Development.Module REQUIRED)
@@ -35,5 +53,6 @@ if(SKBUILD)
     src/bindings/solver.cpp
     src/bindings/render.cpp)
   target_link_libraries(_core PRIVATE specpoly_core)
+  specpoly_sanitize(_core)
   install(TARGETS _core LIBRARY DESTINATION specpoly)
 endif()
