@@ -137,7 +137,9 @@ def test_one_vertex_builtin_meshes():
         assert st["exhaustive"]["paths"] > 0
 
 
-@pytest.mark.parametrize("case", ["RR-soups", "RR-sheets", "TT-soups", "cloud"])
+@pytest.mark.parametrize("case", [pytest.param("RR-soups", marks=pytest.mark.heavy), "RR-sheets",
+                                  pytest.param("TT-soups", marks=pytest.mark.heavy),
+                                  pytest.param("cloud", marks=pytest.mark.heavy)])
 def test_two_vertex_soups(case):
     rng = np.random.default_rng(43 if case == "RR-soups" else 41)
     if case == "RR-soups":

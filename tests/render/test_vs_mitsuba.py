@@ -104,7 +104,8 @@ def _check_against(r1, r2, ours, fine, region, label, tolerance=0.03, direct=Non
         assert abs(caustic - 1.0) < tolerance
 
 
-@pytest.mark.parametrize("name,chain,light", [("plane", "R", "point"), ("pool", "T", "point"), ("plane", "R", "sphere")])
+@pytest.mark.parametrize("name,chain,light", [("plane", "R", "point"), ("pool", "T", "point"),
+                                              pytest.param("plane", "R", "sphere", marks=pytest.mark.heavy)])
 def test_caustics_match_mitsuba_light_tracer(tmp_path, name, chain, light):
     sc = S.builtin(name, 600, 48, 48)
     samples = 1
@@ -142,6 +143,7 @@ def test_tt_caustic_under_the_slab_matches_mitsuba(tmp_path):
     _check_against(r1, r2, ours, fine, region, "slab (TT)")
 
 
+@pytest.mark.heavy
 def test_ring_caustics_match_mitsuba(tmp_path):
     """The ring (chains R and RR) exported as built, against ptracer at max_depth 4, over the
     floor pixels (camera ray meets the floor first, eroded by one pixel at silhouettes).
@@ -183,6 +185,7 @@ def test_ring_caustics_match_mitsuba(tmp_path):
                    direct=_pooled(direct, 8, direct_fine, 16), energy_image=_pooled(ours, 8, fine, 16))
 
 
+@pytest.mark.heavy
 def test_ball_caustics_match_mitsuba(tmp_path):
     """The ball (chains R and TT), exported as built, against ptracer at max_depth 4, seen by
     a camera that frames its TT caustic: 48x36 pixels over about 0.19 x 0.20 of the floor
