@@ -47,7 +47,11 @@ specpoly_sanitize(specpoly_core)
 if(SKBUILD)
   find_package(Python 3.9 COMPONENTS Interpreter Development.Module REQUIRED)
   find_package(nanobind CONFIG REQUIRED)
-  nanobind_add_module(_core NB_STATIC
+  # unstripped when sanitized, so that the reports name functions
+  if(SPECPOLY_SANITIZE)
+    set(SPECPOLY_NB_STRIP NOSTRIP)
+  endif()
+  nanobind_add_module(_core NB_STATIC ${SPECPOLY_NB_STRIP}
     src/bindings/module.cpp
     src/bindings/polynomial.cpp
     src/bindings/solver.cpp
