@@ -27,7 +27,7 @@ import pytest
 
 import specpoly
 from oracle.brute_force import admissible
-from oracle.brute_force_double import admissible_double
+from solver.test_oracle_double import _check_admissible
 
 HERE = os.path.join(os.path.dirname(__file__), "..", "data")
 
@@ -99,9 +99,4 @@ def test_two_vertex_audit_classes(double, chain, category, count):
     total, missed = _missed(double, chain, rows, res, 2)
     subs = double["subcategory"][missed[:10]] if missed else []
     assert total >= count and not missed, f"{len(missed)}/{total} missed, cases {missed[:10]} ({subs})"
-    assert np.all(res.residual <= 1e-9)
-    for q, uv in zip(res.query, res.uv):
-        c = rows[q]
-        ok, r = admissible_double(chain, double["p"][c], double["n"][c], double["eta"][c], double["start"][c],
-                                  double["end"][c], uv)
-        assert ok and r < 1e-9, (c, uv, r)
+    _check_admissible(double, rows, chain, res)
