@@ -60,6 +60,18 @@ def _check_paths(paths, k):
         assert np.all(np.isfinite(path.points)) and path.residual <= 1e-9
 
 
+def _solve_and_check(chain, tris, a, b, key):
+    """solve(): a ValueError naming an argument, or admissible paths (counted in REACHED[key])."""
+    try:
+        paths = specpoly.solve(chain, tris, a, b)
+    except ValueError as e:
+        assert any(name in str(e) for name in NAMES), str(e)
+        return
+    REACHED[key] += 1
+    REACHED[key + "_paths"] += len(paths)
+    _check_paths(paths, len(chain))
+
+
 @SETTINGS
 @given(p=_mat(ordinary), n=_mat(ordinary), eta=st.one_of(st.none(), st.floats(1.05, 2.5), adversarial),
        a=_vec(ordinary), b=_vec(ordinary), chain=st.sampled_from(["R", "T"]),
@@ -82,14 +94,7 @@ def test_one_vertex_adversarial(p, n, eta, a, b, chain, scale, offset, poison):
     tri = _triangle_or_error(p, n, eta if chain == "T" else None)
     if tri is None:
         return
-    try:
-        paths = specpoly.solve(chain, [tri], a, b)
-    except ValueError as e:
-        assert any(name in str(e) for name in NAMES), str(e)
-        return
-    REACHED["one"] += 1
-    REACHED["one_paths"] += len(paths)
-    _check_paths(paths, 1)
+    _solve_and_check(chain, [tri], a, b, "one")
 
 
 @SETTINGS
@@ -100,14 +105,7 @@ def test_two_vertex_random(p, n, a, b, chain, eta):
     tris = [_triangle_or_error(p[i], n[i], eta if chain[i] == "T" else None) for i in range(2)]
     if None in tris:
         return
-    try:
-        paths = specpoly.solve(chain, tris, a, b)
-    except ValueError as e:
-        assert any(name in str(e) for name in NAMES), str(e)
-        return
-    REACHED["two"] += 1
-    REACHED["two_paths"] += len(paths)
-    _check_paths(paths, 2)
+    _solve_and_check(chain, tris, a, b, "two")
 
 
 def test_fuzz_reached_the_solver():
