@@ -3,17 +3,14 @@
 #include <nanobind/stl/string.h>
 
 #include <atomic>
-#include <chrono>
 #include <cmath>
-#include <exception>
-#include <future>
 #include <limits>
 #include <optional>
 #include <stdexcept>
 #include <string>
-#include <thread>
 
 #include "common.hpp"
+#include "signals.hpp"
 #include "specpoly/geometry/bvh.hpp"
 #include "specpoly/render/contribution.hpp"
 #include "specpoly/render/renderer.hpp"
@@ -212,49 +209,13 @@ void def_render(nb::module_ &m) {
                 std::vector<double> img;
                 std::vector<std::uint8_t> rows_done;
                 std::atomic<bool> cancel{false};
-                std::exception_ptr failure;                 // from the render, rethrown here
-                std::optional<nb::python_error> signal_error;  // a signal handler's other than KeyboardInterrupt
-                bool interrupted = false;
-                // Python runs signal handlers (Ctrl-C: KeyboardInterrupt) only on its main thread
-                // and only while that holds the GIL, so the render runs on a thread of its own
-                // and this one wakes every 50 ms to run them. A pending handler's exception
-                // cancels the render (it stops within one pixel sample).
-                auto check_signals = [&] {
-                    if (PyErr_CheckSignals() == 0) return false;
-                    if (PyErr_ExceptionMatches(PyExc_KeyboardInterrupt)) {
-                        PyErr_Clear();  // reported as stats["interrupted"]; Python decides what follows
-                        interrupted = true;
-                    } else {
-                        signal_error.emplace();  // takes the error indicator
-                    }
-                    return true;
-                };
-                {
-                    nb::gil_scoped_release release;
-                    std::promise<void> done;
-                    std::future<void> finished = done.get_future();
-                    std::thread worker([&] {
-                        try {
-                            img = r.render_region(x0, y0, x1, y1, cfg, threads, &st, &cancel, &rows_done);
-                        } catch (...) {
-                            failure = std::current_exception();
-                        }
-                        done.set_value();
-                    });
-                    while (finished.wait_for(std::chrono::milliseconds(50)) != std::future_status::ready) {
-                        nb::gil_scoped_acquire acquire;
-                        if (check_signals()) {
-                            cancel.store(true, std::memory_order_relaxed);
-                            break;
-                        }
-                    }
-                    worker.join();
-                }
-                if (failure) std::rethrow_exception(failure);
-                // a Ctrl-C in the last moments of a finished render: the region is complete,
-                // but the caller learns that it should stop
-                if (!interrupted && !signal_error) check_signals();
-                if (signal_error) throw std::move(*signal_error);
+                // Ctrl-C stops the render within one pixel sample; the finished rows are
+                // returned, with stats["interrupted"] set (Python decides what follows). Another
+                // signal handler's exception propagates.
+                std::optional<nb::python_error> signal_error = run_answering_signals(
+                    [&] { img = r.render_region(x0, y0, x1, y1, cfg, threads, &st, &cancel, &rows_done); }, cancel);
+                const bool interrupted = signal_error && signal_error->matches(PyExc_KeyboardInterrupt);
+                if (signal_error && !interrupted) throw std::move(*signal_error);
                 nb::dict stats;
                 stats["camera_rays"] = st.camera_rays;
                 stats["shading_points"] = st.shading_points;

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "common.hpp"
+#include "signals.hpp"
 #include "specpoly/solver/batch.hpp"
 #include "specpoly/solver/config.hpp"
 #include "specpoly/solver/mapping.hpp"
@@ -166,11 +167,13 @@ void def_solver(nb::module_ &m) {
             in.end_stride = end.size() == 3 ? 0 : 3;
             if (in.start_stride) expect_size(start, rows * 3, "start");
             if (in.end_stride) expect_size(end, rows * 3, "end");
+            // Ctrl-C (or another signal handler's exception) stops the solve within one block
+            // of rows and propagates; no partial result is returned.
             BatchOutput out;
-            {
-                nb::gil_scoped_release release;
-                out = solve_batch(in, cfg, threads);
-            }
+            std::atomic<bool> cancel{false};
+            std::optional<nb::python_error> signal_error =
+                run_answering_signals([&] { out = solve_batch(in, cfg, threads, &cancel); }, cancel);
+            if (signal_error) throw std::move(*signal_error);
             const size_t mcount = out.query.size();
             nb::dict stats;
             stats["queries"] = out.stats.queries;

@@ -158,7 +158,7 @@ void solve_rows(const BatchInput &in, const SolverConfig &cfg, std::int64_t begi
 
 }  // namespace
 
-BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threads) {
+BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threads, const std::atomic<bool> *cancel) {
     check_chain(in.chain, cfg.method);
     check_config(cfg, static_cast<int>(in.chain.size()));
     if (in.rows < 0) throw std::invalid_argument("rows: must be non-negative");
@@ -174,6 +174,7 @@ BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threa
     auto worker = [&]() {
         clear_upper_vector_state();
         for (;;) {
+            if (cancel && cancel->load(std::memory_order_relaxed)) break;
             const std::int64_t b = next.fetch_add(1);
             if (b >= nblocks) break;
             solve_rows(in, cfg, b * kBlock, std::min(in.rows, (b + 1) * kBlock), blocks[static_cast<std::size_t>(b)]);
@@ -189,6 +190,10 @@ BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threa
     }
     // Concatenate in block order so the output is identical for every thread count.
     BatchOutput out;
+    if (cancel && cancel->load(std::memory_order_relaxed)) {
+        out.cancelled = true;
+        return out;
+    }
     std::size_t m = 0;
     for (const auto &b : blocks) m += b.query.size();
     out.query.reserve(m);

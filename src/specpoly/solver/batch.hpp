@@ -1,6 +1,7 @@
-// Many independent chain queries at once, over threads (the shape later issues render with).
+// Many independent chain queries at once, over threads.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -33,14 +34,18 @@ struct BatchOutput {
     std::vector<double> points;
     std::vector<double> residual;
     std::int64_t skipped = 0;  // rows with a degenerate triangle (zero area, zero normal, bad eta)
+    bool cancelled = false;    // stopped by `cancel`: rows are missing
     SolveStats stats;
 };
 
 // Throws std::invalid_argument for a chain that is empty or has letters other than R and T,
 // std::domain_error for chains not implemented yet for the method (polynomial: one vertex;
 // Newton: up to two).
-// threads = 0 uses every hardware thread; results do not depend on the thread count.
-[[nodiscard]] BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threads);
+// threads = 0 uses every hardware thread; results do not depend on the thread count. A set
+// `cancel` (polled between blocks of rows: at most 256 one-vertex or 8 two-vertex rows, a few
+// milliseconds) stops the solve early with the output incomplete and `cancelled` set.
+[[nodiscard]] BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threads,
+                                      const std::atomic<bool> *cancel = nullptr);
 
 // Validates every field of cfg for chains of `vertices` vertices (solve_batch calls it): throws
 // std::invalid_argument naming the field ("config.newton_seeds: ...") for counts out of range

@@ -171,13 +171,23 @@ bool eliminate(Poly2<DA> A, Poly2<DB> B, double margin, int stop_after, Candidat
             // A small on the whole line (its coefficients are O(1) elsewhere): it holds nearly
             // everywhere there, so B's roots are needed even if one of A's is confirmed.
             a_small = au.max_abs_coefficient() < 1e-2;
-            const int nu = DA == 2 ? quadratic_roots(au.c.data(), -margin, u_hi, us)
-                                   : find_real_roots<DA>(au.c.data(), au.deg, -margin, u_hi, us, DB).count;
+            int nu;
+            if constexpr (DA == 2) {
+                nu = quadratic_roots(au.c.data(), -margin, u_hi, us);
+            } else {
+                const RootStatus ra = find_real_roots<DA>(au.c.data(), au.deg, -margin, u_hi, us, DB);
+                if (ra.truncated) ++st.truncated;
+                nu = ra.count;
+            }
             judge(us, nu, B);
         }
         if (kept == 0 || a_small) {
             const Poly1<DB + 1> bu = B.template at_v<DB + 1>(v);
-            const int nu = find_real_roots<DB>(bu.c.data(), bu.deg, -margin, u_hi, us, DB).count;
+            // At most DB roots of a nonzero polynomial of degree DB fit; a noise-level B (more
+            // reports than its degree, or the interval budget spent) is counted as truncated.
+            const RootStatus rb = find_real_roots<DB>(bu.c.data(), bu.deg, -margin, u_hi, us, DB);
+            if (rb.truncated) ++st.truncated;
+            const int nu = rb.count;
             if (a_small) {
                 // A (nearly) vanishes on this line, which is then (nearly) a component of the
                 // coplanarity curve; its v is a multiple root of r, found only to ~eps^(1/n), so
