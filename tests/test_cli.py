@@ -83,6 +83,9 @@ def test_case_file(tmp_path):
         (None, "no such file"),
         ("{not json", "not valid JSON"),
         ("[1, 2]", "expected a JSON object"),
+        # found by the fuzz tests: these ended in a UnicodeDecodeError and a RecursionError traceback
+        (b'{"chain": "R\xb3"}', "byte 12 is not UTF-8"),
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
         ('{"chain": "R"}', "missing 'triangles'"),
         ('{"chain": "Z", "triangles": [{"p": [[0,0,0],[1,0,0],[0,1,0]], "n": [[0,0,1],[0,0,1],[0,0,1]]}],'
          ' "start": [0,0,1], "end": [0,0,2]}', "chain: unknown letter"),
@@ -96,7 +99,9 @@ def test_case_file(tmp_path):
 )
 def test_bad_case_files(tmp_path, content, match):
     f = tmp_path / "case.json"
-    if content is not None:
+    if isinstance(content, bytes):
+        f.write_bytes(content)
+    elif content is not None:
         f.write_text(content)
     out = run("solve", str(f))
     assert out.returncode == 2

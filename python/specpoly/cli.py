@@ -84,6 +84,10 @@ def _load_case(args) -> dict:
         raise CliError(f"{args.file}: no such file") from None
     except json.JSONDecodeError as exc:
         raise CliError(f"{args.file}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
+    except UnicodeDecodeError as exc:
+        raise CliError(f"{args.file}: not valid JSON (byte {exc.start} is not UTF-8)") from None
+    except RecursionError:
+        raise CliError(f"{args.file}: not valid JSON (nested too deeply)") from None
     except OSError as exc:
         raise CliError(f"{args.file}: cannot read ({exc.strerror})") from None
     if not isinstance(case, dict):

@@ -166,9 +166,34 @@ class Scene:
                 bad = int(np.argmax(flat))
                 raise SceneError(f"mesh {m.name!r}: face {bad} (vertices {f[bad].tolist()}) has zero area "
                                  "(collinear or coincident vertices)")
-            if isinstance(m.material, Dielectric) and not (m.material.eta > 0 and m.material.eta != 1):
-                raise SceneError(f"mesh {m.name!r}: dielectric eta must be > 0 and != 1")
+            _check_material(m)
         return self
+
+
+def _check_material(mesh):
+    """SceneError naming the mesh and the parameter where a material's values are not finite and
+    in range (Mitsuba loads a NaN index of refraction; the Fresnel terms would then be NaN)."""
+    mat = mesh.material
+
+    def channels(name, positive=False):
+        x = np.asarray(getattr(mat, name), float)
+        if x.shape != (3,) or not np.all(np.isfinite(x)) or np.any(x < 0) or (positive and np.any(x == 0)):
+            raise SceneError(f"mesh {mesh.name!r}: {type(mat).__name__.lower()} {name} must be 3 finite numbers "
+                             f"{'> 0' if positive else '>= 0'}, got {getattr(mat, name)!r}")
+        return x
+
+    if isinstance(mat, Diffuse):
+        channels("albedo")
+    elif isinstance(mat, Conductor):
+        eta, k = channels("eta"), channels("k")
+        channels("specular_reflectance")
+        if np.any((eta == 0) & (k == 0)):
+            raise SceneError(f"mesh {mesh.name!r}: conductor eta + i k must not be 0 in any channel")
+    elif isinstance(mat, Dielectric):
+        if not (np.isfinite(mat.eta) and mat.eta > 0 and mat.eta != 1):
+            raise SceneError(f"mesh {mesh.name!r}: dielectric eta must be finite, > 0 and != 1, got {mat.eta!r}")
+    else:
+        raise SceneError(f"mesh {mesh.name!r}: unsupported material {type(mat).__name__}")
 
 
 def check_film(width, height):
@@ -790,6 +815,27 @@ def _rgb(v):
 _SUPPORTED_BSDFS = {"SmoothDiffuse": "diffuse", "SmoothConductor": "conductor", "SmoothDielectric": "dielectric"}
 
 
+def _object_id(obj) -> str:
+    """A Mitsuba object's id, or "" where the file gave it bytes that are not UTF-8 (Mitsuba's
+    XML reader accepts them; the id is only a name, so the scene still loads)."""
+    try:
+        return obj.id()
+    except UnicodeDecodeError:
+        return ""
+
+
+def _parsed_nodes(path: str, mi):
+    """The scene file's nodes through Mitsuba's own parser (defaults, $parameters and includes
+    resolved). The file has already loaded, but the parser is stricter about its text (bytes
+    that are not UTF-8), so its failures are SceneErrors too."""
+    parser = mi.parser
+    try:
+        return parser.parse_file(parser.ParserConfig(mi.variant()), path).nodes
+    except Exception as exc:  # noqa: BLE001 (RuntimeError or UnicodeDecodeError from the parser)
+        raise SceneError(f"{path}: Mitsuba's parser could not read the scene: {' '.join(str(exc).split())[:300]}") \
+            from None
+
+
 def load_mitsuba(path: str) -> Scene:
     """A scene from a Mitsuba 3 XML file: meshes in world space with their normals (faceted
     meshes get area-weighted vertex normals), diffuse / conductor / dielectric BSDFs (smooth;
@@ -809,7 +855,7 @@ def load_mitsuba(path: str) -> Scene:
     _check_ply_indices(path, mi)
     meshes, lights = [], []
     for shape in ms.shapes():
-        name = shape.id() or f"shape{len(meshes)}"
+        name = _object_id(shape) or f"shape{len(meshes)}"
         if shape.is_emitter():
             cls = shape.class_name()
             if cls not in ("Sphere", "Rectangle"):
@@ -984,10 +1030,9 @@ def ply_bad_index(ply: str):
 def _check_ply_indices(path: str, mi) -> None:
     """SceneError naming the PLY file, face and index where a mesh of the scene file has a vertex
     index out of range (through Mitsuba's parser, which resolves defaults and includes)."""
-    parser = getattr(mi, "parser", None)
-    if parser is None:
+    if getattr(mi, "parser", None) is None:
         return
-    for node in parser.parse_file(parser.ParserConfig(mi.variant()), path).nodes:
+    for node in _parsed_nodes(path, mi):
         if node.type != mi.ObjectType.Shape or node.props.plugin_name() != "ply" or "filename" not in node.props:
             continue
         ply = str(node.props["filename"])
@@ -1018,9 +1063,8 @@ def integrator_max_depth(path: str, ms=None) -> int:
     `mitsuba.parser` module, prints it in the description of the loaded scene `ms`'s
     integrator instead."""
     mi = _mitsuba()
-    parser = getattr(mi, "parser", None)
-    if parser is not None:
-        for node in parser.parse_file(parser.ParserConfig(mi.variant()), path).nodes:
+    if getattr(mi, "parser", None) is not None:
+        for node in _parsed_nodes(path, mi):
             if node.type != mi.ObjectType.Integrator or node.props.plugin_name() in _WRAPPING_INTEGRATORS:
                 continue
             if node.props.plugin_name() in _DIRECT_INTEGRATORS:

@@ -234,3 +234,44 @@ def test_tiny_and_huge_faces_are_not_zero_area(scale):
     sc.meshes[0].positions[sc.meshes[0].faces[2, 2]] = sc.meshes[0].positions[sc.meshes[0].faces[2, 0]]
     with pytest.raises(S.SceneError, match="face 2 .* has zero area"):
         sc.validate()
+
+
+@pytest.mark.parametrize("param,value,match", [
+    ("eta", "nan, 0.374, 1.442", "conductor eta must be 3 finite numbers >= 0"),
+    ("k", "3.983, -2, 1.603", "conductor k must be 3 finite numbers >= 0"),
+])
+def test_material_values_are_checked(tmp_path, param, value, match):
+    """Found by the fuzz tests: a conductor with a NaN index loaded, validated, and rendered NaN."""
+    pytest.importorskip("mitsuba")
+    values = {"eta": "0.143, 0.374, 1.442", "k": "3.983, 2.385, 1.603", "specular_reflectance": "1, 1, 1"}
+    values[param] = value
+    bsdf = "".join(f'<rgb name="{k}" value="{v}"/>' for k, v in values.items())
+    body = (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='conductor'>{bsdf}</bsdf>"
+            "</shape></scene>")
+    with pytest.raises(S.SceneError, match=match):
+        S.load_mitsuba(_write(tmp_path, body)).validate()
+    sc = S.builtin("pool", 8)
+    sc.meshes[0].material = S.Dielectric(float("inf"))
+    with pytest.raises(S.SceneError, match="dielectric eta must be finite"):
+        sc.validate()
+    sc.meshes[0].material = S.Conductor(specular_reflectance=(1.0, float("inf"), 1.0))
+    with pytest.raises(S.SceneError, match="conductor specular_reflectance must be"):
+        sc.validate()
+    sc.meshes[0].material = S.Conductor(eta=(0.0, 1.0, 1.0), k=(0.0, 1.0, 1.0))
+    with pytest.raises(S.SceneError, match="must not be 0"):
+        sc.validate()
+    sc.meshes[0].material = S.Diffuse((0.5, float("nan"), 0.5))
+    with pytest.raises(S.SceneError, match="diffuse albedo must be"):
+        sc.validate()
+
+
+def test_shape_id_that_is_not_utf8_loads(tmp_path):
+    """Found by the fuzz tests: Mitsuba reads the file, and the id's bytes ended in a
+    UnicodeDecodeError traceback; the id is only a name."""
+    pytest.importorskip("mitsuba")
+    body = (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle' id='a\udcb3b'><bsdf type='diffuse'/>"
+            "</shape></scene>").encode("utf-8", "surrogateescape")
+    path = tmp_path / "scene.xml"
+    path.write_bytes(body)
+    sc = S.load_mitsuba(str(path)).validate()
+    assert [m.name for m in sc.meshes] == ["shape0"]
