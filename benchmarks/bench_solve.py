@@ -1,5 +1,5 @@
-"""Speed of the solvers: ns per candidate triangle for R and T (issue 2) and us per candidate
-triangle pair for RR, RT, TR, TT (issue 3), polynomial vs the Newton baseline in the same run, one
+"""Speed of the solvers: ns per candidate triangle for R and T and us per candidate
+triangle pair for RR, RT, TR, TT, polynomial vs the Newton baseline in the same run, one
 thread and all threads, with a stage breakdown. Prints tables and writes JSON (machine, commit,
 config, figures).
 

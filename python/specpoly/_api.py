@@ -1,4 +1,4 @@
-"""The public solver API: Triangle, solve, solve_batch (names and shapes fixed by issue 2)."""
+"""The public solver API: Triangle, solve, solve_batch."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The caustics renderer (issue 4): noise-free point-light caustics on diffuse surfaces through
+"""The caustics renderer: noise-free point-light caustics on diffuse surfaces through
 every specular chain the solver finds, and area lights (spheres, rectangles) sampled per pixel
 sample (see src/specpoly/render/renderer.hpp for
 the path space). Deterministic: the image does not depend on the thread count or the tiling.

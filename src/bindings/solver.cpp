@@ -88,8 +88,8 @@ void def_solver(nb::module_ &m) {
         "evaluate_mapping",
         [](const std::string &chain, const InArray &positions, const InArray &normals, const InArray &eta,
            const InArray &start, const InArray &end, double u1, double v1) {
-            if (chain.size() != 2 || (chain[0] != 'R' && chain[0] != 'T') || (chain[1] != 'R' && chain[1] != 'T'))
-                throw std::invalid_argument("chain: expected two letters of 'R', 'T'");
+            if (chain != "RR" && chain != "RT")
+                throw std::invalid_argument("chain: expected RR or RT (the mapping after a reflection at vertex 1)");
             expect_size(positions, 18, "positions");
             expect_size(normals, 18, "normals");
             expect_size(eta, 2, "eta");
@@ -109,39 +109,25 @@ void def_solver(nb::module_ &m) {
             if (!make_chain_query(std::span<const char>(chain.data(), 2), tris, {s[0], s[1], s[2]}, {e[0], e[1], e[2]}, q))
                 throw std::invalid_argument("start, end: an endpoint lies on a triangle's plane");
             nb::dict out;
-            auto fill = [&](const auto &m) {
-                const double kappa = m.kappa(u1, v1);
-                out["u2"] = m.u2(u1, v1) / kappa;
-                out["v2"] = m.v2(u1, v1) / kappa;
-                const auto C = coplanarity_at_second(q, m);
-                out["coplanarity"] = C(u1, v1) / C.abs_sum(u1, v1);
-                if (chain[1] == 'R') {
-                    const auto P = product_law_at_second(m, normalize(Vec3{0.3, -0.5, 0.8}));
-                    out["law"] = P(u1, v1) / P.abs_sum(u1, v1);
-                } else {
-                    const auto S = square_law_at_second(q, m);
-                    out["law"] = S(u1, v1) / S.abs_sum(u1, v1);
-                }
-            };
-            if (chain[0] == 'R') {
-                fill(reflected_mapping(q));
+            const ReflectedMapping m = reflected_mapping(q);
+            const double kappa = m.kappa(u1, v1);
+            out["u2"] = m.u2(u1, v1) / kappa;
+            out["v2"] = m.v2(u1, v1) / kappa;
+            const auto C = coplanarity_at_second(q, m);
+            out["coplanarity"] = C(u1, v1) / C.abs_sum(u1, v1);
+            if (chain[1] == 'R') {
+                const auto P = product_law_at_second(m, normalize(Vec3{0.3, -0.5, 0.8}));
+                out["law"] = P(u1, v1) / P.abs_sum(u1, v1);
             } else {
-                double beta_scaled, S;
-                refraction_beta(q, u1, v1, beta_scaled, S);
-                int k = 0;
-                while (k < 5 && beta_scaled > kSqrtPieces[k].right) ++k;
-                const Vec3 d = q.position(0, 1.0 / 3.0, 1.0 / 3.0) - q.a, n = q.normal(0, 1.0 / 3.0, 1.0 / 3.0);
-                fill(refracted_mapping(q, kSqrtPieces[k], S, dot(d, n) >= 0.0 ? 1.0 : -1.0));
-                out["piece"] = k;
-                out["beta_scaled"] = beta_scaled;
+                const auto S = square_law_at_second(q, m);
+                out["law"] = S(u1, v1) / S.abs_sum(u1, v1);
             }
             return out;
         },
         nb::arg("chain"), nb::arg("positions"), nb::arg("normals"), nb::arg("eta"), nb::arg("start"), nb::arg("end"),
         nb::arg("u1"), nb::arg("v1"),
-        "Tests only: the rational mapping (u2, v2) of a two-vertex chain at (u1, v1) (for T at vertex 1,\n"
-        "with the sqrt piece covering beta'), and the vertex-2 polynomials there relative to the size\n"
-        "of their terms.");
+        "Tests only: the rational mapping (u2, v2) of a two-vertex chain with a reflection at vertex 1\n"
+        "at (u1, v1), and the vertex-2 polynomials there relative to the size of their terms.");
 
     m.def(
         "solve_batch",

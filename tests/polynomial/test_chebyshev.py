@@ -1,4 +1,4 @@
-"""Certified root isolation for Chebyshev series (the basis of issue 3's high-degree
+"""Certified root isolation for Chebyshev series (the basis of the two-vertex solver's high-degree
 resultants): polynomials built from known roots up to degree 120, close pairs, double roots.
 Coefficients come from numpy's Chebyshev interpolation of the product form (independent)."""
 

@@ -41,7 +41,7 @@ def test_random_known_roots():
 
 @pytest.mark.parametrize("gap", [1e-3, 1e-4, 1e-5])
 def test_close_root_pairs(gap):
-    """Both roots of a pair are isolated separately (issue 3 asks for pairs closer than 1e-3)."""
+    """Both roots of a pair are isolated separately (pairs closer than 1e-3 occur at caustic folds)."""
     rng = np.random.default_rng(int(-np.log10(gap)))
     for _ in range(100):
         r0 = rng.uniform(0.1, 0.9)

@@ -1,5 +1,5 @@
 """Two-vertex chains: analytic periscope and glass-slab paths for both methods; the Newton
-baseline (the comparison issue 3's polynomial solver is measured against) on forward-built paths,
+baseline (the comparison the polynomial solver is measured against) on forward-built paths,
 with an independent admissibility check of everything it returns."""
 
 import numpy as np
@@ -111,7 +111,7 @@ def test_forward_chains_and_independent_check(chain):
     for q, uv in zip(res.query, res.uv):
         found[q] |= np.abs(uv - UV[q]).max() < 1e-7
     # smooth, nearly flat pairs: Newton from a 9 x 9 seed grid finds most planted paths (86-100%
-    # measured); it has no completeness guarantee, which is the point of issue 3
+    # measured); it has no completeness guarantee, which the polynomial solver has
     assert found.mean() > 0.75, found.mean()
 
 

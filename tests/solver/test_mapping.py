@@ -1,4 +1,4 @@
-"""The rational coordinate mapping of two-vertex chains (issue 3): the reflected ray from vertex
+"""The rational coordinate mapping of two-vertex chains: the reflected ray from vertex
 1 traced into triangle 2 as ratios of polynomials, and the vertex-2 polynomials built on it.
 Checked against numpy ray tracing and against forward-built paths."""
 

@@ -1,4 +1,4 @@
-// A bounding volume hierarchy over triangles for visibility and camera rays (issue 4).
+// A bounding volume hierarchy over triangles for visibility and camera rays.
 //
 // Build: binned surface area heuristic (Wald, "On fast construction of SAH-based bounding volume
 // hierarchies", 2007), 12 bins per axis, leaves of at most 4 triangles. Traversal: nearest hit

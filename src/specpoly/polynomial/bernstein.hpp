@@ -2,7 +2,7 @@
 // bounds and those of its partial derivatives (Farin, "Triangular Bernstein-Bezier patches",
 // CAGD 1986). By the convex hull property the values of p on the triangle lie between its
 // smallest and largest Bernstein coefficient; the bound tightens quadratically as the triangle
-// shrinks, which is what makes subdivision with exclusion converge (issue 3, two-vertex chains).
+// shrinks, which is what makes subdivision with exclusion converge (two-vertex chains, pair.cpp).
 #pragma once
 
 #include <algorithm>

@@ -1,5 +1,5 @@
 // Polynomials in the Chebyshev basis on an interval, and certified real-root isolation for them
-// (for the high-degree resultants of two-vertex chains, issue 3: a degree-120 resultant cannot be
+// (for the high-degree resultants of two-vertex chains: a degree-120 resultant cannot be
 // written in the monomial basis, but Chebyshev interpolation of its values is well conditioned).
 //
 // p(x) = sum_{j<n} c_j T_j(t), t = (2x - lo - hi) / (hi - lo) in [-1, 1].

@@ -264,8 +264,8 @@ class SpecularHierarchy {
         return cap_excludes(ca, cos_a, cb, cos_b, eta_a, eta_b, n, half_n) ||
                ((reflection_sines || eta_a != eta_b) && sines_exclude(ca, half_a, cb, half_b, eta_a, eta_b, n, half_n));
     }
-    // The eight corners of box b, each minus x (directions from x to the box: `from` false) or x
-    // minus each (directions from the box to x).
+    // The eight corners of box b, each minus x (directions from x to the box: `to_x` false) or x
+    // minus each (directions from the box to x: `to_x` true).
     static void corners(const Box &b, const Vec3 &x, bool to_x, Vec3 (&v)[8]) {
         for (int c = 0; c < 8; ++c) {
             const Vec3 k{(c & 1) ? b.hi.x : b.lo.x, (c & 2) ? b.hi.y : b.lo.y, (c & 4) ? b.hi.z : b.lo.z};
@@ -769,7 +769,7 @@ class SpecularHierarchy {
     std::vector<Tri> pts_, nrm_;
     std::vector<Vec3> geo_;
     std::vector<NormalCone> ncone_;  // per triangle (leaf order)
-    bool touch_ready_ = false;       // prepare_touching: neighbours sharing a vertex, CSR
+    bool touch_ready_ = false;       // prepare_pairs: neighbours sharing a vertex, CSR
     std::vector<std::size_t> touch_first_;
     std::vector<Touch> touch_;
     std::vector<CloseLeaves> close_leaves_;  // sorted by (a, b)

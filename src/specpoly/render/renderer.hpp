@@ -1,4 +1,4 @@
-// A noise-free caustics renderer (issue 4): pinhole camera rays follow delta reflection and
+// A noise-free caustics renderer: pinhole camera rays follow delta reflection and
 // refraction (Fresnel, both branches of a dielectric), and at a diffuse point gather direct light
 // (shadow rays) plus every specular chain to each light found by the solver, weighted by
 // METHOD.md section 5: E = I T / |dA/domega|, radiance rho E / pi. Point lights are exact; an

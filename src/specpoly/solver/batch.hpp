@@ -39,8 +39,7 @@ struct BatchOutput {
 };
 
 // Throws std::invalid_argument for a chain that is empty or has letters other than R and T,
-// std::domain_error for chains not implemented yet for the method (polynomial: one vertex;
-// Newton: up to two).
+// std::domain_error for chains of three or more vertices (both methods solve up to two).
 // threads = 0 uses every hardware thread; results do not depend on the thread count. A set
 // `cancel` (polled between blocks of rows: at most 256 one-vertex or 8 two-vertex rows, a few
 // milliseconds) stops the solve early with the output incomplete and `cancelled` set.

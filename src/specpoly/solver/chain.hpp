@@ -1,7 +1,7 @@
 // Specular chains of several vertices: the exact law at every vertex, its Newton solver, the
 // admissibility test, and the Newton baseline for chains (METHOD.md section 2). Single-vertex
 // chains have their own, faster path (single.hpp); the polynomial solver for two vertices
-// (issue 3) will use this law for its polish and validation.
+// (pair.hpp) uses this law for its polish and validation.
 #pragma once
 
 #include <span>

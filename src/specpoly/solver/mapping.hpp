@@ -18,7 +18,8 @@
 //     S2 = eta_p^2 |D2|^2 |d~ x N2|^2 - eta_n^2 |d~|^2 |D2 x N2|^2      (degree 22).
 // A solution of the chain is a common root (u1, v1) of C2 and P2 (or S2) inside triangle 1 whose
 // image (u2, v2) is inside triangle 2; the mapping makes vertex 1's law hold by construction.
-// Refraction at vertex 1 (TR, TT) needs the rational square root of the next step of issue 3.
+// Only reflection at vertex 1 maps rationally: refraction there (TT) carries a square root,
+// which pair.cpp keeps exact.
 #pragma once
 
 #include <algorithm>
@@ -30,7 +31,7 @@
 namespace specpoly {
 
 // The polynomials of a two-vertex chain in (u1, v1), in q's local frame, for a direction at
-// vertex 1 of degree DD (3 for reflection, 7 for one rational piece of refraction).
+// vertex 1 of degree DD (3 for reflection).
 template <int DD>
 struct Mapping {
     VPoly2<DD> dir;       // d~: the scattered direction at vertex 1 (unnormalized)
@@ -82,67 +83,6 @@ void trace_into_second(const ChainQuery &q, Mapping<DD> &m) {
     m.dir = {d.x * nn - (2.0 * dn) * n1.x, d.y * nn - (2.0 * dn) * n1.y, d.z * nn - (2.0 * dn) * n1.z};
     detail::trace_into_second(q, m);
     return m;
-}
-
-// One piece of a rational approximation sqrt(x) ~ (c0 + c1 x) / (d0 + d1 x) on [left, right]
-// (data/sqrt_rational_pieces.csv: the six pieces of the slides, max abs error 5e-4..9e-4, except
-// 1.7e-2 near 0 on the first).
-struct SqrtPiece {
-    double left, right, c0, c1, d0, d1;
-};
-inline constexpr SqrtPiece kSqrtPieces[6] = {
-    {0.0, 0.005, 0.106939, 124.883, 6.44864, 779.412},  {0.005, 0.02, 0.105021, 31.2337, 3.20289, 97.8683},
-    {0.02, 0.08, 0.130984, 9.75997, 2.00015, 15.2961},  {0.08, 0.2, 0.376068, 8.89489, 3.19627, 8.11322},
-    {0.2, 0.5, 0.456906, 4.32322, 2.45619, 2.49402},    {0.5, 1.0, 0.938873, 4.10143, 3.41291, 1.62996},
-};
-
-// Refraction at vertex 1 (METHOD.md 3.2; slides "Refraction"): with d = x1 - x0, n = n1 and
-// eta' = eta_prev / eta_next at vertex 1, the refracted direction scaled by |d| |n|^2 is
-//     d~ = eta' (d |n|^2 - (d . n) n) + sigma sqrt(beta) n,
-//     beta = |d|^2 |n|^2 - eta'^2 (|d|^2 |n|^2 - (d . n)^2)          (degree 4),
-// sigma = sign(d . n) (taken at the centroid: the ray crosses the shading plane one way).
-// With beta' = beta / S in [0, 1] (S >= beta on the triangle) and one rational piece for
-// sqrt(beta'), multiplying through by its denominator keeps d~ polynomial (degree 7); the
-// approximation holds only where beta' lies in the piece's range, and the exact polish removes
-// its error. q.k == 2 and !q.reflect[0].
-[[nodiscard]] inline Mapping<7> refracted_mapping(const ChainQuery &q, const SqrtPiece &piece, double S, double sigma) {
-    Mapping<7> m;
-    const VPoly2<1> x1 = VPoly2<1>::affine(q.p0[0], q.e1[0], q.e2[0]);
-    const VPoly2<1> n1 = VPoly2<1>::affine(q.n0[0], q.dn1[0], q.dn2[0]);
-    VPoly2<1> d = constant_minus(q.a, x1);  // x1 - x0
-    d *= -1.0;
-    const double er = q.eta_prev[0] / q.eta_next[0];
-    const Poly2<2> nn = dot(n1, n1), dd = dot(d, d), dn = dot(d, n1);
-    const Poly2<4> dd_nn = dd * nn;
-    const Poly2<4> beta = dd_nn - (er * er) * (dd_nn - dn * dn);
-    const Poly2<4> bp = (1.0 / S) * beta;
-    const Poly2<4> num = Poly2<0>::linear(piece.c0, 0, 0) + piece.c1 * bp;  // c0 + c1 beta'
-    const Poly2<4> den = Poly2<0>::linear(piece.d0, 0, 0) + piece.d1 * bp;  // d0 + d1 beta'
-    const double root_s = sigma * std::sqrt(S);
-    // tangential part eta' (d |n|^2 - (d . n) n), degree 3
-    const VPoly2<3> tang = {er * (d.x * nn - dn * n1.x), er * (d.y * nn - dn * n1.y), er * (d.z * nn - dn * n1.z)};
-    m.dir.x = tang.x * den + (root_s * num) * n1.x;
-    m.dir.y = tang.y * den + (root_s * num) * n1.y;
-    m.dir.z = tang.z * den + (root_s * num) * n1.z;
-    detail::trace_into_second(q, m);
-    return m;
-}
-
-// beta / S at (u1, v1) and the bound S (the product of the largest |d|^2 and |n|^2 at the
-// vertices, which bound them on the triangle: both are convex).
-inline void refraction_beta(const ChainQuery &q, double u1, double v1, double &beta_scaled, double &S) {
-    double dmax = 0.0, nmax = 0.0;
-    const Vec3 pv[3] = {q.p0[0], q.p0[0] + q.e1[0], q.p0[0] + q.e2[0]};
-    const Vec3 nv[3] = {q.n0[0], q.n0[0] + q.dn1[0], q.n0[0] + q.dn2[0]};
-    for (int j = 0; j < 3; ++j) {
-        dmax = std::max(dmax, dot(pv[j] - q.a, pv[j] - q.a));
-        nmax = std::max(nmax, dot(nv[j], nv[j]));
-    }
-    S = dmax * nmax;
-    const Vec3 d = q.position(0, u1, v1) - q.a, n = q.normal(0, u1, v1);
-    const double er = q.eta_prev[0] / q.eta_next[0];
-    const double dn = dot(d, n), ddnn = dot(d, d) * dot(n, n);
-    beta_scaled = (ddnn - er * er * (ddnn - dn * dn)) / S;
 }
 
 }  // namespace specpoly

@@ -1,4 +1,4 @@
-// The polynomial solver for two-vertex chains RR, RT, TR and TT (issue 3; METHOD.md section 3.2).
+// The polynomial solver for two-vertex chains RR, RT, TR and TT (METHOD.md section 3.2).
 //
 // Vertex 1's law holds by construction of the rational coordinate mapping (mapping.hpp): from
 // (u1, v1) the exactly reflected or refracted direction is traced into triangle 2's plane. What
@@ -18,7 +18,7 @@
 //     determinant's bounds exclude zero), the piece holds at most one root (mean value theorem
 //     on a convex set), and Newton's method on (C2, L2) from its centroid finds it or shows it
 //     is elsewhere (the piece is then subdivided further);
-//   * each child is tested on its triangle grown by 25% about its centroid, so a root near a
+//   * each child is tested on its triangle grown by 10% about its centroid (kGrow), so a root near a
 //     shared edge is certified by one piece instead of chased to the depth limit by all of them.
 // Every root found is polished by Newton on the exact law of both vertices (chain_newton) and
 // validated (chain_admissible): inside both triangles, sides, residual. TR is solved as the
@@ -53,7 +53,7 @@ inline constexpr int kPairMaxPieces = 4096;
                                    bool *side_rejected = nullptr);
 
 // Benchmarks only: the elimination the authors' RR release performs per pair, as a cost
-// reference (issue 3: "a 15x15 determinant at 101 points"): the numeric Bezout matrix in u of
+// reference ("a 15x15 determinant at 101 points"): the numeric Bezout matrix in u of
 // coplanarity (degree 8) and the product law (degree 15) at `samples` values of v1 in [0, 1],
 // each determinant by LU with partial pivoting. Root bracketing and recovery, which that design
 // also needs, are not included, so this is a lower bound on its cost. Returns a sink value.
