@@ -38,6 +38,7 @@ add_library(specpoly_core STATIC
   src/specpoly/solver/chain.cpp
   src/specpoly/solver/pair.cpp
   src/specpoly/solver/batch.cpp
+  src/specpoly/solver/config.cpp
   src/specpoly/render/beams.cpp
   src/specpoly/render/renderer.cpp)
 target_include_directories(specpoly_core PUBLIC src)

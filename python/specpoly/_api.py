@@ -83,6 +83,21 @@ def _check_chain(chain, method="polynomial") -> str:
     return chain
 
 
+def check_chains(chains, arg="chains") -> list:
+    """The chains a render gathers, as a list: each a chain of one or two letters 'R', 'T', none
+    twice. ValueError naming `arg` otherwise (the one check the Python renderer and the CLI share;
+    the core checks the same in check_render_config)."""
+    if isinstance(chains, str):
+        raise ValueError(f"{arg}: expected a list of chains such as ['R', 'TT'], got the string {chains!r}")
+    chains = list(chains)
+    for i, c in enumerate(chains):
+        if not isinstance(c, str) or not c or len(c) > 2 or set(c) - {"R", "T"}:
+            raise ValueError(f"{arg}: {c!r} is not a chain of one or two letters R, T (e.g. R,T,TT)")
+        if c in chains[:i]:
+            raise ValueError(f"{arg}: {c!r} is given twice")
+    return chains
+
+
 def _config(method, config) -> SolverConfig:
     if method not in _METHODS:
         raise ValueError(f"method: expected one of {sorted(_METHODS)}, got {method!r}")

@@ -179,15 +179,15 @@ def _cmd_export(args) -> int:
 
 
 def _chains(text: str):
+    from ._api import check_chains
+
     chains = [c.strip().upper() for c in text.split(",") if c.strip()]
     if not chains:
         raise CliError(f"--chains: {text!r} names no chain (e.g. R,T,TT)")
-    for i, c in enumerate(chains):
-        if len(c) > 2 or set(c) - {"R", "T"}:
-            raise CliError(f"--chains: {c!r} is not a chain of one or two letters R, T (e.g. R,T,TT)")
-        if c in chains[:i]:
-            raise CliError(f"--chains: {c!r} is given twice")
-    return chains
+    try:
+        return check_chains(chains, "--chains")
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
 
 
 def _summary(sc, chains, spp, seconds, stats, exr, png, defaults):

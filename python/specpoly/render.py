@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
+from ._api import check_chains
 from .scene import Conductor, Dielectric, Diffuse, PointLight, RectangleLight, Scene, SceneError, SphereLight
 
 
@@ -82,12 +83,7 @@ class Renderer:
         finished. Ctrl-C (KeyboardInterrupt, during a band or between bands) is not raised: the
         render stops at once and keeps every finished row, `stats["interrupted"]` is True and the
         unfinished rows are NaN. Returns (image, stats); `stats["rows"]` counts the finished rows."""
-        chains = list(chains)
-        for i, c in enumerate(chains):
-            if not isinstance(c, str) or not c or len(c) > 2 or set(c) - {"R", "T"}:
-                raise ValueError(f"chains: {c!r} is not a chain of 1 or 2 letters 'R', 'T'")
-            if c in chains[:i]:
-                raise ValueError(f"chains: {c!r} is given twice")
+        chains = check_chains(chains)
         def integer(name, value, lo, hi):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
                 raise ValueError(f"{name}: expected an integer in {lo}..{hi}, got {value!r}")

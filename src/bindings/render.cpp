@@ -25,15 +25,14 @@ void def_render(nb::module_ &m) {
         [](const std::string &chain, const InArray &light, const InArray &dir, const InArray &positions,
            const InArray &normals, const InArray &eta, const InArray &receiver, const InArray &receiver_normal,
            const InArray &points) {
+            constexpr int kMaxVertices = 8;  // the trace below holds this many vertices
+            check_chain_letters(chain, kMaxVertices);
             const size_t k = chain.size();
-            if (k < 1 || k > 8) throw std::invalid_argument("chain: expected 1 to 8 letters");
-            for (char c : chain)
-                if (c != 'R' && c != 'T') throw std::invalid_argument("chain: letters must be 'R' or 'T'");
             if (light.size() != 3 || dir.size() != 3 || receiver.size() != 3 || receiver_normal.size() != 3)
                 throw std::invalid_argument("light, dir, receiver, receiver_normal: expected 3 values each");
             if (positions.size() != 9 * k || normals.size() != 9 * k || eta.size() != k || points.size() != 3 * k)
                 throw std::invalid_argument("positions, normals, eta, points: expected (k, 3, 3), (k, 3, 3), (k,), (k, 3)");
-            TraceVertex tv[8];
+            TraceVertex tv[kMaxVertices];
             auto v3 = [](const double *p) { return Vec3{p[0], p[1], p[2]}; };
             for (size_t i = 0; i < k; ++i) {
                 const double *p = positions.data() + 9 * i, *n = normals.data() + 9 * i;
@@ -172,16 +171,6 @@ void def_render(nb::module_ &m) {
             [](const Renderer &r, int x0, int y0, int x1, int y1, int spp, const std::vector<std::string> &chains,
                int max_delta, std::uint64_t seed, int threads, const std::string &pruning, int light_samples,
                double beam_target, int beam_max_depth, int beam_max_pieces, int beam_light_grid) {
-                if (light_samples < 1) throw std::invalid_argument("light_samples: must be at least 1");
-                if (chains.size() > static_cast<size_t>(kMaxRenderChains))
-                    throw std::invalid_argument("chains: at most 6 (R, T, RR, RT, TR, TT)");
-                for (size_t i = 0; i < chains.size(); ++i) {
-                    const std::string &c = chains[i];
-                    if (c.empty() || c.size() > 2 || c.find_first_not_of("RT") != std::string::npos)
-                        throw std::invalid_argument("chains: '" + c + "' is not a chain of 1 or 2 letters R, T");
-                    for (size_t j = 0; j < i; ++j)
-                        if (chains[j] == c) throw std::invalid_argument("chains: '" + c + "' given twice");
-                }
                 RenderConfig cfg;
                 cfg.light_samples = light_samples;
                 if (pruning == "beams")
@@ -192,11 +181,6 @@ void def_render(nb::module_ &m) {
                     cfg.pruning = Pruning::exhaustive;
                 else
                     throw std::invalid_argument("pruning: expected 'beams', 'hierarchy' or 'exhaustive', got '" + pruning + "'");
-                if (!(beam_target > 0.0) || !std::isfinite(beam_target))
-                    throw std::invalid_argument("beam_target: must be a positive angle in radians");
-                if (beam_max_depth < 0 || beam_max_depth > 20) throw std::invalid_argument("beam_max_depth: must be in 0..20");
-                if (beam_max_pieces < 1) throw std::invalid_argument("beam_max_pieces: must be at least 1");
-                if (beam_light_grid < 0 || beam_light_grid > 64) throw std::invalid_argument("beam_light_grid: must be in 0..64 (0: automatic)");
                 cfg.beams.light_grid = beam_light_grid;
                 cfg.beams.target_half = beam_target;
                 cfg.beams.max_depth = beam_max_depth;

@@ -119,3 +119,26 @@ def test_render_reports_what_the_solver_lost():
 
     _, st = Renderer(S.builtin("plane", 200, 12, 8)).render(chains=["R"], threads=1)
     assert st["paths"] > 0 and st["solver_dropped"] == 0 and st["solver_truncated"] == 0
+
+
+@pytest.mark.parametrize("chains,kw,match", [
+    (["X"], {}, "chains: unknown letter 'X'"),
+    (["RRT"], {}, "chains: 'RRT' has 3 vertices"),
+    (["R", "R"], {}, "chains: 'R' given twice"),
+    (["R"], {"beam_target": float("nan")}, "beam_target"),
+    (["R"], {"beam_light_grid": 65}, "beam_light_grid"),
+])
+def test_core_checks_the_render_config(chains, kw, match):
+    """The core validates what reaches it directly (the Python wrapper checks first: check_chains)."""
+    r = Renderer(S.builtin("plane", 8, 4, 4))._r
+    args = {"beam_target": 0.02, "beam_max_depth": 6, "beam_max_pieces": 1024, "beam_light_grid": 0, **kw}
+    with pytest.raises(ValueError, match=match):
+        r.render_region(0, 0, 4, 4, 1, chains, 4, 0, 1, "beams", 1, args["beam_target"], args["beam_max_depth"],
+                        args["beam_max_pieces"], args["beam_light_grid"])
+
+
+def test_python_chain_check_is_the_clis():
+    with pytest.raises(ValueError, match="chains: 'RR' is given twice"):
+        Renderer(S.builtin("plane", 8, 4, 4)).render(chains=["RR", "RR"])
+    with pytest.raises(ValueError, match="got the string 'RT'"):
+        Renderer(S.builtin("plane", 8, 4, 4)).render(chains="RT")

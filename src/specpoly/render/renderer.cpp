@@ -582,9 +582,29 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
     }
 }
 
+void check_render_config(const RenderConfig &cfg) {
+    auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
+    if (cfg.spp < 1) fail("spp: must be at least 1");
+    if (cfg.light_samples < 1) fail("light_samples: must be at least 1");
+    if (cfg.max_delta < 0 || cfg.max_delta > 16) fail("max_delta: must be in 0..16");
+    if (cfg.chains.size() > static_cast<std::size_t>(kMaxRenderChains)) fail("chains: at most 6 (R, T, RR, RT, TR, TT)");
+    for (std::size_t i = 0; i < cfg.chains.size(); ++i) {
+        check_chain_letters(cfg.chains[i], 2, "chains");
+        for (std::size_t j = 0; j < i; ++j)
+            if (cfg.chains[j] == cfg.chains[i]) fail("chains: '" + cfg.chains[i] + "' given twice");
+    }
+    if (!(cfg.beams.target_half > 0.0) || !std::isfinite(cfg.beams.target_half))
+        fail("beam_target: must be a positive angle in radians");
+    if (cfg.beams.max_depth < 0 || cfg.beams.max_depth > 20) fail("beam_max_depth: must be in 0..20");
+    if (cfg.beams.max_pieces < 1) fail("beam_max_pieces: must be at least 1");
+    if (cfg.beams.light_grid < 0 || cfg.beams.light_grid > 64) fail("beam_light_grid: must be in 0..64 (0: automatic)");
+    check_config(cfg.solver, 2);
+}
+
 std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads,
                                             RenderStats *stats, const std::atomic<bool> *cancel,
                                             std::vector<std::uint8_t> *rows_done) const {
+    check_render_config(cfg);
     const RenderCamera &cam = s_.camera;
     x0 = std::clamp(x0, 0, cam.width);
     x1 = std::clamp(x1, x0, cam.width);

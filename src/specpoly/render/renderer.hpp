@@ -92,6 +92,12 @@ struct RenderConfig {
     SolverConfig solver;
 };
 
+// Throws std::invalid_argument naming the field unless cfg is valid: spp and light_samples >= 1,
+// max_delta in 0..16 (the dielectrics' two branches make up to 2^max_delta rays), distinct chains
+// of one or two letters R, T (at most kMaxRenderChains), beams with a finite positive target,
+// max_depth in 0..20, max_pieces >= 1 and light_grid in 0..64, and a valid solver config.
+void check_render_config(const RenderConfig &cfg);
+
 struct RenderStats {
     std::uint64_t camera_rays = 0, shading_points = 0, candidates = 0, paths = 0, shadow_rays = 0, nodes = 0;
     std::array<std::uint64_t, kMaxRenderChains> chain_paths{};  // paths per chain, in RenderConfig::chains order

@@ -46,13 +46,4 @@ struct BatchOutput {
 [[nodiscard]] BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threads,
                                       const std::atomic<bool> *cancel = nullptr);
 
-// Validates every field of cfg for chains of `vertices` vertices (solve_batch calls it): throws
-// std::invalid_argument naming the field ("config.newton_seeds: ...") for counts out of range
-// (newton_seeds^vertices above kMaxNewtonSeedTuples included), tolerances that are NaN,
-// negative or above 1, and stop_after_stage outside 1..4.
-void check_config(const SolverConfig &cfg, int vertices);
-
-// Validates a chain string for a method as solve_batch does (throws the same errors).
-void check_chain(const std::string &chain, Method method);
-
 }  // namespace specpoly

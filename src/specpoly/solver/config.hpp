@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 
 #include "specpoly/math/vec3.hpp"
 
@@ -101,5 +102,20 @@ inline constexpr int kMaxVertexSolutions = 16;
 // at most kMaxIterations steps per seed or polish.
 inline constexpr std::int64_t kMaxNewtonSeedTuples = std::int64_t{1} << 24;
 inline constexpr int kMaxIterations = 10000;
+
+// Validates every field of cfg for chains of `vertices` vertices (solve_batch calls it): throws
+// std::invalid_argument naming the field ("config.newton_seeds: ...") for counts out of range
+// (newton_seeds^vertices above kMaxNewtonSeedTuples included), tolerances that are NaN,
+// negative or above 1, and stop_after_stage outside 1..4.
+void check_config(const SolverConfig &cfg, int vertices);
+
+// Validates a chain string for a method as solve_batch does (throws the same errors).
+void check_chain(const std::string &chain, Method method);
+
+// The one check of a chain's letters, for every entry point that takes a chain: 1 to
+// max_vertices letters 'R' (reflection) and 'T' (refraction), counted from the start point.
+// Throws std::invalid_argument naming `arg` for an empty chain or another letter, and
+// std::domain_error for more vertices than max_vertices.
+void check_chain_letters(const std::string &chain, int max_vertices, const std::string &arg = "chain");
 
 }  // namespace specpoly
