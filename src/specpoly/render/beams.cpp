@@ -6,10 +6,9 @@
 #include <deque>
 #include <cmath>
 #include <limits>
-#include <thread>
 
 #include "specpoly/math/cone.hpp"
-#include "specpoly/math/cpu.hpp"
+#include "specpoly/math/parallel.hpp"
 #include "specpoly/math/taylor.hpp"
 
 namespace specpoly {
@@ -864,10 +863,10 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
     const std::size_t chunks = (lit.size() + kChunk - 1) / kChunk;
     std::vector<std::vector<BeamRecord>> parts(chunks);
     std::vector<BeamStats> per(chunks);
-    std::atomic<std::size_t> next{0};
-    auto work = [&] {
-        clear_upper_vector_state();
-        for (std::size_t c; (c = next.fetch_add(1)) < chunks;)
+    parallel_for(
+        static_cast<std::int64_t>(chunks), threads,
+        [&](std::int64_t ci) {
+            const auto c = static_cast<std::size_t>(ci);
             for (std::size_t i = c * kChunk; i < std::min(lit.size(), (c + 1) * kChunk); ++i) {
                 if (cancel && cancel->load(std::memory_order_relaxed)) return;
                 if (k == 1)
@@ -875,15 +874,8 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
                 else
                     bd.pairs_of(lit[i], parts[c], per[c]);
             }
-    };
-    threads = std::max(1, std::min(threads, static_cast<int>(std::max<std::size_t>(1, chunks))));
-    if (threads == 1) {
-        work();
-    } else {
-        std::vector<std::thread> pool;
-        for (int t = 0; t < threads; ++t) pool.emplace_back(work);
-        for (auto &th : pool) th.join();
-    }
+        },
+        cancel);
     if (cancel && cancel->load(std::memory_order_relaxed)) {
         complete_ = false;
         return;

@@ -4,13 +4,12 @@
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
-#include <thread>
 #if defined(__x86_64__) || defined(__i386__)
 #include <x86intrin.h>
 #endif
 
 #include "specpoly/geometry/triangle.hpp"
-#include "specpoly/math/cpu.hpp"
+#include "specpoly/math/parallel.hpp"
 #include "specpoly/render/contribution.hpp"
 #include "specpoly/solver/chain.hpp"
 #include "specpoly/solver/pair.hpp"
@@ -616,7 +615,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     const Vec3 right = normalize(cross(f, cam.up));
     const Vec3 up = cross(right, f);
     const double tx = std::tan(0.5 * cam.fov * kPi / 180.0), ty = tx * cam.height / cam.width;
-    if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    threads = resolve_threads(threads);
     if (cfg.pruning == Pruning::hierarchy) {
         // built on first use: beams (the default) and exhaustive enumeration do without
         const std::lock_guard<std::mutex> lock(pairs_mutex_);
@@ -639,9 +638,10 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     // every row unfinished until its thread completes it; each thread writes only its own rows' bytes
     if (rows_done) rows_done->assign(static_cast<std::size_t>(h), 0);
     if (bt.cancelled) return img;  // stopped while building the beams: no row finished
-    auto work = [&](int t) {
+    // rows interleaved over the threads (row y to thread y mod threads): neighbouring rows cost
+    // alike, so each thread gets a share of every region of the image
+    run_workers(threads, [&](int t) {
         RenderStats &st = per[static_cast<std::size_t>(t)];
-        clear_upper_vector_state();
         const auto wall0 = std::chrono::steady_clock::now();
         const std::uint64_t tick0 = ticks();
         // relaxed: the flag only asks to stop; the caller's join publishes what was written
@@ -679,14 +679,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
         st.prune_seconds *= per_tick;
         st.solve_seconds *= per_tick;
         st.ray_seconds *= per_tick;
-    };
-    if (threads == 1) {
-        work(0);
-    } else {
-        std::vector<std::thread> pool;
-        for (int t = 0; t < threads; ++t) pool.emplace_back(work, t);
-        for (auto &th : pool) th.join();
-    }
+    });
     if (stats) {
         for (const auto &p : per) *stats += p;
         for (const auto &cells : bt.beams)

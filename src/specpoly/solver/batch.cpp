@@ -1,13 +1,11 @@
 #include "specpoly/solver/batch.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <stdexcept>
-#include <thread>
 
 #include "specpoly/geometry/triangle.hpp"
-#include "specpoly/math/cpu.hpp"
+#include "specpoly/math/parallel.hpp"
 #include "specpoly/solver/chain.hpp"
 #include "specpoly/solver/pair.hpp"
 #include "specpoly/solver/single.hpp"
@@ -102,32 +100,17 @@ BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threa
     check_chain(in.chain, cfg.method);
     check_config(cfg, static_cast<int>(in.chain.size()));
     if (in.rows < 0) throw std::invalid_argument("rows: must be non-negative");
-    if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     // Blocks of rows per task: two-vertex queries cost up to milliseconds each, so their blocks
     // are small enough to spread a few hundred rows over the threads.
     const std::int64_t kBlock = in.chain.size() == 1 ? 256 : 8;
     const std::int64_t nblocks = (in.rows + kBlock - 1) / kBlock;
-    threads = static_cast<int>(std::min<std::int64_t>(threads, std::max<std::int64_t>(1, nblocks)));
-
     std::vector<BatchOutput> blocks(static_cast<std::size_t>(nblocks));
-    std::atomic<std::int64_t> next{0};
-    auto worker = [&]() {
-        clear_upper_vector_state();
-        for (;;) {
-            if (cancel && cancel->load(std::memory_order_relaxed)) break;
-            const std::int64_t b = next.fetch_add(1);
-            if (b >= nblocks) break;
+    parallel_for(
+        nblocks, threads,
+        [&](std::int64_t b) {
             solve_rows(in, cfg, b * kBlock, std::min(in.rows, (b + 1) * kBlock), blocks[static_cast<std::size_t>(b)]);
-        }
-    };
-    if (threads == 1) {
-        worker();
-    } else {
-        std::vector<std::thread> pool;
-        pool.reserve(static_cast<std::size_t>(threads));
-        for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
-        for (auto &t : pool) t.join();
-    }
+        },
+        cancel);
     // Concatenate in block order so the output is identical for every thread count.
     BatchOutput out;
     if (cancel && cancel->load(std::memory_order_relaxed)) {
