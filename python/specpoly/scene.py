@@ -1100,18 +1100,16 @@ def _write_ply(path, P, N, F):
     faces = np.zeros(len(F), dtype=[("n", "u1"), ("i", "<i4", (3,))])
     faces["n"] = 3
     faces["i"] = F
-    with open(path, "wb") as fh:
-        fh.write(header.encode("ascii"))
-        fh.write(verts.tobytes())
-        fh.write(faces.tobytes())
+    _atomic_write(path, header.encode("ascii") + verts.tobytes() + faces.tobytes())
 
 
-def _atomic_write(path, text):
+def _atomic_write(path, data):
+    """Writes `data` (bytes, or text as UTF-8) to `path` atomically (imageio.atomic_write)."""
     from .imageio import atomic_write
 
     def write(tmp):
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with open(tmp, "wb") as fh:
+            fh.write(data if isinstance(data, bytes) else data.encode("utf-8"))
 
     atomic_write(path, write)
 
