@@ -56,7 +56,8 @@ if(SKBUILD)
     src/bindings/module.cpp
     src/bindings/polynomial.cpp
     src/bindings/solver.cpp
-    src/bindings/render.cpp)
+    src/bindings/render.cpp
+    src/bindings/reference.cpp)
   target_link_libraries(_core PRIVATE specpoly_core)
   specpoly_sanitize(_core)
   install(TARGETS _core LIBRARY DESTINATION specpoly)

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "common.hpp"
+#include "reference.hpp"
 #include "signals.hpp"
 #include "specpoly/solver/batch.hpp"
 #include "specpoly/solver/config.hpp"

@@ -1,10 +1,16 @@
-// Named constants shared by the geometric bounds.
+// The named numeric constants of the library, each with why its value.
 #pragma once
+
+#include <limits>
+#include <numbers>
 
 namespace specpoly {
 
-inline constexpr double kPi = 3.14159265358979323846;
-inline constexpr double kHalfPi = 1.5707963267948966;
+inline constexpr double kPi = std::numbers::pi;
+inline constexpr double kHalfPi = std::numbers::pi / 2;  // exact: halving a double rounds nothing
+// Machine epsilon of double, 2^-52: the unit of every rounding-error bound (a rounded operation
+// errs by at most kEps / 2 relative).
+inline constexpr double kEps = std::numeric_limits<double>::epsilon();
 // Slack on every angle a certified bound compares: acos near 1 amplifies a rounding of the
 // cosine (1e-16) to 1e-8 in the angle, so bounds keep a margin well above it.
 inline constexpr double kAngleSlack = 1e-7;

@@ -8,16 +8,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "specpoly/math/rounding.hpp"
 #include "specpoly/polynomial/binomial.hpp"
 #include "specpoly/polynomial/poly2.hpp"
 
 namespace specpoly {
-
-// A closed interval [lo, hi].
-struct Range {
-    double lo = 0.0, hi = 0.0;
-    [[nodiscard]] bool excludes_zero(double tol) const { return lo > tol || hi < -tol; }
-};
 
 // Bernstein coefficients b[i][j] (i + j <= D) of p on the unit triangle: p = sum b_ij B_ijk with
 // B_ijk = D! / (i! j! k!) u^i v^j (1 - u - v)^k, k = D - i - j. From u^k v^l = sum over i >= k,
@@ -77,15 +72,6 @@ struct Bernstein2 {
         }
     }
 };
-
-// Interval arithmetic (outward rounding is not needed: callers compare against tolerances far
-// above the rounding of these few operations).
-[[nodiscard]] inline Range operator+(Range a, Range b) { return {a.lo + b.lo, a.hi + b.hi}; }
-[[nodiscard]] inline Range operator-(Range a, Range b) { return {a.lo - b.hi, a.hi - b.lo}; }
-[[nodiscard]] inline Range operator*(Range a, Range b) {
-    const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
-    return {std::min(std::min(p[0], p[1]), std::min(p[2], p[3])), std::max(std::max(p[0], p[1]), std::max(p[2], p[3]))};
-}
 
 // p(u, v) with its gradient (Horner in u over Horner rows in v).
 template <int D>

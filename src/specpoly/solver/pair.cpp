@@ -6,22 +6,18 @@
 #include <vector>
 
 #include "specpoly/math/cone.hpp"
+#include "specpoly/math/constants.hpp"
+#include "specpoly/math/rounding.hpp"
 #include "specpoly/polynomial/bernstein.hpp"
 #include "specpoly/solver/mapping.hpp"
+#include "specpoly/solver/sqrt_poly.hpp"
 
 namespace specpoly {
 
 namespace {
 
-constexpr double kEps = 2.220446049250313e-16;
 // Each child piece is tested on its triangle grown by this fraction about its centroid.
 constexpr double kGrow = 0.1;
-
-// A bound on the rounding error of the Bernstein coefficients of a degree-D polynomial built
-// from products whose absolute terms sum to at most `scale` on the unit triangle (the products
-// and the conversion, D + 1 terms of weight <= 1, each with a few roundings). `scale` comes from
-// products of the factors' absolute coefficient sums, which already overestimates the terms.
-
 
 double l1(const Vec3 &v) { return std::fabs(v.x) + std::fabs(v.y) + std::fabs(v.z); }
 template <int D>
@@ -54,8 +50,6 @@ bool jacobian_regular(Range fu, Range fv, Range gu, Range gv) {
     const Range det = fu * gv - fv * gu;
     return det.lo > 0.0 || det.hi < 0.0;
 }
-
-Range widen(Range r, double d) { return {r.lo - d, r.hi + d}; }
 
 // Bounds of the Jacobian of (C, L) in a piece's coordinates over the piece.
 struct JacobianBounds {
@@ -154,27 +148,6 @@ bool trace_second(const ChainQuery &q, double u1, double v1, double &u2, double 
     v2 = dot(dir, cross(r, f1)) / kappa;
     return std::isfinite(u2) && std::isfinite(v2);
 }
-
-// First-order running error bounds (Wilkinson, "Rounding errors in algebraic processes", 1963)
-// for the polynomials of a piece: for each quantity its size m (the absolute coefficient sum of
-// the computed polynomial where it is at hand, which bounds its values on the piece, else a
-// bound) and a bound e on the absolute coefficient sum of its rounding error. Sizes taken from
-// the computed intermediates keep the bound tight where an intermediate is small by
-// cancellation (a ray nearly parallel to triangle 2 makes kappa, N2 and x3 - x2 small together,
-// and the laws scale with their fourth power). The rounding of the inputs (positions, normals,
-// the square root's argument) is a relative perturbation of the query, not of the solve.
-struct ME {
-    double m = 0.0, e = 0.0;
-};
-constexpr double kGamma = 128.0 * kEps;  // longest dot product of coefficients, times eps
-ME mul(ME x, ME y) { return {x.m * y.m, x.m * y.e + y.m * x.e + kGamma * x.m * y.m}; }
-ME add(ME x, ME y) { return {x.m + y.m, x.e + y.e + kGamma * (x.m + y.m)}; }
-ME sized(ME x, double m) { return {m, x.e}; }
-ME exact(double m) { return {m, 0.0}; }
-
-// The sign-test tolerance of a degree-D polynomial P with error bound e (and the conversion to
-// Bernstein form: D + 1 terms of weight <= 1), with a factor of two to spare.
-double tolerance(int D, ME err, double size) { return 2.0 * (err.e + (D + 1) * kEps * size); }
 
 // Errors of the mapping from the direction's: kappa, u~, v~, N2 and x3 - x2 (times kappa), given
 // the computed sizes of kappa, u~, v~, N2, x3 - x2.
@@ -342,100 +315,7 @@ struct ReflectFirst {
     }
 };
 
-// --- Refraction at vertex 1 (TT): one square root, kept exact. -----------------------------------
-//
-// With d = x1 - x0, n = n1 and eta' = eta_prev / eta_next at vertex 1, the refracted direction
-// scaled by |d| |n|^2 is d~ = eta' (d |n|^2 - (d . n) n) + sigma s n with s = sqrt(beta),
-// beta = |d|^2 |n|^2 - eta'^2 (|d|^2 |n|^2 - (d . n)^2), sigma = sign(d . n) (mapping.hpp).
-// Every later quantity is then a + s b with polynomials a, b (s^2 = beta reduces higher powers):
-// the same degrees as after a reflection, counting s as degree 2.
-
-template <int D>
-struct SPoly {
-    static constexpr int degree = D;
-    Poly2<D> a;
-    Poly2<(D >= 2 ? D - 2 : 0)> b;
-};
-template <int D>
-struct SVec {
-    SPoly<D> x, y, z;
-};
-
-template <int A, int B>
-SPoly<A + B> smul(const SPoly<A> &x, const SPoly<B> &y, const Poly2<4> &beta) {
-    SPoly<A + B> r;
-    r.a = x.a * y.a + beta * (x.b * y.b);
-    r.b = x.a * y.b + x.b * y.a;
-    return r;
-}
-template <int P, int B>
-SPoly<P + B> pmul(const Poly2<P> &p, const SPoly<B> &y) {
-    return {p * y.a, p * y.b};
-}
-template <int A, int B>
-SPoly<std::max(A, B)> operator+(const SPoly<A> &x, const SPoly<B> &y) {
-    return {x.a + y.a, x.b + y.b};
-}
-template <int A, int B>
-SPoly<std::max(A, B)> operator-(const SPoly<A> &x, const SPoly<B> &y) {
-    return {x.a - y.a, x.b - y.b};
-}
-template <int A>
-SPoly<A> operator*(double c, SPoly<A> x) {
-    x.a *= c;
-    x.b *= c;
-    return x;
-}
-template <int A, int B>
-SPoly<A + B> sdot(const SVec<A> &x, const SVec<B> &y, const Poly2<4> &beta) {
-    return smul(x.x, y.x, beta) + smul(x.y, y.y, beta) + smul(x.z, y.z, beta);
-}
-template <int A, int B>
-SVec<A + B> scross(const SVec<A> &x, const SVec<B> &y, const Poly2<4> &beta) {
-    return {smul(x.y, y.z, beta) - smul(x.z, y.y, beta), smul(x.z, y.x, beta) - smul(x.x, y.z, beta),
-            smul(x.x, y.y, beta) - smul(x.y, y.x, beta)};
-}
-template <int A, int P>
-SVec<A + P> scross(const SVec<A> &x, const VPoly2<P> &y) {
-    return {pmul(y.z, x.y) - pmul(y.y, x.z), pmul(y.x, x.z) - pmul(y.z, x.x), pmul(y.y, x.x) - pmul(y.x, x.y)};
-}
-template <int A, int P>
-SPoly<A + P> sdot(const SVec<A> &x, const VPoly2<P> &y) {
-    return pmul(y.x, x.x) + pmul(y.y, x.y) + pmul(y.z, x.z);
-}
-template <int A>
-SPoly<A> sdot(const SVec<A> &x, const Vec3 &c) {
-    return c.x * x.x + c.y * x.y + c.z * x.z;
-}
-
-// Bounds of a + s b on the unit triangle, s in sr.
-template <int D>
-struct SBounds {
-    Bernstein2<D> a;
-    Bernstein2<(D >= 2 ? D - 2 : 0)> b;
-    explicit SBounds(const SPoly<D> &p) : a(p.a), b(p.b) {}
-    [[nodiscard]] Range range(Range sr) const { return a.range() + b.range() * sr; }
-};
-
-// Bounds of a + s b through the tangent of the square root at the piece's centroid: with
-// l = s_c + (beta - beta_c) / (2 s_c) (a polynomial), a + s b = (a + l b) + (s - l) b, and the
-// first term's Bernstein range is free of the cancellation between a and s b that makes
-// interval arithmetic on a + [s] [b] useless where both are large; the remainder s - l is
-// O(h^2) on a piece of size h (Taylor: sqrt(1 + x) - 1 - x / 2 in [-x^2 / (8 (1 + x_lo)^1.5), 0]).
-template <int D>
-struct LinBounds {
-    Bernstein2<D + 2> g;
-    Bernstein2<(D >= 2 ? D - 2 : 0)> b;
-    LinBounds(const SPoly<D> &p, const Poly2<4> &ell) : g(p.a + ell * p.b), b(p.b) {}
-    [[nodiscard]] Range range(Range rs) const { return g.range() + b.range() * rs; }
-};
-
-// Range of a + s b on the piece: through the tangent l when beta > 0 there, else by intervals.
-template <int D>
-Range srange(const SPoly<D> &p, bool lin, const Poly2<4> &ell, Range rs, Range sr) {
-    if (lin) return LinBounds<D>(p, ell).range(rs);
-    return SBounds<D>(p).range(sr);
-}
+// --- Refraction at vertex 1 (TT): one square root, kept exact (sqrt_poly.hpp). -------------------
 
 // True when no vector of the box D (componentwise ranges) is a positive multiple of a vector of
 // the positive hull of v[0..n): a plane through the origin with every v strictly on one side and
@@ -511,7 +391,7 @@ bool beyond_critical(const Range (&D)[3], const ChainQuery &qs, double margin) {
     const double phi = std::acos(std::clamp(dot(ad, an), -1.0, 1.0));
     const double crit = std::asin(en / ep);  // the largest angle refraction allows
     const double slack = hd + hn + 1e-9;
-    return phi - slack > crit && phi + slack < 3.14159265358979323846 - crit;
+    return phi - slack > crit && phi + slack < kPi - crit;
 }
 
 struct RefractFirst {
@@ -1189,47 +1069,6 @@ int solve_two_vertex(const char types_in[2], const Triangle tris_in[2], const Ve
         sort_chain_solutions(out, m);
     }
     return m;
-}
-
-double bezout_sampling_reference(const ChainQuery &q, int samples) {
-    if (q.k != 2 || !q.reflect[0] || !q.reflect[1] || samples < 2) return 0.0;
-    const ReflectedMapping m = reflected_mapping(q);
-    const Poly2<8> C = coplanarity_at_second(q, m);
-    const Poly2<15> P = product_law_at_second(m, normalize(Vec3{0.3, -0.5, 0.8}));
-    constexpr int n = 15;
-    double sink = 0.0;
-    for (int k = 0; k < samples; ++k) {
-        const double v = static_cast<double>(k) / (samples - 1);
-        double a[n + 1] = {}, b[n + 1] = {};
-        const Poly1<16> ca = C.at_v<16>(v), cb = P.at_v<16>(v);
-        for (int i = 0; i <= 8; ++i) a[i] = ca.c[i];
-        for (int i = 0; i <= n; ++i) b[i] = cb.c[i];
-        double R[n][n];
-        for (int i = 0; i < n; ++i)
-            for (int j = 0; j < n; ++j) {
-                double s = 0.0;
-                for (int l = 0; l <= std::min(i, n - 1 - j); ++l) s += a[i - l] * b[j + 1 + l] - b[i - l] * a[j + 1 + l];
-                R[i][j] = s;
-            }
-        double det = 1.0;
-        for (int c = 0; c < n; ++c) {
-            int piv = c;
-            for (int r = c + 1; r < n; ++r)
-                if (std::fabs(R[r][c]) > std::fabs(R[piv][c])) piv = r;
-            if (piv != c) {
-                for (int j = 0; j < n; ++j) std::swap(R[c][j], R[piv][j]);
-                det = -det;
-            }
-            det *= R[c][c];
-            if (R[c][c] == 0.0) break;
-            for (int r = c + 1; r < n; ++r) {
-                const double f = R[r][c] / R[c][c];
-                for (int j = c + 1; j < n; ++j) R[r][j] -= f * R[c][j];
-            }
-        }
-        sink += std::fabs(det) > 0.0 ? std::log(std::fabs(det)) : 0.0;
-    }
-    return sink;
 }
 
 }  // namespace specpoly

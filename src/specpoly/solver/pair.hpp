@@ -52,11 +52,4 @@ inline constexpr int kPairMaxPieces = 4096;
                                    const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats,
                                    bool *side_rejected = nullptr);
 
-// Benchmarks only: the elimination the authors' RR release performs per pair, as a cost
-// reference ("a 15x15 determinant at 101 points"): the numeric Bezout matrix in u of
-// coplanarity (degree 8) and the product law (degree 15) at `samples` values of v1 in [0, 1],
-// each determinant by LU with partial pivoting. Root bracketing and recovery, which that design
-// also needs, are not included, so this is a lower bound on its cost. Returns a sink value.
-[[nodiscard]] double bezout_sampling_reference(const ChainQuery &q, int samples);
-
 }  // namespace specpoly
