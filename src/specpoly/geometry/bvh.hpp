@@ -15,6 +15,7 @@
 #include <limits>
 #include <vector>
 
+#include "specpoly/math/constants.hpp"
 #include "specpoly/math/vec3.hpp"
 
 namespace specpoly {
@@ -126,7 +127,7 @@ class Bvh {
             const double lo = (b.lo[k] - o[k]) * inv[k], hi = (b.hi[k] - o[k]) * inv[k];
             const double a = std::min(lo, hi), c = std::max(lo, hi);
             if (!std::isnan(a)) t0 = std::max(t0, a);
-            if (!std::isnan(c)) t1 = std::min(t1, c * (1.0 + 4.0 * 2.220446049250313e-16));
+            if (!std::isnan(c)) t1 = std::min(t1, c * (1.0 + 4.0 * kEps));
         }
         return t0 <= t1 ? t0 : std::numeric_limits<double>::infinity();
     }

@@ -19,6 +19,7 @@
 #include <cmath>
 #include <limits>
 
+#include "specpoly/math/constants.hpp"
 #include "specpoly/polynomial/roots.hpp"
 
 namespace specpoly {
@@ -55,7 +56,6 @@ inline void chebyshev_derivative(const double *c, int n, double *d) {
 // Chebyshev points t_k = cos(pi (k + 1/2) / n).
 inline void chebyshev_from_values(const double *f, int n, double *c) {
     // T_j(t_k) by the three-term recurrence in j for every point (no cosines in the O(n^2) loop)
-    constexpr double kPi = 3.14159265358979323846;
     double t[256], tm1[256], tj[256];
     for (int k = 0; k < n; ++k) {
         t[k] = std::cos(kPi * (k + 0.5) / n);
@@ -90,7 +90,7 @@ inline void chebyshev_from_values(const double *f, int n, double *c) {
 template <int MaxN, class F>
 RootStatus chebyshev_function_roots(F &&f, int n, double lo, double hi, double abs_error, double rel_error, double *out,
                                     int max_out, const RootConfig &cfg = {}) {
-    const double eps = std::numeric_limits<double>::epsilon();
+    const double eps = kEps;
     RootStatus st;
     if (n < 1 || n > MaxN) {
         st.degenerate = true;
@@ -115,7 +115,6 @@ RootStatus chebyshev_function_roots(F &&f, int n, double lo, double hi, double a
     bool cluster_open = false, any_nonzero = false;
     int examined = 0;
     double c[MaxN], d[MaxN], vals[MaxN];
-    constexpr double kPi = 3.14159265358979323846;
     while (top > 0) {
         const Piece pc = stack[--top];
         if (++examined > cfg.max_intervals) {
@@ -212,7 +211,7 @@ RootStatus chebyshev_real_roots(const double *c_in, int n, double lo, double hi,
     }
     double scale = 0.0;
     for (int j = 0; j < n; ++j) scale += std::fabs(c_in[j]);
-    const double abs_error = coef_error + 4.0 * n * std::numeric_limits<double>::epsilon() * scale;
+    const double abs_error = coef_error + 4.0 * n * kEps * scale;
     auto series = [&](double x) { return chebyshev_eval(c_in, n, (2.0 * x - lo - hi) / (hi - lo)); };
     return chebyshev_function_roots<MaxN>(series, n, lo, hi, abs_error, 0.0, out, max_out, cfg);
 }

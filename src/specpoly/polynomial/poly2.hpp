@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "specpoly/math/constants.hpp"
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/polynomial/poly1.hpp"
 
@@ -140,7 +141,7 @@ template <int D>
     const double f0 = P(lo, lo), f1 = P(hi, lo), f2 = P(lo, hi);
     const double m01 = P(0.5 * (lo + hi), lo), m02 = P(lo, 0.5 * (lo + hi)), m12 = P(0.5 * (hi + lo), 0.5 * (hi + lo));
     const double b[6] = {f0, f1, f2, 2.0 * m01 - 0.5 * (f0 + f1), 2.0 * m02 - 0.5 * (f0 + f2), 2.0 * m12 - 0.5 * (f1 + f2)};
-    const double tol = 64.0 * 2.220446049250313e-16 * std::max(P.abs_sum(hi, hi), term_scale);
+    const double tol = 64.0 * kEps * std::max(P.abs_sum(hi, hi), term_scale);
     bool pos = true, neg = true;
     for (double x : b) {
         pos = pos && x > tol;

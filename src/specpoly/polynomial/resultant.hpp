@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "specpoly/math/constants.hpp"
 #include "specpoly/polynomial/poly1.hpp"
 
 namespace specpoly {
@@ -47,7 +48,6 @@ struct ShiftedChebyshev {
     double node[kMax + 1][kMax] = {};  // node[K][k] = cos(pi (k + 1/2) / K), the K Chebyshev nodes
     constexpr ShiftedChebyshev() {
         // cos by its Taylor series at compile time after reducing to [-pi/2, pi/2] (|error| < 1e-16)
-        constexpr double kPi = 3.14159265358979323846;
         for (int K = 1; K <= kMax; ++K)
             for (int k = 0; k < K; ++k) {
                 double x = kPi * (k + 0.5) / K;  // in (0, pi)

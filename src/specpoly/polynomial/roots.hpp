@@ -23,6 +23,7 @@
 #include <cmath>
 #include <limits>
 
+#include "specpoly/math/constants.hpp"
 #include "specpoly/polynomial/binomial.hpp"
 
 namespace specpoly {
@@ -81,7 +82,7 @@ RootStatus find_real_roots(const double *coef, int deg, double lo, double hi, do
     }
     // Rounding bound of the conversion and of every later de Casteljau step (each coefficient is a
     // convex combination, so absolute errors do not grow beyond a small multiple of eps * scale).
-    const double eps = std::numeric_limits<double>::epsilon();
+    const double eps = kEps;
     const double tol = 8.0 * (deg + 1) * (deg + 1) * eps * scale;
 
     // Depth-first stack of pending intervals [t0, t0 + width] with their Bernstein coefficients.
@@ -241,7 +242,7 @@ inline int quadratic_roots(const double *c, double lo, double hi, double *out) {
         if (b != 0.0) r[n++] = -k / b;
     } else {
         double disc = b * b - 4.0 * a * k;
-        const double eps = std::numeric_limits<double>::epsilon();
+        const double eps = kEps;
         if (disc < 0.0 && -disc <= 16.0 * eps * (b * b + std::fabs(4.0 * a * k))) disc = 0.0;
         if (disc >= 0.0) {
             const double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
