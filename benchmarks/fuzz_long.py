@@ -341,7 +341,8 @@ def run_input(kind, seed, i):
     except Unclear as exc:
         return ("unclear", str(exc)[:500])
     except Exception as exc:  # noqa: BLE001 (anything else escaping is an unclear error)
-        return ("unclear", f"{type(exc).__name__}: {exc}"[:500] + " | " + traceback.format_exc(limit=3)[-500:])
+        where = "".join(traceback.format_tb(exc.__traceback__)[-2:])  # the innermost frames
+        return ("unclear", f"{type(exc).__name__}: {exc}"[:300] + " | " + where[-600:])
 
 
 # --- worker and supervisor ------------------------------------------------------------------

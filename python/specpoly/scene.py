@@ -955,7 +955,16 @@ def ply_bad_index(ply: str):
     0..vertices-1, or None. Mitsuba reads a negative index as 0 (a face that then looks
     degenerate or wrong), so the file itself is read: its header, the elements before the faces
     (skipped by size) and the faces' index lists. Files this reader does not follow (a list
-    property before the faces, faces of mixed sizes) return None and are left to Mitsuba."""
+    property before the faces, faces of mixed sizes) return None and are left to Mitsuba, and
+    so do headers and index lists it cannot parse (Mitsuba, which loaded the file, is more
+    lenient: it reads "element vertex 4``" as 4 vertices)."""
+    try:
+        return _ply_bad_index(ply)
+    except (ValueError, IndexError, TypeError, OverflowError, MemoryError):
+        return None
+
+
+def _ply_bad_index(ply: str):
     with open(ply, "rb") as fh:
         if fh.readline().strip() != b"ply":
             return None

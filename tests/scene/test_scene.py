@@ -275,3 +275,19 @@ def test_shape_id_that_is_not_utf8_loads(tmp_path):
     path.write_bytes(body)
     sc = S.load_mitsuba(str(path)).validate()
     assert [m.name for m in sc.meshes] == ["shape0"]
+
+
+def test_ply_header_our_index_check_cannot_parse_is_left_to_mitsuba(tmp_path):
+    """Found by the long fuzz run: Mitsuba loads a PLY whose header says "element vertex 4``"
+    (as 4 vertices), and the index check's own header reader ended in a ValueError traceback."""
+    pytest.importorskip("mitsuba")
+    xml = S.export_mitsuba(S.builtin("plane", 8, 4, 4), str(tmp_path / "scene.xml"))
+    ply = tmp_path / "scene.mesh1.ply"
+    data = ply.read_bytes()
+    count = data.split(b"element vertex ")[1].split(b"\n")[0]
+    ply.write_bytes(data.replace(b"element vertex " + count + b"\n", b"element vertex " + count + b"``\n", 1))
+    assert S.ply_bad_index(str(ply)) is None
+    try:
+        S.load_mitsuba(xml).validate()
+    except S.SceneError as exc:  # whatever Mitsuba makes of it, a one-line SceneError at most
+        assert "\n" not in str(exc)
