@@ -629,6 +629,45 @@ struct Collector {
             if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, out, count)) ++st.dropped;
         }
     }
+
+    // The exact law's Newton from the centroid of the piece with corners c, kept only if it
+    // converges fully: for pieces the search leaves unsettled.
+    void offer_centroid(const double (&c)[3][2]) {
+        double u, v;
+        piece_point(c, 1.0 / 3.0, 1.0 / 3.0, u, v);
+        offer(u, v, kStrictResidual);
+    }
+
+    // What both searches do with a piece (corners c) they could not exclude: its root offered
+    // when Newton's method located it (found == 1, at local coordinates (al, be)); at the finest
+    // level, not separated (a fold, where two roots merge, or a law that vanishes to rounding
+    // along a curve) and with no root from Newton's method on (C, L), its centroid offered and
+    // the search marked unresolved. Returns false when the piece is to be split instead.
+    bool settle(const double (&c)[3][2], int found, double al, double be, bool finest, bool &unresolved) {
+        if (found == 1) {
+            double u, v;
+            piece_point(c, al, be, u, v);
+            offer(u, v);
+            return true;
+        }
+        if (!finest) return false;
+        offer_centroid(c);
+        unresolved = true;
+        return true;
+    }
+
+    // Out of budget (most often spent at a fold, whose close pair the fold-twin search
+    // completes): every piece still waiting, stack[0..top) and the current one, gets
+    // offer_centroid (corners(piece, c) gives its corners), so that a root elsewhere is not lost
+    // with them (measured: 3 of 100 TT fold cases lost a distant third root).
+    template <class Piece, class Corners>
+    void offer_waiting(const Piece *stack, int top, const Piece &current, Corners &&corners) {
+        for (int i = 0; i <= top; ++i) {
+            double c[3][2];
+            corners(i == top ? current : stack[i], c);
+            offer_centroid(c);
+        }
+    }
 };
 
 // Corners of the piece grown by kGrow about its centroid (the root piece is not grown).
@@ -655,18 +694,8 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
     while (top > 0) {
         const Piece p = stack[--top];
         if (++pieces > static_cast<std::uint64_t>(kPairMaxPieces)) {
-            // Out of budget (most often spent at a fold, whose close pair the fold-twin search
-            // completes): the pieces still waiting get the exact law's Newton from their
-            // centroids, kept only if it converges fully, so that a root elsewhere is not lost
-            // with them (measured: 3 of 100 TT fold cases lost a distant third root).
             unresolved = true;
-            for (int i = 0; i <= top; ++i) {
-                const Piece &w = i == top ? p : stack[i];
-                double c[3][2], u, v;
-                grown(w, c);
-                piece_point(c, 1.0 / 3.0, 1.0 / 3.0, u, v);
-                col.offer(u, v, kStrictResidual);
-            }
+            col.offer_waiting(stack, top, p, grown);
             break;
         }
         double c[3][2];
@@ -678,23 +707,7 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
         // At the finest level Newton's method is tried even without a uniqueness certificate.
         const bool finest = p.depth >= kPairMaxDepth || top + 4 > kStack;
         if (!examine(qs, finest, unique, al, be, found)) continue;
-        auto to_uv = [&](double a, double b, double &u, double &v) { piece_point(c, a, b, u, v); };
-        if (found == 1) {
-            double u, v;
-            to_uv(al, be, u, v);
-            col.offer(u, v);
-            continue;
-        }
-        if (p.depth >= kPairMaxDepth || top + 4 > kStack) {
-            // Not separated at the finest level (a fold, where two roots merge, or a law that
-            // vanishes to rounding along a curve), and Newton's method on (C, L) found no root
-            // here: the exact law's Newton from the centroid, kept only if it converges fully.
-            double u, v;
-            to_uv(1.0 / 3.0, 1.0 / 3.0, u, v);
-            col.offer(u, v, kStrictResidual);
-            unresolved = true;
-            continue;
-        }
+        if (col.settle(c, found, al, be, finest, unresolved)) continue;
         const double(&k)[3][2] = p.c;
         double mid[3][2];
         for (int j = 0; j < 2; ++j) {
@@ -839,6 +852,9 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
         cur = stack[--top];
         if (++pieces > 2 * static_cast<std::uint64_t>(kPairMaxPieces)) {
             unresolved = true;
+            col.offer_waiting(stack.data(), top, cur, [](const NetPiece<ND> &w, double (&c)[3][2]) {
+                std::copy(&w.c[0][0], &w.c[0][0] + 6, &c[0][0]);
+            });
             break;
         }
         NetPiece<ND> &p = cur;
@@ -911,20 +927,7 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
                 found = 1;
             }
         }
-        auto to_uv = [&](double a, double b, double &u, double &v) { piece_point(p.c, a, b, u, v); };
-        if (found == 1) {
-            double u, v;
-            to_uv(al, be, u, v);
-            col.offer(u, v);
-            continue;
-        }
-        if (finest) {
-            double u, v;
-            to_uv(1.0 / 3.0, 1.0 / 3.0, u, v);
-            col.offer(u, v, kStrictResidual);
-            unresolved = true;
-            continue;
-        }
+        if (col.settle(p.c, found, al, be, finest, unresolved)) continue;
         // bisect the longest edge (in space), keeping pieces well shaped
         const double e01 = edge2(p.c[0], p.c[1]), e12 = edge2(p.c[1], p.c[2]), e20 = edge2(p.c[2], p.c[0]);
         const int e = (e01 >= e12 && e01 >= e20) ? 0 : (e12 >= e20 ? 1 : 2);
