@@ -66,4 +66,36 @@ enum class TriangleDefect {
     return TriangleDefect::none;
 }
 
+// The longest edge of t (scaled_norm: no under- or overflow for 1e-100 or 1e160 triangles).
+[[nodiscard]] inline double longest_edge(const Triangle &t) {
+    return std::max(scaled_norm(t.p[1] - t.p[0]), std::max(scaled_norm(t.p[2] - t.p[0]), scaled_norm(t.p[2] - t.p[1])));
+}
+
+// A triangle in a solver's local frame: positions relative to `origin` times `inv` (one over
+// the frame's length scale), normals divided by the longest vertex normal so that
+// n(u, v) = n0 + u dn1 + v dn2 is of order one, and the unit geometric normal oriented like
+// n0 + n1 + n2 (METHOD.md section 2). Working there keeps every quantity of order one for a
+// 1e-4 triangle seen from 1e3 away (METHOD.md section 3.5). The one conversion every solver
+// uses (single vertices: law.hpp; chains: chain.cpp).
+struct LocalTriangle {
+    Vec3 p0, e1, e2;    // p0 - origin, p1 - p0, p2 - p0 (times inv)
+    Vec3 n0, dn1, dn2;  // n(u, v) = n0 + u dn1 + v dn2
+    Vec3 g;             // unit geometric normal
+};
+[[nodiscard]] inline LocalTriangle to_local(const Triangle &t, const Vec3 &origin, double inv) {
+    LocalTriangle l;
+    const double nmax = std::max(scaled_norm(t.n[0]), std::max(scaled_norm(t.n[1]), scaled_norm(t.n[2])));
+    const double ninv = 1.0 / nmax;
+    l.p0 = inv * (t.p[0] - origin);
+    l.e1 = inv * (t.p[1] - t.p[0]);
+    l.e2 = inv * (t.p[2] - t.p[0]);
+    l.n0 = ninv * t.n[0];
+    l.dn1 = ninv * (t.n[1] - t.n[0]);
+    l.dn2 = ninv * (t.n[2] - t.n[0]);
+    Vec3 g = cross(l.e1, l.e2);
+    if (dot(g, t.n[0] + t.n[1] + t.n[2]) < 0.0) g = -g;
+    l.g = normalize(g);
+    return l;
+}
+
 }  // namespace specpoly

@@ -16,23 +16,19 @@ bool make_chain_query(std::span<const char> types, std::span<const Triangle> tri
     if (k < 1 || k > 2 || static_cast<int>(tris.size()) != k) return false;
     q.k = k;
     double scale = 0.0;
-    for (int i = 0; i < k; ++i)
-        for (int j = 0; j < 3; ++j) scale = std::max(scale, scaled_norm(tris[i].p[(j + 1) % 3] - tris[i].p[j]));
+    for (int i = 0; i < k; ++i) scale = std::max(scale, longest_edge(tris[i]));
     const double inv = 1.0 / scale;
     q.origin = tris[0].p[0];
     q.scale = scale;
     for (int i = 0; i < k; ++i) {
-        const Triangle &t = tris[i];
-        const double nmax = std::max(scaled_norm(t.n[0]), std::max(scaled_norm(t.n[1]), scaled_norm(t.n[2])));
-        q.p0[i] = inv * (t.p[0] - q.origin);
-        q.e1[i] = inv * (t.p[1] - t.p[0]);
-        q.e2[i] = inv * (t.p[2] - t.p[0]);
-        q.n0[i] = (1.0 / nmax) * t.n[0];
-        q.dn1[i] = (1.0 / nmax) * (t.n[1] - t.n[0]);
-        q.dn2[i] = (1.0 / nmax) * (t.n[2] - t.n[0]);
-        Vec3 g = cross(q.e1[i], q.e2[i]);
-        if (dot(g, t.n[0] + t.n[1] + t.n[2]) < 0.0) g = -g;
-        q.g[i] = normalize(g);
+        const LocalTriangle l = to_local(tris[i], q.origin, inv);
+        q.p0[i] = l.p0;
+        q.e1[i] = l.e1;
+        q.e2[i] = l.e2;
+        q.n0[i] = l.n0;
+        q.dn1[i] = l.dn1;
+        q.dn2[i] = l.dn2;
+        q.g[i] = l.g;
         q.reflect[i] = types[i] == 'R';
     }
     q.a = inv * (a - q.origin);

@@ -38,22 +38,17 @@ struct LocalVertex {
 // an endpoint lies on the plane (within kSideTolerance). `type` is 'R' or 'T'.
 [[nodiscard]] inline bool make_local_vertex(char type, const Triangle &tri, const Vec3 &a, const Vec3 &b,
                                             LocalVertex &q) {
-    const Vec3 e1w = tri.p[1] - tri.p[0], e2w = tri.p[2] - tri.p[0];
-    // scaled_norm: tiny (1e-100) and huge (1e160) triangles and normals get the same local frame
-    const double scale = std::max(scaled_norm(e1w), std::max(scaled_norm(e2w), scaled_norm(tri.p[2] - tri.p[1])));
+    const double scale = longest_edge(tri);
     const double inv = 1.0 / scale;
-    const double nmax = std::max(scaled_norm(tri.n[0]), std::max(scaled_norm(tri.n[1]), scaled_norm(tri.n[2])));
-    const double ninv = 1.0 / nmax;
+    const LocalTriangle l = to_local(tri, tri.p[0], inv);
     q.origin = tri.p[0];
     q.scale = scale;
-    q.e1 = inv * e1w;
-    q.e2 = inv * e2w;
-    q.n0 = ninv * tri.n[0];
-    q.dn1 = ninv * (tri.n[1] - tri.n[0]);
-    q.dn2 = ninv * (tri.n[2] - tri.n[0]);
-    Vec3 g = cross(q.e1, q.e2);
-    if (dot(g, tri.n[0] + tri.n[1] + tri.n[2]) < 0.0) g = -g;
-    q.g = normalize(g);
+    q.e1 = l.e1;
+    q.e2 = l.e2;
+    q.n0 = l.n0;
+    q.dn1 = l.dn1;
+    q.dn2 = l.dn2;
+    q.g = l.g;
     q.a = inv * (a - tri.p[0]);
     q.b = inv * (b - tri.p[0]);
     q.d = inv * (b - a);
