@@ -259,3 +259,29 @@ def test_edge_and_tangent_in_the_plane_of_incidence(chain):
         assert any(np.abs(path.uv[0] - uv).max() < 1e-7 for path in paths), (p, n, a, b, uv)
         checked += 1
     assert checked > 150
+
+
+def test_needle_triangle_near_an_endpoint_is_cheap_and_exact():
+    """Found by the long fuzz run (a corrupted PLY flung one vertex of the glass ball 1.3e8 away):
+    an endpoint 2 from the narrow end of a triangle 1.3e8 long and 0.5 wide. Splitting such a
+    triangle in four kept the needle's shape and took 522166 pieces (1.6 s); bisecting the
+    longest edge makes well-shaped pieces, so the query costs what an ordinary split one does.
+    The paths are those a forward trace confirms (each reflects the light into the end point)."""
+    import time
+
+    p = np.array([[0.288675129, -0.288675129, 0.461324871], [0.353553385, -0.353553385, 0.75],
+                  [0.0, -1.34217728e8, 0.75]])
+    n = np.array([[0.57735027, -0.57735027, -0.57735027], [0.70710678, -0.70710678, 0.0], [0.0, -1.0, 0.0]])
+    light, end = np.array([-1.0, 0.3, 2.6]), np.array([-0.5, 0.4, 0.0])
+    t = time.perf_counter()
+    res = specpoly.solve_batch("R", p[None, None], n[None, None], light, end, threads=1)
+    assert time.perf_counter() - t < 0.1 and res.stats["truncated"] == 0
+    assert len(res.uv) == 2
+    for uv, x in zip(res.uv[:, 0], res.points[:, 0]):
+        # the law at x: the mirror direction of the light about the interpolated normal points at end
+        w = (1 - uv.sum()) * n[0] + uv[0] * n[1] + uv[1] * n[2]
+        w /= np.linalg.norm(w)
+        d_in = (x - light) / np.linalg.norm(x - light)
+        d_out = d_in - 2 * (d_in @ w) * w
+        to_end = (end - x) / np.linalg.norm(end - x)
+        assert np.linalg.norm(np.cross(d_out, to_end)) < 1e-6 and d_out @ to_end > 0

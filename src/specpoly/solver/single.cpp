@@ -562,12 +562,19 @@ LocalVertex sub_vertex(const LocalVertex &q, const Candidate (&c)[3]) {
 
 // Endpoints much closer to the triangle than its size make the constraint polynomials vary over
 // a scale far below the domain's, and their roots lose every digit (measured: an endpoint 3e-3 of
-// the triangle's size away gave a root 0.03 off). Such triangles are split in four, recursively,
-// until every piece is at most kNearRatio times its distance from both endpoints (or the depth
-// limit is reached); pieces far from the endpoints stay large, so the count grows like the log of
-// the size ratio. Typical rendering queries never split.
+// the triangle's size away gave a root 0.03 off). Such triangles are cut, recursively, until
+// every piece is at most kNearRatio times its distance from both endpoints (or the depth limit is
+// reached); pieces far from the endpoints stay large. Each cut bisects the piece's longest edge,
+// so that a needle (one vertex far from the other two) becomes well-shaped pieces after a few
+// cuts and the count grows like the log of the size ratio for every shape: splitting in four
+// keeps a needle's shape, and a triangle 1.3e8 long and 0.5 wide with an endpoint 2 from its
+// narrow end took 522166 pieces and 1.6 s. Typical rendering queries never split. Two cuts halve
+// a piece's size, so kMaxSplitDepth bisections reach 2^-16 of the triangle; kMaxSplitPieces
+// bounds the work of any one query (beyond it pieces are no longer cut, and the query is counted
+// in SolveStats::truncated).
 constexpr double kNearRatio = 4.0;
-constexpr int kMaxSplitDepth = 16;
+constexpr int kMaxSplitDepth = 32;
+constexpr int kMaxSplitPieces = 4096;
 
 int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSolution *out, int max_out,
                      SolveStats &st) {
@@ -576,8 +583,10 @@ int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSoluti
         Candidate c[3];
         int depth;
     };
-    Piece stack[3 * kMaxSplitDepth + 4];
-    int top = 0;
+    constexpr int kStack = kMaxSplitDepth + 2;  // depth-first, one piece popped for two pushed
+    Piece stack[kStack];
+    int top = 0, pieces = 0;
+    bool budget_hit = false;
     stack[top++] = {{{0.0, 0.0}, {1.0, 0.0}, {0.0, 1.0}}, 0};
     // Candidates of one piece, under every normal model it needs, in the piece's barycentrics.
     auto collect_piece = [&](const LocalVertex &s) {
@@ -605,17 +614,19 @@ int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSoluti
                            q.position(pc.c[2].u, pc.c[2].v)};
         const Vec3 center = (1.0 / 3.0) * (p[0] + p[1] + p[2]);
         const double radius = std::max(norm(p[0] - center), std::max(norm(p[1] - center), norm(p[2] - center)));
-        const double size = std::max(norm(p[1] - p[0]), std::max(norm(p[2] - p[0]), norm(p[2] - p[1])));
+        const double l01 = norm(p[1] - p[0]), l12 = norm(p[2] - p[1]), l20 = norm(p[0] - p[2]);
+        const double size = std::max(l01, std::max(l12, l20));
         const double dist = std::min(norm(q.a - center), norm(q.b - center)) - radius;
-        if (pc.depth < kMaxSplitDepth && size > kNearRatio * std::max(dist, 0.0) && top + 4 <= 3 * kMaxSplitDepth + 4) {
-            const Candidate m01{0.5 * (pc.c[0].u + pc.c[1].u), 0.5 * (pc.c[0].v + pc.c[1].v)};
-            const Candidate m12{0.5 * (pc.c[1].u + pc.c[2].u), 0.5 * (pc.c[1].v + pc.c[2].v)};
-            const Candidate m02{0.5 * (pc.c[0].u + pc.c[2].u), 0.5 * (pc.c[0].v + pc.c[2].v)};
-            stack[top++] = {{pc.c[0], m01, m02}, pc.depth + 1};
-            stack[top++] = {{m01, pc.c[1], m12}, pc.depth + 1};
-            stack[top++] = {{m02, m12, pc.c[2]}, pc.depth + 1};
-            stack[top++] = {{m12, m02, m01}, pc.depth + 1};
-            continue;
+        if (pc.depth < kMaxSplitDepth && size > kNearRatio * std::max(dist, 0.0)) {
+            if (++pieces <= kMaxSplitPieces) {
+                const int e = (l01 >= l12 && l01 >= l20) ? 0 : (l12 >= l20 ? 1 : 2);
+                const Candidate &ca = pc.c[e], &cb = pc.c[(e + 1) % 3], &cc = pc.c[(e + 2) % 3];
+                const Candidate mid{0.5 * (ca.u + cb.u), 0.5 * (ca.v + cb.v)};
+                stack[top++] = {{ca, mid, cc}, pc.depth + 1};
+                stack[top++] = {{mid, cb, cc}, pc.depth + 1};
+                continue;
+            }
+            budget_hit = true;
         }
         if (root_piece) {
             collect_piece(q);
@@ -630,7 +641,7 @@ int solve_polynomial(const LocalVertex &q, const SolverConfig &cfg, VertexSoluti
         }
     }
     if (cfg.stop_after_stage < 4) return 0;
-    if (cands.overflow) ++st.truncated;
+    if (cands.overflow || budget_hit) ++st.truncated;
     return finish(q, cands, cfg.polish_iterations, cfg, out, max_out, st);
 }
 
