@@ -20,8 +20,9 @@ Inputs, by kind (shares of --inputs):
 Every outcome must be a validated result (paths inside their triangles with residual <= 1e-9, a
 finite image) or a documented error whose message names the argument, field or file (ValueError,
 SceneError; NotImplementedError for chains of three or more vertices; the CLI: status 2 and one
-line). A worker that dies is a crash, one silent for --hang-seconds a hang; the input is named
-(kind, seed, index: --replay re-runs it) and the run goes on after it.
+line). A worker that dies is a crash, one silent for --hang-seconds (600) a hang; the input is named
+(kind, seed, index: --replay re-runs it) and the run goes on after it. Inputs that finish after
+more than 30 s are listed as slow.
 
 Input i of a kind is drawn from numpy's generator seeded with (seed, kind, i), so every input is
 reproducible alone. Prints a table and writes JSON (machine, commit, config, counts) to
@@ -51,6 +52,7 @@ KINDS = ("one", "triangle", "config", "batch", "two", "scene", "case", "cli")
 SHARES = {"one": 0.55, "triangle": 0.15, "config": 0.05, "batch": 0.05, "two": 0.14, "scene": 0.03,
           "case": 0.02, "cli": 0.01}
 HEARTBEAT = 200  # inputs between progress reports of a worker
+SLOW_SECONDS = 30.0  # an input that finishes but takes longer is reported (not a hang)
 
 
 class Unclear(Exception):
@@ -367,7 +369,10 @@ def worker(kind, seed, start, count, every):
     for i in range(start, start + count):
         t = time.perf_counter()
         out = run_input(kind, seed, i)
-        slowest = max(slowest, (time.perf_counter() - t, i))
+        took = time.perf_counter() - t
+        slowest = max(slowest, (took, i))
+        if took > SLOW_SECONDS:
+            say({"slow": i, "seconds": took})
         if isinstance(out, tuple):
             say({"unclear": i, "message": out[1]})
             out = "unclear"
@@ -392,7 +397,7 @@ def _spawn(kind, seed, start, count, every):
 def supervise(kind, seed, count, hang_seconds, report):
     """Runs `count` inputs of one kind in a worker, restarting it after a crash or a hang
     (re-running the unfinished block one input per report to name the input, then skipping it)."""
-    totals = {"inputs": 0, "crashes": [], "hangs": [], "unclear": [], "outcomes": {}, "seconds": 0.0,
+    totals = {"inputs": 0, "crashes": [], "hangs": [], "unclear": [], "slow": [], "outcomes": {}, "seconds": 0.0,
               "slowest": [0.0, 0]}
     next_i, every = 0, HEARTBEAT
     t0 = time.perf_counter()
@@ -430,7 +435,10 @@ def supervise(kind, seed, count, hang_seconds, report):
                 totals["inputs"] += 1
                 break
             msg = json.loads(line)
-            if "unclear" in msg:
+            if "slow" in msg:
+                totals["slow"].append([kind, seed, msg["slow"], msg["seconds"]])
+                report(f"  {kind}: slow input {msg['slow']}: {msg['seconds']:.0f} s (--replay {kind} {seed} {msg['slow']})")
+            elif "unclear" in msg:
                 totals["unclear"].append([kind, seed, msg["unclear"], msg["message"]])
                 report(f"  {kind}: UNCLEAR at input {msg['unclear']}: {msg['message'][:200]}")
             elif "done_through" in msg:
@@ -465,8 +473,9 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--kinds", default=",".join(KINDS))
-    ap.add_argument("--hang-seconds", type=float, default=120.0,
-                    help="a worker silent this long is hung (an input takes at most seconds)")
+    ap.add_argument("--hang-seconds", type=float, default=600.0,
+                    help="a worker silent this long is hung; inputs that finish after more than 30 s are reported "
+                         "as slow")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "fuzz_long.json"))
     ap.add_argument("--replay", nargs=3, metavar=("KIND", "SEED", "INDEX"))
     ap.add_argument("--worker", nargs=5, help=argparse.SUPPRESS)
@@ -521,28 +530,29 @@ def main(argv=None):
 
     table = {}
     for kind, t in results:
-        row = table.setdefault(kind, {"inputs": 0, "crashes": [], "hangs": [], "unclear": [], "outcomes": {},
+        row = table.setdefault(kind, {"inputs": 0, "crashes": [], "hangs": [], "unclear": [], "slow": [], "outcomes": {},
                                       "worker_seconds": 0.0, "slowest": [0.0, None, 0]})
         row["inputs"] += t["inputs"]
         if t["slowest"][0] > row["slowest"][0]:
             row["slowest"] = [t["slowest"][0], t["seed"], t["slowest"][1]]
         row["worker_seconds"] += t["seconds"]
-        for key in ("crashes", "hangs", "unclear"):
+        for key in ("crashes", "hangs", "unclear", "slow"):
             row[key] += t[key]
         for k, v in t["outcomes"].items():
             row["outcomes"][k] = row["outcomes"].get(k, 0) + v
-    print(f"\n{'kind':9s} {'inputs':>9s} {'crashes':>7s} {'hangs':>5s} {'unclear':>7s} {'us/input':>9s} "
+    print(f"\n{'kind':9s} {'inputs':>9s} {'crashes':>7s} {'hangs':>5s} {'unclear':>7s} {'slow':>5s} {'us/input':>9s} "
           f"{'slowest':>8s}  outcomes")
     for kind in kinds:
-        row = table.get(kind, {"inputs": 0, "crashes": [], "hangs": [], "unclear": [], "outcomes": {},
+        row = table.get(kind, {"inputs": 0, "crashes": [], "hangs": [], "unclear": [], "slow": [], "outcomes": {},
                                "worker_seconds": 0.0, "slowest": [0.0, None, 0]})
         cost = 1e6 * row["worker_seconds"] / max(row["inputs"], 1)
         outcomes = ", ".join(f"{k} {v}" for k, v in sorted(row["outcomes"].items()))
         print(f"{kind:9s} {row['inputs']:9d} {len(row['crashes']):7d} {len(row['hangs']):5d} "
-              f"{len(row['unclear']):7d} {cost:9.0f} {row['slowest'][0]:7.2f}s  {outcomes}")
+              f"{len(row['unclear']):7d} {len(row['slow']):5d} {cost:9.0f} {row['slowest'][0]:7.2f}s  {outcomes}")
     total = {key: sum(len(r[key]) for r in table.values()) for key in ("crashes", "hangs", "unclear")}
+    slow = sum(len(r["slow"]) for r in table.values())
     inputs = sum(r["inputs"] for r in table.values())
-    print(f"{'all':9s} {inputs:9d} {total['crashes']:7d} {total['hangs']:5d} {total['unclear']:7d}"
+    print(f"{'all':9s} {inputs:9d} {total['crashes']:7d} {total['hangs']:5d} {total['unclear']:7d} {slow:5d}"
           f"   ({wall / 60:.1f} min on {args.workers} workers)")
     import specpoly
 

@@ -847,6 +847,7 @@ def load_mitsuba(path: str) -> Scene:
     if not os.path.isfile(path):
         raise SceneError(f"{path}: no such file")
     mi = _mitsuba()
+    _check_ply_headers(path, mi)
     try:
         ms = mi.load_file(path)
     except Exception as exc:  # Mitsuba reports XML, plugin and mesh errors as RuntimeError
@@ -1036,9 +1037,9 @@ def _ply_bad_index(ply: str):
     return None
 
 
-def _check_ply_indices(path: str, mi) -> None:
-    """SceneError naming the PLY file, face and index where a mesh of the scene file has a vertex
-    index out of range (through Mitsuba's parser, which resolves defaults and includes)."""
+def _ply_files(path: str, mi):
+    """The PLY files the scene file's shapes name (that exist), through Mitsuba's parser, which
+    resolves defaults and includes; none without `mitsuba.parser`."""
     if getattr(mi, "parser", None) is None:
         return
     for node in _parsed_nodes(path, mi):
@@ -1047,8 +1048,39 @@ def _check_ply_indices(path: str, mi) -> None:
         ply = str(node.props["filename"])
         if not os.path.isabs(ply):
             ply = os.path.join(os.path.dirname(os.path.abspath(path)), ply)
-        if not os.path.isfile(ply):
-            continue
+        if os.path.isfile(ply):
+            yield ply
+
+
+# Bytes a PLY header may hold: printable ASCII, tab, line feed and carriage return.
+_PLY_HEADER_BYTES = frozenset(range(0x20, 0x7F)) | {0x09, 0x0A, 0x0D}
+
+
+def _check_ply_headers(path: str, mi) -> None:
+    """SceneError naming the PLY file whose header holds a byte that is not printable ASCII.
+    Mitsuba's PLY reader, warning about a property or element name with such bytes, crashes the
+    process (a segmentation fault, measured with Mitsuba 3.9.1; found by the long fuzz run), so
+    such files are refused before Mitsuba reads them. A scene file the parser cannot read is left
+    to Mitsuba's loader, which reports it."""
+    try:
+        plys = list(_ply_files(path, mi))
+    except SceneError:
+        return
+    for ply in plys:
+        with open(ply, "rb") as fh:
+            head = fh.read(1 << 20)
+        end = head.find(b"end_header")
+        head = head[:end] if end >= 0 else head
+        bad = next((i for i, c in enumerate(head) if c not in _PLY_HEADER_BYTES), None)
+        if bad is not None:
+            raise SceneError(f"{path}: {os.path.basename(ply)}: the PLY header has byte 0x{head[bad]:02x} at offset "
+                             f"{bad}, which is not printable ASCII")
+
+
+def _check_ply_indices(path: str, mi) -> None:
+    """SceneError naming the PLY file, face and index where a mesh of the scene file has a vertex
+    index out of range."""
+    for ply in _ply_files(path, mi):
         found = ply_bad_index(ply)
         if found is not None:
             f, idx, nv = found

@@ -291,3 +291,21 @@ def test_ply_header_our_index_check_cannot_parse_is_left_to_mitsuba(tmp_path):
         S.load_mitsuba(xml).validate()
     except S.SceneError as exc:  # whatever Mitsuba makes of it, a one-line SceneError at most
         assert "\n" not in str(exc)
+
+
+def test_ply_header_with_non_ascii_bytes_is_refused_not_a_crash(tmp_path):
+    """Found by the long fuzz run: a property name of bytes that are not ASCII ("nz" became
+    "n\\xaa...z") made Mitsuba's PLY reader crash the process while warning about it. The load
+    runs in a child process, so that a crash fails this test instead of the suite."""
+    pytest.importorskip("mitsuba")
+    import subprocess
+    import sys
+
+    xml = S.export_mitsuba(S.builtin("pool", 8, 4, 4), str(tmp_path / "scene.xml"))
+    ply = tmp_path / "scene.mesh1.ply"
+    ply.write_bytes(ply.read_bytes().replace(b"property float nz\n", b"property float n" + b"\xaa" * 47 + b"z\n", 1))
+    code = ("import sys\nfrom specpoly import scene as S\ntry:\n    S.load_mitsuba(sys.argv[1])\n"
+            "except S.SceneError as e:\n    print(e)\n    sys.exit(3)\n")
+    out = subprocess.run([sys.executable, "-c", code, xml], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 3, (out.returncode, out.stderr[-2000:])
+    assert "scene.mesh1.ply: the PLY header has byte 0xaa" in out.stdout
