@@ -294,15 +294,7 @@ def first_hit_diffuse(sc: S.Scene) -> np.ndarray:
     """Pixels whose camera ray through the pixel centre meets a diffuse surface first (not a
     specular one, nor a rectangle light)."""
     cam = sc.camera
-    f = (cam.target - cam.origin) / np.linalg.norm(cam.target - cam.origin)
-    right = np.cross(f, cam.up)
-    right /= np.linalg.norm(right)
-    up = np.cross(right, f)
-    tx = np.tan(np.radians(cam.fov) / 2)
-    ty = tx * cam.height / cam.width
-    ys, xs = np.mgrid[0:cam.height, 0:cam.width]
-    d = (f + ((2 * (xs + 0.5) / cam.width - 1) * tx)[..., None] * right
-         + ((1 - 2 * (ys + 0.5) / cam.height) * ty)[..., None] * up).reshape(-1, 3)
+    d = cam.pixel_rays().reshape(-1, 3)
     P, F, diffuse = [], [], []
     for m in sc.meshes:
         F.append(np.asarray(m.faces) + sum(len(p) for p in P))

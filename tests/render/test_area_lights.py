@@ -14,11 +14,11 @@ import pytest
 
 from specpoly import scene as S
 from specpoly.render import Renderer
-from render.test_renderer import _camera_rays, _quad
+from render.test_renderer import _quad
 
 
 def _floor_points(cam):
-    d = _camera_rays(cam)
+    d = cam.pixel_rays()
     t = -cam.origin[2] / d[..., 2]
     return cam.origin + t[..., None] * d, t > 0
 
@@ -65,7 +65,7 @@ def test_sphere_light_direct_irradiance():
     rho = np.array(sc.meshes[0].material.albedo)
     exact = rho / np.pi * _sphere_irradiance(x, light.center, light.radius, light.radiance)
     # pixels that see the light hold its radiance
-    d = _camera_rays(cam)
+    d = cam.pixel_rays()
     d = d / np.linalg.norm(d, axis=-1, keepdims=True)
     oc = cam.origin - light.center
     b_ = (d * oc).sum(-1)
@@ -117,7 +117,7 @@ def test_flat_mirror_caustic_of_a_sphere_is_the_mirrored_sphere():
     exact = rho / np.pi * _sphere_irradiance(x, image, light.radius, light.radiance)
     # pixels whose whole mirrored sphere is seen through the mirror (the cone from x to the image
     # has radius <= r at the mirror plane) and whose camera ray reaches the floor past the mirror
-    d = _camera_rays(cam)
+    d = cam.pixel_rays()
     s = (1.0 - image[2]) / (x[..., 2] - image[2])
     m = image + s[..., None] * (x - image)
     inside = (np.abs(m[..., 0] - 0.1) < 0.4 - 1.5 * light.radius) & (np.abs(m[..., 1] - 0.05) < 0.4 - 1.5 * light.radius)

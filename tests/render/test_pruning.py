@@ -11,7 +11,7 @@ import pytest
 
 from specpoly import scene as S
 from specpoly.render import Renderer
-from render.test_renderer import _camera_rays, _quad
+from render.test_renderer import _quad
 
 
 def _check(sc, chains, modes=("hierarchy", "beams"), **kw):
@@ -163,7 +163,7 @@ def _aim(sc, px, py, zoom, width, height):
     """The camera narrowed by `zoom` around pixel (px, py) of its film, with a new film size:
     a window onto the part of the image that matters, at few shading points."""
     cam = sc.camera
-    d = _camera_rays(cam)[py, px]
+    d = cam.pixel_rays()[py, px]
     sc.camera = S.PerspectiveCamera(cam.origin, cam.origin + d, cam.up, cam.fov / zoom, width, height)
     return sc
 

@@ -27,24 +27,11 @@ def _mirror_scene(w=40, h=32):
     return S.Scene([mirror, floor], [light], cam, "mirror").validate()
 
 
-def _camera_rays(cam):
-    f = (cam.target - cam.origin) / np.linalg.norm(cam.target - cam.origin)
-    r = np.cross(f, cam.up)
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    tx = np.tan(np.radians(cam.fov) / 2)
-    ty = tx * cam.height / cam.width
-    ys, xs = np.mgrid[0:cam.height, 0:cam.width]
-    sx = (2 * (xs + 0.5) / cam.width - 1) * tx
-    sy = (1 - 2 * (ys + 0.5) / cam.height) * ty
-    return f + sx[..., None] * r + sy[..., None] * u
-
-
 def test_flat_mirror_caustic_is_the_mirrored_light():
     sc = _mirror_scene()
     img, st = Renderer(sc).render(chains=["R"], max_delta=0, threads=1)
     cam, light = sc.camera, sc.lights[0]
-    d = _camera_rays(cam)
+    d = cam.pixel_rays()
     t = -cam.origin[2] / d[..., 2]
     x0 = cam.origin + t[..., None] * d
     L = light.position

@@ -26,7 +26,6 @@ import pytest
 from specpoly import scene as S
 from specpoly.bvh import Bvh
 from specpoly.render import Renderer
-from render.test_renderer import _camera_rays
 
 pytest.importorskip("mitsuba")
 mi = S._mitsuba()  # with the scalar_rgb variant set
@@ -34,7 +33,7 @@ mi = S._mitsuba()  # with the scalar_rgb variant set
 
 def _first_hit_diffuse(sc):
     cam = sc.camera
-    d = _camera_rays(cam)
+    d = cam.pixel_rays()
     P = np.concatenate([m.positions for m in sc.meshes])
     offs = np.cumsum([0] + [len(m.positions) for m in sc.meshes])[:-1]
     F = np.concatenate([m.faces + k for m, k in zip(sc.meshes, offs)])
@@ -135,7 +134,7 @@ def test_tt_caustic_under_the_slab_matches_mitsuba(tmp_path):
     R = Renderer(sc)
     ours, st = R.render(chains=["TT"], max_delta=0, spp=2, seed=1)
     fine, _ = R.render(chains=["TT"], max_delta=0, spp=4, seed=2)
-    d = _camera_rays(sc.camera)
+    d = sc.camera.pixel_rays()
     t = (-0.5 - sc.camera.origin[2]) / d[..., 2]
     x = sc.camera.origin + t[..., None] * d
     region = _first_hit_diffuse(sc) & (t > 0) & (np.abs(x[..., 0]) < 0.45) & (np.abs(x[..., 1]) < 0.45)

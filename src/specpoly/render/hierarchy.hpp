@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "specpoly/geometry/bvh.hpp"
+#include "specpoly/math/constants.hpp"
 #include "specpoly/math/vec3.hpp"
 
 namespace specpoly {
@@ -50,10 +51,6 @@ struct VertexLaw {
 
 class SpecularHierarchy {
   public:
-    // kAngleSlack: the margin on every angle the tests compare (hierarchy.cpp says why).
-    static constexpr double kAngleSlack = 1e-7;
-    static constexpr double kHalfPi = 1.5707963267948966, kPi = 3.14159265358979323846;
-
     struct Node {
         Box box;
         Vec3 axis;          // normal cone: unit axis ...
