@@ -174,3 +174,13 @@ def chain_residual(P, N, eta, chain, a, b, uv):
         h = ep * wp + en * wn
         worst = max(worst, np.linalg.norm(np.cross(h / np.linalg.norm(h), nn)))
     return worst
+
+
+def sigint_as_python_expects():
+    """preexec_fn for a child that is sent Ctrl-C: SIGINT back to its default disposition. A
+    shell starts background jobs with SIGINT ignored, the ignore is inherited, and Python then
+    installs no KeyboardInterrupt handler, so a suite run in the background (nohup, `&`, some CI
+    runners) would see the child ignore the signal."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+from helpers import sigint_as_python_expects
 from specpoly.examples import EXAMPLES
 
 
@@ -247,7 +248,7 @@ def test_ctrl_c_writes_what_has_finished(tmp_path):
     exr = tmp_path / "big.exr"
     proc = subprocess.Popen([sys.executable, "-m", "specpoly", "render", "plane", "-o", str(exr), "--size", "256x256",
                              "--triangles", "4000", "--threads", "1", "--spp", "64", "--quiet"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=sigint_as_python_expects)
     time.sleep(3.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)

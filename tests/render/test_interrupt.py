@@ -17,6 +17,7 @@ import time
 import numpy as np
 import pytest
 
+from helpers import sigint_as_python_expects
 from specpoly import scene as S
 from specpoly.render import Renderer
 
@@ -67,7 +68,7 @@ def test_cli_ctrl_c_stops_at_once_and_writes_every_finished_row(tmp_path):
     exr = tmp_path / "slab.exr"
     proc = subprocess.Popen([sys.executable, "-m", "specpoly", "render", SCENE, "-o", str(exr), "--size", f"{W}x{H}",
                              "--triangles", str(TRIANGLES), "--spp", str(spp), "--threads", "2"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, preexec_fn=sigint_as_python_expects)
     chunks = []
     reader = threading.Thread(target=lambda: chunks.extend(iter(lambda: os.read(proc.stderr.fileno(), 4096), b"")),
                               daemon=True)

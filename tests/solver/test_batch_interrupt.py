@@ -36,10 +36,15 @@ def test_solve_batch_answers_ctrl_c():
         sent.append(time.perf_counter())
         signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
 
-    t = threading.Thread(target=interrupt)
-    t.start()
-    with pytest.raises(KeyboardInterrupt):
-        specpoly.solve_batch("TT", *big, eta=big_eta, threads=1)
-    ended = time.perf_counter()
-    t.join()
+    # Python's own handler, also where the suite was started with SIGINT ignored (a background job)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        t = threading.Thread(target=interrupt)
+        t.start()
+        with pytest.raises(KeyboardInterrupt):
+            specpoly.solve_batch("TT", *big, eta=big_eta, threads=1)
+        ended = time.perf_counter()
+        t.join()
+    finally:
+        signal.signal(signal.SIGINT, old)
     assert sent and ended - sent[0] < 2.0, f"answered {ended - sent[0]:.2f} s after the signal"
