@@ -1055,13 +1055,17 @@ def _ply_bad_index(ply: str):
 
 def _ply_files(path: str, mi):
     """The PLY files the scene file's shapes name (that exist), through Mitsuba's parser, which
-    resolves defaults and includes; none without `mitsuba.parser`."""
+    resolves defaults and includes; none without `mitsuba.parser`. A name that is not UTF-8 is
+    passed over (Mitsuba's loader reports what it makes of it)."""
     if getattr(mi, "parser", None) is None:
         return
     for node in _parsed_nodes(path, mi):
-        if node.type != mi.ObjectType.Shape or node.props.plugin_name() != "ply" or "filename" not in node.props:
+        try:
+            if node.type != mi.ObjectType.Shape or node.props.plugin_name() != "ply" or "filename" not in node.props:
+                continue
+            ply = str(node.props["filename"])
+        except UnicodeDecodeError:
             continue
-        ply = str(node.props["filename"])
         if not os.path.isabs(ply):
             ply = os.path.join(os.path.dirname(os.path.abspath(path)), ply)
         if os.path.isfile(ply):

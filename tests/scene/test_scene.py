@@ -309,3 +309,15 @@ def test_ply_header_with_non_ascii_bytes_is_refused_not_a_crash(tmp_path):
     out = subprocess.run([sys.executable, "-c", code, xml], capture_output=True, text=True, timeout=120)
     assert out.returncode == 3, (out.returncode, out.stderr[-2000:])
     assert "scene.mesh1.ply: the PLY header has byte 0xaa" in out.stdout
+
+
+def test_ply_filename_that_is_not_utf8_is_a_scene_error(tmp_path):
+    """Found by the long fuzz run: the PLY header check read the shapes' file names through
+    Mitsuba's parser, and one that is not UTF-8 ended in a UnicodeDecodeError traceback."""
+    pytest.importorskip("mitsuba")
+    xml = S.export_mitsuba(S.builtin("plane", 8, 4, 4), str(tmp_path / "scene.xml"))
+    path = tmp_path / "scene.xml"
+    path.write_bytes(path.read_bytes().replace(b'value="scene.mesh0.ply"', b'value="scene.m\xaash0.ply"', 1))
+    with pytest.raises(S.SceneError) as exc:
+        S.load_mitsuba(xml)
+    assert "\n" not in str(exc.value)
