@@ -108,7 +108,12 @@ BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threa
     parallel_for(
         nblocks, threads,
         [&](std::int64_t b) {
-            solve_rows(in, cfg, b * kBlock, std::min(in.rows, (b + 1) * kBlock), blocks[static_cast<std::size_t>(b)]);
+            // row by row, so that a cancel is seen within one row (a two-vertex row takes
+            // milliseconds, a tenth of a second under the sanitizers; a block of 8, 2.3 s there)
+            for (std::int64_t r = b * kBlock; r < std::min(in.rows, (b + 1) * kBlock); ++r) {
+                if (cancel && cancel->load(std::memory_order_relaxed)) return;
+                solve_rows(in, cfg, r, r + 1, blocks[static_cast<std::size_t>(b)]);
+            }
         },
         cancel);
     // Concatenate in block order so the output is identical for every thread count.

@@ -41,8 +41,8 @@ struct BatchOutput {
 // Throws std::invalid_argument for a chain that is empty or has letters other than R and T,
 // std::domain_error for chains of three or more vertices (both methods solve up to two).
 // threads = 0 uses every hardware thread; results do not depend on the thread count. A set
-// `cancel` (polled between blocks of rows: at most 256 one-vertex or 8 two-vertex rows, a few
-// milliseconds) stops the solve early with the output incomplete and `cancelled` set.
+// `cancel` (polled before every row) stops the solve early with the output incomplete and
+// `cancelled` set.
 [[nodiscard]] BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threads,
                                       const std::atomic<bool> *cancel = nullptr);
 
