@@ -103,11 +103,14 @@ def _errors_named(fn):
         return None
 
 
-def _check(paths, k):
+def _check(paths, k, cfg=None):
+    """The paths pass validation, against cfg's tolerances where it loosens the defaults."""
     import fuzz_cases as F
 
+    residual = max(1e-9, cfg.residual_tolerance) if cfg is not None else 1e-9
+    inside = max(1e-6, cfg.inside_tolerance + 1e-9) if cfg is not None else 1e-6
     try:
-        F.check_paths(paths, k)
+        F.check_paths(paths, k, residual, inside)
     except AssertionError as a:
         raise Unclear(f"a returned path fails validation: {a}") from None
 
@@ -209,7 +212,7 @@ def run_config(rng):
     paths = _errors_named(lambda: specpoly.solve(chain, tris, a, b, method=method, config=cfg))
     if paths is None:
         return "error"
-    _check(paths, len(chain))
+    _check(paths, len(chain), cfg)
     return "paths" if paths else "none"
 
 

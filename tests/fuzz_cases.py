@@ -29,13 +29,14 @@ def assert_names_argument(exc: BaseException):
     assert any(name in str(exc) for name in NAMES), f"{type(exc).__name__} names no argument: {exc}"
 
 
-def check_paths(paths, k: int):
-    """Every returned path is admissible: k vertices inside their triangles, finite, residual <= 1e-9."""
+def check_paths(paths, k: int, residual: float = 1e-9, inside: float = 1e-6):
+    """Every returned path is admissible: k vertices inside their triangles (within `inside`),
+    finite, residual <= `residual` (a config that loosens the solver's tolerances loosens these)."""
     for path in paths:
         uv = np.asarray(path.uv)
-        assert uv.shape == (k, 2) and np.all(np.isfinite(uv))
-        assert np.all(uv >= -1e-6) and np.all(uv.sum(axis=1) <= 1 + 1e-6)
-        assert np.all(np.isfinite(path.points)) and path.residual <= 1e-9
+        assert uv.shape == (k, 2) and np.all(np.isfinite(uv)), uv
+        assert np.all(uv >= -inside) and np.all(uv.sum(axis=1) <= 1 + inside), uv
+        assert np.all(np.isfinite(path.points)) and path.residual <= residual, path.residual
 
 
 # --- corrupted scene files -------------------------------------------------------------------

@@ -16,11 +16,11 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 import specpoly  # noqa: E402
+from fuzz_cases import NAMES, check_paths  # noqa: E402
 
 EXAMPLES = int(os.environ.get("SPECPOLY_FUZZ_EXAMPLES", "150"))
 SETTINGS = settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-NAMES = ("p", "n", "eta", "start", "end", "chain", "triangles", "positions", "normals", "config")
 
 # numbers a user (or a bug upstream) can feed in: ordinary, tiny, huge, denormal, signed zeros,
 # non-finite
@@ -52,14 +52,6 @@ def _triangle_or_error(p, n, eta=None):
 REACHED = {"one": 0, "one_paths": 0, "two": 0, "two_paths": 0}
 
 
-def _check_paths(paths, k):
-    for path in paths:
-        uv = np.asarray(path.uv)
-        assert uv.shape == (k, 2) and np.all(np.isfinite(uv))
-        assert np.all(uv >= -1e-6) and np.all(uv.sum(axis=1) <= 1 + 1e-6)
-        assert np.all(np.isfinite(path.points)) and path.residual <= 1e-9
-
-
 def _solve_and_check(chain, tris, a, b, key):
     """solve(): a ValueError naming an argument, or admissible paths (counted in REACHED[key])."""
     try:
@@ -69,7 +61,7 @@ def _solve_and_check(chain, tris, a, b, key):
         return
     REACHED[key] += 1
     REACHED[key + "_paths"] += len(paths)
-    _check_paths(paths, len(chain))
+    check_paths(paths, len(chain))
 
 
 @SETTINGS
