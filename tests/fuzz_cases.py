@@ -8,6 +8,7 @@ names what was wrong."""
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import io
 import json
@@ -60,10 +61,11 @@ _ELEMENT = re.compile(rb"<[a-z]+ [^<>]*/>")
 
 
 def base_scene(index: int) -> str:
-    """The directory of base scene `index` (exported once per process)."""
+    """The directory of base scene `index` (exported once per process, removed at its exit)."""
     name, triangles = BASE_SCENES[index % len(BASE_SCENES)]
     if name not in _BASE_DIRS:
         d = tempfile.mkdtemp(prefix=f"specpoly-fuzz-{name}-")
+        atexit.register(shutil.rmtree, d, True)
         S.export_mitsuba(S.builtin(name, triangles, 4, 4), os.path.join(d, "scene.xml"), spp=4)
         _BASE_DIRS[name] = d
     return _BASE_DIRS[name]

@@ -863,13 +863,20 @@ def load_mitsuba(path: str) -> Scene:
     if not os.path.isfile(path):
         raise SceneError(f"{path}: no such file")
     mi = _mitsuba()
-    _check_ply_headers(path, mi)
+    # the PLY files, found once: their headers are checked before Mitsuba reads them, their
+    # indices after (a scene file the parser cannot read is left to Mitsuba's loader to report)
+    try:
+        plys = list(_ply_files(path, mi))
+    except SceneError:
+        plys = None
+    if plys is not None:
+        _check_ply_headers(path, plys)
     try:
         ms = mi.load_file(path)
     except Exception as exc:  # Mitsuba reports XML, plugin and mesh errors as RuntimeError
         msg = " ".join(str(exc).split())
         raise SceneError(f"{path}: Mitsuba could not load the scene: {msg[:300]}") from None
-    _check_ply_indices(path, mi)
+    _check_ply_indices(path, plys if plys is not None else list(_ply_files(path, mi)))
     meshes, lights = [], []
     for shape in ms.shapes():
         name = _object_id(shape) or f"shape{len(meshes)}"
@@ -1076,16 +1083,11 @@ def _ply_files(path: str, mi):
 _PLY_HEADER_BYTES = frozenset(range(0x20, 0x7F)) | {0x09, 0x0A, 0x0D}
 
 
-def _check_ply_headers(path: str, mi) -> None:
+def _check_ply_headers(path: str, plys) -> None:
     """SceneError naming the PLY file whose header holds a byte that is not printable ASCII.
     Mitsuba's PLY reader, warning about a property or element name with such bytes, crashes the
     process (a segmentation fault, measured with Mitsuba 3.9.1; found by the long fuzz run), so
-    such files are refused before Mitsuba reads them. A scene file the parser cannot read is left
-    to Mitsuba's loader, which reports it."""
-    try:
-        plys = list(_ply_files(path, mi))
-    except SceneError:
-        return
+    such files are refused before Mitsuba reads them."""
     for ply in plys:
         with open(ply, "rb") as fh:
             head = fh.read(1 << 20)
@@ -1097,10 +1099,10 @@ def _check_ply_headers(path: str, mi) -> None:
                              f"{bad}, which is not printable ASCII")
 
 
-def _check_ply_indices(path: str, mi) -> None:
-    """SceneError naming the PLY file, face and index where a mesh of the scene file has a vertex
-    index out of range."""
-    for ply in _ply_files(path, mi):
+def _check_ply_indices(path: str, plys) -> None:
+    """SceneError naming the PLY file (of `plys`, the scene file's), face and index where a mesh
+    has a vertex index out of range."""
+    for ply in plys:
         found = ply_bad_index(ply)
         if found is not None:
             f, idx, nv = found
