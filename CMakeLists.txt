@@ -41,7 +41,8 @@ add_library(specpoly_core STATIC
   src/specpoly/solver/config.cpp
   src/specpoly/render/beams.cpp
   src/specpoly/render/hierarchy.cpp
-  src/specpoly/render/renderer.cpp)
+  src/specpoly/render/renderer.cpp
+  src/specpoly/render/splat.cpp)
 target_include_directories(specpoly_core PUBLIC src)
 target_link_libraries(specpoly_core PUBLIC Threads::Threads)
 specpoly_sanitize(specpoly_core)

@@ -205,6 +205,26 @@ def test_render_summary_counts_paths_per_chain(tmp_path):
     assert len(out.stdout.strip().splitlines()) == 1
 
 
+def test_render_splat_says_what_it_integrated(tmp_path):
+    """--splat: the summary's second line gives the render's own splat figures (the Python API,
+    same settings), and the EXR is that render's image."""
+    from specpoly import imageio
+    from specpoly import scene as S
+    from specpoly.render import Renderer
+
+    exr = tmp_path / "ball.exr"
+    out = run("render", "ball", "-o", str(exr), "--size", "24x24", "--triangles", "432", "--splat", "65536",
+              "--splat-min-count", "64", "--max-delta", "0", "--quiet")
+    assert out.returncode == 0, out.stderr
+    image, stats = Renderer(S.builtin("ball", 432, 24, 24)).render(chains=["R", "TT"], max_delta=0,
+                                                                   splat_samples=65536, splat_min_count=64)
+    lines = out.stdout.strip().splitlines()
+    assert stats["splat_pixels"] > 0 and len(lines) == 2
+    assert lines[1].startswith(f"splats: {stats['splat_pixels']} focused pixels integrated from "
+                               f"{stats['splat_samples']} light-side samples")
+    np.testing.assert_allclose(imageio.read_exr(str(exr)), image, rtol=1e-6)
+
+
 def test_render_says_which_default_chains_were_left_out(tmp_path):
     pytest.importorskip("mitsuba")
     from specpoly import scene as S
@@ -282,6 +302,9 @@ def test_ctrl_c_writes_what_has_finished(tmp_path):
     (["--max-delta", "99999999999"], "argument --max-delta"),
     (["--max-delta", "-1"], "argument --max-delta"),
     (["--spp", "abc"], "argument --spp: expected an integer, got 'abc'"),
+    (["--splat", "-1"], "argument --splat: expected an integer in 0.."),
+    (["--splat", "2000000000"], "argument --splat"),
+    (["--splat-min-count", "0"], "argument --splat-min-count"),
     (["--chains", ","], "--chains: ',' names no chain"),
     (["--chains", " , "], "--chains"),
 ])

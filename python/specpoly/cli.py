@@ -3,12 +3,14 @@
     specpoly solve FILE.json [--method polynomial|newton] [--indent N]
     specpoly solve --example NAME        (NAME: see `specpoly solve --list-examples`)
     specpoly render SCENE -o out.exr [--spp N] [--threads T] [--chains R,T,TT] [--size WxH]
-            [--triangles N] [--light-samples N] [--seed S]
+            [--triangles N] [--light-samples N] [--seed S] [--splat N]
         Renders a built-in scene (plane, pool, slab, ring, ball) or a Mitsuba 3 XML file: linear
         EXR plus a tone-mapped PNG beside it; Ctrl-C writes what has finished. Chains default
         to the scene's own (plane R, pool T, slab TT, ring R,RR, ball R,TT); a file's are those
         its materials allow within its integrator's max_depth, less those the scene analysis
         proves pathless (the summary says which, and why). Prints the paths found per chain.
+        --splat N integrates the focused pixels of each chain and point light over the pixel
+        with N light-side samples (src/specpoly/render/splat.hpp; e.g. 262144 for a glass ball).
     specpoly reference SCENE -o ref.exr [--spp N] [--size WxH] [--max-depth D]
         Renders the same scene with Mitsuba 3's light tracer (ptracer), for comparison.
     specpoly export SCENE -o out.xml [--triangles N] [--size WxH] [--spp N]
@@ -67,6 +69,7 @@ MAX_SPP = 1 << 20
 MAX_LIGHT_SAMPLES = 1 << 16
 MAX_THREADS = 4096
 MAX_DELTA = 16
+MAX_SPLAT = 1 << 30
 MAX_SEED = 2**64 - 1
 
 
@@ -197,6 +200,9 @@ def _summary(sc, chains, spp, seconds, stats, exr, png, defaults):
     lines = [f"wrote {exr} and {png} ({sc.camera.width}x{sc.camera.height}, {spp} spp, "
              f"chains {','.join(chains) or 'none'}, {seconds:.1f} s, {stats['paths']} specular paths"
              f"{': ' + counts if counts else ''})"]
+    if stats.get("splat_samples"):
+        lines.append(f"splats: {stats['splat_pixels']} focused pixels integrated from {stats['splat_samples']} "
+                     f"light-side samples ({stats['splat_seconds']:.1f} s)")
     if defaults and sc.left_out:
         reasons = {}  # reason -> its chains, in the order the analysis gave them
         for c, why in sc.left_out.items():
@@ -254,7 +260,7 @@ def _cmd_render(args) -> int:
     t0 = time.perf_counter()
     with tqdm(total=sc.camera.height, unit="row", desc=f"render {sc.name}", disable=args.quiet, file=sys.stderr) as bar:
         image, stats = renderer.render(spp=args.spp, chains=chains, threads=args.threads, max_delta=args.max_delta,
-                                       pruning=args.pruning,
+                                       pruning=args.pruning, splat_samples=args.splat, splat_min_count=args.splat_min_count,
                                        seed=args.seed, light_samples=args.light_samples, progress=bar.update)
     # unfinished rows stay NaN in the EXR (0 would read as black, a valid radiance); the PNG
     # shows them black and says in its metadata how many rows finished
@@ -324,6 +330,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_render.add_argument("--pruning", choices=["beams", "hierarchy", "exhaustive"], default="beams",
                           help="how shading points find their candidate triangles and pairs: light-side beams (default), "
                                "the specular hierarchy, or every tuple (slow; the same image, for checking)")
+    p_render.add_argument("--splat", type=_int_in(0, MAX_SPLAT), default=0, metavar="N",
+                          help="light-side samples per chain and point light that integrate the focused pixels of a "
+                               "caustic (a lens's focus, folds) over each pixel, where point samples cannot converge "
+                               "(default 0: off; e.g. 262144)")
+    p_render.add_argument("--splat-min-count", type=_int_in(1, 2**62), default=256, metavar="K",
+                          help="a pixel takes the splat where at least K samples land in it (default 256)")
     p_render.add_argument("--quiet", action="store_true", help="no progress bar")
     p_render.set_defaults(func=_cmd_render)
     p_ref = sub.add_parser("reference", help="render the same scene with Mitsuba 3's light tracer")

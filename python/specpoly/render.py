@@ -69,7 +69,7 @@ class Renderer:
         self._r = _core.render.Renderer(*_arrays(scene))
 
     def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None,
-               pruning="beams", light_samples=1, beams=None):
+               pruning="beams", light_samples=1, beams=None, splat_samples=0, splat_min_count=256):
         """Renders the whole image in bands of `band` rows. `spp`: samples per pixel (1: the
         pixel centres); `light_samples`: points on each area light per pixel sample; `chains`:
         the specular chains gathered at diffuse points; `max_delta`: camera-side delta bounces;
@@ -79,7 +79,11 @@ class Renderer:
         tuple); all give the same image. `beams`: a dict overriding the beams' refinement
         (target: the widest direction cone in radians, max_depth, max_pieces, light_grid: an area
         light's beams per cell of a light_grid^2 grid, 0 automatic; see
-        src/specpoly/render/beams.hpp). `progress(rows)` is called after each band with the rows it
+        src/specpoly/render/beams.hpp). `splat_samples`: light-side samples per chain and point
+        light for the splat (src/specpoly/render/splat.hpp: pixel integration of focused
+        caustics by a quadrature over the light's side, traced forward through the chain; 0:
+        off); a pixel seen directly takes a chain's splat instead of its point samples where at
+        least `splat_min_count` samples land in it. `progress(rows)` is called after each band with the rows it
         finished. Ctrl-C (KeyboardInterrupt, during a band or between bands) is not raised: the
         render stops at once and keeps every finished row, `stats["interrupted"]` is True and the
         unfinished rows are NaN. Returns (image, stats); `stats["rows"]` counts the finished rows."""
@@ -96,6 +100,8 @@ class Renderer:
         max_delta = integer("max_delta", max_delta, 0, 16)
         seed = integer("seed", seed, 0, 2**64 - 1)
         band = integer("band", band, 1, 1 << 20)
+        splat_samples = integer("splat_samples", splat_samples, 0, 1 << 30)
+        splat_min_count = integer("splat_min_count", splat_min_count, 1, 2**62)
         if pruning not in ("beams", "hierarchy", "exhaustive"):
             raise ValueError(f"pruning: expected 'beams', 'hierarchy' or 'exhaustive', got {pruning!r}")
         beam_args = {}
@@ -108,12 +114,13 @@ class Renderer:
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
                  "shading_seconds": 0.0, "beams": 0, "beam_candidates": 0, "beam_unbounded": 0, "beam_budget_hits": 0,
-                 "beam_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0}
+                 "beam_seconds": 0.0, "splat_samples": 0, "splat_pixels": 0, "splat_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0}
         try:
             for y in range(0, h, band):
                 # a Ctrl-C inside the band comes back as st["interrupted"], with the rows it finished
                 img, st, done = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed,
-                                                      threads, pruning, light_samples, **beam_args)
+                                                      threads, pruning, light_samples, **beam_args,
+                                                      splat_samples=splat_samples, splat_min_count=splat_min_count)
                 image[y:y + len(done)][done] = img[done]
                 for k in st:
                     if k.startswith("beam") and k != "beam_seconds":  # the same tables serve every band

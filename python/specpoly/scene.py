@@ -99,8 +99,9 @@ class PerspectiveCamera:
     width: int = 256
     height: int = 256
 
-    def pixel_rays(self) -> np.ndarray:
-        """(height, width, 3) directions (not unit) of the rays through the pixel centres, row 0
+    def pixel_rays(self, jx: float = 0.5, jy: float = 0.5) -> np.ndarray:
+        """(height, width, 3) directions (not unit) of the rays through the pixel centres (or
+        through the points (jx, jy) of each pixel, in [0, 1)^2 from its top-left corner), row 0
         at the top: the renderer's pinhole model (forward + sx right + sy up, with sx, sy
         spanning tan(fov / 2) across the width and its share of it across the height)."""
         origin, target, up = (np.asarray(x, float) for x in (self.origin, self.target, self.up))
@@ -111,8 +112,8 @@ class PerspectiveCamera:
         tx = np.tan(np.radians(self.fov) / 2)
         ty = tx * self.height / self.width
         ys, xs = np.mgrid[0:self.height, 0:self.width]
-        sx = (2 * (xs + 0.5) / self.width - 1) * tx
-        sy = (1 - 2 * (ys + 0.5) / self.height) * ty
+        sx = (2 * (xs + jx) / self.width - 1) * tx
+        sy = (1 - 2 * (ys + jy) / self.height) * ty
         return f + sx[..., None] * r + sy[..., None] * u
 
 

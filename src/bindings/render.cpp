@@ -170,8 +170,11 @@ void def_render(nb::module_ &m) {
             "render_region",
             [](const Renderer &r, int x0, int y0, int x1, int y1, int spp, const std::vector<std::string> &chains,
                int max_delta, std::uint64_t seed, int threads, const std::string &pruning, int light_samples,
-               double beam_target, int beam_max_depth, int beam_max_pieces, int beam_light_grid) {
+               double beam_target, int beam_max_depth, int beam_max_pieces, int beam_light_grid,
+               std::int64_t splat_samples, std::int64_t splat_min_count) {
                 RenderConfig cfg;
+                cfg.splat.samples = splat_samples;
+                cfg.splat.min_count = splat_min_count;
                 cfg.light_samples = light_samples;
                 if (pruning == "beams")
                     cfg.pruning = Pruning::beams;
@@ -220,6 +223,9 @@ void def_render(nb::module_ &m) {
                 stats["beam_unbounded"] = st.beam_unbounded;
                 stats["beam_budget_hits"] = st.beam_budget_hits;
                 stats["beam_seconds"] = st.beam_seconds;
+                stats["splat_samples"] = st.splat_samples;
+                stats["splat_pixels"] = st.splat_pixels;
+                stats["splat_seconds"] = st.splat_seconds;
                 stats["solver_truncated"] = st.solver.truncated;
                 stats["solver_dropped"] = st.solver.dropped;
                 stats["interrupted"] = interrupted;
@@ -235,6 +241,7 @@ void def_render(nb::module_ &m) {
             nb::arg("max_delta"), nb::arg("seed"), nb::arg("threads"), nb::arg("pruning") = "beams",
             nb::arg("light_samples") = 1, nb::arg("beam_target") = BeamConfig{}.target_half,
             nb::arg("beam_max_depth") = BeamConfig{}.max_depth, nb::arg("beam_max_pieces") = BeamConfig{}.max_pieces, nb::arg("beam_light_grid") = BeamConfig{}.light_grid,
+            nb::arg("splat_samples") = SplatConfig{}.samples, nb::arg("splat_min_count") = SplatConfig{}.min_count,
             "Renders pixels [x0, x1) x [y0, y1) (clamped to the film): (image (h, w, 3), stats, rows_done (h,) "
             "bool). A KeyboardInterrupt (Ctrl-C) during the render stops it within one pixel sample and is not "
             "raised: stats['interrupted'] is True, the rows flagged in rows_done are complete, the others may "

@@ -227,3 +227,29 @@ def test_ball_caustics_match_mitsuba(tmp_path):
     r1, r2 = _references(sc, tmp_path, 4096, 4)
     st, region = _check_caustic(sc, r1, r2, ["R", "TT"], 4, "ball (R, TT)")
     assert region.sum() > 1000 and st["chain_paths"]["TT"] > 5000
+
+
+@pytest.mark.heavy
+def test_ball_focus_with_splats_matches_mitsuba(tmp_path):
+    """The ball (chains R and TT) in its built-in view, where the focus under the ball is a few
+    pixels that hold most of the image's squared caustic and point samples cannot converge
+    (their second moment diverges; 20% standard deviation of the caustic's energy per render,
+    measured, see above): with splats (render/splat.hpp) at 2^19 light-side samples, one sample
+    per pixel elsewhere, against ptracer at max_depth 4 over the floor pixels eroded by one.
+    Without pooling: the caustic's energy within 2% and relMSE <= 2 (noise + own), own against
+    our 4-sample render with 2^21 splat samples; and the focus pixels (those that took a TT
+    splat) alone within 2 (noise + own) too."""
+    sc = S.builtin("ball", 2028, 64, 48)
+    r1, r2 = _references(sc, tmp_path, 4096, 4)
+    R = Renderer(sc)
+    ours, st = R.render(chains=["R", "TT"], max_delta=0, spp=1, seed=1, splat_samples=1 << 19)
+    fine, _ = R.render(chains=["R", "TT"], max_delta=0, spp=4, seed=2, splat_samples=1 << 21)
+    direct, _ = R.render(chains=[], max_delta=0, spp=1, seed=1)
+    plain, _ = R.render(chains=["R", "TT"], max_delta=0, spp=1, seed=1)
+    region = _eroded(_first_hit_diffuse(sc))
+    focus = region & (ours != plain).any(-1)
+    print(f"\nball with splats: {st['splat_pixels']} splat pixels ({focus.sum()} in the region), "
+          f"{st['splat_samples']} samples in {st['splat_seconds']:.2f} s")
+    assert focus.sum() >= 4
+    _check_against(r1, r2, ours, fine, region, "ball with splats (R, TT)", tolerance=0.02, direct=direct)
+    _check_against(r1, r2, ours, fine, focus, "ball's focus pixels", tolerance=0.02, direct=direct)

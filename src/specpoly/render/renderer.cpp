@@ -320,6 +320,31 @@ Renderer::BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads
     return bt;
 }
 
+Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel,
+                                              std::uint64_t &traced) const {
+    SplatTable spt;
+    if (cfg.splat.samples == 0 || s_.light_position.empty()) return spt;
+    spt.lights = s_.light_position.size();
+    const std::lock_guard<std::mutex> lock(beams_mutex_);
+    for (const std::string &chain : cfg.chains)
+        for (std::size_t l = 0; l < spt.lights; ++l) {
+            const auto key = std::make_tuple(chain, static_cast<int>(l), cfg.splat.samples);
+            auto it = splat_cache_.find(key);
+            if (it == splat_cache_.end()) {
+                auto sp = std::make_unique<CausticSplat>(
+                    splat_chain(s_, bvh_, scale_, chain, static_cast<int>(l), cfg.splat.samples, threads, cancel));
+                if (!sp->complete) {  // cancelled: not kept, nothing rendered
+                    spt.cancelled = true;
+                    return spt;
+                }
+                traced += sp->samples;
+                it = splat_cache_.emplace(key, std::move(sp)).first;
+            }
+            spt.splats.push_back(it->second.get());
+        }
+    return spt;
+}
+
 bool Renderer::visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const {
     ++st.shadow_rays;
     const Vec3 d = b - a;
@@ -330,8 +355,8 @@ bool Renderer::visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const {
 }
 
 void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, const RenderMaterial &m,
-                             const RenderConfig &cfg, const BeamTable &bt, std::uint64_t key, double out[3],
-                             RenderStats &st) const {
+                             const RenderConfig &cfg, const BeamTable &bt, std::uint64_t key, const std::uint8_t *skip,
+                             double out[3], RenderStats &st) const {
     ++st.shading_points;
     const Vec3 ng = dot(ng_in, wo) >= 0.0 ? ng_in : -ng_in;
     double e[3] = {0, 0, 0};  // irradiance
@@ -377,6 +402,8 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
         }
         // caustics: every specular chain to the light
         for (std::size_t ci = 0; ci < cfg.chains.size(); ++ci) {
+            if (skip && !em.oriented && skip[ci * s_.light_position.size() + static_cast<std::size_t>(em.light)])
+                continue;  // the pixel takes this chain's splat from this light
             const std::string &chain = cfg.chains[ci];
             const int kv = static_cast<int>(chain.size());
             auto faces_for = [&](char t) -> const std::vector<std::int64_t> & {
@@ -516,7 +543,8 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
 }
 
 void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
-                        const BeamTable &bt, std::uint64_t key, double out[3], RenderStats &st) const {
+                        const BeamTable &bt, std::uint64_t key, const std::uint8_t *skip, double out[3],
+                        RenderStats &st) const {
     const double t_min = 1e-9 * scale_ / std::max(norm(d), 1e-300);
     Hit h;
     {
@@ -550,7 +578,7 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
     const Vec3 wd = normalize(d);
     if (m.type == 0) {
         double c[3] = {0, 0, 0};
-        shade_diffuse(x, ng, -wd, m, cfg, bt, key, c, st);
+        shade_diffuse(x, ng, -wd, m, cfg, bt, key, depth == 0 ? skip : nullptr, c, st);
         for (int k = 0; k < 3; ++k) out[k] += weight[k] * c[k];
         return;
     }
@@ -560,7 +588,7 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
     if (m.type == 1) {
         double w[3];
         for (int k = 0; k < 3; ++k) w[k] = weight[k] * fresnel_conductor(cos_i, m.eta3[k], m.k3[k]) * m.specular[k];
-        radiance(x, refl, depth + 1, w, cfg, bt, key, out, st);
+        radiance(x, refl, depth + 1, w, cfg, bt, key, nullptr, out, st);
         return;
     }
     // dielectric: both branches (deterministic); radiance scales by (eta_i / eta_t)^2 across
@@ -571,13 +599,13 @@ void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double we
     const double F = fresnel_dielectric(c, eta_i, eta_t);
     double wr[3];
     for (int k = 0; k < 3; ++k) wr[k] = weight[k] * F;
-    radiance(x, wd + (2.0 * c) * n, depth + 1, wr, cfg, bt, key, out, st);
+    radiance(x, wd + (2.0 * c) * n, depth + 1, wr, cfg, bt, key, nullptr, out, st);
     const double r = eta_i / eta_t, k2 = 1.0 - r * r * (1.0 - c * c);
     if (k2 >= 0.0 && F < 1.0) {
         const Vec3 t = r * wd + (r * c - std::sqrt(k2)) * n;
         double wt[3];
         for (int k = 0; k < 3; ++k) wt[k] = weight[k] * (1.0 - F) * r * r;
-        radiance(x, t, depth + 1, wt, cfg, bt, key, out, st);
+        radiance(x, t, depth + 1, wt, cfg, bt, key, nullptr, out, st);
     }
 }
 
@@ -597,6 +625,8 @@ void check_render_config(const RenderConfig &cfg) {
     if (cfg.beams.max_depth < 0 || cfg.beams.max_depth > 20) fail("beam_max_depth: must be in 0..20");
     if (cfg.beams.max_pieces < 1) fail("beam_max_pieces: must be at least 1");
     if (cfg.beams.light_grid < 0 || cfg.beams.light_grid > 64) fail("beam_light_grid: must be in 0..64 (0: automatic)");
+    if (cfg.splat.samples < 0 || cfg.splat.samples > kMaxSplatSamples) fail("splat_samples: must be in 0..2^30 (0: off)");
+    if (cfg.splat.min_count < 1) fail("splat_min_count: must be at least 1");
     check_config(cfg.solver, 2);
 }
 
@@ -611,10 +641,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     y1 = std::clamp(y1, y0, cam.height);
     const int w = x1 - x0, h = y1 - y0;
     std::vector<double> img(static_cast<std::size_t>(w) * h * 3, 0.0);
-    const Vec3 f = normalize(cam.forward);
-    const Vec3 right = normalize(cross(f, cam.up));
-    const Vec3 up = cross(right, f);
-    const double tx = std::tan(0.5 * cam.fov * kPi / 180.0), ty = tx * cam.height / cam.width;
+    const CameraFrame frame(cam);
     threads = resolve_threads(threads);
     if (cfg.pruning == Pruning::hierarchy) {
         // built on first use: beams (the default) and exhaustive enumeration do without
@@ -633,11 +660,15 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     const auto beams0 = std::chrono::steady_clock::now();
     const BeamTable bt = prepare_beams(cfg, threads, cancel);
     const double beam_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - beams0).count();
+    const auto splats0 = std::chrono::steady_clock::now();
+    std::uint64_t splat_traced = 0;
+    const SplatTable spt = bt.cancelled ? SplatTable{} : prepare_splats(cfg, threads, cancel, splat_traced);
+    const double splat_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - splats0).count();
     threads = std::max(1, std::min(threads, h));
     std::vector<RenderStats> per(static_cast<std::size_t>(threads));
     // every row unfinished until its thread completes it; each thread writes only its own rows' bytes
     if (rows_done) rows_done->assign(static_cast<std::size_t>(h), 0);
-    if (bt.cancelled) return img;  // stopped while building the beams: no row finished
+    if (bt.cancelled || spt.cancelled) return img;  // stopped while building the beams or splats: no row finished
     // rows interleaved over the threads (row y to thread y mod threads): neighbouring rows cost
     // alike, so each thread gets a share of every region of the image
     run_workers(threads, [&](int t) {
@@ -646,9 +677,16 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
         const std::uint64_t tick0 = ticks();
         // relaxed: the flag only asks to stop; the caller's join publishes what was written
         bool stopped = false;
+        std::vector<std::uint8_t> skip(spt.splats.size(), 0);
         for (int y = y0 + t; y < y1 && !stopped; y += threads) {
             for (int x = x0; x < x1; ++x) {
                 double acc[3] = {0, 0, 0};
+                const std::size_t pixel = static_cast<std::size_t>(y) * static_cast<std::size_t>(cam.width) + static_cast<std::size_t>(x);
+                bool any_splat = false;
+                for (std::size_t i = 0; i < spt.splats.size(); ++i) {
+                    skip[i] = spt.splats[i] && spt.splats[i]->count[pixel] >= static_cast<std::uint64_t>(cfg.splat.min_count);
+                    any_splat = any_splat || skip[i];
+                }
                 for (int s = 0; s < cfg.spp; ++s) {
                     if (cancel && cancel->load(std::memory_order_relaxed)) {
                         stopped = true;  // this pixel is left unwritten
@@ -661,15 +699,19 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                         jx = unit(key);
                         jy = unit(mix(key));
                     }
-                    const double sx = (2.0 * (x + jx) / cam.width - 1.0) * tx;
-                    const double sy = (1.0 - 2.0 * (y + jy) / cam.height) * ty;
                     const double one[3] = {1, 1, 1};
                     ++st.camera_rays;
-                    radiance(cam.origin, f + sx * right + sy * up, 0, one, cfg, bt, key, acc, st);
+                    radiance(cam.origin, frame.direction(cam, x + jx, y + jy), 0, one, cfg, bt, key,
+                             any_splat ? skip.data() : nullptr, acc, st);
                 }
                 if (stopped) break;
                 double *px = img.data() + (static_cast<std::size_t>(y - y0) * w + (x - x0)) * 3;
                 for (int k = 0; k < 3; ++k) px[k] = acc[k] / cfg.spp;
+                for (std::size_t i = 0; i < spt.splats.size(); ++i)
+                    if (skip[i]) {
+                        ++st.splat_pixels;
+                        for (int k = 0; k < 3; ++k) px[k] += spt.splats[i]->rgb[3 * pixel + static_cast<std::size_t>(k)];
+                    }
             }
             if (!stopped && rows_done) (*rows_done)[static_cast<std::size_t>(y - y0)] = 1;
         }
@@ -692,6 +734,8 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                     stats->beam_budget_hits += lb->stats().budget_hits;
                 }
         stats->beam_seconds += beam_seconds;
+        stats->splat_samples += splat_traced;
+        stats->splat_seconds += splat_seconds;
     }
     return img;
 }

@@ -28,50 +28,12 @@
 #include "specpoly/geometry/bvh.hpp"
 #include "specpoly/render/beams.hpp"
 #include "specpoly/render/hierarchy.hpp"
+#include "specpoly/render/scene.hpp"
+#include "specpoly/render/splat.hpp"
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/solver/config.hpp"
 
 namespace specpoly {
-
-struct RenderMaterial {
-    int type = 0;  // 0 diffuse, 1 conductor, 2 dielectric
-    double albedo[3] = {0.8, 0.8, 0.8};
-    double eta3[3] = {1, 1, 1}, k3[3] = {0, 0, 0}, specular[3] = {1, 1, 1};  // conductor
-    double eta = 1.5;                                                         // dielectric inside
-};
-
-struct RenderCamera {
-    Vec3 origin, forward, up;
-    double fov = 40.0;  // horizontal, degrees
-    int width = 64, height = 64;
-};
-
-// A small area light of uniform radiance (W / m^2 / sr per channel), emitting from one side:
-// a sphere (outwards) or a parallelogram center + s u + t v, s, t in [-1, 1] (along u x v).
-// Lights are not geometry: they do not cast shadows; camera rays that meet one see its radiance.
-struct RenderAreaLight {
-    int shape = 0;  // 0 sphere, 1 parallelogram
-    Vec3 center, u, v;
-    double radius = 0.0;
-    std::array<double, 3> radiance{1, 1, 1};
-    [[nodiscard]] double area() const;
-    [[nodiscard]] Vec3 normal() const;  // parallelogram: unit u x v
-    // The point of parameters (s1, s2) in [0, 1)^2, uniform in area, and its unit normal.
-    void sample(double s1, double s2, Vec3 &y, Vec3 &n) const;
-    // The ray parameter (in [t_min, t_max)) where o + t d meets the emitting side, or -1.
-    [[nodiscard]] double intersect(const Vec3 &o, const Vec3 &d, double t_min, double t_max) const;
-};
-
-struct RenderScene {
-    std::vector<Vec3> positions, normals;            // per vertex (unit normals)
-    std::vector<std::array<std::int64_t, 3>> faces;  // vertex indices
-    std::vector<int> face_material;
-    std::vector<RenderMaterial> materials;
-    std::vector<Vec3> light_position;
-    std::vector<std::array<double, 3>> light_intensity;
-    std::vector<RenderAreaLight> area_lights;
-    RenderCamera camera;
-};
 
 // How a shading point finds the triangles (one vertex) or pairs (two) that may hold a path:
 // light-side beams built once per light (beams.hpp), the specular hierarchy's node tests at every
@@ -88,6 +50,7 @@ struct RenderConfig {
     std::vector<std::string> chains{"R", "T"};  // distinct, at most kMaxRenderChains (validated)
     Pruning pruning = Pruning::beams;  // how candidates are found (every choice: the same image)
     BeamConfig beams;                  // the light-side beams' refinement
+    SplatConfig splat;                 // light-side pixel integration of focused caustics (off by default)
     std::uint64_t seed = 0;
     SolverConfig solver;
 };
@@ -95,7 +58,8 @@ struct RenderConfig {
 // Throws std::invalid_argument naming the field unless cfg is valid: spp and light_samples >= 1,
 // max_delta in 0..16 (the dielectrics' two branches make up to 2^max_delta rays), distinct chains
 // of one or two letters R, T (at most kMaxRenderChains), beams with a finite positive target,
-// max_depth in 0..20, max_pieces >= 1 and light_grid in 0..64, and a valid solver config.
+// max_depth in 0..20, max_pieces >= 1 and light_grid in 0..64, splat samples in
+// 0..kMaxSplatSamples and min_count >= 1, and a valid solver config.
 void check_render_config(const RenderConfig &cfg);
 
 struct RenderStats {
@@ -108,6 +72,10 @@ struct RenderStats {
     std::uint64_t beam_unbounded = 0;   // beams without a direction bound (they hold every point)
     std::uint64_t beam_budget_hits = 0; // candidates whose refinement stopped at its budget
     double beam_seconds = 0.0;
+    // Splats (splat.hpp): light-side samples traced in this call (0 when cached), pixels that
+    // took a splat (counted once per pixel, chain and point light), and the build's wall time.
+    std::uint64_t splat_samples = 0, splat_pixels = 0;
+    double splat_seconds = 0.0;
     // The solver's counters over every query of the render: `truncated` (root isolation out of
     // space or budget) and `dropped` (solutions beyond a full output buffer) say what was lost.
     SolveStats solver;
@@ -130,6 +98,9 @@ struct RenderStats {
         beam_unbounded += o.beam_unbounded;
         beam_budget_hits += o.beam_budget_hits;
         beam_seconds += o.beam_seconds;
+        splat_samples += o.splat_samples;
+        splat_pixels += o.splat_pixels;
+        splat_seconds += o.splat_seconds;
         solver += o.solver;
         total_seconds += o.total_seconds;
         prune_seconds += o.prune_seconds;
@@ -186,10 +157,23 @@ class Renderer {
             return i * g + j;
         }
     };
+    // The splats of one render: per chain (in RenderConfig::chains order) and point light, or
+    // nullptr where splats are off.
+    struct SplatTable {
+        std::vector<const CausticSplat *> splats;
+        std::size_t lights = 0;
+        bool cancelled = false;
+    };
+    // `skip` (nullptr: none): per chain and point light (chain-major), whether the pixel takes
+    // that splat instead; radiance passes it to a diffuse point seen directly (depth 0) only.
     void radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
-                  const BeamTable &bt, std::uint64_t key, double out[3], RenderStats &st) const;
+                  const BeamTable &bt, std::uint64_t key, const std::uint8_t *skip, double out[3], RenderStats &st) const;
     void shade_diffuse(const Vec3 &x, const Vec3 &ng, const Vec3 &wo, const RenderMaterial &m, const RenderConfig &cfg,
-                       const BeamTable &bt, std::uint64_t key, double out[3], RenderStats &st) const;
+                       const BeamTable &bt, std::uint64_t key, const std::uint8_t *skip, double out[3],
+                       RenderStats &st) const;
+    // The splats of every chain and point light of cfg (built on first use, then cached).
+    SplatTable prepare_splats(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel,
+                              std::uint64_t &traced) const;
     // The beams of every chain and light of cfg (built on first use, then cached).
     BeamTable prepare_beams(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const;
     // The box of light `light`'s points, or of its cell `cell` in a grid x grid grid.
@@ -207,6 +191,8 @@ class Renderer {
     // threads start.
     mutable std::map<std::tuple<std::string, int, int, int, double, int, int>, std::unique_ptr<LightBeams>> beam_cache_;
     mutable std::mutex beams_mutex_;
+    // Splats by (chain, point light, samples), built under beams_mutex_ before a render's threads start.
+    mutable std::map<std::tuple<std::string, int, std::int64_t>, std::unique_ptr<CausticSplat>> splat_cache_;
     // mutable: render_region builds the hierarchies on the first render that prunes with them,
     // and the nearby-triangle bounds of the pair test on the first two-vertex one (caches; under
     // pairs_mutex_, before its threads start)

@@ -1,0 +1,70 @@
+// The scene as the renderer holds it: triangles with vertex normals and a material each, point
+// and area lights, and a pinhole camera. Plain aggregates; the Renderer validates them.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "specpoly/math/constants.hpp"
+#include "specpoly/math/vec3.hpp"
+
+namespace specpoly {
+
+struct RenderMaterial {
+    int type = 0;  // 0 diffuse, 1 conductor, 2 dielectric
+    double albedo[3] = {0.8, 0.8, 0.8};
+    double eta3[3] = {1, 1, 1}, k3[3] = {0, 0, 0}, specular[3] = {1, 1, 1};  // conductor
+    double eta = 1.5;                                                         // dielectric inside
+};
+
+struct RenderCamera {
+    Vec3 origin, forward, up;
+    double fov = 40.0;  // horizontal, degrees
+    int width = 64, height = 64;
+};
+
+// A small area light of uniform radiance (W / m^2 / sr per channel), emitting from one side:
+// a sphere (outwards) or a parallelogram center + s u + t v, s, t in [-1, 1] (along u x v).
+// Lights are not geometry: they do not cast shadows; camera rays that meet one see its radiance.
+struct RenderAreaLight {
+    int shape = 0;  // 0 sphere, 1 parallelogram
+    Vec3 center, u, v;
+    double radius = 0.0;
+    std::array<double, 3> radiance{1, 1, 1};
+    [[nodiscard]] double area() const;
+    [[nodiscard]] Vec3 normal() const;  // parallelogram: unit u x v
+    // The point of parameters (s1, s2) in [0, 1)^2, uniform in area, and its unit normal.
+    void sample(double s1, double s2, Vec3 &y, Vec3 &n) const;
+    // The ray parameter (in [t_min, t_max)) where o + t d meets the emitting side, or -1.
+    [[nodiscard]] double intersect(const Vec3 &o, const Vec3 &d, double t_min, double t_max) const;
+};
+
+struct RenderScene {
+    std::vector<Vec3> positions, normals;            // per vertex (unit normals)
+    std::vector<std::array<std::int64_t, 3>> faces;  // vertex indices
+    std::vector<int> face_material;
+    std::vector<RenderMaterial> materials;
+    std::vector<Vec3> light_position;
+    std::vector<std::array<double, 3>> light_intensity;
+    std::vector<RenderAreaLight> area_lights;
+    RenderCamera camera;
+};
+
+// The camera's image plane at distance 1 along `forward`: the ray through film point (px, py)
+// (pixels, y down, (0, 0) the top-left corner) is forward + sx right + sy up with
+// sx = (2 px / width - 1) tx and sy = (1 - 2 py / height) ty. The renderer shoots its camera rays
+// and the splat (splat.hpp) projects landing points through the same frame.
+struct CameraFrame {
+    Vec3 forward, right, up;
+    double tx = 1.0, ty = 1.0;  // half-extents of the image plane
+    explicit CameraFrame(const RenderCamera &c)
+        : forward(normalize(c.forward)), right(normalize(cross(forward, c.up))), up(cross(right, forward)),
+          tx(std::tan(0.5 * c.fov * kPi / 180.0)), ty(tx * c.height / c.width) {}
+    [[nodiscard]] Vec3 direction(const RenderCamera &c, double px, double py) const {
+        return forward + ((2.0 * px / c.width - 1.0) * tx) * right + ((1.0 - 2.0 * py / c.height) * ty) * up;
+    }
+};
+
+}  // namespace specpoly
