@@ -13,10 +13,14 @@ Sections (`--only` names them):
            1 thread and all threads, against ptracer at 1 spp; the one-thread time split into
            pruning, solving, rays and shading.
   equal    equal error in the caustic region at 96x96: plane (R) and pool (T) against ptracer
-           max_depth 3, ring (R, RR) and ball (R, TT) against max_depth 4.
+           max_depth 3, ring (R, RR) and ball (R, TT) against max_depth 4; ring and ball each
+           budget without and with splats (render/splat.hpp, 2^18 light-side samples), their
+           reference with 16 times the splat samples.
   area     the same on plane lit by a small rectangle light (0.1 x 0.1, facing the gold sheet)
-           at 128x128 (the issue's film for this comparison): our spp x light-sample budgets
-           against ptracer budgets, the reference our render at 8 spp x 64 light samples. Against the exported scene, where Mitsuba's
+           at 128x128 (the issue's film for this comparison): our spp x light-sample budgets,
+           without and with splats (2^19 samples over 64 points of the light, 2^20 over 128),
+           against ptracer budgets, the reference our render at 4 spp x 16 light samples with
+           splats of 2^23 samples over 256 light points. Against the exported scene, where Mitsuba's
            rectangle occludes (it shadows the caustic below it; our lights are not geometry), and
            against the same with a null BSDF on the rectangle (max_depth 4 for the crossing).
   scaling  plane (R) at 2k, 130k and 1M triangles at 1280x720, 1 spp, and ball (TT) at 500, 2k and
@@ -68,21 +72,25 @@ from specpoly.render import Renderer  # noqa: E402
 
 SECTIONS = ("pairs", "images", "equal", "area", "scaling")
 
-# The issue's sizes. Scenes: (name, triangles, chains[, ptracer max_depth]); budgets: (spp, light samples).
+# The issue's sizes. Scenes: (name, triangles, chains[, ptracer max_depth, with splats]); budgets: (spp,
+# light samples[, splat samples[, an area light's splat points]]).
 DEFAULT = dict(
     pair_scenes=(("ring", 570, ("RR",)), ("ball", 2028, ("TT",)), ("slab", 4096, ("TT",))),
     pair_film=64, hierarchy_film=16,
     image_scenes=(("plane", 2048, ("R",)), ("pool", 2048, ("T",))), image_size=512,
-    equal_scenes=(("plane", 2048, ("R",), 3), ("pool", 2048, ("T",), 3), ("ring", 570, ("R", "RR"), 4),
-                  ("ball", 2028, ("R", "TT"), 4)),
+    equal_scenes=(("plane", 2048, ("R",), 3, False), ("pool", 2048, ("T",), 3, False),
+                  ("ring", 570, ("R", "RR"), 4, True), ("ball", 2028, ("R", "TT"), 4, True)),
     equal_size=96, equal_budgets=((1, 1), (4, 1)), reference=(64, 1), max_ptracer_spp=16384,
-    area_size=128, area_budgets=((1, 4), (1, 16), (4, 16)), area_reference=(8, 64), area_half_edge=0.05,
+    equal_splat=1 << 16,
+    area_size=128, area_budgets=((1, 4), (1, 16), (4, 16), (1, 4, 1 << 19, 64), (1, 4, 1 << 20, 128)),
+    area_reference=(4, 16, 1 << 23, 256), area_half_edge=0.05,
     scaling=(("plane", (2000, 130000, 1000000), ("R",), (1280, 720)), ("ball", (500, 2000, 8000), ("TT",), (64, 64))),
 )
 # --quick: the same scenes, tiny films and budgets
 QUICK = {**DEFAULT, **dict(
     pair_film=16, hierarchy_film=4, image_size=64, equal_size=24, reference=(16, 1), max_ptracer_spp=1024,
-    area_size=16, area_budgets=((1, 4), (1, 16)), area_reference=(4, 16),
+    equal_splat=1 << 14,
+    area_size=16, area_budgets=((1, 4), (1, 16), (1, 4, 1 << 14, 16)), area_reference=(4, 16, 1 << 16, 64),
     scaling=(("plane", (2000, 20000), ("R",), (160, 90)), ("ball", (500, 2000), ("TT",), (16, 16))),
 )}
 
@@ -310,14 +318,21 @@ def first_hit_diffuse(sc: S.Scene) -> np.ndarray:
     return ((face >= 0) & np.array(diffuse)[np.maximum(face, 0)]).reshape(cam.height, cam.width)
 
 
+def padded(budget) -> tuple:
+    """A budget (spp, light samples[, splat samples[, an area light's splat points]]) in full:
+    no splats, 64 points by default."""
+    return tuple(budget) + (0, 64)[len(budget) - 2:]
+
+
 class Caustic:
     """Our reference image of a scene and its caustic region (the module docstring), and the
     errors of other images against it there."""
 
     def __init__(self, ctx, sc: S.Scene, chains, reference):
         self.renderer = Renderer(sc)
-        spp, ls = reference
-        self.ref = ours(self.renderer, chains, ctx.threads, spp=spp, light_samples=ls, seed=7)
+        spp, ls, splat, points = padded(reference)
+        self.ref = ours(self.renderer, chains, ctx.threads, spp=spp, light_samples=ls, seed=7, splat_samples=splat,
+                        splat_light_points=points)
         direct = ours(self.renderer, (), ctx.threads, spp=spp, light_samples=ls, seed=7)
         self.region = first_hit_diffuse(sc) & ((self.ref.image - direct.image).sum(-1) > 0)
         self._scale = (self.ref.image[self.region] ** 2).mean()
@@ -341,14 +356,17 @@ def our_budgets(ctx, sc: S.Scene, chains, budgets, caustic: Caustic) -> list:
     """Our renders at `budgets` (spp, light samples): with a fresh Renderer (the beam build
     included) and again with the reference's (beams reused)."""
     rows = []
-    for spp, ls in budgets:
-        kw = dict(spp=spp, light_samples=ls, seed=11)
+    for spp, ls, splat, points in map(padded, budgets):
+        kw = dict(spp=spp, light_samples=ls, seed=11, splat_samples=splat, splat_light_points=points)
         fresh = median_run(repeat(ctx.repeats, lambda: ours(Renderer(sc), chains, ctx.threads, **kw)))
         cached = median_run(repeat(ctx.repeats, lambda: ours(caustic.renderer, chains, ctx.threads, **kw)))
         err = caustic.errors(fresh.image)
         del err["energy_ratio"]
-        rows.append({"budget": f"ours {spp}x{ls}", "spp": spp, "light_samples": ls, **err, "seconds": fresh.seconds,
-                     "beam_build_seconds": fresh.stats["beam_seconds"], "seconds_cached": cached.seconds,
+        label = f" splat 2^{splat.bit_length() - 1}" + (f"/{points}" if sc.lights and not isinstance(sc.lights[0], S.PointLight) else "")
+        rows.append({"budget": f"ours {spp}x{ls}" + (label if splat else ""), "spp": spp,
+                     "light_samples": ls, "splat_samples": splat, **err, "seconds": fresh.seconds,
+                     "beam_build_seconds": fresh.stats["beam_seconds"], "splat_seconds": fresh.stats["splat_seconds"],
+                     "splat_pixels": fresh.stats["splat_pixels"], "seconds_cached": cached.seconds,
                      "paths": fresh.stats["paths"]})
     return rows
 
@@ -394,7 +412,8 @@ def at_equal_error(mine: list, tracer: list, floor: float) -> list:
         spp, seconds, extrapolated = ptracer_at(m["relmse"], tracer)
         _, floored, _ = ptracer_at(m["relmse"], tracer, floor)
         spp_px, seconds_px, extrapolated_px = ptracer_at(m["relmse_px"], tracer, key="relmse_px")
-        rows.append({"spp": m["spp"], "light_samples": m["light_samples"], "ptracer_spp_at_equal_error": spp,
+        rows.append({"spp": m["spp"], "light_samples": m["light_samples"], "splat_samples": m.get("splat_samples", 0),
+                     "ptracer_spp_at_equal_error": spp,
                      "ptracer_seconds_at_equal_error": seconds, "extrapolated": extrapolated,
                      "ratio_ours_over_ptracer": m["seconds"] / seconds,
                      "ratio_cached_over_ptracer": m["seconds_cached"] / seconds,
@@ -407,7 +426,7 @@ def at_equal_error(mine: list, tracer: list, floor: float) -> list:
 
 EQUAL_COLUMNS = [
     ("budget", "budget", "s"), ("relMSE", "relmse", ".2e"), ("worst10", "worst10", ".2f"), ("time", "seconds", ".2f"),
-    ("build", "beam_build_seconds", ".3f"), ("cached", "seconds_cached", ".2f"),
+    ("build", "beam_build_seconds", ".3f"), ("splat", "splat_seconds", ".2f"), ("cached", "seconds_cached", ".2f"),
     ("ptracer spp at equal error", "ptracer_spp_at_equal_error",
      lambda r: f"{r['ptracer_spp_at_equal_error']:.0f}{'*' if r['extrapolated'] else ''}"),
     ("its time", "ptracer_seconds_at_equal_error", ".2f"), ("ratio", "ratio_ours_over_ptracer", ".3f"),
@@ -416,8 +435,8 @@ EQUAL_COLUMNS = [
     ("ptracer spp (px)", "ptracer_spp_at_equal_error_px",
      lambda r: f"{r['ptracer_spp_at_equal_error_px']:.0f}{'*' if r['extrapolated_px'] else ''}"),
     ("ratio-px", "ratio_px", ".3f"), ("energy", "energy_ratio", ".3f")]
-EQUAL_NOTE = ("ours AxB = A spp x B light samples with a fresh Renderer (time: the beam build, build, included; cached: "
-              "beams reused); ratio = our time / ptracer's time at equal error\n(* extrapolated), ratio-floor the same "
+EQUAL_NOTE = ("ours AxB = A spp x B light samples with a fresh Renderer (time: the beam build, build, and the splats, "
+              "splat, included; cached: beams and splats reused); ratio = our time / ptracer's time at equal error\n(* extrapolated), ratio-floor the same "
               "with ptracer's floor taken out of both errors; /floor = our relMSE / the floor; relMSE-px = METHOD.md "
               "section 7's per-pixel relative MSE (eps 1e-2, top 0.1% dropped),\nratio-px = the ratio at equal relMSE-px; "
               "energy = ptracer / our reference in the region; {t} threads for both")
@@ -429,7 +448,9 @@ def equal_error(ctx, sc: S.Scene, chains, budgets, reference, tracers, max_spp: 
     caustic = Caustic(ctx, sc, chains, reference)
     mine = our_budgets(ctx, sc, chains, budgets, caustic)
     out = {"scene": sc.name, "chains": list(chains), "size": [sc.camera.width, sc.camera.height],
-           "reference": {"spp": reference[0], "light_samples": reference[1], "seconds": caustic.ref.seconds},
+           "reference": {"spp": reference[0], "light_samples": reference[1],
+                         "splat_samples": reference[2] if len(reference) > 2 else 0,
+                         "splat_light_points": reference[3] if len(reference) > 3 else 64, "seconds": caustic.ref.seconds},
            "region_pixels": int(caustic.region.sum()), "ours": mine, "ptracer": {}}
     for label, depth, transparent in tracers:
         ms = load_ptracer(ctx.mi, sc, depth, transparent)
@@ -447,11 +468,15 @@ def equal_error(ctx, sc: S.Scene, chains, budgets, reference, tracers, max_spp: 
 def bench_equal(cfg, ctx):
     n = cfg["equal_size"]
     out = {}
-    for name, tris, chains, depth in cfg["equal_scenes"]:
-        out[name] = equal_error(ctx, S.builtin(name, tris, n, n), chains, cfg["equal_budgets"], cfg["reference"],
+    for name, tris, chains, depth, splat in cfg["equal_scenes"]:
+        # with splats: each budget without and with them, the reference with 16 times the samples
+        s = cfg["equal_splat"] if splat else 0
+        budgets = list(cfg["equal_budgets"]) + ([(*b, s) for b in cfg["equal_budgets"]] if s else [])
+        reference = (*cfg["reference"], 16 * s)
+        out[name] = equal_error(ctx, S.builtin(name, tris, n, n), chains, budgets, reference,
                                 [("exported", depth, False)], cfg["max_ptracer_spp"],
                                 f"equal error, {name} ({'+'.join(chains)}) at {n}x{n}, reference ours "
-                                f"{cfg['reference'][0]} spp")
+                                f"{cfg['reference'][0]} spp" + (f", splat {16 * s}" if s else ""))
     print(EQUAL_NOTE.format(t=ctx.threads))
     return out
 
@@ -472,13 +497,14 @@ def area_plane(tris: int, size: int, half: float) -> S.Scene:
 def bench_area(cfg, ctx):
     n, half = cfg["area_size"], cfg["area_half_edge"]
     sc = area_plane(2048, n, half)
-    s, ls = cfg["area_reference"]
+    s, ls = cfg["area_reference"][:2]
     # Mitsuba's rectangle is geometry (it shadows the caustic under it); ours is not: the second
     # comparison gives it a null BSDF, which passes light through at the cost of one bounce.
     res = equal_error(ctx, sc, ("R",), cfg["area_budgets"], cfg["area_reference"],
                       [("as exported", 3, False), ("null BSDF", 4, True)], cfg["max_ptracer_spp"],
                       f"equal error, plane (R) lit by a {2 * half:g} x {2 * half:g} rectangle at {n}x{n}, "
-                      f"reference ours {s} spp x {ls} light samples")
+                      f"reference ours {s} spp x {ls} light samples, splat {cfg['area_reference'][2]} samples over "
+                      f"{cfg['area_reference'][3]} light points")
     print(EQUAL_NOTE.format(t=ctx.threads))
     print("as exported: Mitsuba's rectangle occludes (it shadows the caustic below it; ours is not geometry); "
           "null BSDF: the rectangle lets light through, max_depth 4 for that crossing")

@@ -10,7 +10,7 @@
         its materials allow within its integrator's max_depth, less those the scene analysis
         proves pathless (the summary says which, and why). Prints the paths found per chain.
         --splat N integrates the focused pixels of each chain and point light over the pixel
-        with N light-side samples (src/specpoly/render/splat.hpp; e.g. 262144 for a glass ball).
+        with N light-side samples (src/specpoly/render/splat.hpp; e.g. 65536 for a glass ball).
     specpoly reference SCENE -o ref.exr [--spp N] [--size WxH] [--max-depth D]
         Renders the same scene with Mitsuba 3's light tracer (ptracer), for comparison.
     specpoly export SCENE -o out.xml [--triangles N] [--size WxH] [--spp N]
@@ -261,6 +261,7 @@ def _cmd_render(args) -> int:
     with tqdm(total=sc.camera.height, unit="row", desc=f"render {sc.name}", disable=args.quiet, file=sys.stderr) as bar:
         image, stats = renderer.render(spp=args.spp, chains=chains, threads=args.threads, max_delta=args.max_delta,
                                        pruning=args.pruning, splat_samples=args.splat, splat_min_count=args.splat_min_count,
+                                       splat_light_points=args.splat_light_points,
                                        seed=args.seed, light_samples=args.light_samples, progress=bar.update)
     # unfinished rows stay NaN in the EXR (0 would read as black, a valid radiance); the PNG
     # shows them black and says in its metadata how many rows finished
@@ -334,8 +335,10 @@ def build_parser() -> argparse.ArgumentParser:
                           help="light-side samples per chain and point light that integrate the focused pixels of a "
                                "caustic (a lens's focus, folds) over each pixel, where point samples cannot converge "
                                "(default 0: off; e.g. 262144)")
-    p_render.add_argument("--splat-min-count", type=_int_in(1, 2**62), default=256, metavar="K",
-                          help="a pixel takes the splat where at least K samples land in it (default 256)")
+    p_render.add_argument("--splat-min-count", type=_int_in(1, 2**62), default=16, metavar="K",
+                          help="a pixel takes the splat where at least K samples land in it (default 16)")
+    p_render.add_argument("--splat-light-points", type=_int_in(1, 1 << 16), default=64, metavar="P",
+                          help="an area light's splat: a quadrature over P points of the light (default 64)")
     p_render.add_argument("--quiet", action="store_true", help="no progress bar")
     p_render.set_defaults(func=_cmd_render)
     p_ref = sub.add_parser("reference", help="render the same scene with Mitsuba 3's light tracer")

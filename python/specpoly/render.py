@@ -69,7 +69,8 @@ class Renderer:
         self._r = _core.render.Renderer(*_arrays(scene))
 
     def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None,
-               pruning="beams", light_samples=1, beams=None, splat_samples=0, splat_min_count=256):
+               pruning="beams", light_samples=1, beams=None, splat_samples=0, splat_min_count=16,
+               splat_light_points=64):
         """Renders the whole image in bands of `band` rows. `spp`: samples per pixel (1: the
         pixel centres); `light_samples`: points on each area light per pixel sample; `chains`:
         the specular chains gathered at diffuse points; `max_delta`: camera-side delta bounces;
@@ -83,7 +84,8 @@ class Renderer:
         light for the splat (src/specpoly/render/splat.hpp: pixel integration of focused
         caustics by a quadrature over the light's side, traced forward through the chain; 0:
         off); a pixel seen directly takes a chain's splat instead of its point samples where at
-        least `splat_min_count` samples land in it. `progress(rows)` is called after each band with the rows it
+        least `splat_min_count` samples land in it; an area light's splat is a quadrature over
+        `splat_light_points` points of it. `progress(rows)` is called after each band with the rows it
         finished. Ctrl-C (KeyboardInterrupt, during a band or between bands) is not raised: the
         render stops at once and keeps every finished row, `stats["interrupted"]` is True and the
         unfinished rows are NaN. Returns (image, stats); `stats["rows"]` counts the finished rows."""
@@ -102,6 +104,7 @@ class Renderer:
         band = integer("band", band, 1, 1 << 20)
         splat_samples = integer("splat_samples", splat_samples, 0, 1 << 30)
         splat_min_count = integer("splat_min_count", splat_min_count, 1, 2**62)
+        splat_light_points = integer("splat_light_points", splat_light_points, 1, 1 << 16)
         if pruning not in ("beams", "hierarchy", "exhaustive"):
             raise ValueError(f"pruning: expected 'beams', 'hierarchy' or 'exhaustive', got {pruning!r}")
         beam_args = {}
@@ -120,7 +123,8 @@ class Renderer:
                 # a Ctrl-C inside the band comes back as st["interrupted"], with the rows it finished
                 img, st, done = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed,
                                                       threads, pruning, light_samples, **beam_args,
-                                                      splat_samples=splat_samples, splat_min_count=splat_min_count)
+                                                      splat_samples=splat_samples, splat_min_count=splat_min_count,
+                                                      splat_light_points=splat_light_points)
                 image[y:y + len(done)][done] = img[done]
                 for k in st:
                     if k.startswith("beam") and k != "beam_seconds":  # the same tables serve every band

@@ -171,10 +171,11 @@ void def_render(nb::module_ &m) {
             [](const Renderer &r, int x0, int y0, int x1, int y1, int spp, const std::vector<std::string> &chains,
                int max_delta, std::uint64_t seed, int threads, const std::string &pruning, int light_samples,
                double beam_target, int beam_max_depth, int beam_max_pieces, int beam_light_grid,
-               std::int64_t splat_samples, std::int64_t splat_min_count) {
+               std::int64_t splat_samples, std::int64_t splat_min_count, int splat_light_points) {
                 RenderConfig cfg;
                 cfg.splat.samples = splat_samples;
                 cfg.splat.min_count = splat_min_count;
+                cfg.splat.light_points = splat_light_points;
                 cfg.light_samples = light_samples;
                 if (pruning == "beams")
                     cfg.pruning = Pruning::beams;
@@ -242,6 +243,7 @@ void def_render(nb::module_ &m) {
             nb::arg("light_samples") = 1, nb::arg("beam_target") = BeamConfig{}.target_half,
             nb::arg("beam_max_depth") = BeamConfig{}.max_depth, nb::arg("beam_max_pieces") = BeamConfig{}.max_pieces, nb::arg("beam_light_grid") = BeamConfig{}.light_grid,
             nb::arg("splat_samples") = SplatConfig{}.samples, nb::arg("splat_min_count") = SplatConfig{}.min_count,
+            nb::arg("splat_light_points") = SplatConfig{}.light_points,
             "Renders pixels [x0, x1) x [y0, y1) (clamped to the film): (image (h, w, 3), stats, rows_done (h,) "
             "bool). A KeyboardInterrupt (Ctrl-C) during the render stops it within one pixel sample and is not "
             "raised: stats['interrupted'] is True, the rows flagged in rows_done are complete, the others may "

@@ -47,11 +47,12 @@ def _mirror_caustic(sc, jx, jy):
 def test_splat_is_the_pixel_average_of_a_flat_mirrors_caustic():
     """Every pixel wholly inside the caustic, all taking the splat (min_count 1), against the
     analytic caustic averaged over a 16 x 16 grid of points of the pixel (the same to 1e-6 with
-    8 x 8 or 32 x 32). The quadrature's error is that of a lattice cut by the pixel's edges, no
-    bias: measured on this scene, the mean relative error per pixel is 6.6e-3, 3.4e-3 and
-    1.5e-3 at 2^20, 2^22 and 2^24 samples (max 3.9%, 2.2%, 0.7%; signed mean under 7e-4), so
-    the bounds are 1% and 0.5% on the mean, 6% and 3.5% on the max, and the error must fall by
-    at least 1.5x from 2^20 to 2^22. The camera does not see the mirror from below,
+    8 x 8 or 32 x 32). Measured on this scene, the mean relative error per pixel is 1.45e-3 and
+    6.0e-4 at 2^20 and 2^22 samples (max 2.0% and 0.7%, at the caustic's edge, which each
+    sample's footprint blurs by its own width), so the bounds are 3e-3 and 1.2e-3 on the mean,
+    4% and 1.5% on the max, and the error must fall by at least 1.5x. Samples deposited in their
+    landing pixel alone (no footprint) gave 6.6e-3 and 3.4e-3: the error of a lattice cut by the
+    pixel's edges. The camera does not see the mirror from below,
     so every floor pixel is seen directly; the pixels left to point samples are the plain
     render's, bit for bit."""
     sc = _mirror_scene(48, 36)
@@ -65,7 +66,7 @@ def test_splat_is_the_pixel_average_of_a_flat_mirrors_caustic():
             c, inside = _mirror_caustic(sc, (a + 0.5) / n, (b + 0.5) / n)
             avg, whole = avg + c / n ** 2, whole & inside
     means = []
-    for samples, bound_mean, bound_max in ((1 << 20, 1e-2, 6e-2), (1 << 22, 5e-3, 3.5e-2)):
+    for samples, bound_mean, bound_max in ((1 << 20, 3e-3, 4e-2), (1 << 22, 1.2e-3, 1.5e-2)):
         img, st = r.render(chains=["R"], max_delta=0, splat_samples=samples, splat_min_count=1)
         took = (img != plain).any(-1)
         assert st["splat_pixels"] == took.sum() and (took & whole).sum() > 100
@@ -103,3 +104,23 @@ def test_splat_options_are_validated(kw, name):
     r = Renderer(S.builtin("plane", 50, 8, 8))
     with pytest.raises(ValueError, match=name):
         r.render(chains=["R"], **kw)
+
+
+def test_area_light_splat_carries_the_caustics_energy():
+    """plane under a small rectangle light (the light samples' estimator is checked against
+    Mitsuba in test_area_lights.py): with every pixel taking the splat (min_count 1, 64 points of
+    the light), the caustic's energy, image - direct, is that of 4 spp x 64 light samples within
+    1% (measured 1.0015)."""
+    sc = S.builtin("plane", 2048, 48, 48)
+    p = sc.lights[0]  # the point light becomes a 0.1 x 0.1 rectangle facing up, of the same power along its normal
+    sc.lights = [S.RectangleLight(np.asarray(p.position, float), np.array([0.05, 0.0, 0.0]), np.array([0.0, 0.05, 0.0]),
+                                  tuple(np.asarray(p.intensity, float) / 0.01))]
+    sc.validate()
+    r = Renderer(sc)
+    kw = dict(max_delta=0, spp=4, light_samples=64, seed=3)
+    direct, _ = r.render(chains=[], **kw)
+    points, _ = r.render(chains=["R"], **kw)
+    splat, st = r.render(chains=["R"], splat_samples=1 << 20, splat_light_points=64, splat_min_count=1, **kw)
+    ratio = (splat - direct).sum() / (points - direct).sum()
+    print(f"\n{st['splat_pixels']} splat pixels, caustic energy ratio {ratio:.4f}")
+    assert st["splat_pixels"] > 1000 and abs(ratio - 1) < 1e-2

@@ -323,16 +323,35 @@ Renderer::BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads
 Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel,
                                               std::uint64_t &traced) const {
     SplatTable spt;
-    if (cfg.splat.samples == 0 || s_.light_position.empty()) return spt;
-    spt.lights = s_.light_position.size();
+    spt.lights = s_.light_position.size() + s_.area_lights.size();
+    if (cfg.splat.samples == 0 || spt.lights == 0) return spt;
     const std::lock_guard<std::mutex> lock(beams_mutex_);
     for (const std::string &chain : cfg.chains)
         for (std::size_t l = 0; l < spt.lights; ++l) {
-            const auto key = std::make_tuple(chain, static_cast<int>(l), cfg.splat.samples);
+            const bool area = l >= s_.light_position.size();
+            const int points = area ? cfg.splat.light_points : 1;
+            const auto key = std::make_tuple(chain, static_cast<int>(l), cfg.splat.samples, points);
             auto it = splat_cache_.find(key);
             if (it == splat_cache_.end()) {
+                std::vector<SplatEmitter> emitters;
+                if (!area) {
+                    const auto &I = s_.light_intensity[l];
+                    emitters.push_back({s_.light_position[l], Vec3{}, {I[0], I[1], I[2]}, false});
+                } else {
+                    // the area light's quadrature: the rank-1 lattice of shade_diffuse's light
+                    // samples, unshifted, each point an equal share of its power
+                    const RenderAreaLight &al = s_.area_lights[l - s_.light_position.size()];
+                    for (int j = 0; j < points; ++j) {
+                        const double s1 = (j + 0.5) / points, s2 = j * kGoldenFraction - std::floor(j * kGoldenFraction);
+                        SplatEmitter e;
+                        al.sample(s1, s2, e.y, e.n);
+                        for (int k = 0; k < 3; ++k) e.I[k] = al.radiance[static_cast<std::size_t>(k)] * al.area() / points;
+                        e.oriented = true;
+                        emitters.push_back(e);
+                    }
+                }
                 auto sp = std::make_unique<CausticSplat>(
-                    splat_chain(s_, bvh_, scale_, chain, static_cast<int>(l), cfg.splat.samples, threads, cancel));
+                    splat_chain(s_, bvh_, scale_, chain, emitters, cfg.splat.samples, threads, cancel));
                 if (!sp->complete) {  // cancelled: not kept, nothing rendered
                     spt.cancelled = true;
                     return spt;
@@ -402,7 +421,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
         }
         // caustics: every specular chain to the light
         for (std::size_t ci = 0; ci < cfg.chains.size(); ++ci) {
-            if (skip && !em.oriented && skip[ci * s_.light_position.size() + static_cast<std::size_t>(em.light)])
+            if (skip && skip[ci * (s_.light_position.size() + s_.area_lights.size()) + static_cast<std::size_t>(em.light)])
                 continue;  // the pixel takes this chain's splat from this light
             const std::string &chain = cfg.chains[ci];
             const int kv = static_cast<int>(chain.size());
@@ -627,6 +646,8 @@ void check_render_config(const RenderConfig &cfg) {
     if (cfg.beams.light_grid < 0 || cfg.beams.light_grid > 64) fail("beam_light_grid: must be in 0..64 (0: automatic)");
     if (cfg.splat.samples < 0 || cfg.splat.samples > kMaxSplatSamples) fail("splat_samples: must be in 0..2^30 (0: off)");
     if (cfg.splat.min_count < 1) fail("splat_min_count: must be at least 1");
+    if (cfg.splat.light_points < 1 || cfg.splat.light_points > kMaxSplatLightPoints)
+        fail("splat_light_points: must be in 1..65536");
     check_config(cfg.solver, 2);
 }
 

@@ -73,7 +73,7 @@ struct RenderStats {
     std::uint64_t beam_budget_hits = 0; // candidates whose refinement stopped at its budget
     double beam_seconds = 0.0;
     // Splats (splat.hpp): light-side samples traced in this call (0 when cached), pixels that
-    // took a splat (counted once per pixel, chain and point light), and the build's wall time.
+    // took a splat (counted once per pixel, chain and light), and the build's wall time.
     std::uint64_t splat_samples = 0, splat_pixels = 0;
     double splat_seconds = 0.0;
     // The solver's counters over every query of the render: `truncated` (root isolation out of
@@ -157,14 +157,14 @@ class Renderer {
             return i * g + j;
         }
     };
-    // The splats of one render: per chain (in RenderConfig::chains order) and point light, or
-    // nullptr where splats are off.
+    // The splats of one render: per chain (in RenderConfig::chains order) and light (point lights,
+    // then area lights); empty where splats are off.
     struct SplatTable {
         std::vector<const CausticSplat *> splats;
         std::size_t lights = 0;
         bool cancelled = false;
     };
-    // `skip` (nullptr: none): per chain and point light (chain-major), whether the pixel takes
+    // `skip` (nullptr: none): per chain and light (chain-major), whether the pixel takes
     // that splat instead; radiance passes it to a diffuse point seen directly (depth 0) only.
     void radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
                   const BeamTable &bt, std::uint64_t key, const std::uint8_t *skip, double out[3], RenderStats &st) const;
@@ -191,8 +191,8 @@ class Renderer {
     // threads start.
     mutable std::map<std::tuple<std::string, int, int, int, double, int, int>, std::unique_ptr<LightBeams>> beam_cache_;
     mutable std::mutex beams_mutex_;
-    // Splats by (chain, point light, samples), built under beams_mutex_ before a render's threads start.
-    mutable std::map<std::tuple<std::string, int, std::int64_t>, std::unique_ptr<CausticSplat>> splat_cache_;
+    // Splats by (chain, light, samples, an area light's quadrature points), built under beams_mutex_ before a render's threads start.
+    mutable std::map<std::tuple<std::string, int, std::int64_t, int>, std::unique_ptr<CausticSplat>> splat_cache_;
     // mutable: render_region builds the hierarchies on the first render that prunes with them,
     // and the nearby-triangle bounds of the pair test on the first two-vertex one (caches; under
     // pairs_mutex_, before its threads start)

@@ -21,9 +21,12 @@
 // with the renderer's Fresnel factors and visibility of every segment, and lands on the first
 // surface its last segment meets; it counts when that surface is diffuse, lit on the side the
 // camera sees, and seen directly by the camera (no camera-side delta bounce, no area light in
-// front). A pixel takes its splat for a chain and point light when at least `min_count` samples
-// land in it (the bright, focused pixels); every other pixel keeps the solver's point samples,
-// and a pixel never counts a chain twice.
+// front). Each sample spreads its flux over the square of its footprint in the image (the area its
+// solid angle covers, by the chain's exact Jacobian), which removes most of the error of a lattice
+// cut by pixel edges. A pixel takes its splat for a chain and light when at least `min_count`
+// samples land in it (the bright, focused pixels); every other pixel keeps the solver's point
+// samples, and a pixel never counts a chain twice. An area light's splat is a quadrature over
+// `light_points` points of it, each a point emitter.
 #pragma once
 
 #include <atomic>
@@ -40,15 +43,29 @@ struct SplatConfig {
     // Light-side samples per chain and point light; 0: no splat (every pixel point-sampled).
     // At most kMaxSplatSamples (a pixel's sample count then fits 32 bits).
     std::int64_t samples = 0;
-    // A pixel takes the splat when at least this many samples land in it: the quadrature's
-    // relative error in a pixel falls roughly like count^-3/4 (its boundary samples), about 1.5%
-    // at the default.
-    std::int64_t min_count = 256;
+    // A pixel takes the splat when at least this many samples land in it. Measured (96x96, one
+    // sample per pixel elsewhere, region relMSE against converged references): 16 is the best of
+    // 16, 64 and 256 on the ring (2^16 samples: 3.5e-5, 2.0e-4, 1.6e-3) and on the ball (7.8e-5,
+    // 7.8e-5, 9.5e-5); where fewer land, the pixel's point samples are the better estimate.
+    std::int64_t min_count = 16;
+    // An area light's quadrature points (a rank-1 lattice over its sample parameters), each a
+    // point emitter of an equal share of the samples. At most kMaxSplatLightPoints.
+    int light_points = 64;
 };
+
+inline constexpr int kMaxSplatLightPoints = 1 << 16;
 
 inline constexpr std::int64_t kMaxSplatSamples = std::int64_t{1} << 30;
 
-// One chain's splat from one point light, over the whole film.
+// A point that emits for the splat: a point light (intensity I), or one of an area light's
+// quadrature points (I = radiance x area / points, times the cosine to its normal n).
+struct SplatEmitter {
+    Vec3 y, n;
+    double I[3] = {0, 0, 0};
+    bool oriented = false;
+};
+
+// One chain's splat from one light, over the whole film.
 struct CausticSplat {
     std::vector<double> rgb;           // width x height x 3: the pixel's radiance through the chain
     std::vector<std::uint32_t> count;  // width x height: samples landing in the pixel
@@ -56,12 +73,14 @@ struct CausticSplat {
     bool complete = false;             // false: cancelled before the end (nothing may use it)
 };
 
-// The splat of `chain` (letters counted from the receiver, as RenderConfig::chains) lit by
-// point light `light` of scene `s` (whose BVH is `bvh`, size `scale` for ray epsilons), with
-// about `samples` light-side samples (every light-side triangle gets at least one). Threads split
-// the triangles; the result does not depend on their number. A set `cancel` stops it early
-// (complete stays false). No exceptions beyond std::bad_alloc.
+// The splat of `chain` (letters counted from the receiver, as RenderConfig::chains, at most 8)
+// lit by `emitters` (a point light, or an area light's quadrature points) in scene `s` (whose
+// BVH is `bvh`, size `scale` for ray epsilons), with about `samples` light-side samples in all,
+// shared equally by the emitters (every light-side triangle gets at least one per emitter).
+// Threads split the triangles; the result does not depend on their number. A set `cancel` stops
+// it early (complete stays false). No exceptions beyond std::bad_alloc.
 [[nodiscard]] CausticSplat splat_chain(const RenderScene &s, const Bvh &bvh, double scale, const std::string &chain,
-                                       int light, std::int64_t samples, int threads, const std::atomic<bool> *cancel);
+                                       const std::vector<SplatEmitter> &emitters, std::int64_t samples, int threads,
+                                       const std::atomic<bool> *cancel);
 
 }  // namespace specpoly
