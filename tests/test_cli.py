@@ -196,7 +196,7 @@ def test_render_summary_counts_paths_per_chain(tmp_path):
     from specpoly.render import Renderer
 
     out = run("render", "ball", "-o", str(tmp_path / "ball.exr"), "--size", "8x8", "--triangles", "48",
-              "--chains", "R,TT", "--quiet")
+              "--chains", "R,TT", "--quiet", "--splat", "0")
     assert out.returncode == 0, out.stderr
     chains, total, counts = _summary(out.stdout)
     _, stats = Renderer(S.builtin("ball", 48, 8, 8)).render(chains=["R", "TT"], spp=1, seed=0, light_samples=1)
@@ -233,7 +233,7 @@ def test_render_says_which_default_chains_were_left_out(tmp_path):
     out = run("render", xml, "-o", str(tmp_path / "ball.exr"), "--quiet")
     assert out.returncode == 0, out.stderr
     lines = out.stdout.strip().splitlines()
-    assert _summary(out.stdout)[0] == "R,TT" and len(lines) == 2
+    assert _summary(out.stdout)[0] == "R,TT" and len(lines) == 3 and lines[2].startswith("splats: ")
     assert lines[1] == f"left out (no path can exist): T,RT,TR ({S.WHY_REFRACTIONS_PAIR}); RR ({S.WHY_CONVEX})"
     # asked for, a pathless chain runs anyway, and finds nothing
     out = run("render", xml, "-o", str(tmp_path / "ball.exr"), "--quiet", "--chains", "T")

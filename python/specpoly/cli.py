@@ -9,8 +9,9 @@
         to the scene's own (plane R, pool T, slab TT, ring R,RR, ball R,TT); a file's are those
         its materials allow within its integrator's max_depth, less those the scene analysis
         proves pathless (the summary says which, and why). Prints the paths found per chain.
-        --splat N integrates the focused pixels of each chain and point light over the pixel
-        with N light-side samples (src/specpoly/render/splat.hpp; e.g. 65536 for a glass ball).
+        --splat N integrates the focused pixels of each chain and light over the pixel with N
+        light-side samples (src/specpoly/render/splat.hpp; default 16 per pixel, at most 65536;
+        0: off, every pixel point-sampled).
     specpoly reference SCENE -o ref.exr [--spp N] [--size WxH] [--max-depth D]
         Renders the same scene with Mitsuba 3's light tracer (ptracer), for comparison.
     specpoly export SCENE -o out.xml [--triangles N] [--size WxH] [--spp N]
@@ -70,6 +71,7 @@ MAX_LIGHT_SAMPLES = 1 << 16
 MAX_THREADS = 4096
 MAX_DELTA = 16
 MAX_SPLAT = 1 << 30
+DEFAULT_SPLAT = 1 << 16  # the most --splat samples by default (render/splat.hpp: ~0.2-0.7 s per chain)
 MAX_SEED = 2**64 - 1
 
 
@@ -200,15 +202,15 @@ def _summary(sc, chains, spp, seconds, stats, exr, png, defaults):
     lines = [f"wrote {exr} and {png} ({sc.camera.width}x{sc.camera.height}, {spp} spp, "
              f"chains {','.join(chains) or 'none'}, {seconds:.1f} s, {stats['paths']} specular paths"
              f"{': ' + counts if counts else ''})"]
-    if stats.get("splat_samples"):
-        lines.append(f"splats: {stats['splat_pixels']} focused pixels integrated from {stats['splat_samples']} "
-                     f"light-side samples ({stats['splat_seconds']:.1f} s)")
     if defaults and sc.left_out:
         reasons = {}  # reason -> its chains, in the order the analysis gave them
         for c, why in sc.left_out.items():
             reasons.setdefault(why, []).append(c)
         lines.append("left out (no path can exist): "
                      + "; ".join(f"{','.join(cs)} ({why})" for why, cs in reasons.items()))
+    if stats.get("splat_samples"):
+        lines.append(f"splats: {stats['splat_pixels']} focused pixels integrated from {stats['splat_samples']} "
+                     f"light-side samples ({stats['splat_seconds']:.1f} s)")
     return "\n".join(lines)
 
 
@@ -257,10 +259,11 @@ def _cmd_render(args) -> int:
         renderer = Renderer(sc)
     except ValueError as exc:
         raise CliError(str(exc)) from None
+    splat = args.splat if args.splat is not None else min(DEFAULT_SPLAT, 16 * sc.camera.width * sc.camera.height)
     t0 = time.perf_counter()
     with tqdm(total=sc.camera.height, unit="row", desc=f"render {sc.name}", disable=args.quiet, file=sys.stderr) as bar:
         image, stats = renderer.render(spp=args.spp, chains=chains, threads=args.threads, max_delta=args.max_delta,
-                                       pruning=args.pruning, splat_samples=args.splat, splat_min_count=args.splat_min_count,
+                                       pruning=args.pruning, splat_samples=splat, splat_min_count=args.splat_min_count,
                                        splat_light_points=args.splat_light_points,
                                        seed=args.seed, light_samples=args.light_samples, progress=bar.update)
     # unfinished rows stay NaN in the EXR (0 would read as black, a valid radiance); the PNG
@@ -331,10 +334,10 @@ def build_parser() -> argparse.ArgumentParser:
     p_render.add_argument("--pruning", choices=["beams", "hierarchy", "exhaustive"], default="beams",
                           help="how shading points find their candidate triangles and pairs: light-side beams (default), "
                                "the specular hierarchy, or every tuple (slow; the same image, for checking)")
-    p_render.add_argument("--splat", type=_int_in(0, MAX_SPLAT), default=0, metavar="N",
-                          help="light-side samples per chain and point light that integrate the focused pixels of a "
+    p_render.add_argument("--splat", type=_int_in(0, MAX_SPLAT), default=None, metavar="N",
+                          help="light-side samples per chain and light that integrate the focused pixels of a "
                                "caustic (a lens's focus, folds) over each pixel, where point samples cannot converge "
-                               "(default 0: off; e.g. 262144)")
+                               f"(default: 16 per pixel of the film, at most {DEFAULT_SPLAT}; 0: off)")
     p_render.add_argument("--splat-min-count", type=_int_in(1, 2**62), default=16, metavar="K",
                           help="a pixel takes the splat where at least K samples land in it (default 16)")
     p_render.add_argument("--splat-light-points", type=_int_in(1, 1 << 16), default=64, metavar="P",

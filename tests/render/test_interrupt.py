@@ -67,7 +67,7 @@ def test_cli_ctrl_c_stops_at_once_and_writes_every_finished_row(tmp_path):
     reference, cost = _first_rows(r, spp)
     exr = tmp_path / "slab.exr"
     proc = subprocess.Popen([sys.executable, "-m", "specpoly", "render", SCENE, "-o", str(exr), "--size", f"{W}x{H}",
-                             "--triangles", str(TRIANGLES), "--spp", str(spp), "--threads", "2"],
+                             "--triangles", str(TRIANGLES), "--spp", str(spp), "--threads", "2", "--splat", "0"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, preexec_fn=sigint_as_python_expects)
     chunks = []
     reader = threading.Thread(target=lambda: chunks.extend(iter(lambda: os.read(proc.stderr.fileno(), 4096), b"")),
@@ -223,3 +223,25 @@ def test_keyboard_interrupt_between_bands_keeps_the_finished_bands():
     assert np.isnan(image[6:]).all()
     done, stats = r.render(chains=["T"], threads=2, band=3)
     assert not stats["interrupted"] and stats["rows"] == 8
+
+
+@posix
+def test_ctrl_c_while_the_splats_are_built_answers_at_once():
+    """The splats are built before any row (2^30 light-side samples would take hours): Ctrl-C
+    stops the build within a couple of seconds, no row is finished, and nothing of the
+    cancelled build is kept (the same renderer then renders with splats as a fresh one does)."""
+    sc = S.builtin(SCENE, TRIANGLES, 16, 8)
+    r = Renderer(sc)
+    with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
+        handler.fire_after_cpu(0.5)
+        image, stats = r.render(chains=CHAINS, threads=2, splat_samples=1 << 30)
+        returned = time.monotonic()
+    assert handler.at is not None and stats["interrupted"]
+    print(f"\nsplat build: returned {returned - handler.at:.3f} s after SIGINT")
+    assert returned - handler.at < 2.0
+    assert stats["rows"] == 0 and np.isnan(image).all()
+    kw = dict(chains=CHAINS, threads=2, splat_samples=1 << 14, splat_min_count=1)
+    again, st = r.render(**kw)
+    fresh, _ = Renderer(sc).render(**kw)
+    np.testing.assert_array_equal(again, fresh)
+    assert st["splat_pixels"] > 0
