@@ -260,6 +260,9 @@ def test_render_errors(tmp_path, args, match):
 
 
 def test_ctrl_c_writes_what_has_finished(tmp_path):
+    """Splats off: their build comes before any row (its own Ctrl-C test is in
+    tests/render/test_interrupt.py), and under the sanitizers it took most of the 3 s wait, which
+    left only the unlit rows at the top finished."""
     import signal
     import time
 
@@ -267,7 +270,8 @@ def test_ctrl_c_writes_what_has_finished(tmp_path):
 
     exr = tmp_path / "big.exr"
     proc = subprocess.Popen([sys.executable, "-m", "specpoly", "render", "plane", "-o", str(exr), "--size", "256x256",
-                             "--triangles", "4000", "--threads", "1", "--spp", "64", "--quiet"], stdout=subprocess.PIPE,
+                             "--triangles", "4000", "--threads", "1", "--spp", "64", "--quiet", "--splat", "0"],
+                            stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, preexec_fn=sigint_as_python_expects)
     time.sleep(3.0)
     proc.send_signal(signal.SIGINT)
