@@ -11,6 +11,7 @@
 #include "specpoly/geometry/triangle.hpp"
 #include "specpoly/math/parallel.hpp"
 #include "specpoly/render/contribution.hpp"
+#include "specpoly/render/ray_offsets.hpp"
 #include "specpoly/solver/chain.hpp"
 #include "specpoly/solver/pair.hpp"
 #include "specpoly/solver/single.hpp"
@@ -367,7 +368,7 @@ Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, int threa
 bool Renderer::visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const {
     ++st.shadow_rays;
     const Vec3 d = b - a;
-    const double eps = 1e-7 * scale_ / std::max(norm(d), 1e-300) + 1e-9;
+    const double eps = segment_offset(scale_, d);
     if (eps >= 0.5) return true;
     const ScopedTimer timer(st.ray_seconds);
     return bvh_.intersect(a, d, eps, 1.0 - eps, true).face < 0;
@@ -464,7 +465,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
                 const double cy = em.oriented ? dot(em.n, w0) : 1.0;
                 if (!(cy > 0.0)) return;
                 const LightJacobian J = light_jacobian(L, w0, tv, kv, x, ng);
-                if (!J.valid || !(J.area > 0.0) || norm(J.landing - x) > 1e-6 * scale_) return;
+                if (!J.valid || !(J.area > 0.0) || norm(J.landing - x) > kLandingTolerance * scale_) return;
                 double T[3] = {1, 1, 1};
                 for (int i = 0; i < kv; ++i) {
                     const std::int64_t f = fs[kv - 1 - i];
@@ -564,7 +565,7 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
 void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
                         const BeamTable &bt, std::uint64_t key, const std::uint8_t *skip, double out[3],
                         RenderStats &st) const {
-    const double t_min = 1e-9 * scale_ / std::max(norm(d), 1e-300);
+    const double t_min = ray_t_min(scale_, d);
     Hit h;
     {
         const ScopedTimer timer(st.ray_seconds);

@@ -7,6 +7,7 @@
 
 #include "specpoly/math/parallel.hpp"
 #include "specpoly/render/contribution.hpp"
+#include "specpoly/render/ray_offsets.hpp"
 
 namespace specpoly {
 
@@ -81,7 +82,7 @@ class Tracer {
   private:
     [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b) const {  // as Renderer::visible
         const Vec3 d = b - a;
-        const double eps = 1e-7 * scale_ / std::max(norm(d), 1e-300) + 1e-9;
+        const double eps = segment_offset(scale_, d);
         return eps >= 0.5 || bvh_.intersect(a, d, eps, 1.0 - eps, true).face < 0;
     }
 
@@ -134,7 +135,7 @@ class Tracer {
 
     // The ray leaving vertex i at y along d: the next vertex, or the receiver.
     void next(int i, const Vec3 &y, const Vec3 &d, const double w[3], Walk &walk, std::vector<Deposit> &out) const {
-        const Hit h = bvh_.intersect(y, d, 1e-9 * scale_ / std::max(norm(d), 1e-300), std::numeric_limits<double>::infinity());
+        const Hit h = bvh_.intersect(y, d, ray_t_min(scale_, d), std::numeric_limits<double>::infinity());
         if (h.face < 0) return;
         const Vec3 x = y + h.t * d;
         const int type = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(h.face)])].type;
@@ -159,7 +160,7 @@ class Tracer {
         const Vec3 p0 = point(f, 0);
         const Vec3 ng = normalize(cross(point(f, 1) - p0, point(f, 2) - p0));
         if (!(dot(o - x, ng) * dot(cam.origin - x, ng) > 0.0)) return;  // lit from the side the camera sees
-        const double r = norm(v), eps = 1e-7 * scale_ / std::max(r, 1e-300) + 1e-9;
+        const double r = norm(v), eps = segment_offset(scale_, v);
         if (bvh_.intersect(cam.origin, v, eps, 1.0 - eps, true).face >= 0) return;
         for (const RenderAreaLight &al : s_.area_lights)
             if (al.intersect(cam.origin, v, 0.0, 1.0) >= 0.0) return;  // the camera sees the light there
@@ -180,7 +181,7 @@ class Tracer {
         double side = 0.0;
         const LightJacobian J = light_jacobian(light_, normalize(walk.first - light_), walk.tv,
                                                static_cast<int>(letters_.size()), x, ng);
-        if (J.valid && norm(J.landing - x) <= 1e-6 * scale_) side = std::min(kMaxFootprint, std::sqrt(J.area * walk.domega * scale));
+        if (J.valid && norm(J.landing - x) <= kLandingTolerance * scale_) side = std::min(kMaxFootprint, std::sqrt(J.area * walk.domega * scale));
         const auto ix = static_cast<std::int64_t>(std::floor(px)), iy = static_cast<std::int64_t>(std::floor(py));
         if (!(side > 0.0)) {
             out.push_back({iy * cam.width + ix, {rgb[0], rgb[1], rgb[2]}, true});
