@@ -44,6 +44,15 @@ std::uint64_t mix(std::uint64_t x) {
 // 1 / phi, the golden ratio's fractional part: the rank-1 lattice's second generator.
 constexpr double kGoldenFraction = 0.6180339887498949;
 
+// Point j of the rank-1 lattice of n points ((j + 1/2) / n, j / phi) mod 1 (the Fibonacci
+// lattice), shifted by (r1, r2) (Cranley-Patterson rotation; 0, 0: unshifted).
+void light_lattice(int j, int n, double r1, double r2, double &s1, double &s2) {
+    s1 = (j + 0.5) / n + r1;
+    s2 = j * kGoldenFraction + r2;
+    s1 -= std::floor(s1);
+    s2 -= std::floor(s2);
+}
+
 double unit(std::uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
 
 // A cheap clock for the time split: the time-stamp counter on x86 (a few ns to read, against
@@ -343,7 +352,8 @@ Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, int threa
                     // samples, unshifted, each point an equal share of its power
                     const RenderAreaLight &al = s_.area_lights[l - s_.light_position.size()];
                     for (int j = 0; j < points; ++j) {
-                        const double s1 = (j + 0.5) / points, s2 = j * kGoldenFraction - std::floor(j * kGoldenFraction);
+                        double s1, s2;
+                        light_lattice(j, points, 0.0, 0.0, s1, s2);
                         SplatEmitter e;
                         al.sample(s1, s2, e.y, e.n);
                         for (int k = 0; k < 3; ++k) e.I[k] = al.radiance[static_cast<std::size_t>(k)] * al.area() / points;
@@ -397,9 +407,8 @@ void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, c
         const std::uint64_t h = mix(key ^ mix(0x632be59bd9b4e019ULL * (li + 1)));
         const double r1 = unit(h), r2 = unit(mix(h));
         for (int j = 0; j < cfg.light_samples; ++j) {
-            double s1 = (j + 0.5) / cfg.light_samples + r1, s2 = j * kGoldenFraction + r2;
-            s1 -= std::floor(s1);
-            s2 -= std::floor(s2);
+            double s1, s2;
+            light_lattice(j, cfg.light_samples, r1, r2, s1, s2);
             Emitter em;
             al.sample(s1, s2, em.y, em.n);
             for (int k = 0; k < 3; ++k) em.I[k] = al.radiance[k] * w;

@@ -94,19 +94,16 @@ class Tracer {
         const Vec3 &p0 = s_.positions[static_cast<std::size_t>(fc[0])];
         const Vec3 n = normalize((1.0 - u - v) * s_.normals[static_cast<std::size_t>(fc[0])] +
                                  u * s_.normals[static_cast<std::size_t>(fc[1])] + v * s_.normals[static_cast<std::size_t>(fc[2])]);
-        Vec3 g = cross(point(f, 1) - p0, point(f, 2) - p0);
-        if (dot(g, s_.normals[static_cast<std::size_t>(fc[0])] + s_.normals[static_cast<std::size_t>(fc[1])] +
-                       s_.normals[static_cast<std::size_t>(fc[2])]) < 0.0)
-            g = -g;  // oriented like the vertex normals (METHOD.md section 2)
         const RenderMaterial &m = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
-        const Vec3 d = normalize(y - o);
-        const bool outside = dot(o - p0, g) > 0.0;
-        const double c = -dot(d, n);
-        double wn[3];
         const bool reflect = letters_[static_cast<std::size_t>(i)] == 'R';
         const Vec3 &n0 = s_.normals[static_cast<std::size_t>(fc[0])];
         walk.tv[i] = {p0, point(f, 1) - p0, point(f, 2) - p0, n0, s_.normals[static_cast<std::size_t>(fc[1])] - n0,
                       s_.normals[static_cast<std::size_t>(fc[2])] - n0, m.type == 2 ? m.eta : 1.0, reflect};
+        const Vec3 g = oriented_normal(walk.tv[i]);  // oriented like the vertex normals (METHOD.md section 2)
+        const Vec3 d = normalize(y - o);
+        const bool outside = dot(o - p0, g) > 0.0;
+        const double c = -dot(d, n);
+        double wn[3];
         if (reflect) {
             const Vec3 d_out = d + (2.0 * c) * n;
             if ((dot(d_out, g) > 0.0) != outside || dot(d_out, g) == 0.0) return;  // both neighbours on one side
