@@ -261,8 +261,9 @@ def test_render_errors(tmp_path, args, match):
 
 def test_ctrl_c_writes_what_has_finished(tmp_path):
     """Splats off: their build comes before any row (its own Ctrl-C test is in
-    tests/render/test_interrupt.py), and under the sanitizers it took most of the 3 s wait, which
-    left only the unlit rows at the top finished."""
+    tests/render/test_interrupt.py). The first 32 rows of this view see no floor (black), so the
+    wait must let more rows finish: under the sanitizers on a slow machine, 3 s gave 31 rows
+    (all black); 8 s gives about 80 there and under a third of the image in the plain build."""
     import signal
     import time
 
@@ -273,7 +274,7 @@ def test_ctrl_c_writes_what_has_finished(tmp_path):
                              "--triangles", "4000", "--threads", "1", "--spp", "64", "--quiet", "--splat", "0"],
                             stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, preexec_fn=sigint_as_python_expects)
-    time.sleep(3.0)
+    time.sleep(8.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
