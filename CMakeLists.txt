@@ -41,6 +41,12 @@ add_library(specpoly_core STATIC
   src/specpoly/solver/config.cpp
   src/specpoly/render/beams.cpp
   src/specpoly/render/hierarchy.cpp
+  src/specpoly/render/caustics_integrator.cpp
+  src/specpoly/render/chain_gather.cpp
+  src/specpoly/render/chain_spec.cpp
+  src/specpoly/render/light_sampling.cpp
+  src/specpoly/render/render_config.cpp
+  src/specpoly/render/render_context.cpp
   src/specpoly/render/renderer.cpp
   src/specpoly/render/splat.cpp)
 target_include_directories(specpoly_core PUBLIC src)

@@ -4,17 +4,11 @@
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
-#if defined(__x86_64__) || defined(__i386__)
-#include <x86intrin.h>
-#endif
 
-#include "specpoly/geometry/triangle.hpp"
 #include "specpoly/math/parallel.hpp"
-#include "specpoly/render/contribution.hpp"
-#include "specpoly/render/ray_offsets.hpp"
-#include "specpoly/solver/chain.hpp"
-#include "specpoly/solver/pair.hpp"
-#include "specpoly/solver/single.hpp"
+#include "specpoly/render/caustics_integrator.hpp"
+#include "specpoly/render/sampling.hpp"
+#include "specpoly/render/timer.hpp"
 
 namespace specpoly {
 
@@ -32,54 +26,6 @@ std::vector<std::int64_t> flat_faces(const RenderScene &s) {
     for (const auto &t : s.faces) f.insert(f.end(), {t[0], t[1], t[2]});
     return f;
 }
-
-// A well-mixed 64-bit hash (splitmix64) for seeded, thread-independent jitter.
-std::uint64_t mix(std::uint64_t x) {
-    x += 0x9e3779b97f4a7c15ULL;
-    x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-    return x ^ (x >> 31);
-}
-
-// 1 / phi, the golden ratio's fractional part: the rank-1 lattice's second generator.
-constexpr double kGoldenFraction = 0.6180339887498949;
-
-// Point j of the rank-1 lattice of n points ((j + 1/2) / n, j / phi) mod 1 (the Fibonacci
-// lattice), shifted by (r1, r2) (Cranley-Patterson rotation; 0, 0: unshifted).
-void light_lattice(int j, int n, double r1, double r2, double &s1, double &s2) {
-    s1 = (j + 0.5) / n + r1;
-    s2 = j * kGoldenFraction + r2;
-    s1 -= std::floor(s1);
-    s2 -= std::floor(s2);
-}
-
-double unit(std::uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
-
-// A cheap clock for the time split: the time-stamp counter on x86 (a few ns to read, against
-// ~25 ns for steady_clock, which cost 11% of a `plane` render when read around every solve and
-// shadow ray), steady_clock elsewhere. Ticks are converted to seconds per thread at the end of
-// its work, by the ratio of steady_clock seconds to ticks over the whole of it.
-std::uint64_t ticks() {
-#if defined(__x86_64__) || defined(__i386__)
-    return __rdtsc();
-#else
-    return static_cast<std::uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
-#endif
-}
-
-// Adds the ticks since construction to an accumulator (a RenderStats time field, which holds
-// ticks until render_region converts it) when it goes out of scope.
-class ScopedTimer {
-  public:
-    explicit ScopedTimer(double &acc) : acc_(acc), t0_(ticks()) {}
-    ~ScopedTimer() { acc_ += static_cast<double>(ticks() - t0_); }
-    ScopedTimer(const ScopedTimer &) = delete;
-    ScopedTimer &operator=(const ScopedTimer &) = delete;
-
-  private:
-    double &acc_;
-    std::uint64_t t0_;
-};
 
 // An area light's beam cells: each about kLightCellWidth x the beams' target half-angle wide as
 // seen from the light-side triangles, at most kMaxLightGrid^2 of them, and at most
@@ -280,7 +226,7 @@ int Renderer::light_grid(int light, const std::vector<BeamTriangle> &far, const 
     return std::clamp(std::min(g, by_memory), 1, kMaxLightGrid);
 }
 
-Renderer::BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const {
+BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const {
     BeamTable bt;
     bt.lights = s_.light_position.size() + s_.area_lights.size();
     if (cfg.pruning != Pruning::beams || receiver_boxes_.empty()) return bt;
@@ -348,7 +294,7 @@ Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, int threa
                     const auto &I = s_.light_intensity[l];
                     emitters.push_back({s_.light_position[l], Vec3{}, {I[0], I[1], I[2]}, false});
                 } else {
-                    // the area light's quadrature: the rank-1 lattice of shade_diffuse's light
+                    // the area light's quadrature: the rank-1 lattice of sample_emitters' light
                     // samples, unshifted, each point an equal share of its power
                     const RenderAreaLight &al = s_.area_lights[l - s_.light_position.size()];
                     for (int j = 0; j < points; ++j) {
@@ -373,292 +319,6 @@ Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, int threa
             spt.splats.push_back(it->second.get());
         }
     return spt;
-}
-
-bool Renderer::visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const {
-    ++st.shadow_rays;
-    const Vec3 d = b - a;
-    const double eps = segment_offset(scale_, d);
-    if (eps >= 0.5) return true;
-    const ScopedTimer timer(st.ray_seconds);
-    return bvh_.intersect(a, d, eps, 1.0 - eps, true).face < 0;
-}
-
-void Renderer::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, const RenderMaterial &m,
-                             const RenderConfig &cfg, const BeamTable &bt, std::uint64_t key, const std::uint8_t *skip,
-                             double out[3], RenderStats &st) const {
-    ++st.shading_points;
-    const Vec3 ng = dot(ng_in, wo) >= 0.0 ? ng_in : -ng_in;
-    double e[3] = {0, 0, 0};  // irradiance
-    thread_local std::vector<Emitter> emitters;  // reused: no allocation per call
-    emitters.clear();
-    for (std::size_t li = 0; li < s_.light_position.size(); ++li) {
-        const auto &I = s_.light_intensity[li];
-        emitters.push_back({s_.light_position[li], Vec3{}, {I[0], I[1], I[2]}, false, static_cast<int>(li)});
-    }
-    for (std::size_t li = 0; li < s_.area_lights.size(); ++li) {
-        const RenderAreaLight &al = s_.area_lights[li];
-        const double w = al.area() / cfg.light_samples;
-        // The points: a rank-1 lattice (the Fibonacci lattice, ((j + 1/2) / N, j / phi) mod 1)
-        // shifted by one random offset per pixel sample and light (Cranley-Patterson rotation),
-        // the same for every shading point of this pixel sample (seeded, thread-independent).
-        // Every point is uniform on the light (unbiased), and together they are stratified: the
-        // variance of a smooth integrand falls faster than 1 / N.
-        const std::uint64_t h = mix(key ^ mix(0x632be59bd9b4e019ULL * (li + 1)));
-        const double r1 = unit(h), r2 = unit(mix(h));
-        for (int j = 0; j < cfg.light_samples; ++j) {
-            double s1, s2;
-            light_lattice(j, cfg.light_samples, r1, r2, s1, s2);
-            Emitter em;
-            al.sample(s1, s2, em.y, em.n);
-            for (int k = 0; k < 3; ++k) em.I[k] = al.radiance[k] * w;
-            em.oriented = true;
-            em.light = static_cast<int>(s_.light_position.size() + li);
-            em.cell = bt.cell(em.light, s1, s2);
-            emitters.push_back(em);
-        }
-    }
-    for (const Emitter &em : emitters) {
-        const Vec3 &L = em.y;
-        const double *I = em.I;
-        // direct light
-        const Vec3 l = L - x;
-        const double r2 = dot(l, l), c = dot(l, ng) / std::sqrt(r2);
-        const double cy = em.oriented ? -dot(l, em.n) / std::sqrt(r2) : 1.0;  // the emitter's cosine towards x
-        if (c > 0.0 && cy > 0.0) {
-            if (visible(x, L, st))
-                for (int k = 0; k < 3; ++k) e[k] += I[k] * cy * c / r2;
-        }
-        // caustics: every specular chain to the light
-        for (std::size_t ci = 0; ci < cfg.chains.size(); ++ci) {
-            if (skip && skip[ci * (s_.light_position.size() + s_.area_lights.size()) + static_cast<std::size_t>(em.light)])
-                continue;  // the pixel takes this chain's splat from this light
-            const std::string &chain = cfg.chains[ci];
-            const int kv = static_cast<int>(chain.size());
-            auto faces_for = [&](char t) -> const std::vector<std::int64_t> & {
-                return t == 'R' ? reflective_faces_ : dielectric_faces_;
-            };
-            auto tree_for = [&](char t) -> const SpecularHierarchy & { return t == 'R' ? reflective_tree_ : dielectric_tree_; };
-            // What the node tests know of a vertex: R, or T with the dielectrics' one index
-            // (0 when they differ: no node test).
-            auto law_for = [&](char t) { return t == 'R' ? VertexLaw{true, 1.0} : VertexLaw{false, dielectric_eta_}; };
-            auto triangle = [&](std::int64_t f) {
-                Triangle t;
-                for (int j = 0; j < 3; ++j) {
-                    t.p[j] = s_.positions[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][j])];
-                    t.n[j] = s_.normals[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][j])];
-                }
-                const RenderMaterial &mm = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
-                t.eta = mm.type == 2 ? mm.eta : 1.0;
-                return t;
-            };
-            // the weight of one path through faces fs (counted from x) with vertices xs
-            auto add_path = [&](const std::int64_t *fs, const Vec3 *xs) {
-                if (!(dot(xs[0] - x, ng) > 0.0)) return;  // the path must arrive from the lit side
-                Vec3 prev = x;
-                for (int i = 0; i < kv; ++i) {
-                    if (!visible(prev, xs[i], st)) return;
-                    prev = xs[i];
-                }
-                if (!visible(prev, L, st)) return;
-                TraceVertex tv[8];
-                for (int i = 0; i < kv; ++i) {  // trace order: from the light
-                    const Triangle t = triangle(fs[kv - 1 - i]);
-                    tv[i] = {t.p[0], t.p[1] - t.p[0], t.p[2] - t.p[0], t.n[0], t.n[1] - t.n[0], t.n[2] - t.n[0], t.eta,
-                             chain[static_cast<std::size_t>(kv - 1 - i)] == 'R'};
-                    // the path's neighbours of this vertex, in trace order
-                    const Vec3 &from = i == 0 ? L : xs[kv - i], &to = i == kv - 1 ? x : xs[kv - 2 - i];
-                    tv[i].mirrored = !tv[i].reflect && refraction_mirrored(tv[i], from, xs[kv - 1 - i], to);
-                }
-                const Vec3 w0 = normalize(xs[kv - 1] - L);  // the path's direction leaving the light
-                const double cy = em.oriented ? dot(em.n, w0) : 1.0;
-                if (!(cy > 0.0)) return;
-                const LightJacobian J = light_jacobian(L, w0, tv, kv, x, ng);
-                if (!J.valid || !(J.area > 0.0) || norm(J.landing - x) > kLandingTolerance * scale_) return;
-                double T[3] = {1, 1, 1};
-                for (int i = 0; i < kv; ++i) {
-                    const std::int64_t f = fs[kv - 1 - i];
-                    const RenderMaterial &mm = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
-                    if (tv[i].reflect && mm.type == 2) {
-                        // a dielectric's reflection: Fresnel from the side the path lies on (its
-                        // geometric side, METHOD.md section 2), into the other
-                        const Vec3 from = i == 0 ? L : xs[kv - i];
-                        const bool outside = dot(from - tv[i].p0, oriented_normal(tv[i])) > 0.0;
-                        const double F = outside ? fresnel_dielectric(J.cos_in[i], 1.0, mm.eta)
-                                                 : fresnel_dielectric(J.cos_in[i], mm.eta, 1.0);
-                        for (double &t : T) t *= F;
-                        continue;
-                    }
-                    for (int k = 0; k < 3; ++k) {
-                        if (tv[i].reflect)
-                            T[k] *= fresnel_conductor(J.cos_in[i], mm.eta3[k], mm.k3[k]) * mm.specular[k];
-                        else  // a refraction, on either root of its law (TraceVertex::mirrored): the
-                              // transmittance by |cos| against the shading normal and the indices
-                              // of the geometric sides, in [0, 1] (a path exists, so no total
-                              // internal reflection: never NaN, never negative)
-                            T[k] *= 1.0 - fresnel_dielectric(J.cos_in[i], J.eta_i[i], J.eta_t[i]);
-                    }
-                }
-                ++st.paths;
-                ++st.chain_paths[ci];
-                for (int k = 0; k < 3; ++k) e[k] += I[k] * cy * T[k] / J.area;
-            };
-            if (kv == 1) {
-                VertexSolution sols[kMaxVertexSolutions];
-                auto solve_face = [&](std::int64_t f) {
-                    ++st.candidates;
-                    int n;
-                    {
-                        const ScopedTimer timer(st.solve_seconds);
-                        n = solve_vertex(chain[0], triangle(f), x, L, cfg.solver, sols, &st.solver);
-                    }
-                    for (int j = 0; j < n; ++j) add_path(&f, &sols[j].x);
-                };
-                if (cfg.pruning != Pruning::exhaustive) {
-                    // solve the surviving faces in face order, so that the sum of the paths'
-                    // contributions rounds exactly as in exhaustive enumeration
-                    thread_local std::vector<std::int64_t> found;  // reused: no allocation per call
-                    found.clear();
-                    {
-                        const ScopedTimer timer(st.prune_seconds);
-                        if (const LightBeams *lb = bt.at(ci, em.light, em.cell))
-                            st.nodes += lb->query(x, [&](std::int64_t f, std::int64_t) { found.push_back(f); });
-                        else
-                            st.nodes += tree_for(chain[0]).visit(x, L, law_for(chain[0]), [&](std::int64_t f) { found.push_back(f); });
-                        std::sort(found.begin(), found.end());
-                        found.erase(std::unique(found.begin(), found.end()), found.end());
-                    }
-                    for (std::int64_t f : found) solve_face(f);
-                } else {
-                    for (std::int64_t f : faces_for(chain[0])) solve_face(f);
-                }
-            } else if (kv == 2) {
-                ChainSolution sols[kMaxChainSolutions];
-                auto solve_pair = [&](std::int64_t f0, std::int64_t f1) {
-                    ++st.candidates;
-                    const Triangle tris[2] = {triangle(f0), triangle(f1)};
-                    int n;
-                    {
-                        const ScopedTimer timer(st.solve_seconds);
-                        n = solve_two_vertex(chain.data(), tris, x, L, cfg.solver, sols, &st.solver);
-                    }
-                    const std::int64_t fs[2] = {f0, f1};
-                    for (int j = 0; j < n; ++j) add_path(fs, sols[j].x);
-                };
-                if (cfg.pruning != Pruning::exhaustive) {
-                    thread_local std::vector<std::array<std::int64_t, 2>> found;  // reused
-                    found.clear();
-                    {
-                        const ScopedTimer timer(st.prune_seconds);
-                        if (const LightBeams *lb = bt.at(ci, em.light, em.cell))
-                            st.nodes += lb->query(x, [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); });
-                        else
-                            st.nodes += SpecularHierarchy::visit_pairs(tree_for(chain[0]), tree_for(chain[1]), x, L, law_for(chain[0]),
-                                                                       law_for(chain[1]),
-                                                                       [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); });
-                        std::sort(found.begin(), found.end());  // the exhaustive order: same sums
-                        found.erase(std::unique(found.begin(), found.end()), found.end());
-                    }
-                    for (const auto &pr : found) solve_pair(pr[0], pr[1]);
-                } else {
-                    for (std::int64_t f0 : faces_for(chain[0]))
-                        for (std::int64_t f1 : faces_for(chain[1]))
-                            if (f0 != f1) solve_pair(f0, f1);
-                }
-            }
-        }
-    }
-    for (int k = 0; k < 3; ++k) out[k] += m.albedo[k] / kPi * e[k];
-}
-
-void Renderer::radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], const RenderConfig &cfg,
-                        const BeamTable &bt, std::uint64_t key, const std::uint8_t *skip, double out[3],
-                        RenderStats &st) const {
-    const double t_min = ray_t_min(scale_, d);
-    Hit h;
-    {
-        const ScopedTimer timer(st.ray_seconds);
-        h = bvh_.intersect(o, d, t_min, std::numeric_limits<double>::infinity());
-    }
-    // an area light in front of the surface: its radiance
-    double t_light = h.face >= 0 ? h.t : std::numeric_limits<double>::infinity();
-    const RenderAreaLight *seen = nullptr;
-    for (const RenderAreaLight &al : s_.area_lights) {
-        const double t = al.intersect(o, d, t_min, t_light);
-        if (t >= 0.0) {
-            t_light = t;
-            seen = &al;
-        }
-    }
-    if (seen) {
-        for (int k = 0; k < 3; ++k) out[k] += weight[k] * seen->radiance[k];
-        return;
-    }
-    if (h.face < 0) return;
-    const auto &fc = s_.faces[static_cast<std::size_t>(h.face)];
-    const Vec3 &p0 = s_.positions[static_cast<std::size_t>(fc[0])], &p1 = s_.positions[static_cast<std::size_t>(fc[1])],
-               &p2 = s_.positions[static_cast<std::size_t>(fc[2])];
-    const Vec3 x = o + h.t * d;
-    Vec3 ng = normalize(cross(p1 - p0, p2 - p0));
-    const Vec3 ns = normalize((1.0 - h.u - h.v) * s_.normals[static_cast<std::size_t>(fc[0])] +
-                              h.u * s_.normals[static_cast<std::size_t>(fc[1])] + h.v * s_.normals[static_cast<std::size_t>(fc[2])]);
-    if (dot(ng, ns) < 0.0) ng = -ng;  // orient like the normals (outside)
-    const RenderMaterial &m = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(h.face)])];
-    const Vec3 wd = normalize(d);
-    if (m.type == 0) {
-        double c[3] = {0, 0, 0};
-        shade_diffuse(x, ng, -wd, m, cfg, bt, key, depth == 0 ? skip : nullptr, c, st);
-        for (int k = 0; k < 3; ++k) out[k] += weight[k] * c[k];
-        return;
-    }
-    if (depth >= cfg.max_delta) return;
-    const double cos_i = -dot(wd, ns);
-    const Vec3 refl = wd + (2.0 * cos_i) * ns;
-    if (m.type == 1) {
-        double w[3];
-        for (int k = 0; k < 3; ++k) w[k] = weight[k] * fresnel_conductor(cos_i, m.eta3[k], m.k3[k]) * m.specular[k];
-        radiance(x, refl, depth + 1, w, cfg, bt, key, nullptr, out, st);
-        return;
-    }
-    // dielectric: both branches (deterministic); radiance scales by (eta_i / eta_t)^2 across
-    const bool entering = dot(wd, ng) < 0.0;
-    const double eta_i = entering ? 1.0 : m.eta, eta_t = entering ? m.eta : 1.0;
-    const Vec3 n = cos_i >= 0.0 ? ns : -ns;
-    const double c = std::fabs(cos_i);
-    const double F = fresnel_dielectric(c, eta_i, eta_t);
-    double wr[3];
-    for (int k = 0; k < 3; ++k) wr[k] = weight[k] * F;
-    radiance(x, wd + (2.0 * c) * n, depth + 1, wr, cfg, bt, key, nullptr, out, st);
-    const double r = eta_i / eta_t, k2 = 1.0 - r * r * (1.0 - c * c);
-    if (k2 >= 0.0 && F < 1.0) {
-        const Vec3 t = r * wd + (r * c - std::sqrt(k2)) * n;
-        double wt[3];
-        for (int k = 0; k < 3; ++k) wt[k] = weight[k] * (1.0 - F) * r * r;
-        radiance(x, t, depth + 1, wt, cfg, bt, key, nullptr, out, st);
-    }
-}
-
-void check_render_config(const RenderConfig &cfg) {
-    auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
-    if (cfg.spp < 1) fail("spp: must be at least 1");
-    if (cfg.light_samples < 1) fail("light_samples: must be at least 1");
-    if (cfg.max_delta < 0 || cfg.max_delta > 16) fail("max_delta: must be in 0..16");
-    if (cfg.chains.size() > static_cast<std::size_t>(kMaxRenderChains)) fail("chains: at most 6 (R, T, RR, RT, TR, TT)");
-    for (std::size_t i = 0; i < cfg.chains.size(); ++i) {
-        check_chain_letters(cfg.chains[i], 2, "chains");
-        for (std::size_t j = 0; j < i; ++j)
-            if (cfg.chains[j] == cfg.chains[i]) fail("chains: '" + cfg.chains[i] + "' given twice");
-    }
-    if (!(cfg.beams.target_half > 0.0) || !std::isfinite(cfg.beams.target_half))
-        fail("beam_target: must be a positive angle in radians");
-    if (cfg.beams.max_depth < 0 || cfg.beams.max_depth > 20) fail("beam_max_depth: must be in 0..20");
-    if (cfg.beams.max_pieces < 1) fail("beam_max_pieces: must be at least 1");
-    if (cfg.beams.light_grid < 0 || cfg.beams.light_grid > 64) fail("beam_light_grid: must be in 0..64 (0: automatic)");
-    if (cfg.splat.samples < 0 || cfg.splat.samples > kMaxSplatSamples) fail("splat_samples: must be in 0..2^30 (0: off)");
-    if (cfg.splat.min_count < 1) fail("splat_min_count: must be at least 1");
-    if (cfg.splat.light_points < 1 || cfg.splat.light_points > kMaxSplatLightPoints)
-        fail("splat_light_points: must be in 1..65536");
-    check_config(cfg.solver, 2);
 }
 
 std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads,
@@ -700,6 +360,11 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     // every row unfinished until its thread completes it; each thread writes only its own rows' bytes
     if (rows_done) rows_done->assign(static_cast<std::size_t>(h), 0);
     if (bt.cancelled || spt.cancelled) return img;  // stopped while building the beams or splats: no row finished
+    const std::vector<ChainSpec> chains = parse_chains(cfg.chains);
+    const RenderContext ctx{s_, bvh_, scale_, cfg, chains, bt, reflective_faces_, dielectric_faces_, reflective_tree_,
+                            dielectric_tree_, dielectric_eta_};
+    const CausticsIntegrator caustics(ctx);
+    const Integrator &integrator = caustics;
     // rows interleaved over the threads (row y to thread y mod threads): neighbouring rows cost
     // alike, so each thread gets a share of every region of the image
     run_workers(threads, [&](int t) {
@@ -730,10 +395,9 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                         jx = unit(key);
                         jy = unit(mix(key));
                     }
-                    const double one[3] = {1, 1, 1};
                     ++st.camera_rays;
-                    radiance(cam.origin, frame.direction(cam, x + jx, y + jy), 0, one, cfg, bt, key,
-                             any_splat ? skip.data() : nullptr, acc, st);
+                    integrator.camera_ray(cam.origin, frame.direction(cam, x + jx, y + jy), key, any_splat ? skip.data() : nullptr,
+                                          acc, st);
                 }
                 if (stopped) break;
                 double *px = img.data() + (static_cast<std::size_t>(y - y0) * w + (x - x0)) * 3;

@@ -80,7 +80,7 @@ class Tracer {
     }
 
   private:
-    [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b) const {  // as Renderer::visible
+    [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b) const {  // as RenderContext::visible
         const Vec3 d = b - a;
         const double eps = segment_offset(scale_, d);
         return eps >= 0.5 || bvh_.intersect(a, d, eps, 1.0 - eps, true).face < 0;

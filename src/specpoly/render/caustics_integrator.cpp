@@ -1,0 +1,108 @@
+#include "specpoly/render/caustics_integrator.hpp"
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "specpoly/math/constants.hpp"
+#include "specpoly/render/chain_gather.hpp"
+#include "specpoly/render/contribution.hpp"
+#include "specpoly/render/light_sampling.hpp"
+#include "specpoly/render/ray_offsets.hpp"
+#include "specpoly/render/timer.hpp"
+
+namespace specpoly {
+
+void CausticsIntegrator::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, const RenderMaterial &m,
+                                       std::uint64_t key, const std::uint8_t *skip, double out[3], RenderStats &st) const {
+    ++st.shading_points;
+    const Vec3 ng = dot(ng_in, wo) >= 0.0 ? ng_in : -ng_in;
+    double e[3] = {0, 0, 0};  // irradiance
+    thread_local std::vector<Emitter> emitters;  // reused: no allocation per call
+    sample_emitters(ctx_, key, emitters);
+    const std::size_t lights = ctx_.lights();
+    for (const Emitter &em : emitters) {
+        const Vec3 &L = em.y;
+        // direct light
+        const Vec3 l = L - x;
+        const double r2 = dot(l, l), c = dot(l, ng) / std::sqrt(r2);
+        const double cy = em.oriented ? -dot(l, em.n) / std::sqrt(r2) : 1.0;  // the emitter's cosine towards x
+        if (c > 0.0 && cy > 0.0) {
+            if (ctx_.visible(x, L, st))
+                for (int k = 0; k < 3; ++k) e[k] += em.I[k] * cy * c / r2;
+        }
+        // caustics: every specular chain to the emitter, but those the pixel takes from a splat
+        for (std::size_t ci = 0; ci < ctx_.chains.size(); ++ci)
+            if (!(skip && skip[ci * lights + static_cast<std::size_t>(em.light)])) gather_chain(ctx_, ci, em, x, ng, st, e);
+    }
+    for (int k = 0; k < 3; ++k) out[k] += m.albedo[k] / kPi * e[k];
+}
+
+void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], std::uint64_t key,
+                                  const std::uint8_t *skip, double out[3], RenderStats &st) const {
+    const RenderScene &s = ctx_.scene;
+    const double t_min = ray_t_min(ctx_.scale, d);
+    Hit h;
+    {
+        const ScopedTimer timer(st.ray_seconds);
+        h = ctx_.bvh.intersect(o, d, t_min, std::numeric_limits<double>::infinity());
+    }
+    // an area light in front of the surface: its radiance
+    double t_light = h.face >= 0 ? h.t : std::numeric_limits<double>::infinity();
+    const RenderAreaLight *seen = nullptr;
+    for (const RenderAreaLight &al : s.area_lights) {
+        const double t = al.intersect(o, d, t_min, t_light);
+        if (t >= 0.0) {
+            t_light = t;
+            seen = &al;
+        }
+    }
+    if (seen) {
+        for (int k = 0; k < 3; ++k) out[k] += weight[k] * seen->radiance[static_cast<std::size_t>(k)];
+        return;
+    }
+    if (h.face < 0) return;
+    const auto &fc = s.faces[static_cast<std::size_t>(h.face)];
+    const Vec3 &p0 = s.positions[static_cast<std::size_t>(fc[0])], &p1 = s.positions[static_cast<std::size_t>(fc[1])],
+               &p2 = s.positions[static_cast<std::size_t>(fc[2])];
+    const Vec3 x = o + h.t * d;
+    Vec3 ng = normalize(cross(p1 - p0, p2 - p0));
+    const Vec3 ns = normalize((1.0 - h.u - h.v) * s.normals[static_cast<std::size_t>(fc[0])] +
+                              h.u * s.normals[static_cast<std::size_t>(fc[1])] + h.v * s.normals[static_cast<std::size_t>(fc[2])]);
+    if (dot(ng, ns) < 0.0) ng = -ng;  // orient like the normals (outside)
+    const RenderMaterial &m = ctx_.material(h.face);
+    const Vec3 wd = normalize(d);
+    if (m.type == 0) {
+        double c[3] = {0, 0, 0};
+        shade_diffuse(x, ng, -wd, m, key, depth == 0 ? skip : nullptr, c, st);
+        for (int k = 0; k < 3; ++k) out[k] += weight[k] * c[k];
+        return;
+    }
+    if (depth >= ctx_.cfg.max_delta) return;
+    const double cos_i = -dot(wd, ns);
+    const Vec3 refl = wd + (2.0 * cos_i) * ns;
+    if (m.type == 1) {
+        double w[3];
+        for (int k = 0; k < 3; ++k) w[k] = weight[k] * fresnel_conductor(cos_i, m.eta3[k], m.k3[k]) * m.specular[k];
+        radiance(x, refl, depth + 1, w, key, nullptr, out, st);
+        return;
+    }
+    // dielectric: both branches (deterministic); radiance scales by (eta_i / eta_t)^2 across
+    const bool entering = dot(wd, ng) < 0.0;
+    const double eta_i = entering ? 1.0 : m.eta, eta_t = entering ? m.eta : 1.0;
+    const Vec3 n = cos_i >= 0.0 ? ns : -ns;
+    const double c = std::fabs(cos_i);
+    const double F = fresnel_dielectric(c, eta_i, eta_t);
+    double wr[3];
+    for (int k = 0; k < 3; ++k) wr[k] = weight[k] * F;
+    radiance(x, wd + (2.0 * c) * n, depth + 1, wr, key, nullptr, out, st);
+    const double r = eta_i / eta_t, k2 = 1.0 - r * r * (1.0 - c * c);
+    if (k2 >= 0.0 && F < 1.0) {
+        const Vec3 t = r * wd + (r * c - std::sqrt(k2)) * n;
+        double wt[3];
+        for (int k = 0; k < 3; ++k) wt[k] = weight[k] * (1.0 - F) * r * r;
+        radiance(x, t, depth + 1, wt, key, nullptr, out, st);
+    }
+}
+
+}  // namespace specpoly

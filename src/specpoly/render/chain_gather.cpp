@@ -1,0 +1,148 @@
+#include "specpoly/render/chain_gather.hpp"
+
+#include <algorithm>
+#include <array>
+#include <vector>
+
+#include "specpoly/render/contribution.hpp"
+#include "specpoly/render/ray_offsets.hpp"
+#include "specpoly/render/timer.hpp"
+#include "specpoly/solver/pair.hpp"
+#include "specpoly/solver/single.hpp"
+
+namespace specpoly {
+
+namespace {
+
+// The irradiance at x of one path of `chain` through faces fs (counted from x) with vertices xs,
+// added to e; false (nothing added) where the path does not count.
+bool add_path(const RenderContext &ctx, const ChainSpec &chain, const Emitter &em, const std::int64_t *fs, const Vec3 *xs,
+              const Vec3 &x, const Vec3 &ng, RenderStats &st, double e[3]) {
+    const int kv = chain.vertices;
+    const Vec3 &L = em.y;
+    if (!(dot(xs[0] - x, ng) > 0.0)) return false;  // the path must arrive from the lit side
+    Vec3 prev = x;
+    for (int i = 0; i < kv; ++i) {
+        if (!ctx.visible(prev, xs[i], st)) return false;
+        prev = xs[i];
+    }
+    if (!ctx.visible(prev, L, st)) return false;
+    TraceVertex tv[kMaxRenderVertices];
+    for (int i = 0; i < kv; ++i) {  // trace order: from the light
+        const Triangle t = ctx.triangle(fs[kv - 1 - i]);
+        tv[i] = {t.p[0], t.p[1] - t.p[0], t.p[2] - t.p[0], t.n[0], t.n[1] - t.n[0], t.n[2] - t.n[0], t.eta, chain.reflect(kv - 1 - i)};
+        // the path's neighbours of this vertex, in trace order
+        const Vec3 &from = i == 0 ? L : xs[kv - i], &to = i == kv - 1 ? x : xs[kv - 2 - i];
+        tv[i].mirrored = !tv[i].reflect && refraction_mirrored(tv[i], from, xs[kv - 1 - i], to);
+    }
+    const Vec3 w0 = normalize(xs[kv - 1] - L);  // the path's direction leaving the light
+    const double cy = em.oriented ? dot(em.n, w0) : 1.0;
+    if (!(cy > 0.0)) return false;
+    const LightJacobian J = light_jacobian(L, w0, tv, kv, x, ng);
+    if (!J.valid || !(J.area > 0.0) || norm(J.landing - x) > kLandingTolerance * ctx.scale) return false;
+    double T[3] = {1, 1, 1};
+    for (int i = 0; i < kv; ++i) {
+        const RenderMaterial &mm = ctx.material(fs[kv - 1 - i]);
+        if (tv[i].reflect && mm.type == 2) {
+            // a dielectric's reflection: Fresnel from the side the path lies on (its geometric
+            // side, METHOD.md section 2), into the other
+            const Vec3 from = i == 0 ? L : xs[kv - i];
+            const bool outside = dot(from - tv[i].p0, oriented_normal(tv[i])) > 0.0;
+            const double F = outside ? fresnel_dielectric(J.cos_in[i], 1.0, mm.eta) : fresnel_dielectric(J.cos_in[i], mm.eta, 1.0);
+            for (double &t : T) t *= F;
+            continue;
+        }
+        for (int k = 0; k < 3; ++k) {
+            if (tv[i].reflect)
+                T[k] *= fresnel_conductor(J.cos_in[i], mm.eta3[k], mm.k3[k]) * mm.specular[k];
+            else  // a refraction, on either root of its law (TraceVertex::mirrored): the
+                  // transmittance by |cos| against the shading normal and the indices of the
+                  // geometric sides, in [0, 1] (a path exists, so no total internal reflection:
+                  // never NaN, never negative)
+                T[k] *= 1.0 - fresnel_dielectric(J.cos_in[i], J.eta_i[i], J.eta_t[i]);
+        }
+    }
+    for (int k = 0; k < 3; ++k) e[k] += em.I[k] * cy * T[k] / J.area;
+    return true;
+}
+
+}  // namespace
+
+void gather_chain(const RenderContext &ctx, std::size_t ci, const Emitter &em, const Vec3 &x, const Vec3 &ng,
+                  RenderStats &st, double e[3]) {
+    const ChainSpec &chain = ctx.chains[ci];
+    const RenderConfig &cfg = ctx.cfg;
+    const Vec3 &L = em.y;
+    auto counted = [&](const std::int64_t *fs, const Vec3 *xs) {
+        if (add_path(ctx, chain, em, fs, xs, x, ng, st, e)) {
+            ++st.paths;
+            ++st.chain_paths[ci];
+        }
+    };
+    const LightBeams *lb = cfg.pruning == Pruning::exhaustive ? nullptr : ctx.beams.at(ci, em.light, em.cell);
+    if (chain.vertices == 1) {
+        VertexSolution sols[kMaxVertexSolutions];
+        auto solve_face = [&](std::int64_t f) {
+            ++st.candidates;
+            int n;
+            {
+                const ScopedTimer timer(st.solve_seconds);
+                n = solve_vertex(chain.letters[0], ctx.triangle(f), x, L, cfg.solver, sols, &st.solver);
+            }
+            for (int j = 0; j < n; ++j) counted(&f, &sols[j].x);
+        };
+        if (cfg.pruning == Pruning::exhaustive) {
+            for (std::int64_t f : ctx.faces(chain.type(0))) solve_face(f);
+            return;
+        }
+        // solve the surviving faces in face order, so that the sum of the paths' contributions
+        // rounds exactly as in exhaustive enumeration
+        thread_local std::vector<std::int64_t> found;  // reused: no allocation per call
+        found.clear();
+        {
+            const ScopedTimer timer(st.prune_seconds);
+            if (lb)
+                st.nodes += lb->query(x, [&](std::int64_t f, std::int64_t) { found.push_back(f); });
+            else
+                st.nodes += ctx.tree(chain.type(0)).visit(x, L, ctx.law(chain.type(0)), [&](std::int64_t f) { found.push_back(f); });
+            std::sort(found.begin(), found.end());
+            found.erase(std::unique(found.begin(), found.end()), found.end());
+        }
+        for (std::int64_t f : found) solve_face(f);
+        return;
+    }
+    ChainSolution sols[kMaxChainSolutions];
+    auto solve_pair = [&](std::int64_t f0, std::int64_t f1) {
+        ++st.candidates;
+        const Triangle tris[2] = {ctx.triangle(f0), ctx.triangle(f1)};
+        int n;
+        {
+            const ScopedTimer timer(st.solve_seconds);
+            n = solve_two_vertex(chain.c_str(), tris, x, L, cfg.solver, sols, &st.solver);
+        }
+        const std::int64_t fs[2] = {f0, f1};
+        for (int j = 0; j < n; ++j) counted(fs, sols[j].x);
+    };
+    if (cfg.pruning == Pruning::exhaustive) {
+        for (std::int64_t f0 : ctx.faces(chain.type(0)))
+            for (std::int64_t f1 : ctx.faces(chain.type(1)))
+                if (f0 != f1) solve_pair(f0, f1);
+        return;
+    }
+    thread_local std::vector<std::array<std::int64_t, 2>> found;  // reused
+    found.clear();
+    {
+        const ScopedTimer timer(st.prune_seconds);
+        auto keep = [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); };
+        if (lb)
+            st.nodes += lb->query(x, keep);
+        else
+            st.nodes += SpecularHierarchy::visit_pairs(ctx.tree(chain.type(0)), ctx.tree(chain.type(1)), x, L,
+                                                       ctx.law(chain.type(0)), ctx.law(chain.type(1)), keep);
+        std::sort(found.begin(), found.end());  // the exhaustive order: same sums
+        found.erase(std::unique(found.begin(), found.end()), found.end());
+    }
+    for (const auto &pr : found) solve_pair(pr[0], pr[1]);
+}
+
+}  // namespace specpoly

@@ -1,0 +1,26 @@
+#include "specpoly/render/render_config.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace specpoly {
+
+void check_render_config(const RenderConfig &cfg) {
+    auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
+    if (cfg.spp < 1) fail("spp: must be at least 1");
+    if (cfg.light_samples < 1) fail("light_samples: must be at least 1");
+    if (cfg.max_delta < 0 || cfg.max_delta > 16) fail("max_delta: must be in 0..16");
+    (void)parse_chains(cfg.chains);
+    if (!(cfg.beams.target_half > 0.0) || !std::isfinite(cfg.beams.target_half))
+        fail("beam_target: must be a positive angle in radians");
+    if (cfg.beams.max_depth < 0 || cfg.beams.max_depth > 20) fail("beam_max_depth: must be in 0..20");
+    if (cfg.beams.max_pieces < 1) fail("beam_max_pieces: must be at least 1");
+    if (cfg.beams.light_grid < 0 || cfg.beams.light_grid > 64) fail("beam_light_grid: must be in 0..64 (0: automatic)");
+    if (cfg.splat.samples < 0 || cfg.splat.samples > kMaxSplatSamples) fail("splat_samples: must be in 0..2^30 (0: off)");
+    if (cfg.splat.min_count < 1) fail("splat_min_count: must be at least 1");
+    if (cfg.splat.light_points < 1 || cfg.splat.light_points > kMaxSplatLightPoints)
+        fail("splat_light_points: must be in 1..65536");
+    check_config(cfg.solver, 2);
+}
+
+}  // namespace specpoly

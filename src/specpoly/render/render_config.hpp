@@ -1,0 +1,90 @@
+// What a render is asked to do (RenderConfig: samples, chains, pruning, beams, splats, the
+// solver) and what it reports (RenderStats): shared by the renderer, its integrator and the
+// parts it calls.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "specpoly/render/beams.hpp"
+#include "specpoly/render/chain_spec.hpp"
+#include "specpoly/render/splat.hpp"
+#include "specpoly/solver/config.hpp"
+
+namespace specpoly {
+
+// How a shading point finds the triangles (one vertex) or pairs (two) that may hold a path:
+// light-side beams built once per light (beams.hpp), the specular hierarchy's node tests at every
+// point (hierarchy.hpp), or every tuple of matching materials. All return the same paths.
+enum class Pruning : int { exhaustive = 0, hierarchy = 1, beams = 2 };
+
+struct RenderConfig {
+    int spp = 1;             // samples per pixel (1: the pixel centre; more: seeded jitter)
+    int light_samples = 1;   // points on each area light per pixel sample (seeded, uniform in area)
+    int max_delta = 4;       // camera-side delta bounces before a diffuse point
+    std::vector<std::string> chains{"R", "T"};  // distinct, at most kMaxRenderChains (validated)
+    Pruning pruning = Pruning::beams;  // how candidates are found (every choice: the same image)
+    BeamConfig beams;                  // the light-side beams' refinement
+    SplatConfig splat;                 // light-side pixel integration of focused caustics (off by default)
+    std::uint64_t seed = 0;
+    SolverConfig solver;
+};
+
+// Throws std::invalid_argument naming the field unless cfg is valid: spp and light_samples >= 1,
+// max_delta in 0..16 (the dielectrics' two branches make up to 2^max_delta rays), distinct chains
+// of one or two letters R, T (at most kMaxRenderChains), beams with a finite positive target,
+// max_depth in 0..20, max_pieces >= 1 and light_grid in 0..64, splat samples in
+// 0..kMaxSplatSamples and min_count >= 1, and a valid solver config.
+void check_render_config(const RenderConfig &cfg);
+
+struct RenderStats {
+    std::uint64_t camera_rays = 0, shading_points = 0, candidates = 0, paths = 0, shadow_rays = 0, nodes = 0;
+    std::array<std::uint64_t, kMaxRenderChains> chain_paths{};  // paths per chain, in RenderConfig::chains order
+    // Light-side beams used (summed over chains and lights) and the wall time spent building them
+    // in this call (0 when cached from an earlier one); not part of the threads' time below.
+    std::uint64_t beams = 0;
+    std::uint64_t beam_candidates = 0;  // triangles or pairs the light-side search kept
+    std::uint64_t beam_unbounded = 0;   // beams without a direction bound (they hold every point)
+    std::uint64_t beam_budget_hits = 0; // candidates whose refinement stopped at its budget
+    double beam_seconds = 0.0;
+    // Splats (splat.hpp): light-side samples traced in this call (0 when cached), pixels that
+    // took a splat (counted once per pixel, chain and light), and the build's wall time.
+    std::uint64_t splat_samples = 0, splat_pixels = 0;
+    double splat_seconds = 0.0;
+    // The solver's counters over every query of the render: `truncated` (root isolation out of
+    // space or budget) and `dropped` (solutions beyond a full output buffer) say what was lost.
+    SolveStats solver;
+    // Thread time (summed over threads), in exclusive parts: total = prune + solve + rays + shading.
+    double total_seconds = 0.0;  // everything render_region's threads did
+    double prune_seconds = 0.0;  // finding candidates: beam queries or the hierarchy's node tests
+    double solve_seconds = 0.0;  // the solver (solve_vertex, solve_two_vertex)
+    double ray_seconds = 0.0;    // BVH traversals: camera, delta and shadow rays
+    [[nodiscard]] double shading_seconds() const { return total_seconds - prune_seconds - solve_seconds - ray_seconds; }
+    RenderStats &operator+=(const RenderStats &o) {
+        camera_rays += o.camera_rays;
+        shading_points += o.shading_points;
+        candidates += o.candidates;
+        paths += o.paths;
+        shadow_rays += o.shadow_rays;
+        nodes += o.nodes;
+        for (int c = 0; c < kMaxRenderChains; ++c) chain_paths[static_cast<std::size_t>(c)] += o.chain_paths[static_cast<std::size_t>(c)];
+        beams += o.beams;
+        beam_candidates += o.beam_candidates;
+        beam_unbounded += o.beam_unbounded;
+        beam_budget_hits += o.beam_budget_hits;
+        beam_seconds += o.beam_seconds;
+        splat_samples += o.splat_samples;
+        splat_pixels += o.splat_pixels;
+        splat_seconds += o.splat_seconds;
+        solver += o.solver;
+        total_seconds += o.total_seconds;
+        prune_seconds += o.prune_seconds;
+        solve_seconds += o.solve_seconds;
+        ray_seconds += o.ray_seconds;
+        return *this;
+    }
+};
+
+}  // namespace specpoly

@@ -1,0 +1,17 @@
+#include "specpoly/render/render_context.hpp"
+
+#include "specpoly/render/ray_offsets.hpp"
+#include "specpoly/render/timer.hpp"
+
+namespace specpoly {
+
+bool RenderContext::visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const {
+    ++st.shadow_rays;
+    const Vec3 d = b - a;
+    const double eps = segment_offset(scale, d);
+    if (eps >= 0.5) return true;
+    const ScopedTimer timer(st.ray_seconds);
+    return bvh.intersect(a, d, eps, 1.0 - eps, true).face < 0;
+}
+
+}  // namespace specpoly

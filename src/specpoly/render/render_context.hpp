@@ -1,0 +1,101 @@
+// What an integrator sees of one render: the scene and its BVH (visibility), the specular faces
+// by vertex type with their hierarchies and the dielectrics' index (chain gathering), the
+// render's light-side beams and parsed chains, and the emitters a shading point lights with.
+// Plain views over what the Renderer owns and caches; built by render_region before its threads
+// start and read-only while they run.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "specpoly/geometry/bvh.hpp"
+#include "specpoly/geometry/triangle.hpp"
+#include "specpoly/math/vec3.hpp"
+#include "specpoly/render/beams.hpp"
+#include "specpoly/render/chain_spec.hpp"
+#include "specpoly/render/hierarchy.hpp"
+#include "specpoly/render/render_config.hpp"
+#include "specpoly/render/scene.hpp"
+
+namespace specpoly {
+
+// An emitter as a shading point sees it: a point light, or a point y sampled on an area light
+// with unit normal n, whose radiant intensity towards direction w is I max(0, n . w)
+// (I = radiance x area / samples: the estimator of METHOD.md section 5's E with density
+// 1 / area).
+struct Emitter {
+    Vec3 y, n;
+    double I[3];
+    bool oriented;
+    int light;     // point lights 0.., then area lights
+    int cell = 0;  // an area light's sample: its cell of the light's beam grid
+};
+
+// The light-side beams of one render: per chain (in RenderConfig::chains order), per light.
+// A light's beams are one set for a point light, and one per cell of a grid x grid grid over
+// an area light's sample parameters (row-major in (s1, s2)).
+struct BeamTable {
+    std::vector<std::vector<const LightBeams *>> beams;  // per chain and light: the cells
+    std::vector<int> grid;                                // per light
+    std::size_t lights = 0;
+    bool cancelled = false;  // the build was cancelled: nothing may be rendered
+    [[nodiscard]] const LightBeams *at(std::size_t chain, int light, int cell) const {
+        if (beams.empty()) return nullptr;
+        const auto &cells = beams[chain * lights + static_cast<std::size_t>(light)];
+        return cells.empty() ? nullptr : cells[static_cast<std::size_t>(cell)];
+    }
+    // the cell of sample parameters (s1, s2) in [0, 1)^2 of `light`
+    [[nodiscard]] int cell(int light, double s1, double s2) const {
+        if (grid.empty()) return 0;
+        const int g = grid[static_cast<std::size_t>(light)];
+        const int i = std::min(g - 1, static_cast<int>(s1 * g)), j = std::min(g - 1, static_cast<int>(s2 * g));
+        return i * g + j;
+    }
+};
+
+struct RenderContext {
+    const RenderScene &scene;
+    const Bvh &bvh;
+    double scale;  // scene size, for ray offsets (ray_offsets.hpp)
+    const RenderConfig &cfg;
+    const std::vector<ChainSpec> &chains;  // cfg.chains, parsed
+    const BeamTable &beams;
+    // R vertices lie on conductors and dielectrics, T vertices on dielectrics
+    const std::vector<std::int64_t> &reflective_faces, &dielectric_faces;
+    const SpecularHierarchy &reflective_tree, &dielectric_tree;  // built when cfg.pruning is hierarchy
+    double dielectric_eta;  // the dielectrics' one index, or 0 when they differ
+
+    [[nodiscard]] std::size_t lights() const { return scene.light_position.size() + scene.area_lights.size(); }
+    [[nodiscard]] const RenderMaterial &material(std::int64_t face) const {
+        return scene.materials[static_cast<std::size_t>(scene.face_material[static_cast<std::size_t>(face)])];
+    }
+    // Face f as the solver takes it: corners, vertex normals, and a dielectric's index (1 else).
+    [[nodiscard]] Triangle triangle(std::int64_t f) const {
+        Triangle t;
+        for (int j = 0; j < 3; ++j) {
+            t.p[j] = scene.positions[static_cast<std::size_t>(scene.faces[static_cast<std::size_t>(f)][j])];
+            t.n[j] = scene.normals[static_cast<std::size_t>(scene.faces[static_cast<std::size_t>(f)][j])];
+        }
+        const RenderMaterial &mm = material(f);
+        t.eta = mm.type == 2 ? mm.eta : 1.0;
+        return t;
+    }
+    [[nodiscard]] const std::vector<std::int64_t> &faces(VertexType t) const {
+        return t == VertexType::reflect ? reflective_faces : dielectric_faces;
+    }
+    [[nodiscard]] const SpecularHierarchy &tree(VertexType t) const {
+        return t == VertexType::reflect ? reflective_tree : dielectric_tree;
+    }
+    // What the node tests know of a vertex: R, or T with the dielectrics' one index (0 when they
+    // differ: no node test).
+    [[nodiscard]] VertexLaw law(VertexType t) const {
+        return t == VertexType::reflect ? VertexLaw{true, 1.0} : VertexLaw{false, dielectric_eta};
+    }
+    // Whether the segment a -> b is unoccluded (its ends offset by ray_offsets.hpp's rule);
+    // counts a shadow ray and its time in st.
+    [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const;
+};
+
+}  // namespace specpoly

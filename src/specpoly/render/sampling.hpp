@@ -1,0 +1,33 @@
+// Seeded, thread-independent sample values: a hash of the pixel, sample and light indices
+// (splitmix64) mapped to [0, 1), and the rank-1 lattice that places an area light's points.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+
+namespace specpoly {
+
+// A well-mixed 64-bit hash (splitmix64).
+[[nodiscard]] inline std::uint64_t mix(std::uint64_t x) {
+    x += 0x9e3779b97f4a7c15ULL;
+    x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+    return x ^ (x >> 31);
+}
+
+// The top 53 bits of h as a double in [0, 1).
+[[nodiscard]] inline double unit(std::uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
+
+// 1 / phi, the golden ratio's fractional part: the rank-1 lattice's second generator.
+inline constexpr double kGoldenFraction = 0.6180339887498949;
+
+// Point j of the rank-1 lattice of n points ((j + 1/2) / n, j / phi) mod 1 (the Fibonacci
+// lattice), shifted by (r1, r2) (Cranley-Patterson rotation; 0, 0: unshifted).
+inline void light_lattice(int j, int n, double r1, double r2, double &s1, double &s2) {
+    s1 = (j + 0.5) / n + r1;
+    s2 = j * kGoldenFraction + r2;
+    s1 -= std::floor(s1);
+    s2 -= std::floor(s2);
+}
+
+}  // namespace specpoly
