@@ -19,8 +19,11 @@ from ._api import check_chains
 from .scene import Conductor, Dielectric, Diffuse, PointLight, RectangleLight, Scene, SceneError, SphereLight
 
 
-def _arrays(scene: Scene):
+def _core_scene(scene: Scene):
+    """The scene as the core's Renderer takes it: vertex and face arrays, and its materials,
+    lights and camera as the core's bound structs."""
     scene.validate()
+    R = _core.render
     P, N, F, M = [], [], [], []
     mats = []
     off = 0
@@ -30,35 +33,39 @@ def _arrays(scene: Scene):
         F.append(np.asarray(m.faces, np.int64) + off)
         M.append(np.full(len(m.faces), i, np.int64))
         off += len(m.positions)
-        mat = m.material
-        row = np.zeros(14)
+        mat, cm = m.material, R.Material()
         if isinstance(mat, Diffuse):
-            row[0], row[1:4] = 0, mat.albedo
+            cm.type, cm.albedo = R.MaterialType.diffuse, mat.albedo
         elif isinstance(mat, Conductor):
-            row[0], row[4:7], row[7:10], row[10:13] = 1, mat.eta, mat.k, mat.specular_reflectance
+            cm.type, cm.eta3, cm.k3, cm.specular = R.MaterialType.conductor, mat.eta, mat.k, mat.specular_reflectance
         elif isinstance(mat, Dielectric):
-            row[0], row[13] = 2, mat.eta
+            cm.type, cm.eta = R.MaterialType.dielectric, mat.eta
         else:
             raise SceneError(f"mesh {m.name!r}: unsupported material {type(mat).__name__}")
-        mats.append(row)
-    lights, areas = [], []
+        mats.append(cm)
+    points, areas = [], []
     for light in scene.lights:
         if isinstance(light, PointLight):
-            lights.append(np.r_[np.asarray(light.position, float), light.intensity])
+            cl = R.PointLight()
+            cl.position, cl.intensity = light.position, light.intensity
+            points.append(cl)
         elif isinstance(light, SphereLight):
-            areas.append(np.r_[0, np.asarray(light.center, float), light.radius, np.zeros(6), light.radiance])
+            cl = R.AreaLight()
+            cl.shape, cl.center, cl.radius, cl.radiance = R.AreaShape.sphere, light.center, light.radius, light.radiance
+            areas.append(cl)
         elif isinstance(light, RectangleLight):
-            areas.append(np.r_[1, np.asarray(light.center, float), 0.0, np.asarray(light.u, float),
-                               np.asarray(light.v, float), light.radiance])
+            cl = R.AreaLight()
+            cl.shape, cl.center, cl.u, cl.v, cl.radiance = (R.AreaShape.parallelogram, light.center, light.u, light.v,
+                                                            light.radiance)
+            areas.append(cl)
         else:
             raise SceneError(f"{type(light).__name__}: unsupported light")
-    cam = scene.camera
-    camera = np.r_[np.asarray(cam.origin, float), np.subtract(cam.target, cam.origin), np.asarray(cam.up, float),
-                   cam.fov, cam.width, cam.height]
+    cam, cc = scene.camera, R.Camera()
+    cc.origin, cc.forward, cc.up = cam.origin, np.subtract(cam.target, cam.origin), cam.up
+    cc.fov, cc.width, cc.height = cam.fov, cam.width, cam.height
     c = np.ascontiguousarray
-    return (c(np.concatenate(P)), c(np.concatenate(N)), c(np.concatenate(F)), c(np.concatenate(M)),
-            c(np.array(mats)), c(np.array(lights, float).reshape(-1, 6)), c(np.array(areas, float).reshape(-1, 14)),
-            c(camera))
+    return (c(np.concatenate(P)), c(np.concatenate(N)), c(np.concatenate(F)), c(np.concatenate(M)), mats, points, areas,
+            cc)
 
 
 class Renderer:
@@ -66,7 +73,7 @@ class Renderer:
 
     def __init__(self, scene: Scene):
         self.scene = scene
-        self._r = _core.render.Renderer(*_arrays(scene))
+        self._r = _core.render.Renderer(*_core_scene(scene))
 
     def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None,
                pruning="beams", light_samples=1, beams=None, splat_samples=0, splat_min_count=16,

@@ -1,5 +1,8 @@
-// Bindings of the path-contribution kernels (render/contribution.hpp). Shapes are validated in
-// Python (specpoly/contribution.py); sizes are re-checked here.
+// Bindings of the render layer: the path-contribution kernels (render/contribution.hpp), the BVH,
+// the scene's parts as structs with fields (render/scene.hpp) and the Renderer. Shapes and values
+// are validated in Python (specpoly/contribution.py, specpoly/scene.py); sizes are re-checked
+// here and values by the Renderer.
+#include <nanobind/stl/array.h>
 #include <nanobind/stl/string.h>
 
 #include <atomic>
@@ -18,6 +21,29 @@
 #include <nanobind/stl/vector.h>
 
 namespace specpoly::bindings {
+
+namespace {
+
+// A Vec3 field bound as a property that reads a tuple and takes any sequence of three numbers.
+template <class C>
+void vec3_field(nb::class_<C> &cls, const char *name, Vec3 C::*f, const char *doc) {
+    cls.def_prop_rw(
+        name, [f](const C &c) { const Vec3 &v = c.*f; return std::array<double, 3>{v.x, v.y, v.z}; },
+        [f](C &c, const std::array<double, 3> &a) { c.*f = Vec3{a[0], a[1], a[2]}; }, doc);
+}
+
+// A per-channel double[3] field, likewise.
+template <class C>
+void rgb_field(nb::class_<C> &cls, const char *name, double (C::*f)[3], const char *doc) {
+    cls.def_prop_rw(
+        name, [f](const C &c) { const double *v = c.*f; return std::array<double, 3>{v[0], v[1], v[2]}; },
+        [f](C &c, const std::array<double, 3> &a) {
+            for (int k = 0; k < 3; ++k) (c.*f)[k] = a[static_cast<std::size_t>(k)];
+        },
+        doc);
+}
+
+}  // namespace
 
 void def_render(nb::module_ &m) {
     m.def(
@@ -107,18 +133,56 @@ void def_render(nb::module_ &m) {
             nb::arg("origins"), nb::arg("dirs"), nb::arg("t_min") = 0.0,
             nb::arg("t_max") = std::numeric_limits<double>::infinity(), nb::arg("any") = false,
             "Nearest hits (t, face, uv) per ray, t = inf and face = -1 for a miss; `any`: some hit (shadow rays).");
+    // The scene's parts as bound structs with fields (scene.hpp); the Renderer checks their
+    // values when it is built.
+    nb::enum_<MaterialType>(m, "MaterialType", "A diffuse receiver, a smooth conductor or a smooth dielectric.")
+        .value("diffuse", MaterialType::diffuse)
+        .value("conductor", MaterialType::conductor)
+        .value("dielectric", MaterialType::dielectric);
+    nb::class_<RenderMaterial> material(m, "Material", "A material as the renderer holds it (render/scene.hpp).");
+    material.def(nb::init<>())
+        .def_rw("type", &RenderMaterial::type)
+        .def_rw("eta", &RenderMaterial::eta, "a dielectric's index of refraction inside");
+    rgb_field(material, "albedo", &RenderMaterial::albedo, "a diffuse material's reflectance");
+    rgb_field(material, "eta3", &RenderMaterial::eta3, "a conductor's index of refraction per channel");
+    rgb_field(material, "k3", &RenderMaterial::k3, "a conductor's extinction coefficient per channel");
+    rgb_field(material, "specular", &RenderMaterial::specular, "a conductor's specular reflectance factor");
+    nb::class_<RenderPointLight> point(m, "PointLight", "A point light (render/scene.hpp).");
+    point.def(nb::init<>()).def_rw("intensity", &RenderPointLight::intensity, "radiant intensity, W / sr per channel");
+    vec3_field(point, "position", &RenderPointLight::position, "where the light is");
+    nb::enum_<AreaShape>(m, "AreaShape", "An area light's shape.")
+        .value("sphere", AreaShape::sphere)
+        .value("parallelogram", AreaShape::parallelogram);
+    nb::class_<RenderAreaLight> area(m, "AreaLight",
+                                     "An area light of uniform radiance emitting from one side: a sphere (outwards) or "
+                                     "a parallelogram center + s u + t v, s, t in [-1, 1] (along u x v).");
+    area.def(nb::init<>())
+        .def_rw("shape", &RenderAreaLight::shape)
+        .def_rw("radius", &RenderAreaLight::radius)
+        .def_rw("radiance", &RenderAreaLight::radiance, "W / m^2 / sr per channel");
+    vec3_field(area, "center", &RenderAreaLight::center, "the sphere's or parallelogram's centre");
+    vec3_field(area, "u", &RenderAreaLight::u, "the parallelogram's first half-edge");
+    vec3_field(area, "v", &RenderAreaLight::v, "the parallelogram's second half-edge");
+    nb::class_<RenderCamera> camera(m, "Camera", "A pinhole camera (render/scene.hpp).");
+    camera.def(nb::init<>())
+        .def_rw("fov", &RenderCamera::fov, "horizontal field of view, degrees")
+        .def_rw("width", &RenderCamera::width)
+        .def_rw("height", &RenderCamera::height);
+    vec3_field(camera, "origin", &RenderCamera::origin, "the pinhole");
+    vec3_field(camera, "forward", &RenderCamera::forward, "the viewing direction (any length)");
+    vec3_field(camera, "up", &RenderCamera::up, "the up direction (any length, not along forward)");
     nb::class_<Renderer>(m, "Renderer", "The caustics renderer (render/renderer.hpp); built by specpoly.render.")
         .def(
             "__init__",
             [](Renderer *self, const InArray &positions, const InArray &normals, const IndexArray &faces,
-               const IndexArray &face_material, const InArray &materials, const InArray &lights, const InArray &area_lights,
-               const InArray &camera) {
+               const IndexArray &face_material, const std::vector<RenderMaterial> &materials,
+               const std::vector<RenderPointLight> &point_lights, const std::vector<RenderAreaLight> &area_lights,
+               const RenderCamera &camera) {
                 RenderScene sc;
                 const size_t nv = positions.size() / 3, nf = faces.size() / 3;
                 if (positions.size() != 3 * nv || normals.size() != positions.size() || faces.size() != 3 * nf ||
-                    face_material.size() != nf || materials.size() % 14 != 0 || lights.size() % 6 != 0 ||
-                    area_lights.size() % 14 != 0 || camera.size() != 12)
-                    throw std::invalid_argument("scene arrays: inconsistent sizes");
+                    face_material.size() != nf)
+                    throw std::invalid_argument("positions, normals, faces, face_material: expected (V, 3), (V, 3), (F, 3), (F,)");
                 for (size_t i = 0; i < nv; ++i) {
                     const double *p = positions.data() + 3 * i, *n = normals.data() + 3 * i;
                     sc.positions.push_back({p[0], p[1], p[2]});
@@ -131,41 +195,14 @@ void def_render(nb::module_ &m) {
                     sc.faces.push_back({t[0], t[1], t[2]});
                     sc.face_material.push_back(static_cast<int>(face_material.data()[f]));
                 }
-                for (size_t i = 0; i < materials.size() / 14; ++i) {
-                    const double *q = materials.data() + 14 * i;
-                    RenderMaterial mt;
-                    mt.type = static_cast<int>(q[0]);
-                    for (int k = 0; k < 3; ++k) {
-                        mt.albedo[k] = q[1 + k];
-                        mt.eta3[k] = q[4 + k];
-                        mt.k3[k] = q[7 + k];
-                        mt.specular[k] = q[10 + k];
-                    }
-                    mt.eta = q[13];
-                    sc.materials.push_back(mt);
-                }
-                for (size_t i = 0; i < lights.size() / 6; ++i) {
-                    const double *q = lights.data() + 6 * i;
-                    sc.light_position.push_back({q[0], q[1], q[2]});
-                    sc.light_intensity.push_back({q[3], q[4], q[5]});
-                }
-                // area lights: shape, center (3), radius, u (3), v (3), radiance (3)
-                for (size_t i = 0; i < area_lights.size() / 14; ++i) {
-                    const double *q = area_lights.data() + 14 * i;
-                    RenderAreaLight al;
-                    al.shape = static_cast<int>(q[0]);
-                    al.center = {q[1], q[2], q[3]};
-                    al.radius = q[4];
-                    al.u = {q[5], q[6], q[7]};
-                    al.v = {q[8], q[9], q[10]};
-                    al.radiance = {q[11], q[12], q[13]};
-                    sc.area_lights.push_back(al);
-                }
-                const double *c = camera.data();
-                sc.camera = {{c[0], c[1], c[2]}, {c[3], c[4], c[5]}, {c[6], c[7], c[8]}, c[9], static_cast<int>(c[10]),
-                             static_cast<int>(c[11])};
+                sc.materials = materials;
+                sc.point_lights = point_lights;
+                sc.area_lights = area_lights;
+                sc.camera = camera;
                 new (self) Renderer(std::move(sc));
-            })
+            },
+            nb::arg("positions"), nb::arg("normals"), nb::arg("faces"), nb::arg("face_material"), nb::arg("materials"),
+            nb::arg("point_lights"), nb::arg("area_lights"), nb::arg("camera"))
         .def(
             "render_region",
             [](const Renderer &r, int x0, int y0, int x1, int y1, int spp, const std::vector<std::string> &chains,

@@ -129,3 +129,45 @@ def test_python_chain_check_is_the_clis():
         Renderer(S.builtin("plane", 8, 4, 4)).render(chains=["RR", "RR"])
     with pytest.raises(ValueError, match="got the string 'RT'"):
         Renderer(S.builtin("plane", 8, 4, 4)).render(chains="RT")
+
+
+def test_core_scene_structs_hold_their_fields():
+    """The scene reaches the core as bound structs: what is set is what the core holds."""
+    from specpoly import _core
+    R = _core.render
+    m = R.Material()
+    m.type, m.eta3, m.k3, m.specular, m.eta = R.MaterialType.conductor, (0.2, 0.9, 1.1), [3.9, 2.4, 1.6], (1, 0.5, 0.25), 1.7
+    assert (m.type, m.eta3, m.k3, m.specular, m.eta) == (R.MaterialType.conductor, [0.2, 0.9, 1.1], [3.9, 2.4, 1.6],
+                                                        [1.0, 0.5, 0.25], 1.7)
+    a = R.AreaLight()
+    a.shape, a.center, a.u, a.v, a.radiance = R.AreaShape.parallelogram, np.array([0, 1, 2.5]), (1, 0, 0), (0, 2, 0), (4, 5, 6)
+    assert (a.center, a.u, a.v, a.radiance) == ([0.0, 1.0, 2.5], [1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [4.0, 5.0, 6.0])
+    c = R.Camera()
+    c.origin, c.forward, c.up, c.fov, c.width, c.height = (1, 2, 3), (0, 1, 0), (0, 0, 1), 35.0, 7, 5
+    assert (c.origin, c.forward, c.up, c.fov, c.width, c.height) == ([1.0, 2.0, 3.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0],
+                                                                     35.0, 7, 5)
+    with pytest.raises(TypeError):
+        c.origin = (1, 2)  # three values or none
+    with pytest.raises(TypeError):
+        m.type = 3  # an enum, not a number
+
+
+@pytest.mark.parametrize("poison,match", [
+    (lambda a: setattr(a[4][0], "albedo", (float("nan"), 0, 0)), r"materials\[0\]: values must be finite"),
+    (lambda a: setattr(a[4][2], "eta", -1.0), r"materials\[2\]: eta must be positive"),
+    (lambda a: setattr(a[5][0], "position", (0, float("inf"), 0)), "point lights: values must be finite"),
+    (lambda a: setattr(a[7], "fov", 180.0), "camera: fov"),
+    (lambda a: setattr(a[7], "up", a[7].forward), "camera: .*not parallel"),
+    (lambda a: setattr(a[7], "width", 0), "camera: width and height"),
+])
+def test_core_renderer_checks_the_scene_values(poison, match):
+    """The core's Renderer checks the structs it is given (Python's Scene.validate checks first)."""
+    from specpoly import _core
+    from specpoly.render import _core_scene
+    args = list(_core_scene(_mirror_scene(8, 8)))
+    args[4].append(_core.render.Material())
+    args[4][2].type = _core.render.MaterialType.dielectric
+    _core.render.Renderer(*args)  # valid as built
+    poison(args)
+    with pytest.raises(ValueError, match=match):
+        _core.render.Renderer(*args)

@@ -72,7 +72,7 @@ void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const
     if (dot(ng, ns) < 0.0) ng = -ng;  // orient like the normals (outside)
     const RenderMaterial &m = ctx_.material(h.face);
     const Vec3 wd = normalize(d);
-    if (m.type == 0) {
+    if (m.type == MaterialType::diffuse) {
         double c[3] = {0, 0, 0};
         shade_diffuse(x, ng, -wd, m, key, depth == 0 ? skip : nullptr, c, st);
         for (int k = 0; k < 3; ++k) out[k] += weight[k] * c[k];
@@ -81,7 +81,7 @@ void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const
     if (depth >= ctx_.cfg.max_delta) return;
     const double cos_i = -dot(wd, ns);
     const Vec3 refl = wd + (2.0 * cos_i) * ns;
-    if (m.type == 1) {
+    if (m.type == MaterialType::conductor) {
         double w[3];
         for (int k = 0; k < 3; ++k) w[k] = weight[k] * fresnel_conductor(cos_i, m.eta3[k], m.k3[k]) * m.specular[k];
         radiance(x, refl, depth + 1, w, key, nullptr, out, st);

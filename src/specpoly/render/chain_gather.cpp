@@ -43,7 +43,7 @@ bool add_path(const RenderContext &ctx, const ChainSpec &chain, const Emitter &e
     double T[3] = {1, 1, 1};
     for (int i = 0; i < kv; ++i) {
         const RenderMaterial &mm = ctx.material(fs[kv - 1 - i]);
-        if (tv[i].reflect && mm.type == 2) {
+        if (tv[i].reflect && mm.type == MaterialType::dielectric) {
             // a dielectric's reflection: Fresnel from the side the path lies on (its geometric
             // side, METHOD.md section 2), into the other
             const Vec3 from = i == 0 ? L : xs[kv - i];

@@ -7,9 +7,9 @@ namespace specpoly {
 void sample_emitters(const RenderContext &ctx, std::uint64_t key, std::vector<Emitter> &out) {
     const RenderScene &s = ctx.scene;
     out.clear();
-    for (std::size_t li = 0; li < s.light_position.size(); ++li) {
-        const auto &I = s.light_intensity[li];
-        out.push_back({s.light_position[li], Vec3{}, {I[0], I[1], I[2]}, false, static_cast<int>(li)});
+    for (std::size_t li = 0; li < s.point_lights.size(); ++li) {
+        const auto &I = s.point_lights[li].intensity;
+        out.push_back({s.point_lights[li].position, Vec3{}, {I[0], I[1], I[2]}, false, static_cast<int>(li)});
     }
     const int n = ctx.cfg.light_samples;
     for (std::size_t li = 0; li < s.area_lights.size(); ++li) {
@@ -29,7 +29,7 @@ void sample_emitters(const RenderContext &ctx, std::uint64_t key, std::vector<Em
             al.sample(s1, s2, em.y, em.n);
             for (int k = 0; k < 3; ++k) em.I[k] = al.radiance[static_cast<std::size_t>(k)] * w;
             em.oriented = true;
-            em.light = static_cast<int>(s.light_position.size() + li);
+            em.light = static_cast<int>(s.point_lights.size() + li);
             em.cell = ctx.beams.cell(em.light, s1, s2);
             out.push_back(em);
         }

@@ -67,7 +67,7 @@ struct RenderContext {
     const SpecularHierarchy &reflective_tree, &dielectric_tree;  // built when cfg.pruning is hierarchy
     double dielectric_eta;  // the dielectrics' one index, or 0 when they differ
 
-    [[nodiscard]] std::size_t lights() const { return scene.light_position.size() + scene.area_lights.size(); }
+    [[nodiscard]] std::size_t lights() const { return scene.point_lights.size() + scene.area_lights.size(); }
     [[nodiscard]] const RenderMaterial &material(std::int64_t face) const {
         return scene.materials[static_cast<std::size_t>(scene.face_material[static_cast<std::size_t>(face)])];
     }
@@ -79,7 +79,7 @@ struct RenderContext {
             t.n[j] = scene.normals[static_cast<std::size_t>(scene.faces[static_cast<std::size_t>(f)][j])];
         }
         const RenderMaterial &mm = material(f);
-        t.eta = mm.type == 2 ? mm.eta : 1.0;
+        t.eta = mm.type == MaterialType::dielectric ? mm.eta : 1.0;
         return t;
     }
     [[nodiscard]] const std::vector<std::int64_t> &faces(VertexType t) const {

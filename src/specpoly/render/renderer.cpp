@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "specpoly/math/parallel.hpp"
 #include "specpoly/render/caustics_integrator.hpp"
@@ -43,13 +44,13 @@ constexpr double kMaxLightCellTriangles = 1 << 20;
 }  // namespace
 
 double RenderAreaLight::area() const {
-    return shape == 0 ? 4.0 * kPi * radius * radius : 4.0 * norm(cross(u, v));
+    return shape == AreaShape::sphere ? 4.0 * kPi * radius * radius : 4.0 * norm(cross(u, v));
 }
 
 Vec3 RenderAreaLight::normal() const { return normalize(cross(u, v)); }
 
 void RenderAreaLight::sample(double s1, double s2, Vec3 &y, Vec3 &n) const {
-    if (shape == 0) {  // uniform on the sphere (Archimedes: z uniform in [-1, 1])
+    if (shape == AreaShape::sphere) {  // uniform on the sphere (Archimedes: z uniform in [-1, 1])
         const double z = 1.0 - 2.0 * s1, r = std::sqrt(std::max(0.0, 1.0 - z * z)), phi = 2.0 * kPi * s2;
         n = Vec3{r * std::cos(phi), r * std::sin(phi), z};
         y = center + radius * n;
@@ -60,7 +61,7 @@ void RenderAreaLight::sample(double s1, double s2, Vec3 &y, Vec3 &n) const {
 }
 
 double RenderAreaLight::intersect(const Vec3 &o, const Vec3 &d, double t_min, double t_max) const {
-    if (shape == 0) {  // the outside of the sphere: the nearer root, from outside
+    if (shape == AreaShape::sphere) {  // the outside of the sphere: the nearer root, from outside
         const Vec3 oc = o - center;
         const double a = dot(d, d), b = dot(oc, d), c = dot(oc, oc) - radius * radius;
         const double disc = b * b - a * c;
@@ -84,23 +85,45 @@ Renderer::Renderer(RenderScene scene)
            static_cast<std::int64_t>(s_.faces.size())) {
     if (s_.normals.size() != s_.positions.size()) throw std::invalid_argument("normals: one per vertex");
     if (s_.face_material.size() != s_.faces.size()) throw std::invalid_argument("face_material: one per face");
-    if (s_.light_position.size() != s_.light_intensity.size()) throw std::invalid_argument("lights: mismatched");
+    auto finite = [](const Vec3 &v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
+    auto finite3 = [](const double *v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); };
+    for (std::size_t i = 0; i < s_.materials.size(); ++i) {
+        const RenderMaterial &m = s_.materials[i];
+        const std::string at = "materials[" + std::to_string(i) + "]: ";
+        if (m.type != MaterialType::diffuse && m.type != MaterialType::conductor && m.type != MaterialType::dielectric)
+            throw std::invalid_argument(at + "unknown type");
+        if (!finite3(m.albedo) || !finite3(m.eta3) || !finite3(m.k3) || !finite3(m.specular))
+            throw std::invalid_argument(at + "values must be finite");
+        if (m.type == MaterialType::dielectric && !(m.eta > 0.0 && std::isfinite(m.eta)))
+            throw std::invalid_argument(at + "eta must be positive and finite");
+    }
+    for (const RenderPointLight &l : s_.point_lights)
+        if (!finite(l.position) || !finite3(l.intensity.data())) throw std::invalid_argument("point lights: values must be finite");
     for (const RenderAreaLight &l : s_.area_lights) {
-        if (l.shape != 0 && l.shape != 1) throw std::invalid_argument("area lights: shape must be 0 (sphere) or 1 (parallelogram)");
+        if (!finite(l.center) || !finite(l.u) || !finite(l.v) || !std::isfinite(l.radius) || !finite3(l.radiance.data()))
+            throw std::invalid_argument("area lights: values must be finite");
+        if (l.shape != AreaShape::sphere && l.shape != AreaShape::parallelogram)
+            throw std::invalid_argument("area lights: shape must be a sphere or a parallelogram");
         if (!(l.area() > 0.0) || !std::isfinite(l.area())) throw std::invalid_argument("area lights: zero or non-finite area");
     }
+    const RenderCamera &cam = s_.camera;
+    if (!finite(cam.origin) || !finite(cam.forward) || !finite(cam.up) || !(norm(cam.forward) > 0.0) ||
+        !(norm(cross(cam.forward, cam.up)) > 0.0))
+        throw std::invalid_argument("camera: origin, forward and up must be finite, forward and up not parallel");
+    if (!(cam.fov > 0.0 && cam.fov < 180.0)) throw std::invalid_argument("camera: fov must be in (0, 180) degrees");
+    if (cam.width < 1 || cam.height < 1) throw std::invalid_argument("camera: width and height must be at least 1");
     Box box;
     for (const Vec3 &p : s_.positions) box.grow(p);
-    for (const Vec3 &p : s_.light_position) box.grow(p);
+    for (const RenderPointLight &l : s_.point_lights) box.grow(l.position);
     for (const RenderAreaLight &l : s_.area_lights) box.grow(l.center);
     box.grow(s_.camera.origin);
     scale_ = std::max(1e-300, norm(box.hi - box.lo));
     for (std::size_t f = 0; f < s_.faces.size(); ++f) {
         const int m = s_.face_material[f];
         if (m < 0 || m >= static_cast<int>(s_.materials.size())) throw std::invalid_argument("face_material: out of range");
-        const int type = s_.materials[static_cast<std::size_t>(m)].type;
-        if (type == 1 || type == 2) reflective_faces_.push_back(static_cast<std::int64_t>(f));
-        if (type == 2) dielectric_faces_.push_back(static_cast<std::int64_t>(f));
+        const MaterialType type = s_.materials[static_cast<std::size_t>(m)].type;
+        if (type != MaterialType::diffuse) reflective_faces_.push_back(static_cast<std::int64_t>(f));
+        if (type == MaterialType::dielectric) dielectric_faces_.push_back(static_cast<std::int64_t>(f));
     }
     auto point = [&](std::int64_t f, int k) { return s_.positions[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
     auto normal = [&](std::int64_t f, int k) { return s_.normals[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
@@ -121,7 +144,7 @@ Renderer::Renderer(RenderScene scene)
             const Vec3 g = cross(t.p[1] - t.p[0], t.p[2] - t.p[0]);
             t.g = normalize(dot(g, t.n[0] + t.n[1] + t.n[2]) >= 0.0 ? g : -g);
             const RenderMaterial &mm = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
-            t.eta = mm.type == 2 ? mm.eta : 1.0;
+            t.eta = mm.type == MaterialType::dielectric ? mm.eta : 1.0;
             t.face = f;
             out.push_back(t);
         }
@@ -133,7 +156,7 @@ Renderer::Renderer(RenderScene scene)
     // clipped to them, so that a beam's box in the beam tree is its footprint on the receivers.
     std::vector<std::int64_t> diffuse;
     for (std::size_t f = 0; f < s_.faces.size(); ++f)
-        if (s_.materials[static_cast<std::size_t>(s_.face_material[f])].type == 0) diffuse.push_back(static_cast<std::int64_t>(f));
+        if (s_.materials[static_cast<std::size_t>(s_.face_material[f])].type == MaterialType::diffuse) diffuse.push_back(static_cast<std::int64_t>(f));
     auto centroid = [&](std::int64_t f, int axis) { return point(f, 0)[axis] + point(f, 1)[axis] + point(f, 2)[axis]; };
     std::vector<std::array<std::size_t, 3>> ranges{{0, diffuse.size(), 0}};  // first, end, depth
     while (!ranges.empty()) {
@@ -164,9 +187,9 @@ Renderer::Renderer(RenderScene scene)
 
 Box Renderer::light_box(int light, int grid, int cell) const {
     Box b;
-    const std::size_t np = s_.light_position.size();
+    const std::size_t np = s_.point_lights.size();
     if (static_cast<std::size_t>(light) < np) {
-        b.grow(s_.light_position[static_cast<std::size_t>(light)]);
+        b.grow(s_.point_lights[static_cast<std::size_t>(light)].position);
         return b;
     }
     const RenderAreaLight &al = s_.area_lights[static_cast<std::size_t>(light) - np];
@@ -174,7 +197,7 @@ Box Renderer::light_box(int light, int grid, int cell) const {
     const double a0 = static_cast<double>(cell / grid) / grid, a1 = static_cast<double>(cell / grid + 1) / grid;
     const double c0 = static_cast<double>(cell % grid) / grid, c1 = static_cast<double>(cell % grid + 1) / grid;
     double margin;  // RenderAreaLight::sample rounds its points: the box holds them with room to spare
-    if (al.shape == 0) {
+    if (al.shape == AreaShape::sphere) {
         // z = 1 - 2 s1, phi = 2 pi s2 (RenderAreaLight::sample): the patch's box from the ranges
         // of z, of r = sqrt(1 - z^2) and of cos, sin over [phi0, phi1]
         const double z0 = 1.0 - 2.0 * a1, z1 = 1.0 - 2.0 * a0;
@@ -209,7 +232,7 @@ Box Renderer::light_box(int light, int grid, int cell) const {
 }
 
 int Renderer::light_grid(int light, const std::vector<BeamTriangle> &far, const BeamConfig &cfg) const {
-    if (static_cast<std::size_t>(light) < s_.light_position.size() || far.empty()) return 1;
+    if (static_cast<std::size_t>(light) < s_.point_lights.size() || far.empty()) return 1;
     if (cfg.light_grid > 0) return cfg.light_grid;
     // Cells about as wide, seen from the light-side triangles, as the beams' target cone: the
     // light's diagonal over its distance to the box of those triangles (pi when it is inside).
@@ -228,7 +251,7 @@ int Renderer::light_grid(int light, const std::vector<BeamTriangle> &far, const 
 
 BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const {
     BeamTable bt;
-    bt.lights = s_.light_position.size() + s_.area_lights.size();
+    bt.lights = s_.point_lights.size() + s_.area_lights.size();
     if (cfg.pruning != Pruning::beams || receiver_boxes_.empty()) return bt;
     bt.beams.assign(cfg.chains.size() * bt.lights, {});
     bt.grid.assign(bt.lights, 1);
@@ -279,24 +302,24 @@ BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads, const st
 Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel,
                                               std::uint64_t &traced) const {
     SplatTable spt;
-    spt.lights = s_.light_position.size() + s_.area_lights.size();
+    spt.lights = s_.point_lights.size() + s_.area_lights.size();
     if (cfg.splat.samples == 0 || spt.lights == 0) return spt;
     const std::lock_guard<std::mutex> lock(beams_mutex_);
     for (const std::string &chain : cfg.chains)
         for (std::size_t l = 0; l < spt.lights; ++l) {
-            const bool area = l >= s_.light_position.size();
+            const bool area = l >= s_.point_lights.size();
             const int points = area ? cfg.splat.light_points : 1;
             const auto key = std::make_tuple(chain, static_cast<int>(l), cfg.splat.samples, points);
             auto it = splat_cache_.find(key);
             if (it == splat_cache_.end()) {
                 std::vector<SplatEmitter> emitters;
                 if (!area) {
-                    const auto &I = s_.light_intensity[l];
-                    emitters.push_back({s_.light_position[l], Vec3{}, {I[0], I[1], I[2]}, false});
+                    const auto &I = s_.point_lights[l].intensity;
+                    emitters.push_back({s_.point_lights[l].position, Vec3{}, {I[0], I[1], I[2]}, false});
                 } else {
                     // the area light's quadrature: the rank-1 lattice of sample_emitters' light
                     // samples, unshifted, each point an equal share of its power
-                    const RenderAreaLight &al = s_.area_lights[l - s_.light_position.size()];
+                    const RenderAreaLight &al = s_.area_lights[l - s_.point_lights.size()];
                     for (int j = 0; j < points; ++j) {
                         double s1, s2;
                         light_lattice(j, points, 0.0, 0.0, s1, s2);

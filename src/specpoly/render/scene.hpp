@@ -12,8 +12,11 @@
 
 namespace specpoly {
 
+// A diffuse receiver, a smooth conductor (R vertices) or a smooth dielectric (R and T vertices).
+enum class MaterialType : int { diffuse = 0, conductor = 1, dielectric = 2 };
+
 struct RenderMaterial {
-    int type = 0;  // 0 diffuse, 1 conductor, 2 dielectric
+    MaterialType type = MaterialType::diffuse;
     double albedo[3] = {0.8, 0.8, 0.8};
     double eta3[3] = {1, 1, 1}, k3[3] = {0, 0, 0}, specular[3] = {1, 1, 1};  // conductor
     double eta = 1.5;                                                         // dielectric inside
@@ -28,8 +31,16 @@ struct RenderCamera {
 // A small area light of uniform radiance (W / m^2 / sr per channel), emitting from one side:
 // a sphere (outwards) or a parallelogram center + s u + t v, s, t in [-1, 1] (along u x v).
 // Lights are not geometry: they do not cast shadows; camera rays that meet one see its radiance.
+// A point light of radiant intensity `intensity` (W / sr per channel), the same in every direction.
+struct RenderPointLight {
+    Vec3 position;
+    std::array<double, 3> intensity{1, 1, 1};
+};
+
+enum class AreaShape : int { sphere = 0, parallelogram = 1 };
+
 struct RenderAreaLight {
-    int shape = 0;  // 0 sphere, 1 parallelogram
+    AreaShape shape = AreaShape::sphere;
     Vec3 center, u, v;
     double radius = 0.0;
     std::array<double, 3> radiance{1, 1, 1};
@@ -46,8 +57,7 @@ struct RenderScene {
     std::vector<std::array<std::int64_t, 3>> faces;  // vertex indices
     std::vector<int> face_material;
     std::vector<RenderMaterial> materials;
-    std::vector<Vec3> light_position;
-    std::vector<std::array<double, 3>> light_intensity;
+    std::vector<RenderPointLight> point_lights;
     std::vector<RenderAreaLight> area_lights;
     RenderCamera camera;
 };

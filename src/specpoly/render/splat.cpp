@@ -39,7 +39,9 @@ constexpr double kMaxFootprint = 4.0;
 // Vertices a chain may have: light_jacobian's limit.
 constexpr int kMaxSplatVertices = 8;
 
-bool matches(char letter, int type) { return letter == 'R' ? (type == 1 || type == 2) : type == 2; }
+bool matches(char letter, MaterialType type) {
+    return letter == 'R' ? type != MaterialType::diffuse : type == MaterialType::dielectric;
+}
 
 // One sample's path while it is traced: its vertices so far (trace order) for the Jacobian at
 // the landing point, its first vertex and its solid angle at the light.
@@ -98,7 +100,7 @@ class Tracer {
         const bool reflect = letters_[static_cast<std::size_t>(i)] == 'R';
         const Vec3 &n0 = s_.normals[static_cast<std::size_t>(fc[0])];
         walk.tv[i] = {p0, point(f, 1) - p0, point(f, 2) - p0, n0, s_.normals[static_cast<std::size_t>(fc[1])] - n0,
-                      s_.normals[static_cast<std::size_t>(fc[2])] - n0, m.type == 2 ? m.eta : 1.0, reflect};
+                      s_.normals[static_cast<std::size_t>(fc[2])] - n0, m.type == MaterialType::dielectric ? m.eta : 1.0, reflect};
         const Vec3 g = oriented_normal(walk.tv[i]);  // oriented like the vertex normals (METHOD.md section 2)
         const Vec3 d = normalize(y - o);
         const bool outside = dot(o - p0, g) > 0.0;
@@ -108,7 +110,7 @@ class Tracer {
             const Vec3 d_out = d + (2.0 * c) * n;
             if ((dot(d_out, g) > 0.0) != outside || dot(d_out, g) == 0.0) return;  // both neighbours on one side
             for (int k = 0; k < 3; ++k)
-                wn[k] = w[k] * (m.type == 2 ? fresnel_dielectric(c, outside ? 1.0 : m.eta, outside ? m.eta : 1.0)
+                wn[k] = w[k] * (m.type == MaterialType::dielectric ? fresnel_dielectric(c, outside ? 1.0 : m.eta, outside ? m.eta : 1.0)
                                             : fresnel_conductor(c, m.eta3[k], m.k3[k]) * m.specular[k]);
             next(i, y, d_out, wn, walk, out);
             return;
@@ -135,12 +137,12 @@ class Tracer {
         const Hit h = bvh_.intersect(y, d, ray_t_min(scale_, d), std::numeric_limits<double>::infinity());
         if (h.face < 0) return;
         const Vec3 x = y + h.t * d;
-        const int type = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(h.face)])].type;
+        const MaterialType type = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(h.face)])].type;
         if (i + 1 < static_cast<int>(letters_.size())) {
             if (matches(letters_[static_cast<std::size_t>(i + 1)], type)) vertex(i + 1, h.face, h.u, h.v, y, x, w, walk, out);
             return;
         }
-        if (type == 0) land(y, x, h.face, w, walk, out);
+        if (type == MaterialType::diffuse) land(y, x, h.face, w, walk, out);
     }
 
     // The sample lands at x on diffuse face f, arriving from o: its pixel, if the camera sees x
