@@ -114,11 +114,19 @@ class Renderer:
         splat_light_points = integer("splat_light_points", splat_light_points, 1, 1 << 16)
         if pruning not in ("beams", "hierarchy", "exhaustive"):
             raise ValueError(f"pruning: expected 'beams', 'hierarchy' or 'exhaustive', got {pruning!r}")
-        beam_args = {}
+        R = _core.render
+        cfg = R.RenderConfig()
+        cfg.spp, cfg.light_samples, cfg.max_delta, cfg.seed, cfg.chains = spp, light_samples, max_delta, seed, chains
+        cfg.pruning = getattr(R.Pruning, pruning)
+        beam_cfg = cfg.beams
         for key, value in (beams or {}).items():
             if key not in ("target", "max_depth", "max_pieces", "light_grid"):
                 raise ValueError(f"beams: unknown option {key!r} (target, max_depth, max_pieces, light_grid)")
-            beam_args["beam_" + key] = value
+            setattr(beam_cfg, "target_half" if key == "target" else key, value)
+        cfg.beams = beam_cfg
+        splat = cfg.splat
+        splat.samples, splat.min_count, splat.light_points = splat_samples, splat_min_count, splat_light_points
+        cfg.splat = splat
         w, h = self.scene.camera.width, self.scene.camera.height
         image = np.full((h, w, 3), np.nan)
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
@@ -128,10 +136,7 @@ class Renderer:
         try:
             for y in range(0, h, band):
                 # a Ctrl-C inside the band comes back as st["interrupted"], with the rows it finished
-                img, st, done = self._r.render_region(0, y, w, min(h, y + band), spp, chains, max_delta, seed,
-                                                      threads, pruning, light_samples, **beam_args,
-                                                      splat_samples=splat_samples, splat_min_count=splat_min_count,
-                                                      splat_light_points=splat_light_points)
+                img, st, done = self._r.render_region(0, y, w, min(h, y + band), cfg, threads)
                 image[y:y + len(done)][done] = img[done]
                 for k in st:
                     if k.startswith("beam") and k != "beam_seconds":  # the same tables serve every band

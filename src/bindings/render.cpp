@@ -171,6 +171,34 @@ void def_render(nb::module_ &m) {
     vec3_field(camera, "origin", &RenderCamera::origin, "the pinhole");
     vec3_field(camera, "forward", &RenderCamera::forward, "the viewing direction (any length)");
     vec3_field(camera, "up", &RenderCamera::up, "the up direction (any length, not along forward)");
+    // The render config as structs with fields (render_config.hpp, beams.hpp, splat.hpp); the
+    // solver's is specpoly._core.solver.SolverConfig. render_region checks every field.
+    nb::enum_<Pruning>(m, "Pruning", "How a shading point finds its candidate triangles and pairs (the same image).")
+        .value("exhaustive", Pruning::exhaustive)
+        .value("hierarchy", Pruning::hierarchy)
+        .value("beams", Pruning::beams);
+    nb::class_<BeamConfig>(m, "BeamConfig", "The light-side beams' refinement (render/beams.hpp).")
+        .def(nb::init<>())
+        .def_rw("target_half", &BeamConfig::target_half, "widest direction cone of a beam, radians (0.02)")
+        .def_rw("max_depth", &BeamConfig::max_depth, "deepest refinement, 4^-max_depth of a triangle (6)")
+        .def_rw("max_pieces", &BeamConfig::max_pieces, "pieces per triangle or pair (1024)")
+        .def_rw("light_grid", &BeamConfig::light_grid, "an area light's beams per cell of a grid x grid grid (0: automatic)");
+    nb::class_<SplatConfig>(m, "SplatConfig", "Light-side pixel integration of focused caustics (render/splat.hpp).")
+        .def(nb::init<>())
+        .def_rw("samples", &SplatConfig::samples, "light-side samples per chain and point light (0: off)")
+        .def_rw("min_count", &SplatConfig::min_count, "samples a pixel needs to take the splat (16)")
+        .def_rw("light_points", &SplatConfig::light_points, "an area light's quadrature points (64)");
+    nb::class_<RenderConfig>(m, "RenderConfig", "What a render is asked to do (render/render_config.hpp).")
+        .def(nb::init<>())
+        .def_rw("spp", &RenderConfig::spp, "samples per pixel (1: the pixel centre)")
+        .def_rw("light_samples", &RenderConfig::light_samples, "points on each area light per pixel sample")
+        .def_rw("max_delta", &RenderConfig::max_delta, "camera-side delta bounces before a diffuse point (4)")
+        .def_rw("chains", &RenderConfig::chains, "the chains gathered at diffuse points, letters from the receiver")
+        .def_rw("pruning", &RenderConfig::pruning)
+        .def_rw("beams", &RenderConfig::beams)
+        .def_rw("splat", &RenderConfig::splat)
+        .def_rw("seed", &RenderConfig::seed)
+        .def_rw("solver", &RenderConfig::solver);
     nb::class_<Renderer>(m, "Renderer", "The caustics renderer (render/renderer.hpp); built by specpoly.render.")
         .def(
             "__init__",
@@ -205,31 +233,8 @@ void def_render(nb::module_ &m) {
             nb::arg("point_lights"), nb::arg("area_lights"), nb::arg("camera"))
         .def(
             "render_region",
-            [](const Renderer &r, int x0, int y0, int x1, int y1, int spp, const std::vector<std::string> &chains,
-               int max_delta, std::uint64_t seed, int threads, const std::string &pruning, int light_samples,
-               double beam_target, int beam_max_depth, int beam_max_pieces, int beam_light_grid,
-               std::int64_t splat_samples, std::int64_t splat_min_count, int splat_light_points) {
-                RenderConfig cfg;
-                cfg.splat.samples = splat_samples;
-                cfg.splat.min_count = splat_min_count;
-                cfg.splat.light_points = splat_light_points;
-                cfg.light_samples = light_samples;
-                if (pruning == "beams")
-                    cfg.pruning = Pruning::beams;
-                else if (pruning == "hierarchy")
-                    cfg.pruning = Pruning::hierarchy;
-                else if (pruning == "exhaustive")
-                    cfg.pruning = Pruning::exhaustive;
-                else
-                    throw std::invalid_argument("pruning: expected 'beams', 'hierarchy' or 'exhaustive', got '" + pruning + "'");
-                cfg.beams.light_grid = beam_light_grid;
-                cfg.beams.target_half = beam_target;
-                cfg.beams.max_depth = beam_max_depth;
-                cfg.beams.max_pieces = beam_max_pieces;
-                cfg.spp = spp;
-                cfg.chains = chains;
-                cfg.max_delta = max_delta;
-                cfg.seed = seed;
+            [](const Renderer &r, int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads) {
+                const std::vector<std::string> &chains = cfg.chains;
                 RenderStats st;
                 std::vector<double> img;
                 std::vector<std::uint8_t> rows_done;
@@ -275,12 +280,7 @@ void def_render(nb::module_ &m) {
                 return nb::make_tuple(to_numpy(std::move(img), {h, w, 3}), stats,
                                       nb::ndarray<nb::numpy, bool>(row_flags, {h}, owner));
             },
-            nb::arg("x0"), nb::arg("y0"), nb::arg("x1"), nb::arg("y1"), nb::arg("spp"), nb::arg("chains"),
-            nb::arg("max_delta"), nb::arg("seed"), nb::arg("threads"), nb::arg("pruning") = "beams",
-            nb::arg("light_samples") = 1, nb::arg("beam_target") = BeamConfig{}.target_half,
-            nb::arg("beam_max_depth") = BeamConfig{}.max_depth, nb::arg("beam_max_pieces") = BeamConfig{}.max_pieces, nb::arg("beam_light_grid") = BeamConfig{}.light_grid,
-            nb::arg("splat_samples") = SplatConfig{}.samples, nb::arg("splat_min_count") = SplatConfig{}.min_count,
-            nb::arg("splat_light_points") = SplatConfig{}.light_points,
+            nb::arg("x0"), nb::arg("y0"), nb::arg("x1"), nb::arg("y1"), nb::arg("config"), nb::arg("threads"),
             "Renders pixels [x0, x1) x [y0, y1) (clamped to the film): (image (h, w, 3), stats, rows_done (h,) "
             "bool). A KeyboardInterrupt (Ctrl-C) during the render stops it within one pixel sample and is not "
             "raised: stats['interrupted'] is True, the rows flagged in rows_done are complete, the others may "

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from helpers import sigint_as_python_expects
+from specpoly import _core
 from specpoly import scene as S
 from specpoly.render import Renderer
 
@@ -27,9 +28,16 @@ CHAINS, MAX_DELTA, SEED, LIGHT_SAMPLES = ["TT"], 4, 0, 1  # the CLI's defaults f
 posix = pytest.mark.skipif(not hasattr(signal, "SIGUSR1"), reason="POSIX signals")
 
 
+def _cfg(spp, chains=CHAINS):
+    """The core's render config of these tests (beams, the CLI's defaults for the slab)."""
+    cfg = _core.render.RenderConfig()
+    cfg.spp, cfg.chains, cfg.max_delta, cfg.seed, cfg.light_samples = spp, chains, MAX_DELTA, SEED, LIGHT_SAMPLES
+    return cfg
+
+
 def _row(r, y, spp):
     """Row y rendered alone, uninterrupted (the reference for a finished row)."""
-    img, st, done = r.render_region(0, y, W, y + 1, spp, CHAINS, MAX_DELTA, SEED, 1, "beams", LIGHT_SAMPLES)
+    img, st, done = r.render_region(0, y, W, y + 1, _cfg(spp), 1)
     assert done.tolist() == [True] and not st["interrupted"]
     return img[0]
 
@@ -47,7 +55,7 @@ def _first_rows(r, spp):
 def _assert_rows_lit(r, spp):
     """Every row has direct light at these samples (a lower bound of its radiance: the jitter does
     not depend on the chains), so an all-zero row of the output is an unfinished one."""
-    direct, _, _ = r.render_region(0, 0, W, H, spp, [], MAX_DELTA, SEED, 0, "beams", LIGHT_SAMPLES)
+    direct, _, _ = r.render_region(0, 0, W, H, _cfg(spp, []), 0)
     assert (direct.max(axis=(1, 2)) > 0).all()
 
 
@@ -177,13 +185,13 @@ def test_region_reports_its_finished_rows():
     exactly its complete rows and leaves the rest partial (unfinished pixels 0)."""
     spp = 4
     r = Renderer(S.builtin(SCENE, TRIANGLES, W, H))._r
-    img, st, done = r.render_region(0, 3, W, 6, spp, CHAINS, MAX_DELTA, SEED, 2, "beams", LIGHT_SAMPLES)
+    img, st, done = r.render_region(0, 3, W, 6, _cfg(spp), 2)
     assert img.shape == (3, W, 3) and done.dtype == np.bool_ and done.tolist() == [True] * 3
     assert st["interrupted"] is False
     reference, cost = _first_rows(r, spp)
     with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
         handler.fire_after_cpu(2 * 2 * cost)
-        img, st, done = r.render_region(0, 0, W, H, spp, CHAINS, MAX_DELTA, SEED, 2, "beams", LIGHT_SAMPLES)
+        img, st, done = r.render_region(0, 0, W, H, _cfg(spp), 2)
     assert st["interrupted"] is True and done.shape == (H,) and 1 <= done.sum() < H
     assert st["camera_rays"] < W * H * spp
     for y in np.flatnonzero(done):

@@ -117,11 +117,14 @@ def test_render_reports_what_the_solver_lost():
 ])
 def test_core_checks_the_render_config(chains, kw, match):
     """The core validates what reaches it directly (the Python wrapper checks first: check_chains)."""
+    from specpoly import _core
     r = Renderer(S.builtin("plane", 8, 4, 4))._r
-    args = {"beam_target": 0.02, "beam_max_depth": 6, "beam_max_pieces": 1024, "beam_light_grid": 0, **kw}
+    cfg = _core.render.RenderConfig()
+    cfg.chains = chains
+    for key, value in kw.items():
+        setattr(cfg.beams, {"beam_target": "target_half", "beam_light_grid": "light_grid"}[key], value)
     with pytest.raises(ValueError, match=match):
-        r.render_region(0, 0, 4, 4, 1, chains, 4, 0, 1, "beams", 1, args["beam_target"], args["beam_max_depth"],
-                        args["beam_max_pieces"], args["beam_light_grid"])
+        r.render_region(0, 0, 4, 4, cfg, 1)
 
 
 def test_python_chain_check_is_the_clis():
