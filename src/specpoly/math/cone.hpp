@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "specpoly/math/constants.hpp"
 #include "specpoly/math/vec3.hpp"
 
 namespace specpoly {
@@ -12,7 +13,7 @@ namespace specpoly {
 // A circular cone (unit axis: the normalized sum of the unit directions; cos_half: the cosine of
 // its half-angle, the widest angle to a direction) bounding the unit directions of v[0..n), and
 // so their positive hull. False, with no claim, when a vector is zero or the cone reaches
-// 90 degrees (cos_half <= 1e-6).
+// 90 degrees (cos_half <= kMinConeCos).
 [[nodiscard]] inline bool bounding_cone(const Vec3 *v, int n, Vec3 &axis, double &cos_half) {
     Vec3 sum;
     for (int i = 0; i < n; ++i) {
@@ -25,7 +26,7 @@ namespace specpoly {
     axis = (1.0 / sl) * sum;
     cos_half = 1.0;
     for (int i = 0; i < n; ++i) cos_half = std::min(cos_half, dot(axis, v[i]) / norm(v[i]));
-    return cos_half > 1e-6;
+    return cos_half > kMinConeCos;
 }
 
 // The largest cosine between the unit vector t and a direction of the positive hull of

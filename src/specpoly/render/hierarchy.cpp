@@ -250,8 +250,8 @@ void SpecularHierarchy::build(std::size_t node, std::int64_t first, std::int64_t
     nd.gcos = gl > 0.0 ? 1.0 : -1.0;
     for (std::int64_t i = first; i < first + count; ++i)
         nd.gcos = std::min(nd.gcos, dot(nd.gaxis, geo_[static_cast<std::size_t>(order_[static_cast<std::size_t>(i)])]));
-    nd.half = nd.cos_half > 1e-6 ? std::acos(std::min(1.0, nd.cos_half)) : kPi;
-    nd.ghalf = nd.gcos > 1e-6 ? std::acos(std::min(1.0, nd.gcos)) : kPi;
+    nd.half = nd.cos_half > kMinConeCos ? std::acos(std::min(1.0, nd.cos_half)) : kPi;
+    nd.ghalf = nd.gcos > kMinConeCos ? std::acos(std::min(1.0, nd.gcos)) : kPi;
     if (count <= 4 || depth >= 60) {
         nd.first = first;
         nd.count = count;
@@ -319,7 +319,7 @@ void SpecularHierarchy::EndCache::fill_triangle(std::size_t i, EndCone &c) const
 // The certified node test (see the file comment). True proves that no point of the node's
 // box with a normal of its cone satisfies the law between a and b.
 bool SpecularHierarchy::excludes(const Node &nd, const Vec3 &a, const Vec3 &b, const VertexLaw &law) {
-    if (!(nd.cos_half > 1e-6) || inside(nd.box, a) || inside(nd.box, b)) return false;
+    if (!(nd.cos_half > kMinConeCos) || inside(nd.box, a) || inside(nd.box, b)) return false;
     Vec3 va[8], vb[8], ca, cb;
     double cos_a, cos_b;
     corners(nd.box, a, true, va);
@@ -350,7 +350,7 @@ bool SpecularHierarchy::pair_excludes(const Node &A, const Node &B, const EndCon
         double e[2][2];
         const int n = end_first ? index_pairs(law, ec.side, so, e) : index_pairs(law, so, ec.side, e);
         if (n == 0) return true;  // the side condition fails
-        if (!(nd.cos_half > 1e-6)) return false;
+        if (!(nd.cos_half > kMinConeCos)) return false;
         for (int k = 0; k < n; ++k) {
             const bool ex = end_first
                                 ? law_excludes(ec.c, ec.cos, ec.half, other, cos_f, half_f, e[k][0], e[k][1], nd.axis, nd.half)
@@ -459,7 +459,7 @@ const SpecularHierarchy::CloseLeaves *SpecularHierarchy::close_leaves(std::size_
 // The sine test for a whole close leaf pair at one vertex: the leaf nd (its endpoint's cone
 // ec) and the chords' sine bound s. True proves the law impossible for every triangle pair.
 bool SpecularHierarchy::close_excludes(const Node &nd, const EndCone &ec, double s, const VertexLaw &law) {
-    if (!ec.ok || ec.side == 0 || !(nd.cos_half > 1e-6) || !(s > 0.0)) return false;
+    if (!ec.ok || ec.side == 0 || !(nd.cos_half > kMinConeCos) || !(s > 0.0)) return false;
     double e[2][2];
     if (index_pairs(law, ec.side, 0, e) != 1) return false;  // e[0]: the indices of the end's side, the other's
     const double eta_end = e[0][0], eta_other = e[0][1];

@@ -41,6 +41,15 @@ constexpr double kLightCellWidth = 8.0;
 constexpr int kMaxLightGrid = 8;
 constexpr double kMaxLightCellTriangles = 1 << 20;
 
+// The receiver and light boxes hold what rounding may move out of them: they grow by kBoxPad of
+// their size (10^7 roundings of a corner, far below any feature of a scene), and a light's box
+// also by kBoxPadUlps of its centre's distance from the origin (a few roundings of the centre,
+// where the size is small against it).
+constexpr double kBoxPad = 1e-9;
+constexpr double kBoxPadUlps = 1e-15;
+// The scene's size, used as the ray offsets' scale, is at least this (a scene of one point).
+constexpr double kMinScale = 1e-300;
+
 }  // namespace
 
 double RenderAreaLight::area() const {
@@ -117,7 +126,7 @@ Renderer::Renderer(RenderScene scene)
     for (const RenderPointLight &l : s_.point_lights) box.grow(l.position);
     for (const RenderAreaLight &l : s_.area_lights) box.grow(l.center);
     box.grow(s_.camera.origin);
-    scale_ = std::max(1e-300, norm(box.hi - box.lo));
+    scale_ = std::max(kMinScale, norm(box.hi - box.lo));
     for (std::size_t f = 0; f < s_.faces.size(); ++f) {
         const int m = s_.face_material[f];
         if (m < 0 || m >= static_cast<int>(s_.materials.size())) throw std::invalid_argument("face_material: out of range");
@@ -125,8 +134,8 @@ Renderer::Renderer(RenderScene scene)
         if (type != MaterialType::diffuse) reflective_faces_.push_back(static_cast<std::int64_t>(f));
         if (type == MaterialType::dielectric) dielectric_faces_.push_back(static_cast<std::int64_t>(f));
     }
-    auto point = [&](std::int64_t f, int k) { return s_.positions[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
-    auto normal = [&](std::int64_t f, int k) { return s_.normals[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
+    auto point = [&](std::int64_t f, int k) { return corner(f, k); };
+    auto normal = [&](std::int64_t f, int k) { return corner_normal(f, k); };
     for (std::size_t i = 0; i < dielectric_faces_.size(); ++i) {
         const double eta = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(dielectric_faces_[i])])].eta;
         if (i == 0) dielectric_eta_ = eta;
@@ -168,7 +177,7 @@ Renderer::Renderer(RenderScene scene)
             for (int k = 0; k < 3; ++k) b.grow(point(diffuse[i], k));
         if (depth == 4 || end - first == 1) {
             const Vec3 e = b.hi - b.lo;
-            const double pad = 1e-9 * (std::fabs(e.x) + std::fabs(e.y) + std::fabs(e.z) + scale_);
+            const double pad = kBoxPad * (std::fabs(e.x) + std::fabs(e.y) + std::fabs(e.z) + scale_);
             b.lo -= Vec3{pad, pad, pad};
             b.hi += Vec3{pad, pad, pad};
             receiver_boxes_.push_back(b);
@@ -219,13 +228,13 @@ Box Renderer::light_box(int light, int grid, int cell) const {
         const double y0 = std::min(r0 * sn[0], r1 * sn[0]), y1 = std::max(r0 * sn[1], r1 * sn[1]);
         b.grow(al.center + al.radius * Vec3{x0, y0, z0});
         b.grow(al.center + al.radius * Vec3{x1, y1, z1});
-        margin = 1e-9 * al.radius;
+        margin = kBoxPad * al.radius;
     } else {
         for (double a : {a0, a1})
             for (double c : {c0, c1}) b.grow(al.center + (2.0 * a - 1.0) * al.u + (2.0 * c - 1.0) * al.v);
-        margin = 1e-9 * (norm(al.u) + norm(al.v));
+        margin = kBoxPad * (norm(al.u) + norm(al.v));
     }
-    margin += 1e-15 * (std::fabs(al.center.x) + std::fabs(al.center.y) + std::fabs(al.center.z));
+    margin += kBoxPadUlps * (std::fabs(al.center.x) + std::fabs(al.center.y) + std::fabs(al.center.z));
     b.lo = b.lo - Vec3{margin, margin, margin};
     b.hi = b.hi + Vec3{margin, margin, margin};
     return b;
@@ -249,27 +258,28 @@ int Renderer::light_grid(int light, const std::vector<BeamTriangle> &far, const 
     return std::clamp(std::min(g, by_memory), 1, kMaxLightGrid);
 }
 
-BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const {
+BeamTable Renderer::prepare_beams(const RenderConfig &cfg, const std::vector<ChainSpec> &chains, int threads,
+                                  const std::atomic<bool> *cancel) const {
     BeamTable bt;
     bt.lights = s_.point_lights.size() + s_.area_lights.size();
     if (cfg.pruning != Pruning::beams || receiver_boxes_.empty()) return bt;
-    bt.beams.assign(cfg.chains.size() * bt.lights, {});
+    bt.beams.assign(chains.size() * bt.lights, {});
     bt.grid.assign(bt.lights, 1);
     const std::lock_guard<std::mutex> lock(beams_mutex_);
-    const auto &tris = [&](char t) -> const std::vector<BeamTriangle> & {
-        return t == 'R' ? reflective_beam_tris_ : dielectric_beam_tris_;
+    const auto &tris = [&](VertexType t) -> const std::vector<BeamTriangle> & {
+        return t == VertexType::reflect ? reflective_beam_tris_ : dielectric_beam_tris_;
     };
     // one grid per light (the cell of a sample does not depend on the chain): the finest the
     // one-vertex chains ask for; two-vertex chains keep one cell unless light_grid says otherwise
     // (a pair's beams are many: ~221k on `ball` for one point light)
     for (std::size_t l = 0; l < bt.lights; ++l)
-        for (const std::string &chain : cfg.chains)
-            if (chain.size() == 1 || cfg.beams.light_grid > 0)
-                bt.grid[l] = std::max(bt.grid[l], light_grid(static_cast<int>(l), tris(chain[chain.size() - 1]), cfg.beams));
-    for (std::size_t c = 0; c < cfg.chains.size(); ++c) {
-        const std::string &chain = cfg.chains[c];
-        const int k = static_cast<int>(chain.size());
-        const std::vector<BeamTriangle> &near = tris(chain[0]), &far = tris(chain[static_cast<std::size_t>(k - 1)]);
+        for (const ChainSpec &chain : chains)
+            if (chain.vertices == 1 || cfg.beams.light_grid > 0)
+                bt.grid[l] = std::max(bt.grid[l], light_grid(static_cast<int>(l), tris(chain.last()), cfg.beams));
+    for (std::size_t c = 0; c < chains.size(); ++c) {
+        const ChainSpec &chain = chains[c];
+        const int k = chain.vertices;
+        const std::vector<BeamTriangle> &near = tris(chain.type(0)), &far = tris(chain.last());
         for (std::size_t l = 0; l < bt.lights; ++l) {
             const int g = k == 1 || cfg.beams.light_grid > 0 ? bt.grid[l] : 1;
             auto &cells = bt.beams[c * bt.lights + l];
@@ -280,7 +290,7 @@ BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads, const st
                     cells.push_back(cells.front());
                     continue;
                 }
-                const auto key = std::make_tuple(chain, static_cast<int>(l), g, own, cfg.beams.target_half, cfg.beams.max_depth,
+                const auto key = std::make_tuple(chain.name(), static_cast<int>(l), g, own, cfg.beams.target_half, cfg.beams.max_depth,
                                                  cfg.beams.max_pieces);
                 auto it = beam_cache_.find(key);
                 if (it == beam_cache_.end()) {
@@ -299,14 +309,15 @@ BeamTable Renderer::prepare_beams(const RenderConfig &cfg, int threads, const st
     return bt;
 }
 
-Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel,
-                                              std::uint64_t &traced) const {
+Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, const std::vector<ChainSpec> &chains, int threads,
+                                              const std::atomic<bool> *cancel, std::uint64_t &traced) const {
     SplatTable spt;
     spt.lights = s_.point_lights.size() + s_.area_lights.size();
     if (cfg.splat.samples == 0 || spt.lights == 0) return spt;
     const std::lock_guard<std::mutex> lock(beams_mutex_);
-    for (const std::string &chain : cfg.chains)
+    for (const ChainSpec &spec : chains)
         for (std::size_t l = 0; l < spt.lights; ++l) {
+            const std::string chain = spec.name();
             const bool area = l >= s_.point_lights.size();
             const int points = area ? cfg.splat.light_points : 1;
             const auto key = std::make_tuple(chain, static_cast<int>(l), cfg.splat.samples, points);
@@ -348,6 +359,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                                             RenderStats *stats, const std::atomic<bool> *cancel,
                                             std::vector<std::uint8_t> *rows_done) const {
     check_render_config(cfg);
+    const std::vector<ChainSpec> chains = parse_chains(cfg.chains);
     const RenderCamera &cam = s_.camera;
     x0 = std::clamp(x0, 0, cam.width);
     x1 = std::clamp(x1, x0, cam.width);
@@ -361,29 +373,28 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
         // built on first use: beams (the default) and exhaustive enumeration do without
         const std::lock_guard<std::mutex> lock(pairs_mutex_);
         if (!trees_ready_) {
-            auto point = [&](std::int64_t f, int k) { return s_.positions[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
-            auto normal = [&](std::int64_t f, int k) { return s_.normals[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][k])]; };
+            auto point = [&](std::int64_t f, int k) { return corner(f, k); };
+            auto normal = [&](std::int64_t f, int k) { return corner_normal(f, k); };
             reflective_tree_ = SpecularHierarchy(reflective_faces_, point, normal);
             dielectric_tree_ = SpecularHierarchy(dielectric_faces_, point, normal);
             trees_ready_ = true;
         }
-        for (const std::string &c : cfg.chains)
-            if (c.size() == 2)
-                for (char t : c) (t == 'R' ? reflective_tree_ : dielectric_tree_).prepare_pairs();
+        for (const ChainSpec &c : chains)
+            if (c.vertices == 2)
+                for (int i = 0; i < 2; ++i) (c.reflect(i) ? reflective_tree_ : dielectric_tree_).prepare_pairs();
     }
     const auto beams0 = std::chrono::steady_clock::now();
-    const BeamTable bt = prepare_beams(cfg, threads, cancel);
+    const BeamTable bt = prepare_beams(cfg, chains, threads, cancel);
     const double beam_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - beams0).count();
     const auto splats0 = std::chrono::steady_clock::now();
     std::uint64_t splat_traced = 0;
-    const SplatTable spt = bt.cancelled ? SplatTable{} : prepare_splats(cfg, threads, cancel, splat_traced);
+    const SplatTable spt = bt.cancelled ? SplatTable{} : prepare_splats(cfg, chains, threads, cancel, splat_traced);
     const double splat_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - splats0).count();
     threads = std::max(1, std::min(threads, h));
     std::vector<RenderStats> per(static_cast<std::size_t>(threads));
     // every row unfinished until its thread completes it; each thread writes only its own rows' bytes
     if (rows_done) rows_done->assign(static_cast<std::size_t>(h), 0);
     if (bt.cancelled || spt.cancelled) return img;  // stopped while building the beams or splats: no row finished
-    const std::vector<ChainSpec> chains = parse_chains(cfg.chains);
     const RenderContext ctx{s_, bvh_, scale_, cfg, chains, bt, reflective_faces_, dielectric_faces_, reflective_tree_,
                             dielectric_tree_, dielectric_eta_};
     const CausticsIntegrator caustics(ctx);

@@ -49,10 +49,18 @@ class Renderer {
         bool cancelled = false;
     };
     // The splats of every chain and point light of cfg (built on first use, then cached).
-    SplatTable prepare_splats(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel,
-                              std::uint64_t &traced) const;
+    SplatTable prepare_splats(const RenderConfig &cfg, const std::vector<ChainSpec> &chains, int threads,
+                              const std::atomic<bool> *cancel, std::uint64_t &traced) const;
     // The beams of every chain and light of cfg (built on first use, then cached).
-    BeamTable prepare_beams(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const;
+    BeamTable prepare_beams(const RenderConfig &cfg, const std::vector<ChainSpec> &chains, int threads,
+                            const std::atomic<bool> *cancel) const;
+    // Corner k of face f, and its vertex normal.
+    [[nodiscard]] const Vec3 &corner(std::int64_t f, int k) const {
+        return s_.positions[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][static_cast<std::size_t>(k)])];
+    }
+    [[nodiscard]] const Vec3 &corner_normal(std::int64_t f, int k) const {
+        return s_.normals[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][static_cast<std::size_t>(k)])];
+    }
     // The box of light `light`'s points, or of its cell `cell` in a grid x grid grid.
     [[nodiscard]] Box light_box(int light, int grid = 1, int cell = 0) const;
     // The grid of `light`'s beams for a chain whose light-side triangles are `far`.

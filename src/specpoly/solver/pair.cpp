@@ -18,6 +18,10 @@ namespace {
 
 // Each child piece is tested on its triangle grown by this fraction about its centroid.
 constexpr double kGrow = 0.1;
+// A point in a piece's local coordinates counts as inside it within this slack (the coordinates
+// come from Newton steps and interval enclosures computed in double, relative to a piece of
+// size 1): the interval Newton test and Newton's method on a piece agree on what "inside" is.
+constexpr double kPieceSlack = 1e-9;
 
 double l1(const Vec3 &v) { return std::fabs(v.x) + std::fabs(v.y) + std::fabs(v.z); }
 template <int D>
@@ -80,7 +84,7 @@ int interval_newton(const JacobianBounds &J, const double f[2]) {
     const Range inv{1.0 / det.hi, 1.0 / det.lo};
     const Range f0{f[0], f[0]}, f1{f[1], f[1]};
     const Range x1 = (J.lv * f0 - J.cv * f1) * inv, x2 = (J.cu * f1 - J.lu * f0) * inv;
-    const double c = 1.0 / 3.0, slack = 1e-9;
+    const double c = 1.0 / 3.0, slack = kPieceSlack;
     const double alo = c - x1.hi, ahi = c - x1.lo, blo = c - x2.hi, bhi = c - x2.lo;
     if (!(ahi >= -slack && bhi >= -slack && alo + blo <= 1.0 + slack)) return -1;
     return (alo > 0.0 && blo > 0.0 && ahi + bhi < 1.0) ? 1 : 0;
@@ -566,7 +570,7 @@ struct RefractFirst {
 };
 
 // Newton's method on (C, L) in a piece's coordinates from its centroid. True when it converges
-// inside the piece (rounding slack 1e-9); (al, be) is then the root.
+// inside the piece (within kPieceSlack); (al, be) is then the root.
 template <class System>
 bool piece_newton(const System &sys, double &al, double &be) {
     al = be = 1.0 / 3.0;
@@ -582,7 +586,7 @@ bool piece_newton(const System &sys, double &al, double &be) {
         if (!std::isfinite(al) || !std::isfinite(be) || al < -2.0 || be < -2.0 || al + be > 3.0) return false;
         if (std::fabs(da) + std::fabs(db) < 1e-14) break;
     }
-    const double slack = 1e-9;
+    const double slack = kPieceSlack;
     return al >= -slack && be >= -slack && al + be <= 1.0 + slack;
 }
 
