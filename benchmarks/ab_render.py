@@ -6,8 +6,9 @@ a change which should cost nothing (a refactor) costs nothing.
 
 Each workload renders a built-in scene, one thread, fixed settings (seeded), in a fresh process
 per repeat; prints per workload the median seconds of each build, the median of the per-repeat
-ratios b / a, and whether the images are identical; writes JSON (machine, commits, config, runs)
-to benchmarks/results/ab_render.json.
+ratios b / a, and whether the images are identical; writes JSON (machine, builds, config, runs)
+to benchmarks/results/ab_render.json. Label each build with --a-label / --b-label when it is an
+install rather than a checkout (a checkout is labelled by its commit).
 """
 
 from __future__ import annotations
@@ -62,6 +63,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--a", required=True, help="the baseline build's Python")
     ap.add_argument("--b", default=sys.executable, help="the changed build's Python (default: this one)")
+    ap.add_argument("--a-label", help="what build a is (default: the commit of its checkout, if it is one)")
+    ap.add_argument("--b-label", help="what build b is (likewise)")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", default=os.path.join(HERE, "results", "ab_render.json"))
     args = ap.parse_args(argv)
@@ -84,7 +87,7 @@ def main(argv=None):
         print(f"{label:34s} {row['a_seconds']:8.3f} {row['b_seconds']:8.3f} {row['ratio']:6.3f}  "
               f"{'identical' if same else 'DIFFER'}", flush=True)
     result = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
-              "commits": {"a": commit_of(args.a), "b": commit_of(args.b)},
+              "builds": {"a": args.a_label or commit_of(args.a) or args.a, "b": args.b_label or commit_of(args.b) or args.b},
               "config": {"repeats": args.repeats, "threads": 1}, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
               "rows": rows}
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
