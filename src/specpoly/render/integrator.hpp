@@ -1,7 +1,7 @@
 // The interface the render core calls for every camera ray: an integrator turns one pixel
 // sample's ray into radiance, using the parts a RenderContext offers (visibility, emitters,
-// chain gathering). Renderer::render_region owns the film loop (pixels, their samples and
-// seeds, splats, cancellation, rows done, stats) and hands each ray to the integrator.
+// chain gathering). Renderer::render_region owns the film loop (the Film and its pixel samples,
+// film.hpp; splats, cancellation, rows done, stats) and hands each ray to the integrator.
 //
 // A new integrator is one file that implements this over a RenderContext, and the line in
 // Renderer::render_region (and its binding) that chooses it.

@@ -8,6 +8,7 @@
 
 #include "specpoly/math/parallel.hpp"
 #include "specpoly/render/caustics_integrator.hpp"
+#include "specpoly/render/film.hpp"
 #include "specpoly/render/sampling.hpp"
 #include "specpoly/render/timer.hpp"
 
@@ -365,8 +366,8 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     x1 = std::clamp(x1, x0, cam.width);
     y0 = std::clamp(y0, 0, cam.height);
     y1 = std::clamp(y1, y0, cam.height);
-    const int w = x1 - x0, h = y1 - y0;
-    std::vector<double> img(static_cast<std::size_t>(w) * h * 3, 0.0);
+    const int h = y1 - y0;
+    Film film(x0, y0, x1, y1);
     const CameraFrame frame(cam);
     threads = resolve_threads(threads);
     if (cfg.pruning == Pruning::hierarchy) {
@@ -394,7 +395,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     std::vector<RenderStats> per(static_cast<std::size_t>(threads));
     // every row unfinished until its thread completes it; each thread writes only its own rows' bytes
     if (rows_done) rows_done->assign(static_cast<std::size_t>(h), 0);
-    if (bt.cancelled || spt.cancelled) return img;  // stopped while building the beams or splats: no row finished
+    if (bt.cancelled || spt.cancelled) return std::move(film).take();  // stopped while building the beams or splats: no row finished
     const RenderContext ctx{s_, bvh_, scale_, cfg, chains, bt, reflective_faces_, dielectric_faces_, reflective_tree_,
                             dielectric_tree_, dielectric_eta_};
     const CausticsIntegrator caustics(ctx);
@@ -422,24 +423,17 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                         stopped = true;  // this pixel is left unwritten
                         break;
                     }
-                    double jx = 0.5, jy = 0.5;
-                    const std::uint64_t key = mix(cfg.seed ^ mix((static_cast<std::uint64_t>(y) << 32) ^ static_cast<std::uint64_t>(x)) ^
-                                                  mix(static_cast<std::uint64_t>(s)));
-                    if (cfg.spp > 1) {
-                        jx = unit(key);
-                        jy = unit(mix(key));
-                    }
+                    const PixelSample ps = pixel_sample(cfg.seed, x, y, s, cfg.spp);
                     ++st.camera_rays;
-                    integrator.camera_ray(cam.origin, frame.direction(cam, x + jx, y + jy), key, any_splat ? skip.data() : nullptr,
+                    integrator.camera_ray(cam.origin, frame.direction(cam, ps.px, ps.py), ps.key, any_splat ? skip.data() : nullptr,
                                           acc, st);
                 }
                 if (stopped) break;
-                double *px = img.data() + (static_cast<std::size_t>(y - y0) * w + (x - x0)) * 3;
-                for (int k = 0; k < 3; ++k) px[k] = acc[k] / cfg.spp;
+                film.set_from_samples(x, y, acc, cfg.spp);
                 for (std::size_t i = 0; i < spt.splats.size(); ++i)
                     if (skip[i]) {
                         ++st.splat_pixels;
-                        for (int k = 0; k < 3; ++k) px[k] += spt.splats[i]->rgb[3 * pixel + static_cast<std::size_t>(k)];
+                        film.add(x, y, &spt.splats[i]->rgb[3 * pixel]);
                     }
             }
             if (!stopped && rows_done) (*rows_done)[static_cast<std::size_t>(y - y0)] = 1;
@@ -466,7 +460,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
         stats->splat_samples += splat_traced;
         stats->splat_seconds += splat_seconds;
     }
-    return img;
+    return std::move(film).take();
 }
 
 }  // namespace specpoly
