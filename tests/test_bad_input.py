@@ -96,6 +96,31 @@ def test_solve_batch_rejects():
         specpoly.solve_batch("Q", pos, nor, [0, 0, 1], [0, 0, 2])
 
 
+@pytest.mark.parametrize("bad", [-1.5, 0.0])
+def test_solve_batch_refuses_a_non_positive_eta_as_triangle_does(bad):
+    pos, nor = _batch(3)
+    eta = np.full((3, 1), 1.5)
+    eta[2, 0] = bad
+    with pytest.raises(ValueError, match=r"eta: must be > 0 at a refractive \(T\) vertex, got .* at row 2, vertex 0"):
+        specpoly.solve_batch("T", pos, nor, [0.2, 0.2, 1], [0.3, 0.2, -1], eta=eta)
+    with pytest.raises(ValueError, match="eta"):
+        specpoly.Triangle(P, N, bad)
+    # an R vertex ignores its eta
+    res = specpoly.solve_batch("R", pos, nor, [0.2, 0.2, 1], [0.3, 0.2, 1], eta=np.full((3, 1), bad))
+    assert res.skipped == 0
+
+
+def test_solver_config_repr_names_every_field():
+    cfg = specpoly.SolverConfig()
+    cfg.residual_tolerance, cfg.newton_seeds, cfg.exclusion_test = 2.5e-10, 7, False
+    text = repr(cfg)
+    assert text.startswith("SolverConfig(method=polynomial, ")
+    for part in ("newton_seeds=7", "residual_tolerance=2.5e-10", "exclusion_test=False", "inside_tolerance=1e-12",
+                 "domain_margin=1e-05", "duplicate_distance=1e-07", "stop_after_stage=4", "pair_reference=False",
+                 "polish_iterations=8", "newton_iterations=5"):
+        assert part in text, (part, text)
+
+
 def test_solve_batch_skips_degenerate_rows():
     pos, nor = _batch(6)
     pos[1, 0, 2] = pos[1, 0, 1] * 2  # collinear: zero area

@@ -120,6 +120,23 @@ def test_unknown_example_and_missing_argument():
     assert out.returncode == 2 and "give a case file" in out.stderr
 
 
+def test_solve_takes_a_file_or_an_example_not_both(tmp_path):
+    case = tmp_path / "case.json"
+    case.write_text(json.dumps(EXAMPLES["mirror"]))
+    out = run("solve", str(case), "--example", "slab")
+    assert out.returncode == 2 and "not both" in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+    assert out.stdout == ""
+
+
+def test_export_writes_only_xml_files(tmp_path):
+    """An export named like an image would overwrite a render with XML: refused before anything is written."""
+    render = tmp_path / "x.exr"
+    render.write_bytes(b"an earlier render")
+    out = run("export", "plane", "-o", str(render))
+    assert out.returncode == 2 and "ending in .xml" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    assert render.read_bytes() == b"an earlier render"
+
+
 def test_export_builtin_and_reload(tmp_path):
     pytest.importorskip("mitsuba")
     out = run("export", "pool", "-o", str(tmp_path / "pool.xml"), "--triangles", "500", "--size", "32x24")

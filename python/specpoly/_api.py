@@ -218,8 +218,9 @@ def solve_batch(chain, positions, normals, start, end, eta=None, method="polynom
     """Solve N independent queries. ``positions``, ``normals``: (N, k, 3, 3) (row r, vertex i,
     triangle corner j, coordinate); ``start``, ``end``: (N, 3) or (3,); ``eta``: None (only for
     chains without T), a scalar, or (N, k). ``threads``: 0 = all hardware threads; the result does
-    not depend on it. Non-finite values or wrong shapes raise ValueError naming the argument;
-    degenerate triangles are skipped and counted in ``skipped``. The GIL is released while solving."""
+    not depend on it. Non-finite values, wrong shapes and an eta <= 0 at a T vertex raise
+    ValueError naming the argument; degenerate triangles (and an eta of 1: no interface) are
+    skipped and counted in ``skipped``. The GIL is released while solving."""
     chain = _check_chain(chain, method)
     k = len(chain)
     positions = _finite_array(positions, "positions")
@@ -243,6 +244,13 @@ def solve_batch(chain, positions, normals, start, end, eta=None, method="polynom
             eta_arr = np.full((n_rows, k), float(eta_arr))
         elif eta_arr.shape != (n_rows, k):
             raise ValueError(f"eta: expected a scalar or shape ({n_rows}, {k}), got {eta_arr.shape}")
+        # as Triangle: an index that is not positive is an error (an index of 1, no interface,
+        # only makes that row degenerate: skipped and counted)
+        t_cols = [i for i, c in enumerate(chain) if c == "T"]
+        bad = np.argwhere(~(eta_arr[:, t_cols] > 0)) if t_cols else np.empty((0, 2), int)
+        if len(bad):
+            r, i = int(bad[0][0]), t_cols[int(bad[0][1])]
+            raise ValueError(f"eta: must be > 0 at a refractive (T) vertex, got {eta_arr[r, i]!r} at row {r}, vertex {i}")
         eta_arr = np.ascontiguousarray(eta_arr)
     if not isinstance(threads, numbers.Integral) or threads < 0:
         raise ValueError(f"threads: expected an integer >= 0, got {threads!r}")

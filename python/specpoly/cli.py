@@ -76,6 +76,8 @@ MAX_SEED = 2**64 - 1
 
 
 def _load_case(args) -> dict:
+    if args.example is not None and args.file is not None:
+        raise CliError(f"give a case file or --example NAME, not both ({args.file!r} and --example {args.example})")
     if args.example is not None:
         if args.example not in EXAMPLES:
             raise CliError(f"unknown example {args.example!r}; choose one of: {', '.join(sorted(EXAMPLES))}")
@@ -172,6 +174,8 @@ def load_scene(spec: str, triangles: int = 2048, size=None):
 def _cmd_export(args) -> int:
     from . import scene as S
 
+    if not args.output.lower().endswith(".xml"):
+        raise CliError(f"-o: {args.output!r}: export writes a Mitsuba 3 scene file; give a name ending in .xml")
     _check_output(args.output)
     sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None)
     try:

@@ -3,6 +3,7 @@
 // direct caller can never make the kernel read out of bounds.
 #include <nanobind/stl/string.h>
 
+#include <charconv>
 #include <stdexcept>
 #include <string>
 
@@ -46,7 +47,24 @@ void def_solver(nb::module_ &m) {
         .def_rw("exclusion_test", &SolverConfig::exclusion_test, "Certified early exit by coplanarity sign (True).")
         .def_rw("pair_reference", &SolverConfig::pair_reference,
                 "Tests: rebuild each piece's polynomials (reference path) instead of subdividing nets (False).")
-        .def_rw("stop_after_stage", &SolverConfig::stop_after_stage, "Benchmarks: 1-3 stop early, 4 = full.");
+        .def_rw("stop_after_stage", &SolverConfig::stop_after_stage, "Benchmarks: 1-3 stop early, 4 = full.")
+        .def("__repr__", [](const SolverConfig &c) {
+            // every field, numbers in their shortest exact form: the repr says what a solve uses
+            auto num = [](double x) {
+                char buf[32];
+                const auto r = std::to_chars(buf, buf + sizeof buf, x);
+                return std::string(buf, r.ptr);
+            };
+            auto flag = [](bool b) { return std::string(b ? "True" : "False"); };
+            return std::string("SolverConfig(method=") + (c.method == Method::polynomial ? "polynomial" : "newton") +
+                   ", newton_iterations=" + std::to_string(c.newton_iterations) +
+                   ", newton_seeds=" + std::to_string(c.newton_seeds) +
+                   ", polish_iterations=" + std::to_string(c.polish_iterations) +
+                   ", residual_tolerance=" + num(c.residual_tolerance) + ", inside_tolerance=" + num(c.inside_tolerance) +
+                   ", domain_margin=" + num(c.domain_margin) + ", duplicate_distance=" + num(c.duplicate_distance) +
+                   ", exclusion_test=" + flag(c.exclusion_test) + ", pair_reference=" + flag(c.pair_reference) +
+                   ", stop_after_stage=" + std::to_string(c.stop_after_stage) + ")";
+        });
 
     m.def(
         "bezout_sampling_reference",
