@@ -309,6 +309,30 @@ def test_ctrl_c_writes_what_has_finished(tmp_path):
     assert f"{rows} of 256 rows finished" in err
 
 
+def test_interrupted_reference_writes_nothing(tmp_path):
+    """Mitsuba stops its render on SIGINT and returns what it has, also in a process that started
+    with SIGINT ignored (a shell's background job): that is not the reference asked for, so
+    nothing is written and the exit status says so."""
+    pytest.importorskip("mitsuba")
+    import signal
+    import time
+
+    exr, log = tmp_path / "ref.exr", tmp_path / "output.txt"  # Mitsuba logs to stdout
+    with open(log, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "specpoly", "reference", "plane", "-o", str(exr), "--size",
+                                 "64x64", "--spp", "1000000"], stdout=err, stderr=subprocess.STDOUT,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+        deadline = time.monotonic() + 120
+        while "Rendering" not in log.read_text() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.2)  # until Mitsuba's render has started (its progress bar)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=120)
+    text = log.read_text()
+    assert "winding down" in text, text  # Mitsuba saw the signal and stopped early
+    assert proc.returncode == 130 and "interrupted" in text, text
+    assert not exr.exists() and not (tmp_path / "ref.png").exists()
+
+
 @pytest.mark.parametrize("args,match", [
     (["--seed", "-1"], "argument --seed: expected an integer in 0.."),
     (["--seed", "18446744073709551616"], "argument --seed"),

@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 
 import numpy as np
@@ -290,6 +291,12 @@ def _cmd_reference(args) -> int:
 
     exr, png = _outputs(args.output)
     sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None)
+    # Mitsuba answers SIGINT itself (it winds the render down and returns what it has, a
+    # reference of fewer samples than asked), also where the process started with SIGINT ignored
+    # (a shell's background job), where Python would not raise KeyboardInterrupt: a handler of
+    # our own around the render sees the signal either way, and nothing is written.
+    interrupted = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
     try:
         mi = S._mitsuba()
         with tempfile.TemporaryDirectory() as tmp:
@@ -297,6 +304,10 @@ def _cmd_reference(args) -> int:
             image = np.array(mi.render(mi.load_file(xml), seed=args.seed), float)
     except S.SceneError as exc:
         raise CliError(str(exc)) from None
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if interrupted:
+        raise KeyboardInterrupt
     _write_images(image, exr, png)
     print(f"wrote {exr} and {png} (Mitsuba {mi.__version__} ptracer, {args.spp} spp, max_depth {args.max_depth})")
     return 0
