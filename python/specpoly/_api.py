@@ -246,11 +246,11 @@ def solve_batch(chain, positions, normals, start, end, eta=None, method="polynom
             raise ValueError(f"eta: expected a scalar or shape ({n_rows}, {k}), got {eta_arr.shape}")
         # as Triangle: an index that is not positive is an error (an index of 1, no interface,
         # only makes that row degenerate: skipped and counted)
-        t_cols = [i for i, c in enumerate(chain) if c == "T"]
-        bad = np.argwhere(~(eta_arr[:, t_cols] > 0)) if t_cols else np.empty((0, 2), int)
-        if len(bad):
-            r, i = int(bad[0][0]), t_cols[int(bad[0][1])]
-            raise ValueError(f"eta: must be > 0 at a refractive (T) vertex, got {eta_arr[r, i]!r} at row {r}, vertex {i}")
+        for i in (i for i, c in enumerate(chain) if c == "T"):
+            bad = np.flatnonzero(~(eta_arr[:, i] > 0))
+            if len(bad):
+                r = int(bad[0])
+                raise ValueError(f"eta: must be > 0 at a refractive (T) vertex, got {eta_arr[r, i]!r} at row {r}, vertex {i}")
         eta_arr = np.ascontiguousarray(eta_arr)
     if not isinstance(threads, numbers.Integral) or threads < 0:
         raise ValueError(f"threads: expected an integer >= 0, got {threads!r}")

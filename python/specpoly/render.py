@@ -118,15 +118,11 @@ class Renderer:
         cfg = R.RenderConfig()
         cfg.spp, cfg.light_samples, cfg.max_delta, cfg.seed, cfg.chains = spp, light_samples, max_delta, seed, chains
         cfg.pruning = getattr(R.Pruning, pruning)
-        beam_cfg = cfg.beams
-        for key, value in (beams or {}).items():
+        for key, value in (beams or {}).items():  # cfg.beams and cfg.splat are the config's own structs
             if key not in ("target", "max_depth", "max_pieces", "light_grid"):
                 raise ValueError(f"beams: unknown option {key!r} (target, max_depth, max_pieces, light_grid)")
-            setattr(beam_cfg, "target_half" if key == "target" else key, value)
-        cfg.beams = beam_cfg
-        splat = cfg.splat
-        splat.samples, splat.min_count, splat.light_points = splat_samples, splat_min_count, splat_light_points
-        cfg.splat = splat
+            setattr(cfg.beams, "target_half" if key == "target" else key, value)
+        cfg.splat.samples, cfg.splat.min_count, cfg.splat.light_points = splat_samples, splat_min_count, splat_light_points
         w, h = self.scene.camera.width, self.scene.camera.height
         image = np.full((h, w, 3), np.nan)
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,

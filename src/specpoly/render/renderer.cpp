@@ -95,7 +95,6 @@ Renderer::Renderer(RenderScene scene)
            static_cast<std::int64_t>(s_.faces.size())) {
     if (s_.normals.size() != s_.positions.size()) throw std::invalid_argument("normals: one per vertex");
     if (s_.face_material.size() != s_.faces.size()) throw std::invalid_argument("face_material: one per face");
-    auto finite = [](const Vec3 &v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
     auto finite3 = [](const double *v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); };
     for (std::size_t i = 0; i < s_.materials.size(); ++i) {
         const RenderMaterial &m = s_.materials[i];
@@ -108,16 +107,16 @@ Renderer::Renderer(RenderScene scene)
             throw std::invalid_argument(at + "eta must be positive and finite");
     }
     for (const RenderPointLight &l : s_.point_lights)
-        if (!finite(l.position) || !finite3(l.intensity.data())) throw std::invalid_argument("point lights: values must be finite");
+        if (!is_finite(l.position) || !finite3(l.intensity.data())) throw std::invalid_argument("point lights: values must be finite");
     for (const RenderAreaLight &l : s_.area_lights) {
-        if (!finite(l.center) || !finite(l.u) || !finite(l.v) || !std::isfinite(l.radius) || !finite3(l.radiance.data()))
+        if (!is_finite(l.center) || !is_finite(l.u) || !is_finite(l.v) || !std::isfinite(l.radius) || !finite3(l.radiance.data()))
             throw std::invalid_argument("area lights: values must be finite");
         if (l.shape != AreaShape::sphere && l.shape != AreaShape::parallelogram)
             throw std::invalid_argument("area lights: shape must be a sphere or a parallelogram");
         if (!(l.area() > 0.0) || !std::isfinite(l.area())) throw std::invalid_argument("area lights: zero or non-finite area");
     }
     const RenderCamera &cam = s_.camera;
-    if (!finite(cam.origin) || !finite(cam.forward) || !finite(cam.up) || !(norm(cam.forward) > 0.0) ||
+    if (!is_finite(cam.origin) || !is_finite(cam.forward) || !is_finite(cam.up) || !(norm(cam.forward) > 0.0) ||
         !(norm(cross(cam.forward, cam.up)) > 0.0))
         throw std::invalid_argument("camera: origin, forward and up must be finite, forward and up not parallel");
     if (!(cam.fov > 0.0 && cam.fov < 180.0)) throw std::invalid_argument("camera: fov must be in (0, 180) degrees");
