@@ -35,9 +35,10 @@ def _core_scene(scene: Scene):
         off += len(m.positions)
         mat, cm = m.material, R.Material()
         if isinstance(mat, Diffuse):
-            cm.type, cm.albedo = R.MaterialType.diffuse, mat.albedo
+            cm.type, cm.albedo, cm.twosided = R.MaterialType.diffuse, mat.albedo, bool(mat.twosided)
         elif isinstance(mat, Conductor):
             cm.type, cm.eta3, cm.k3, cm.specular = R.MaterialType.conductor, mat.eta, mat.k, mat.specular_reflectance
+            cm.twosided = bool(mat.twosided)
         elif isinstance(mat, Dielectric):
             cm.type, cm.eta = R.MaterialType.dielectric, mat.eta
         else:
@@ -62,7 +63,7 @@ def _core_scene(scene: Scene):
             raise SceneError(f"{type(light).__name__}: unsupported light")
     cam, cc = scene.camera, R.Camera()
     cc.origin, cc.forward, cc.up = cam.origin, np.subtract(cam.target, cam.origin), cam.up
-    cc.fov, cc.width, cc.height = cam.fov, cam.width, cam.height
+    cc.fov, cc.width, cc.height, cc.mirror = cam.fov, cam.width, cam.height, bool(cam.mirror)
     c = np.ascontiguousarray
     return (c(np.concatenate(P)), c(np.concatenate(N)), c(np.concatenate(F)), c(np.concatenate(M)), mats, points, areas,
             cc)

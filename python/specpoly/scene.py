@@ -39,16 +39,21 @@ MAX_TRIANGLES = 2_000_000
 
 @dataclasses.dataclass
 class Diffuse:
+    """A Lambertian surface. As Mitsuba's `diffuse`, it is lit and seen only on the side its
+    shading normals face (black from behind) unless `twosided` (Mitsuba's `twosided` wrapper)."""
     albedo: tuple = (0.8, 0.8, 0.8)
+    twosided: bool = False
 
 
 @dataclasses.dataclass
 class Conductor:
     """A smooth conductor: complex index eta + i k per RGB channel (Fresnel), times
-    `specular_reflectance`."""
+    `specular_reflectance`. As Mitsuba's `conductor`, it reflects only on the side its shading
+    normals face (black from behind) unless `twosided`."""
     eta: tuple = (0.143, 0.374, 1.442)  # gold (RGB)
     k: tuple = (3.983, 2.385, 1.603)
     specular_reflectance: tuple = (1.0, 1.0, 1.0)
+    twosided: bool = False
 
 
 @dataclasses.dataclass
@@ -98,17 +103,23 @@ class PerspectiveCamera:
     fov: float = 40.0  # horizontal field of view, degrees
     width: int = 256
     height: int = 256
+    # a camera transform with a reflection (Mitsuba's to_world with a negative determinant, as
+    # `<scale x="-1"/>` gives): the film's x runs along up x forward instead of forward x up
+    mirror: bool = False
 
     def pixel_rays(self, jx: float = 0.5, jy: float = 0.5) -> np.ndarray:
         """(height, width, 3) directions (not unit) of the rays through the pixel centres (or
         through the points (jx, jy) of each pixel, in [0, 1)^2 from its top-left corner), row 0
         at the top: the renderer's pinhole model (forward + sx right + sy up, with sx, sy
-        spanning tan(fov / 2) across the width and its share of it across the height)."""
+        spanning tan(fov / 2) across the width and its share of it across the height; right is
+        forward x up, or its opposite for a mirroring camera)."""
         origin, target, up = (np.asarray(x, float) for x in (self.origin, self.target, self.up))
         f = (target - origin) / np.linalg.norm(target - origin)
         r = np.cross(f, up)
         r /= np.linalg.norm(r)
         u = np.cross(r, f)
+        if self.mirror:
+            r = -r
         tx = np.tan(np.radians(self.fov) / 2)
         ty = tx * self.height / self.width
         ys, xs = np.mgrid[0:self.height, 0:self.width]
@@ -162,6 +173,8 @@ class Scene:
                 raise SceneError(f"camera: {field} must be 3 finite numbers")
         if np.linalg.norm(np.subtract(cam.target, cam.origin)) == 0:
             raise SceneError("camera: origin and target coincide")
+        if not isinstance(cam.mirror, (bool, np.bool_)):
+            raise SceneError(f"camera: mirror must be True or False, got {cam.mirror!r}")
         if not (0 < cam.fov < 180):
             raise SceneError(f"camera: fov must be in (0, 180) degrees, got {cam.fov}")
         check_film(cam.width, cam.height)
@@ -199,6 +212,9 @@ def _check_material(mesh):
                              f"{'> 0' if positive else '>= 0'}, got {getattr(mat, name)!r}")
         return x
 
+    if isinstance(mat, (Diffuse, Conductor)) and not isinstance(mat.twosided, (bool, np.bool_)):
+        raise SceneError(f"mesh {mesh.name!r}: {type(mat).__name__.lower()} twosided must be True or False, "
+                         f"got {mat.twosided!r}")
     if isinstance(mat, Diffuse):
         channels("albedo")
     elif isinstance(mat, Conductor):
@@ -853,11 +869,55 @@ def _parsed_nodes(path: str, mi):
             from None
 
 
+def _children(obj, mi) -> dict:
+    """A Mitsuba object's child objects by name, as its traverse() reports them."""
+    class Callback(mi.TraversalCallback):
+        def __init__(self):
+            super().__init__()
+            self.objects = {}
+
+        def put(self, name, value, flags):
+            if isinstance(value, mi.Object):
+                self.objects[name] = value
+
+    cb = Callback()
+    obj.traverse(cb)
+    return cb.objects
+
+
+def _unwrap_twosided(path, name, bsdf, mi):
+    """(the BSDF, twosided): Mitsuba's `twosided` with one child (the same BSDF on both sides)
+    unwrapped; a different BSDF on each side is refused."""
+    if bsdf.class_name() != "TwoSidedBRDF":
+        return bsdf, False
+    children = _children(bsdf, mi)
+    front, back = children.get("brdf_0"), children.get("brdf_1")
+    if front is None or (back is not None and back is not front):
+        raise SceneError(f"{path}: shape {name!r}: a twosided BSDF with a different BSDF on each side is not "
+                         "supported (give it one child)")
+    return front, True
+
+
+def _camera_mirror(path, m) -> bool:
+    """Whether a perspective sensor's to_world matrix `m` (4 x 4) mirrors: its 3 x 3 part must be
+    a rotation times a uniform scale (rays are normalized, so the scale does not matter), with or
+    without a reflection; shears and non-uniform scales are refused."""
+    a = m[:3, :3]
+    gram = a.T @ a
+    s = np.trace(gram) / 3
+    if not s > 0 or not np.all(np.isfinite(a)) or np.abs(gram - s * np.eye(3)).max() > 1e-6 * s:
+        raise SceneError(f"{path}: the sensor's to_world shears or scales unevenly (only rotations, "
+                         "translations, uniform scales and reflections are supported)")
+    return bool(np.linalg.det(a) < 0)
+
+
 def load_mitsuba(path: str) -> Scene:
-    """A scene from a Mitsuba 3 XML file: meshes in world space with their normals (faceted
-    meshes get area-weighted vertex normals), diffuse / conductor / dielectric BSDFs (smooth;
-    others are refused by name), point lights, the first perspective sensor; area emitters on
-    spheres and rectangles. Its default chains are those `analyse_chains` keeps with as many
+    """A scene from a Mitsuba 3 XML file, meaning what Mitsuba means: meshes in world space with
+    their normals (flat-shaded meshes, face_normals or a file without normals, with each face's
+    normal; flip_normals flips them, and with them the outside), diffuse / conductor /
+    dielectric BSDFs (smooth; diffuse and conductor one-sided unless wrapped in twosided;
+    others are refused by name), point lights, the first perspective sensor (a mirroring
+    to_world mirrors the image); area emitters on spheres and rectangles. Its default chains are those `analyse_chains` keeps with as many
     specular vertices as the integrator's max_depth allows (`integrator_max_depth`). Raises
     SceneError with one line for a missing or malformed file, unsupported plugins, bad meshes
     and a missing camera."""
@@ -909,11 +969,11 @@ def load_mitsuba(path: str) -> Scene:
         if not shape.is_mesh():
             raise SceneError(f"{path}: shape {name!r}: unsupported shape plugin {shape.class_name()} "
                              "(use a triangle mesh)")
-        bsdf = shape.bsdf()
+        bsdf, twosided = _unwrap_twosided(path, name, shape.bsdf(), mi)
         kind = _SUPPORTED_BSDFS.get(bsdf.class_name())
         if kind is None:
             raise SceneError(f"{path}: shape {name!r}: unsupported BSDF plugin {bsdf.class_name()} "
-                             "(supported: diffuse, conductor, dielectric)")
+                             "(supported: diffuse, conductor, dielectric, twosided around diffuse or conductor)")
         bp = mi.traverse(bsdf)
 
         def constant(param):  # a constant (rgb or spectrum) BSDF parameter; textures are refused
@@ -923,9 +983,9 @@ def load_mitsuba(path: str) -> Scene:
             return _rgb(bp[param + ".value"])
 
         if kind == "diffuse":
-            mat = Diffuse(constant("reflectance"))
+            mat = Diffuse(constant("reflectance"), twosided)
         elif kind == "conductor":
-            mat = Conductor(constant("eta"), constant("k"), constant("specular_reflectance"))
+            mat = Conductor(constant("eta"), constant("k"), constant("specular_reflectance"), twosided)
         else:
             for param in ("specular_reflectance", "specular_transmittance"):
                 if any(k.startswith(param + ".") for k in bp.keys()) and param + ".value" not in bp:
@@ -936,12 +996,15 @@ def load_mitsuba(path: str) -> Scene:
         if shape.has_vertex_normals():
             N = np.array(shape.vertex_normals_buffer(), float).reshape(-1, 3)
         else:
-            N = np.zeros_like(P)
+            # Mitsuba shades a mesh without vertex normals (face_normals="true", or a file
+            # without them) flat, with the normal of each face's winding: each face gets vertices
+            # of its own carrying that normal
             fn = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
-            for k in range(3):
-                np.add.at(N, F[:, k], fn)
+            P, N, F = P[F].reshape(-1, 3), np.repeat(fn, 3, axis=0), np.arange(3 * len(F)).reshape(-1, 3)
         lengths = np.linalg.norm(N, axis=1, keepdims=True)
         N = np.divide(N, lengths, out=np.zeros_like(N), where=lengths > 0)
+        if shape.has_flipped_normals():  # Mitsuba negates the geometric and shading normals
+            N = -N
         meshes.append(Mesh(P, N, F, mat, name))
     for em in ms.emitters():
         cls = em.class_name()
@@ -960,10 +1023,10 @@ def load_mitsuba(path: str) -> Scene:
         raise SceneError(f"{path}: unsupported sensor plugin {sensor.class_name()} (supported: perspective)")
     sp = mi.traverse(sensor)
     m = np.array(sp["to_world"].matrix, float)
-    origin = m[:3, 3].copy()
+    origin, mirror = m[:3, 3].copy(), _camera_mirror(path, m)
     forward, up = m[:3, 2].copy(), m[:3, 1].copy()
     w, h = (int(x) for x in sensor.film().size())
-    cam = PerspectiveCamera(origin, origin + forward, up, float(sp["x_fov"]), w, h)
+    cam = PerspectiveCamera(origin, origin + forward, up, float(sp["x_fov"]), w, h, mirror)
     scene = Scene(meshes, lights, cam, os.path.splitext(os.path.basename(path))[0]).validate()
     analysis = analyse_chains(scene, specular_vertices(integrator_max_depth(path, ms)))
     scene.chains, scene.left_out = analysis.chains, analysis.left_out
@@ -1188,10 +1251,11 @@ def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, i
     lines = ['<scene version="3.0.0">',
              f'  <integrator type="{integrator}"><integer name="max_depth" value="{max_depth}"/></integrator>']
     cam = scene.camera
+    mirror = '<scale x="-1"/>' if cam.mirror else ""  # applied before the lookat
     lines += ['  <sensor type="perspective">',
               f'    <float name="fov" value="{cam.fov:.17g}"/><string name="fov_axis" value="x"/>',
-              f'    <transform name="to_world"><lookat origin="{vec(cam.origin)}" target="{vec(cam.target)}" '
-              f'up="{vec(cam.up)}"/></transform>',
+              f'    <transform name="to_world">{mirror}'
+              f'<lookat origin="{vec(cam.origin)}" target="{vec(cam.target)}" up="{vec(cam.up)}"/></transform>',
               f'    <sampler type="independent"><integer name="sample_count" value="{spp}"/></sampler>',
               f'    <film type="hdrfilm"><integer name="width" value="{cam.width}"/>'
               f'<integer name="height" value="{cam.height}"/><rfilter type="box"/></film>',
@@ -1208,6 +1272,8 @@ def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, i
         else:
             bsdf = (f'<bsdf type="dielectric"><float name="int_ior" value="{mat.eta:.17g}"/>'
                     '<float name="ext_ior" value="1"/></bsdf>')
+        if not isinstance(mat, Dielectric) and mat.twosided:
+            bsdf = f'<bsdf type="twosided">{bsdf}</bsdf>'
         ident = re.sub(r"[^A-Za-z0-9_]", "_", m.name) or f"mesh{i}"
         lines.append(f'  <shape type="ply" id="{ident}"><string name="filename" value="{os.path.basename(ply)}"/>'
                      f'<boolean name="face_normals" value="false"/>{bsdf}</shape>')

@@ -142,6 +142,8 @@ void def_render(nb::module_ &m) {
     nb::class_<RenderMaterial> material(m, "Material", "A material as the renderer holds it (render/scene.hpp).");
     material.def(nb::init<>())
         .def_rw("type", &RenderMaterial::type)
+        .def_rw("twosided", &RenderMaterial::twosided,
+                "a diffuse or conductor material scatters on both sides (false: only where its shading normal faces)")
         .def_rw("eta", &RenderMaterial::eta, "a dielectric's index of refraction inside");
     rgb_field(material, "albedo", &RenderMaterial::albedo, "a diffuse material's reflectance");
     rgb_field(material, "eta3", &RenderMaterial::eta3, "a conductor's index of refraction per channel");
@@ -167,7 +169,8 @@ void def_render(nb::module_ &m) {
     camera.def(nb::init<>())
         .def_rw("fov", &RenderCamera::fov, "horizontal field of view, degrees")
         .def_rw("width", &RenderCamera::width)
-        .def_rw("height", &RenderCamera::height);
+        .def_rw("height", &RenderCamera::height)
+        .def_rw("mirror", &RenderCamera::mirror, "the film's x runs against forward x up (a mirroring camera transform)");
     vec3_field(camera, "origin", &RenderCamera::origin, "the pinhole");
     vec3_field(camera, "forward", &RenderCamera::forward, "the viewing direction (any length)");
     vec3_field(camera, "up", &RenderCamera::up, "the up direction (any length, not along forward)");

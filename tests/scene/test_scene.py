@@ -48,7 +48,7 @@ def test_export_and_load_round_trip(tmp_path, name):
     def soup(meshes):
         out = {}
         for m in meshes:
-            key = repr(tuple(np.round(np.ravel(list(vars(m.material).values())), 5)))
+            key = repr(tuple(np.round(np.hstack([np.ravel(v).astype(float) for v in vars(m.material).values()]), 5)))
             tri = np.concatenate([m.positions[m.faces].reshape(-1, 9), m.normals[m.faces].reshape(-1, 9)], 1)
             out.setdefault((type(m.material).__name__, key), []).append(tri)
         # sorted on rounded keys: float32 storage may reorder exact ties (a symmetric sphere has many)

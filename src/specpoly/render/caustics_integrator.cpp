@@ -67,11 +67,14 @@ void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const
                &p2 = s.positions[static_cast<std::size_t>(fc[2])];
     const Vec3 x = o + h.t * d;
     Vec3 ng = normalize(cross(p1 - p0, p2 - p0));
-    const Vec3 ns = normalize((1.0 - h.u - h.v) * s.normals[static_cast<std::size_t>(fc[0])] +
-                              h.u * s.normals[static_cast<std::size_t>(fc[1])] + h.v * s.normals[static_cast<std::size_t>(fc[2])]);
+    const Vec3 ns = shading_normal(s, h.face, h.u, h.v);
     if (dot(ng, ns) < 0.0) ng = -ng;  // orient like the normals (outside)
     const RenderMaterial &m = ctx_.material(h.face);
     const Vec3 wd = normalize(d);
+    const double cos_i = -dot(wd, ns);
+    // one-sided materials are black from behind their shading normal (Mitsuba's diffuse and
+    // conductor: no light scatters towards a viewer there)
+    if (m.type != MaterialType::dielectric && !m.twosided && !(cos_i > 0.0)) return;
     if (m.type == MaterialType::diffuse) {
         double c[3] = {0, 0, 0};
         shade_diffuse(x, ng, -wd, m, key, depth == 0 ? skip : nullptr, c, st);
@@ -79,7 +82,6 @@ void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const
         return;
     }
     if (depth >= ctx_.cfg.max_delta) return;
-    const double cos_i = -dot(wd, ns);
     const Vec3 refl = wd + (2.0 * cos_i) * ns;
     if (m.type == MaterialType::conductor) {
         double w[3];

@@ -43,6 +43,8 @@ bool add_path(const RenderContext &ctx, const ChainSpec &chain, const Emitter &e
     double T[3] = {1, 1, 1};
     for (int i = 0; i < kv; ++i) {
         const RenderMaterial &mm = ctx.material(fs[kv - 1 - i]);
+        // a one-sided conductor reflects only light arriving in front of its shading normal
+        if (mm.type == MaterialType::conductor && !mm.twosided && !J.front[i]) return false;
         if (tv[i].reflect && mm.type == MaterialType::dielectric) {
             // a dielectric's reflection: Fresnel from the side the path lies on (its geometric
             // side, METHOD.md section 2), into the other

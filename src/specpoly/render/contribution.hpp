@@ -89,6 +89,7 @@ struct LightJacobian {
     Vec3 landing;         // where the traced ray meets the receiver plane
     double area = 0.0;    // |dA / domega| on the receiver plane (area per steradian)
     double cos_in[8] = {};  // |cos| of incidence at each vertex, in trace order (light first)
+    bool front[8] = {};     // the ray arrives at each vertex on the side its shading normal faces
     double eta_i[8] = {}, eta_t[8] = {};  // indices before and after each refraction (1, 1 for R)
 };
 
@@ -120,6 +121,7 @@ struct LightJacobian {
         DVec n = constant(tv.n0) + uu * constant(tv.dn1) + vv * constant(tv.dn2);
         n = normalize(n);
         Dual2 c = -1.0 * dot(d, n);  // cos of incidence against n
+        out.front[i] = c.v > 0.0;
         out.eta_i[i] = out.eta_t[i] = 1.0;
         if (tv.reflect) {
             d = d + (2.0 * c) * n;

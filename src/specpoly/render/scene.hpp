@@ -15,8 +15,12 @@ namespace specpoly {
 // A diffuse receiver, a smooth conductor (R vertices) or a smooth dielectric (R and T vertices).
 enum class MaterialType : int { diffuse = 0, conductor = 1, dielectric = 2 };
 
+// Sidedness is Mitsuba 3's (METHOD.md section 6): a diffuse surface scatters, and a conductor
+// reflects, only light arriving on the side its shading normal faces, unless `twosided`; a
+// dielectric scatters on both sides whatever the flag.
 struct RenderMaterial {
     MaterialType type = MaterialType::diffuse;
+    bool twosided = false;
     double albedo[3] = {0.8, 0.8, 0.8};
     double eta3[3] = {1, 1, 1}, k3[3] = {0, 0, 0}, specular[3] = {1, 1, 1};  // conductor
     double eta = 1.5;                                                         // dielectric inside
@@ -26,6 +30,9 @@ struct RenderCamera {
     Vec3 origin, forward, up;
     double fov = 40.0;  // horizontal, degrees
     int width = 64, height = 64;
+    // A camera transform with a reflection (Mitsuba's to_world with a negative determinant, as
+    // `<scale x="-1"/>` gives): the film's x runs against forward x up instead of along it.
+    bool mirror = false;
 };
 
 // A small area light of uniform radiance (W / m^2 / sr per channel), emitting from one side:
@@ -62,16 +69,26 @@ struct RenderScene {
     RenderCamera camera;
 };
 
+// The unit shading normal of face f at barycentrics (u, v): its vertex normals interpolated.
+[[nodiscard]] inline Vec3 shading_normal(const RenderScene &s, std::int64_t f, double u, double v) {
+    const auto &fc = s.faces[static_cast<std::size_t>(f)];
+    return normalize((1.0 - u - v) * s.normals[static_cast<std::size_t>(fc[0])] +
+                     u * s.normals[static_cast<std::size_t>(fc[1])] + v * s.normals[static_cast<std::size_t>(fc[2])]);
+}
+
 // The camera's image plane at distance 1 along `forward`: the ray through film point (px, py)
 // (pixels, y down, (0, 0) the top-left corner) is forward + sx right + sy up with
-// sx = (2 px / width - 1) tx and sy = (1 - 2 py / height) ty. The renderer shoots its camera rays
-// and the splat (splat.hpp) projects landing points through the same frame.
+// sx = (2 px / width - 1) tx and sy = (1 - 2 py / height) ty; right is forward x up, or its
+// opposite for a mirroring camera. The renderer shoots its camera rays and the splat (splat.hpp)
+// projects landing points through the same frame.
 struct CameraFrame {
     Vec3 forward, right, up;
     double tx = 1.0, ty = 1.0;  // half-extents of the image plane
     explicit CameraFrame(const RenderCamera &c)
         : forward(normalize(c.forward)), right(normalize(cross(forward, c.up))), up(cross(right, forward)),
-          tx(std::tan(0.5 * c.fov * kPi / 180.0)), ty(tx * c.height / c.width) {}
+          tx(std::tan(0.5 * c.fov * kPi / 180.0)), ty(tx * c.height / c.width) {
+        if (c.mirror) right = -right;
+    }
     [[nodiscard]] Vec3 direction(const RenderCamera &c, double px, double py) const {
         return forward + ((2.0 * px / c.width - 1.0) * tx) * right + ((1.0 - 2.0 * py / c.height) * ty) * up;
     }

@@ -94,8 +94,7 @@ class Tracer {
                 std::vector<Deposit> &out) const {
         const auto &fc = s_.faces[static_cast<std::size_t>(f)];
         const Vec3 &p0 = s_.positions[static_cast<std::size_t>(fc[0])];
-        const Vec3 n = normalize((1.0 - u - v) * s_.normals[static_cast<std::size_t>(fc[0])] +
-                                 u * s_.normals[static_cast<std::size_t>(fc[1])] + v * s_.normals[static_cast<std::size_t>(fc[2])]);
+        const Vec3 n = shading_normal(s_, f, u, v);
         const RenderMaterial &m = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
         const bool reflect = letters_[static_cast<std::size_t>(i)] == 'R';
         const Vec3 &n0 = s_.normals[static_cast<std::size_t>(fc[0])];
@@ -107,6 +106,8 @@ class Tracer {
         const double c = -dot(d, n);
         double wn[3];
         if (reflect) {
+            // a one-sided conductor reflects only light arriving in front of its shading normal
+            if (m.type == MaterialType::conductor && !m.twosided && !(c > 0.0)) return;
             const Vec3 d_out = d + (2.0 * c) * n;
             if ((dot(d_out, g) > 0.0) != outside || dot(d_out, g) == 0.0) return;  // both neighbours on one side
             for (int k = 0; k < 3; ++k)
@@ -142,12 +143,13 @@ class Tracer {
             if (matches(letters_[static_cast<std::size_t>(i + 1)], type)) vertex(i + 1, h.face, h.u, h.v, y, x, w, walk, out);
             return;
         }
-        if (type == MaterialType::diffuse) land(y, x, h.face, w, walk, out);
+        if (type == MaterialType::diffuse) land(y, x, h.face, h.u, h.v, w, walk, out);
     }
 
-    // The sample lands at x on diffuse face f, arriving from o: its pixel, if the camera sees x
-    // directly and x is lit on the side the camera sees.
-    void land(const Vec3 &o, const Vec3 &x, std::int64_t f, const double w[3], const Walk &walk,
+    // The sample lands at x (barycentrics u, v) on diffuse face f, arriving from o: its pixel, if
+    // the camera sees x directly, x is lit on the side the camera sees, and that side is the
+    // front of a one-sided material.
+    void land(const Vec3 &o, const Vec3 &x, std::int64_t f, double u, double v_, const double w[3], const Walk &walk,
               std::vector<Deposit> &out) const {
         const RenderCamera &cam = s_.camera;
         const Vec3 v = x - cam.origin;
@@ -159,6 +161,8 @@ class Tracer {
         const Vec3 p0 = point(f, 0);
         const Vec3 ng = normalize(cross(point(f, 1) - p0, point(f, 2) - p0));
         if (!(dot(o - x, ng) * dot(cam.origin - x, ng) > 0.0)) return;  // lit from the side the camera sees
+        const RenderMaterial &m = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
+        if (!m.twosided && !(dot(cam.origin - x, shading_normal(s_, f, u, v_)) > 0.0)) return;
         const double r = norm(v), eps = segment_offset(scale_, v);
         if (bvh_.intersect(cam.origin, v, eps, 1.0 - eps, true).face >= 0) return;
         for (const RenderAreaLight &al : s_.area_lights)
@@ -167,7 +171,6 @@ class Tracer {
         // of the camera angle, and domega = cos(x) dA / r^2
         const double cos_c = a / r, cos_x = std::fabs(dot(v, ng)) / r;
         const double scale = cos_x / (r * r * cos_c * cos_c * cos_c) / pixel_area_;
-        const RenderMaterial &m = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
         double rgb[3];
         for (int k = 0; k < 3; ++k) rgb[k] = m.albedo[k] / kPi * w[k] * scale;
         // The sample's footprint: the area its solid angle covers on the receiver (the chain's

@@ -1,0 +1,74 @@
+"""Comparing our renders with Mitsuba 3's, pixel by pixel, within bounds taken from the noise.
+
+Bounds: two independent references r1, r2 (seeds 1, 2) give the reference ref = (r1 + r2) / 2
+and an unbiased estimate of its per-pixel variance (r1 - r2)^2 / 4; with
+noise = mean((r1 - r2)^2 / 4) / mean(ref^2), a correct renderer has E[relMSE] = noise + own,
+where own is our own pixel-integration error (measured against a finer render of ours). We
+require relMSE <= 2 (noise + own), and the total energy of the region within a tolerance.
+Regions are the pixels whose camera ray meets a diffuse surface first (a light tracer cannot
+connect through a delta interface to a pinhole camera), eroded by one pixel at silhouettes
+(METHOD.md section 7).
+"""
+
+import numpy as np
+
+from specpoly.bvh import Bvh
+
+
+def first_hit_diffuse(sc):
+    """(height, width) bools: the pixels whose camera ray (through the pixel centre) meets a
+    diffuse surface first."""
+    cam = sc.camera
+    d = cam.pixel_rays()
+    P = np.concatenate([m.positions for m in sc.meshes])
+    offs = np.cumsum([0] + [len(m.positions) for m in sc.meshes])[:-1]
+    F = np.concatenate([m.faces + k for m, k in zip(sc.meshes, offs)])
+    which = np.concatenate([np.full(len(m.faces), i) for i, m in enumerate(sc.meshes)])
+    _, face, _ = Bvh(P, F).intersect(np.tile(cam.origin, (d.size // 3, 1)), d.reshape(-1, 3))
+    diffuse = np.array([not m.specular for m in sc.meshes])
+    return ((face >= 0) & diffuse[which[np.maximum(face, 0)]]).reshape(cam.height, cam.width)
+
+
+def eroded(mask):
+    """`mask` without the pixels that have one of their eight neighbours outside it: one pixel
+    off at silhouettes (METHOD.md section 7). The film's border is no silhouette: beyond it, a
+    pixel counts as its nearest inside."""
+    h, w = mask.shape
+    padded = np.pad(mask, 1, mode="edge")
+    out = mask.copy()
+    for dy in (0, 1, 2):
+        for dx in (0, 1, 2):
+            out &= padded[dy:dy + h, dx:dx + w]
+    return out
+
+
+def pooled(a, na, b, nb):
+    """Two renders of na and nb samples per pixel (independent seeds) as one of na + nb."""
+    return (na * a + nb * b) / (na + nb)
+
+
+def check_against(r1, r2, ours, fine, region, label, tolerance=0.03, direct=None, energy_image=None):
+    """The bounds of the module docstring on `region`: relMSE <= 2 (noise + own), energy within
+    `tolerance`. The energy is that of `energy_image` (default `ours`). With `direct` (our
+    direct light alone, rendered with the same samples as `energy_image`), the caustic energy,
+    that of (image - direct) on both sides, is bounded too."""
+    ref = 0.5 * (r1 + r2)
+    scale = (ref[region] ** 2).mean()
+    noise = ((r1 - r2)[region] ** 2 / 4).mean() / scale
+    own = ((ours - fine)[region] ** 2).mean() / scale
+    rel = ((ours - ref)[region] ** 2).mean() / scale
+    image = ours if energy_image is None else energy_image
+    energy = image[region].sum() / ref[region].sum()
+    line = (f"\n{label}: relMSE {rel:.4g} (noise {noise:.4g}, own {own:.4g}), total energy ratio {energy:.4f}, "
+            f"{region.sum()} pixels")
+    if direct is not None:
+        caustic = (image - direct)[region].sum() / (ref - direct)[region].sum()
+        per_seed = [(image - direct)[region].sum() / (r - direct)[region].sum() for r in (r1, r2)]
+        line += (f"\n  caustic energy ratio {caustic:.4f} (against each reference: {per_seed[0]:.4f}, "
+                 f"{per_seed[1]:.4f}; the caustic is {(ref - direct)[region].sum() / ref[region].sum():.3f} "
+                 f"of the reference's energy)")
+    print(line)
+    assert rel <= 2.0 * (noise + own)
+    assert abs(energy - 1.0) < tolerance
+    if direct is not None:
+        assert abs(caustic - 1.0) < tolerance

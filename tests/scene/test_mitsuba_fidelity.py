@@ -1,0 +1,250 @@
+"""Mitsuba 3 scene files rendered as Mitsuba renders them: sidedness (one-sided conductors and
+diffuse surfaces, `twosided`), `flip_normals`, `face_normals` and a mirroring camera transform.
+
+Each case is one hand-written XML file (OBJ meshes, the way Mitsuba's documentation writes
+scenes): a diffuse floor, a mirror standing on it, a point light between them, and a camera
+above looking down (it sees the floor; the mirror is edge-on). Mitsuba's light tracer (`ptracer`,
+max_depth 3: light -> at most one specular vertex -> floor -> camera) renders the file itself;
+we load the same file and render chain R with direct light. The bounds are those of
+tests/mitsuba_compare.py: relMSE <= 2 (noise + own) over the floor pixels, and the floor's
+energy within 3%.
+
+Which cases the code before sidedness failed, and by how much, is in each test's docstring (the
+caustic is about a tenth of the floor's light where it is there).
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+from specpoly import scene as S
+from specpoly.render import Renderer
+from mitsuba_compare import check_against, eroded, first_hit_diffuse
+
+pytest.importorskip("mitsuba")
+mi = S._mitsuba()  # with the scalar_rgb variant set
+
+SIZE = 48
+
+FLOOR_UP = [(-1.2, -1.2, 0), (1.2, -1.2, 0), (1.2, 1.2, 0), (-1.2, 1.2, 0)]
+# a vertical mirror at x = 0.5; wound so that its face normal is -x (towards the light)
+MIRROR_FRONT = [(0.5, -0.3, 0.02), (0.5, -0.3, 0.3), (0.5, 0.3, 0.3), (0.5, 0.3, 0.02)]
+
+
+def _obj(path, corners, normals=None):
+    """A quad as two triangles (0 1 2, 0 2 3), with a vertex normal per corner if given."""
+    lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in corners]
+    if normals is not None:
+        lines += [f"vn {x:.17g} {y:.17g} {z:.17g}" for x, y, z in normals]
+        lines += ["f 1//1 2//2 3//3", "f 1//1 3//3 4//4"]
+    else:
+        lines += ["f 1 2 3", "f 1 3 4"]
+    with open(path, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+def _strip_obj(path, corners_bottom, corners_top):
+    """A strip of quads between two polylines (faces wound bottom i, top i, top i+1)."""
+    n = len(corners_bottom)
+    lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in list(corners_bottom) + list(corners_top)]
+    for i in range(n - 1):
+        b0, b1, t0, t1 = i + 1, i + 2, n + i + 1, n + i + 2
+        lines += [f"f {b0} {t0} {t1}", f"f {b0} {t1} {b1}"]
+    with open(path, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+def _scene_xml(tmp_path, mirror_shape, floor_bsdf='<bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf>',
+               floor="floor.obj", camera_extra="", spp=1024):
+    """The XML of a case: `mirror_shape` is the mirror's <shape> element."""
+    xml = f"""<scene version="3.0.0">
+  <integrator type="ptracer"><integer name="max_depth" value="3"/></integrator>
+  <sensor type="perspective">
+    <float name="fov" value="50"/>
+    <transform name="to_world">{camera_extra}<lookat origin="0, 0, 2.2" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="{spp}"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="{SIZE}"/><integer name="height" value="{SIZE}"/>
+      <rfilter type="box"/></film>
+  </sensor>
+  <shape type="obj" id="floor"><string name="filename" value="{floor}"/>{floor_bsdf}</shape>
+  {mirror_shape}
+  <emitter type="point"><point name="position" value="0.1, 0.0, 0.5"/><rgb name="intensity" value="1"/></emitter>
+</scene>
+"""
+    path = tmp_path / "scene.xml"
+    path.write_text(xml)
+    if not (tmp_path / "floor.obj").exists():
+        _obj(tmp_path / "floor.obj", FLOOR_UP)
+    return str(path)
+
+
+def _mirror(filename="mirror.obj", bsdf='<bsdf type="conductor"/>', extra=""):
+    return f'<shape type="obj" id="mirror"><string name="filename" value="{filename}"/>{extra}{bsdf}</shape>'
+
+
+def _compare(path, label, spp=4):
+    """Our render of the file against two ptracer renders of it (seeds 1, 2), with point
+    samples and with the splat (which traces the chain forward on its own, sidedness
+    included); returns (ours, ours with the splat, our direct light alone, the region)."""
+    scene = mi.load_file(path)
+    r1, r2 = np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
+    sc = S.load_mitsuba(path)
+    R = Renderer(sc)
+    ours, _ = R.render(chains=["R"], max_delta=0, spp=spp, seed=1)
+    splat, _ = R.render(chains=["R"], max_delta=0, spp=spp, seed=1, splat_samples=1 << 18, splat_min_count=4)
+    fine, _ = R.render(chains=["R"], max_delta=0, spp=16, seed=2)
+    direct, _ = R.render(chains=[], max_delta=0, spp=spp, seed=1)
+    region = eroded(first_hit_diffuse(sc))
+    assert region.sum() > 0.8 * SIZE * SIZE
+    check_against(r1, r2, ours, fine, region, label)
+    check_against(r1, r2, splat, fine, region, label + " (splat)")
+    return ours, splat, direct, region
+
+
+def _named(sc, name):
+    return next(m for m in sc.meshes if m.name == name)
+
+
+def _caustic_share(ours, direct, region):
+    return (ours - direct)[region].sum() / ours[region].sum()
+
+
+def test_front_of_a_conductor_reflects(tmp_path):
+    """The mirror's normals face the light: a caustic on the floor, as Mitsuba draws it (the
+    case that held before sidedness too)."""
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
+    ours, splat, direct, region = _compare(_scene_xml(tmp_path, _mirror()), "conductor, front to the light")
+    assert _caustic_share(ours, direct, region) > 0.08
+
+
+def test_back_of_a_conductor_is_black(tmp_path):
+    """The mirror's back faces the light: Mitsuba's one-sided conductor reflects nothing, so the
+    floor has direct light only. The code before sidedness reflected on both sides and drew the
+    caustic (a tenth of the floor's light) that Mitsuba does not have."""
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT[::-1])
+    ours, splat, direct, region = _compare(_scene_xml(tmp_path, _mirror()), "conductor, back to the light")
+    assert np.array_equal(ours, direct) and np.array_equal(splat, direct)
+
+
+def test_twosided_conductor_reflects_on_its_back(tmp_path):
+    """The back faces the light, inside `twosided`: the caustic is there."""
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT[::-1])
+    path = _scene_xml(tmp_path, _mirror(bsdf='<bsdf type="twosided"><bsdf type="conductor"/></bsdf>'))
+    assert _named(S.load_mitsuba(path), "mirror").material.twosided
+    ours, splat, direct, region = _compare(path, "twosided conductor, back to the light")
+    assert _caustic_share(ours, direct, region) > 0.08
+
+
+def test_flip_normals_turns_the_front_away(tmp_path):
+    """Normals facing the light, flipped by flip_normals: the back faces the light, and Mitsuba
+    draws no caustic. The code before ignored the flag (and reflected on both sides)."""
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
+    path = _scene_xml(tmp_path, _mirror(extra='<boolean name="flip_normals" value="true"/>'))
+    ours, splat, direct, region = _compare(path, "flip_normals, back to the light")
+    assert np.array_equal(ours, direct) and np.array_equal(splat, direct)
+
+
+def test_flip_normals_turns_the_front_back(tmp_path):
+    """Normals facing away, flipped by flip_normals: the front faces the light."""
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT[::-1])
+    path = _scene_xml(tmp_path, _mirror(extra='<boolean name="flip_normals" value="true"/>'))
+    ours, splat, direct, region = _compare(path, "flip_normals, front to the light")
+    assert _caustic_share(ours, direct, region) > 0.08
+
+
+def _concave_mirror(tmp_path, segments=3):
+    """A vertical strip of a cylinder of radius 0.5 around the z axis, from -40 to 40 degrees
+    about +x, wound so that its face normals point inwards (to the light)."""
+    a = np.radians(np.linspace(-40, 40, segments + 1))
+    bottom = [(0.5 * np.cos(t), 0.5 * np.sin(t), 0.02) for t in a]
+    top = [(0.5 * np.cos(t), 0.5 * np.sin(t), 0.3) for t in a]
+    _strip_obj(tmp_path / "mirror.obj", bottom, top)
+
+
+@pytest.mark.parametrize("face_normals", [True, False])
+def test_face_normals_shade_flat(tmp_path, face_normals):
+    """A concave mirror of three flat facets, with no normals in the file. face_normals="true":
+    Mitsuba shades each facet flat, so the caustic is three images of the light side by side.
+    "false": Mitsuba computes smooth vertex normals. The code before smoothed both (its own
+    area-weighted vertex normals), so the flat-shaded case failed."""
+    _concave_mirror(tmp_path)
+    flag = f'<boolean name="face_normals" value="{str(face_normals).lower()}"/>'
+    path = _scene_xml(tmp_path, _mirror(extra=flag))
+    mesh = _named(S.load_mitsuba(path), "mirror")
+    P, F = mesh.positions, mesh.faces
+    g = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    flat = all(np.allclose(mesh.normals[F[:, k]], g) for k in range(3))
+    assert flat == face_normals
+    ours, splat, direct, region = _compare(path, f"concave mirror, face_normals {face_normals}")
+    assert _caustic_share(ours, direct, region) > 0.08
+
+
+def test_mirroring_camera(tmp_path):
+    """The camera transform `<scale x="-1"/>` then the lookat: Mitsuba's image is mirrored left
+    to right, the caustic (on one side of the light) with it. The code before ignored the
+    reflection and drew the caustic on the other side."""
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
+    path = _scene_xml(tmp_path, _mirror(), camera_extra='<scale x="-1"/>')
+    assert S.load_mitsuba(path).camera.mirror
+    ours, splat, direct, region = _compare(path, "mirroring camera")
+    assert _caustic_share(ours, direct, region) > 0.08
+
+
+def test_back_of_a_diffuse_floor_is_black(tmp_path):
+    """The floor's normals face down, away from the camera and the light: Mitsuba's diffuse is
+    one-sided and the image is black, exactly; ours too. The code before lit it from both sides."""
+    _obj(tmp_path / "floor.obj", FLOOR_UP[::-1])
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
+    path = _scene_xml(tmp_path, _mirror(), spp=64)
+    ref = np.array(mi.render(mi.load_file(path), seed=1), float)
+    R = Renderer(S.load_mitsuba(path))
+    ours, _ = R.render(chains=["R"], max_delta=0, spp=2, seed=1)
+    splat, _ = R.render(chains=["R"], max_delta=0, spp=2, seed=1, splat_samples=1 << 16, splat_min_count=4)
+    assert not ref.any() and not ours.any() and not splat.any()
+
+
+def test_twosided_diffuse_floor_is_lit_from_behind(tmp_path):
+    """The same floor inside `twosided`: lit and seen, the caustic included."""
+    _obj(tmp_path / "floor.obj", FLOOR_UP[::-1])
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
+    path = _scene_xml(tmp_path, _mirror(),
+                      floor_bsdf='<bsdf type="twosided"><bsdf type="diffuse"><rgb name="reflectance" value="0.7"/>'
+                                 '</bsdf></bsdf>')
+    ours, splat, direct, region = _compare(path, "twosided floor seen from behind")
+    assert _caustic_share(ours, direct, region) > 0.08
+
+
+def test_export_round_trip_keeps_sidedness_and_the_mirror(tmp_path):
+    """A loaded case written back by export_mitsuba and loaded again: the same materials (two
+    sides included), normals and camera."""
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT[::-1])
+    path = _scene_xml(tmp_path, _mirror(bsdf='<bsdf type="twosided"><bsdf type="conductor"/></bsdf>',
+                                        extra='<boolean name="flip_normals" value="true"/>'),
+                      camera_extra='<scale x="-1"/>')
+    a = S.load_mitsuba(path)
+    out = str(tmp_path / "again" / "scene.xml")
+    os.makedirs(os.path.dirname(out))
+    b = S.load_mitsuba(S.export_mitsuba(a, out))
+    assert b.camera.mirror and _named(b, "mirror").material == _named(a, "mirror").material
+    for name in ("floor", "mirror"):
+        np.testing.assert_allclose(_named(b, name).normals, _named(a, name).normals, atol=1e-6)
+    np.testing.assert_allclose(b.camera.pixel_rays(), a.camera.pixel_rays(), atol=1e-12)
+
+
+def test_twosided_with_two_bsdfs_is_refused(tmp_path):
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
+    path = _scene_xml(tmp_path, _mirror(bsdf='<bsdf type="twosided"><bsdf type="conductor"/><bsdf type="diffuse"/>'
+                                             '</bsdf>'))
+    with pytest.raises(S.SceneError, match="different BSDF on each side"):
+        S.load_mitsuba(path)
+
+
+def test_scaled_camera_is_refused_in_one_line(tmp_path):
+    """Mitsuba refuses scale factors in a camera transform (a reflection is allowed): one line."""
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
+    path = _scene_xml(tmp_path, _mirror(), camera_extra='<scale x="2"/>')
+    with pytest.raises(S.SceneError, match="Scale factors") as e:
+        S.load_mitsuba(path)
+    assert "\n" not in str(e.value)
