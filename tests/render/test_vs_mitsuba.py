@@ -118,10 +118,8 @@ def test_ring_caustics_match_mitsuba(tmp_path):
     rho A + rho^2 B exactly (the floor is the only diffuse surface, and a plane cannot see
     itself), and B came out 0 in every pixel.
 
-    Sidedness: our conductor reflects on both sides, Mitsuba's on its front only (the side the
-    normals face, the inside). It does not matter here: the light, on the circle at the open
-    side, sees only the inside, and a ray reflected off the inside runs through the cylinder's
-    convex hull and leaves it once, so it can meet the ring again only from the inside.
+    Sidedness: the ring's normals face inwards, so its front (where both renderers reflect) is
+    the inside; the light, on the circle at the open side, sees only the inside.
 
     Caustic energy: `direct`, our direct light alone with the same samples, is the part of our
     image without a specular vertex (validated analytically in test_renderer.py); image - direct
