@@ -416,3 +416,64 @@ def test_outputs_keep_their_mode_and_symlinks(tmp_path):
     assert link.is_symlink() and os.readlink(link) == str(target)
     assert read_exr(str(target)).shape == (6, 8, 3)
     assert (target.stat().st_mode & 0o777) == 0o640
+
+
+_ROUGH_MIRROR_SCENE = """<scene version="3.0.0">
+  <integrator type="{integrator}"><integer name="max_depth" value="3"/></integrator>
+  <sensor type="perspective">
+    <float name="fov" value="50"/>
+    <transform name="to_world"><lookat origin="0, 0, 2.2" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="16"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="20"/><integer name="height" value="14"/>
+      <rfilter type="box"/></film>
+  </sensor>
+  <shape type="rectangle"><bsdf type="diffuse"/></shape>
+  <shape type="cube"><transform name="to_world"><scale value="0.2"/><translate x="0.5" z="0.3"/></transform>
+    <bsdf type="roughconductor"/></shape>
+  <emitter type="point"><point name="position" value="0.1, 0.0, 0.5"/></emitter>
+</scene>
+"""
+
+
+def test_reference_renders_the_file_itself(tmp_path):
+    """`reference FILE` is Mitsuba's own render of the file (its integrator, max_depth, samples
+    and film), what mitsuba.render gives with the same seed (to float rounding: the light
+    tracer's splats add up in the threads' order): so a file we cannot
+    load (a rough conductor, an analytic rectangle) still has its reference, and where we
+    render a file differently the reference shows it. --integrator, --max-depth, --spp and
+    --size override the file's."""
+    pytest.importorskip("mitsuba")
+    from specpoly import scene as S
+    from specpoly.imageio import read_exr
+
+    mi = S._mitsuba()
+    xml = tmp_path / "rough.xml"
+    xml.write_text(_ROUGH_MIRROR_SCENE.format(integrator="ptracer"))
+    with pytest.raises(S.SceneError):
+        S.load_mitsuba(str(xml))  # ours refuses the rough conductor
+    out = run("reference", str(xml), "-o", str(tmp_path / "ref.exr"), "--seed", "3")
+    assert out.returncode == 0, out.stderr
+    assert "the file's ptracer, max_depth 3, 16 spp" in out.stdout
+    expected = np.array(mi.render(mi.load_file(str(xml)), seed=3), float)
+    np.testing.assert_allclose(read_exr(str(tmp_path / "ref.exr")), expected, rtol=1e-6, atol=1e-9)
+    out = run("reference", str(xml), "-o", str(tmp_path / "path.exr"), "--integrator", "path", "--max-depth", "2",
+              "--spp", "4", "--size", "10x6", "--seed", "3")
+    assert out.returncode == 0, out.stderr
+    assert "path, max_depth 2, 4 spp" in out.stdout
+    img = read_exr(str(tmp_path / "path.exr"))
+    assert img.shape == (6, 10, 3) and np.isfinite(img).all() and img.max() > 0
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--integrator", "nosuch"], "--integrator: Mitsuba has no integrator 'nosuch'"),
+    (["--max-depth", "4"], "wraps another; give --integrator too"),
+])
+def test_reference_option_errors_are_one_line(tmp_path, args, message):
+    pytest.importorskip("mitsuba")
+    xml = tmp_path / "aov.xml"
+    xml.write_text(_ROUGH_MIRROR_SCENE.replace(
+        '<integrator type="{integrator}"><integer name="max_depth" value="3"/></integrator>',
+        '<integrator type="aov"><string name="aovs" value="dd.y:depth"/><integrator type="path"/></integrator>'))
+    out = run("reference", str(xml), "-o", str(tmp_path / "x.exr"), *args)
+    assert out.returncode == 2 and message in out.stderr and out.stderr.count("\n") == 1, out.stderr
+    assert not os.path.exists(tmp_path / "x.exr")

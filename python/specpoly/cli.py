@@ -12,8 +12,10 @@
         --splat N integrates the focused pixels of each chain and light over the pixel with N
         light-side samples (src/specpoly/render/splat.hpp; default 16 per pixel, at most 65536;
         0: off, every pixel point-sampled).
-    specpoly reference SCENE -o ref.exr [--spp N] [--size WxH] [--max-depth D]
-        Renders the same scene with Mitsuba 3's light tracer (ptracer), for comparison.
+    specpoly reference SCENE -o ref.exr [--spp N] [--size WxH] [--max-depth D] [--integrator NAME]
+        Renders the scene with Mitsuba 3, for comparison: a Mitsuba 3 XML file as it is (Mitsuba
+        loads the file itself; its own integrator, max_depth, samples and film unless given), a
+        built-in scene exported and rendered with the light tracer (ptracer, max_depth 3).
     specpoly export SCENE -o out.xml [--triangles N] [--size WxH] [--spp N]
         SCENE: a built-in scene (plane, pool, slab, ring, ball) or a Mitsuba 3 XML file; writes
         a Mitsuba 3 scene (XML + PLY meshes) that renders the same scene with Mitsuba's light
@@ -284,13 +286,72 @@ def _cmd_render(args) -> int:
     return 0
 
 
+def _mitsuba_scene(args, mi, S, tmp):
+    """(the Mitsuba scene, integrator, sensor, spp, a line saying what renders) for `reference`:
+    a built-in scene exported (ptracer, max_depth 3 unless given); a file loaded by Mitsuba as
+    it is, with its own integrator, max_depth, samples and film unless given, so that the
+    reference shows what Mitsuba means by the file, which may differ from what we render."""
+    if args.scene in S.BUILTIN:
+        sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None)
+        depth = 3 if args.max_depth is None else args.max_depth
+        xml = S.export_mitsuba(sc, os.path.join(tmp, "scene.xml"), spp=args.spp or 256, max_depth=depth,
+                               integrator=args.integrator or "ptracer")
+        return mi.load_file(xml), None, None, 0, f"{args.integrator or 'ptracer'}, max_depth {depth}, {args.spp or 256} spp"
+    if not args.scene.lower().endswith(".xml"):
+        raise CliError(f"{args.scene}: neither a built-in scene ({', '.join(sorted(S.BUILTIN))}) nor a .xml file")
+    if not os.path.isfile(args.scene):
+        raise CliError(f"{args.scene}: no such file")
+    try:
+        ms = mi.load_file(args.scene)
+    except Exception as exc:  # noqa: BLE001 (Mitsuba reports XML, plugin and mesh errors as RuntimeError)
+        raise CliError(f"{args.scene}: Mitsuba could not load the scene: {' '.join(str(exc).split())[:300]}") from None
+    if not ms.sensors():
+        raise CliError(f"{args.scene}: the scene has no sensor (camera)")
+    integrator = None
+    plugin, depth = S.integrator_plugin(args.scene)
+    if args.integrator is not None or args.max_depth is not None:
+        plugin = args.integrator or plugin
+        if plugin in S.WRAPPING_INTEGRATORS:
+            raise CliError(f"{args.scene}: --max-depth: the file's integrator {plugin!r} wraps another; "
+                           "give --integrator too")
+        depth = args.max_depth if args.max_depth is not None else depth
+        props = {"type": plugin}
+        if plugin not in S.DIRECT_INTEGRATORS:
+            props["max_depth"] = depth
+        try:
+            integrator = mi.load_dict(props)
+        except Exception as exc:  # noqa: BLE001
+            raise CliError(f"--integrator: Mitsuba has no integrator {plugin!r}: {' '.join(str(exc).split())[:200]}") \
+                from None
+    sensor = ms.sensors()[0]
+    if args.size:
+        sensor = _resized_sensor(args.scene, sensor, _size(args.size), mi)
+    spp = args.spp or 0
+    shown = spp or sensor.sampler().sample_count()
+    return ms, integrator, sensor, spp, (f"the file's {plugin}" if integrator is None else plugin) + \
+        f", max_depth {depth}, {shown} spp"
+
+
+def _resized_sensor(path, sensor, size, mi):
+    """The file's perspective sensor with its film resized: same transform, field of view,
+    clip planes, sampler and reconstruction filter."""
+    if sensor.class_name() != "PerspectiveCamera":
+        raise CliError(f"{path}: --size: only a perspective sensor can be resized, not {sensor.class_name()}")
+    p = mi.traverse(sensor)
+    film = sensor.film()
+    w, h = size
+    return mi.load_dict({"type": "perspective", "to_world": p["to_world"], "fov": float(p["x_fov"]), "fov_axis": "x",
+                         "near_clip": float(p["near_clip"]), "far_clip": float(p["far_clip"]),
+                         "sampler": sensor.sampler(),
+                         "film": {"type": "hdrfilm", "width": w, "height": h, "rfilter": film.rfilter()}})
+
+
 def _cmd_reference(args) -> int:
     import tempfile
 
     from . import scene as S
 
     exr, png = _outputs(args.output)
-    sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None)
     # Mitsuba answers SIGINT itself (it winds the render down and returns what it has, a
     # reference of fewer samples than asked), also where the process started with SIGINT ignored
     # (a shell's background job), where Python would not raise KeyboardInterrupt: a handler of
@@ -300,16 +361,28 @@ def _cmd_reference(args) -> int:
     try:
         mi = S._mitsuba()
         with tempfile.TemporaryDirectory() as tmp:
-            xml = S.export_mitsuba(sc, os.path.join(tmp, "scene.xml"), spp=args.spp, max_depth=args.max_depth)
-            image = np.array(mi.render(mi.load_file(xml), seed=args.seed), float)
+            ms, integrator, sensor, spp, what = _mitsuba_scene(args, mi, S, tmp)
+            kwargs = {"seed": args.seed, "spp": spp}
+            if integrator is not None:
+                kwargs["integrator"] = integrator
+            if sensor is not None:
+                kwargs["sensor"] = sensor
+            try:
+                image = np.array(mi.render(ms, **kwargs), float)
+            except Exception as exc:  # noqa: BLE001 (a plugin Mitsuba loads but cannot render with)
+                raise CliError(f"{args.scene}: Mitsuba could not render the scene: "
+                               f"{' '.join(str(exc).split())[:300]}") from None
     except S.SceneError as exc:
         raise CliError(str(exc)) from None
     finally:
         signal.signal(signal.SIGINT, previous)
     if interrupted:
         raise KeyboardInterrupt
-    _write_images(image, exr, png)
-    print(f"wrote {exr} and {png} (Mitsuba {mi.__version__} ptracer, {args.spp} spp, max_depth {args.max_depth})")
+    if image.ndim != 3 or image.shape[2] < 3:
+        raise CliError(f"{args.scene}: Mitsuba's film gives {image.shape[-1] if image.ndim == 3 else 1} channels, "
+                       "not RGB")
+    _write_images(image[..., :3], exr, png)
+    print(f"wrote {exr} and {png} (Mitsuba {mi.__version__}, {what})")
     return 0
 
 
@@ -359,11 +432,17 @@ def build_parser() -> argparse.ArgumentParser:
                           help="an area light's splat: a quadrature over P points of the light (default 64)")
     p_render.add_argument("--quiet", action="store_true", help="no progress bar")
     p_render.set_defaults(func=_cmd_render)
-    p_ref = sub.add_parser("reference", help="render the same scene with Mitsuba 3's light tracer")
+    p_ref = sub.add_parser("reference", help="render the scene with Mitsuba 3: a file as it is, with its own "
+                                             "integrator; a built-in scene exported, with the light tracer")
     _scene_arguments(p_ref, "the EXR file to write (a PNG is written beside it)")
-    p_ref.add_argument("--spp", type=_int_in(1, MAX_SPP), default=256, help="light-tracer samples per pixel")
-    p_ref.add_argument("--max-depth", type=_int_in(-1, 1024), default=3,
-                       help="Mitsuba's max_depth (3: one specular vertex; -1: unlimited)")
+    p_ref.add_argument("--spp", type=_int_in(1, MAX_SPP), default=None,
+                       help="samples per pixel (default: the file's; 256 for a built-in scene)")
+    p_ref.add_argument("--max-depth", type=_int_in(-1, 1024), default=None,
+                       help="Mitsuba's max_depth (default: the file's; 3, one specular vertex, for a built-in scene; "
+                            "-1: unlimited)")
+    p_ref.add_argument("--integrator", default=None, metavar="NAME",
+                       help="a Mitsuba integrator plugin to render with, such as ptracer or path (default: the "
+                            "file's; ptracer for a built-in scene)")
     p_ref.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0)
     p_ref.set_defaults(func=_cmd_reference)
     p_export = sub.add_parser("export", help="write a scene as a Mitsuba 3 scene (XML + PLY)")

@@ -1176,8 +1176,24 @@ def _check_ply_indices(path: str, plys) -> None:
 
 # Integrators that wrap another one (whose max_depth is the one that counts), and those that
 # render direct light only, without a max_depth of their own.
-_WRAPPING_INTEGRATORS = ("aov", "moment", "stokes")
-_DIRECT_INTEGRATORS = ("direct", "direct_projective")
+WRAPPING_INTEGRATORS = ("aov", "moment", "stokes")
+DIRECT_INTEGRATORS = ("direct", "direct_projective")
+
+
+def integrator_plugin(path: str) -> tuple:
+    """(plugin name, max_depth) of the scene file's integrator as Mitsuba 3 reads it: "path"
+    (Mitsuba's default) where the file gives none; max_depth as `integrator_max_depth` reads it.
+    Without the `mitsuba.parser` module (an older Mitsuba) the name is the loaded integrator's
+    class name."""
+    mi = _mitsuba()
+    depth = integrator_max_depth(path)
+    if getattr(mi, "parser", None) is not None:
+        for node in _parsed_nodes(path, mi):
+            if node.type == mi.ObjectType.Integrator:
+                return node.props.plugin_name(), depth
+        return "path", depth
+    integrator = mi.load_file(path).integrator()
+    return (integrator.class_name() if integrator is not None else "path"), depth
 
 
 def integrator_max_depth(path: str, ms=None) -> int:
@@ -1192,9 +1208,9 @@ def integrator_max_depth(path: str, ms=None) -> int:
     mi = _mitsuba()
     if getattr(mi, "parser", None) is not None:
         for node in _parsed_nodes(path, mi):
-            if node.type != mi.ObjectType.Integrator or node.props.plugin_name() in _WRAPPING_INTEGRATORS:
+            if node.type != mi.ObjectType.Integrator or node.props.plugin_name() in WRAPPING_INTEGRATORS:
                 continue
-            if node.props.plugin_name() in _DIRECT_INTEGRATORS:
+            if node.props.plugin_name() in DIRECT_INTEGRATORS:
                 return 2
             return int(node.props["max_depth"]) if "max_depth" in node.props else -1
         return -1
