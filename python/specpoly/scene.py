@@ -21,6 +21,7 @@ from typing import Union
 import numpy as np
 
 from ._api import degenerate_triangles
+from . import tessellate
 
 
 class SceneError(ValueError):
@@ -911,18 +912,22 @@ def _camera_mirror(path, m) -> bool:
     return bool(np.linalg.det(a) < 0)
 
 
-def load_mitsuba(path: str) -> Scene:
+def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scene:
     """A scene from a Mitsuba 3 XML file, meaning what Mitsuba means: meshes in world space with
     their normals (flat-shaded meshes, face_normals or a file without normals, with each face's
     normal; flip_normals flips them, and with them the outside), diffuse / conductor /
     dielectric BSDFs (smooth; diffuse and conductor one-sided unless wrapped in twosided;
     others are refused by name), point lights, the first perspective sensor (a mirroring
-    to_world mirrors the image); area emitters on spheres and rectangles. Its default chains are those `analyse_chains` keeps with as many
+    to_world mirrors the image); area emitters on spheres and rectangles. The analytic sphere,
+    disk and cylinder become triangles with exact normals, `segments` around a full circle
+    (tessellate.py). Its default chains are those `analyse_chains` keeps with as many
     specular vertices as the integrator's max_depth allows (`integrator_max_depth`). Raises
     SceneError with one line for a missing or malformed file, unsupported plugins, bad meshes
     and a missing camera."""
     if not os.path.isfile(path):
         raise SceneError(f"{path}: no such file")
+    if isinstance(segments, bool) or not isinstance(segments, (int, np.integer)) or not 3 <= segments <= 4096:
+        raise ValueError(f"segments: expected an integer in 3..4096, got {segments!r}")
     mi = _mitsuba()
     # the PLY files, found once: their headers are checked before Mitsuba reads them, their
     # indices after (a scene file the parser cannot read is left to Mitsuba's loader to report)
@@ -966,9 +971,9 @@ def load_mitsuba(path: str) -> Scene:
                     u, v = v, u
                 lights.append(RectangleLight(m[:3, 3].copy(), u, v, radiance))
             continue
-        if not shape.is_mesh():
+        if not shape.is_mesh() and shape.class_name() not in tessellate.SHAPES:
             raise SceneError(f"{path}: shape {name!r}: unsupported shape plugin {shape.class_name()} "
-                             "(use a triangle mesh)")
+                             "(supported: triangle meshes, sphere, disk, cylinder)")
         bsdf, twosided = _unwrap_twosided(path, name, shape.bsdf(), mi)
         kind = _SUPPORTED_BSDFS.get(bsdf.class_name())
         if kind is None:
@@ -991,6 +996,10 @@ def load_mitsuba(path: str) -> Scene:
                 if any(k.startswith(param + ".") for k in bp.keys()) and param + ".value" not in bp:
                     constant(param)
             mat = Dielectric(float(np.ravel(bp["eta"])[0]))
+        if not shape.is_mesh():
+            P, N, F = tessellate.tessellate(shape, mi, segments)
+            meshes.append(Mesh(P, N, F, mat, name))
+            continue
         P = np.array(shape.vertex_positions_buffer(), float).reshape(-1, 3)
         F = np.array(shape.faces_buffer(), np.int64).reshape(-1, 3)
         if shape.has_vertex_normals():

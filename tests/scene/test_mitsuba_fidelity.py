@@ -248,3 +248,46 @@ def test_scaled_camera_is_refused_in_one_line(tmp_path):
     with pytest.raises(S.SceneError, match="Scale factors") as e:
         S.load_mitsuba(path)
     assert "\n" not in str(e.value)
+
+
+_ANALYTIC = """<scene version="3.0.0">
+  <integrator type="ptracer"><integer name="max_depth" value="3"/></integrator>
+  <sensor type="perspective"><float name="fov" value="50"/>
+    <transform name="to_world"><lookat origin="0, 0, 2.2" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="1024"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="48"/><integer name="height" value="48"/>
+      <rfilter type="box"/></film></sensor>
+  <shape type="rectangle" id="floor"><transform name="to_world"><scale value="1.2"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf></shape>
+  <shape type="sphere" id="ball"><point name="center" value="0.45, 0, 0.25"/><float name="radius" value="0.12"/>
+    <bsdf type="conductor"/></shape>
+  <shape type="disk" id="disk"><boolean name="flip_normals" value="true"/>
+    <transform name="to_world"><scale value="0.15"/><rotate y="1" angle="-30"/><translate x="-0.35" z="0.35"/>
+    </transform><bsdf type="conductor"/></shape>
+  <shape type="cylinder" id="post"><float name="radius" value="0.06"/><point name="p0" value="0, 0.45, 0.02"/>
+    <point name="p1" value="0, 0.45, 0.3"/><bsdf type="conductor"/></shape>
+  <emitter type="point"><point name="position" value="0.1, 0.0, 0.5"/><rgb name="intensity" value="1"/></emitter>
+</scene>
+"""
+
+
+def test_analytic_shapes_tessellated_match_mitsuba(tmp_path):
+    """Mitsuba's analytic sphere, disk (flipped, so its front faces down to the floor and the
+    light) and cylinder as conductors, tessellated at 128 segments: their caustics against
+    Mitsuba's, which intersects the true shapes. The floor is a `rectangle` (a mesh in Mitsuba).
+    At 128 segments a chord lies within 3e-4 of the radius from the true surface, far below what
+    the noise bound can see."""
+    path = tmp_path / "analytic.xml"
+    path.write_text(_ANALYTIC)
+    scene = mi.load_file(str(path))
+    r1, r2 = np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
+    sc = S.load_mitsuba(str(path), segments=128)
+    assert sorted(m.name for m in sc.meshes) == ["ball", "disk", "floor", "post"]
+    assert _named(sc, "disk").normals[:, 2].max() < -0.8  # flipped: facing down
+    R = Renderer(sc)
+    ours, st = R.render(chains=["R"], max_delta=0, spp=4, seed=1)
+    fine, _ = R.render(chains=["R"], max_delta=0, spp=16, seed=2)
+    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1)
+    region = eroded(first_hit_diffuse(sc))
+    check_against(r1, r2, ours, fine, region, "analytic sphere, disk and cylinder")
+    assert _caustic_share(ours, direct, region) > 0.05
