@@ -87,7 +87,8 @@ LIGHT = '<emitter type="point"><point name="position" value="0, 0, 2"/></emitter
      "unsupported BSDF plugin RoughConductor"),
     (f"<scene version='3.0.0'>{SENSOR}<emitter type='spot'/><shape type='rectangle'/></scene>",
      "unsupported emitter plugin"),
-    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='sphere'/></scene>", "unsupported shape plugin"),
+    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='shapegroup' id='g'><shape type='rectangle'/></shape>"
+     "<shape type='instance'><ref id='g'/></shape></scene>", "unsupported shape plugin"),
     (f"<scene version='3.0.0'>{LIGHT}<shape type='rectangle'/></scene>", "no sensor"),
     (f"<scene version='3.0.0'>{SENSOR}<shape type='rectangle'/></scene>", "no light"),
 ])
