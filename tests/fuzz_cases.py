@@ -21,6 +21,7 @@ import numpy as np
 
 from specpoly import cli
 from specpoly import scene as S
+from mitsuba_plugins import DOCUMENTED
 
 # Words that name an argument of the solver API in its ValueErrors.
 NAMES = ("p", "n", "eta", "start", "end", "chain", "triangles", "positions", "normals", "config")
@@ -50,11 +51,8 @@ _BASE_DIRS: dict = {}
 # What a corrupted number becomes: non-finite, huge, tiny, negative, zero, not a number at all.
 BAD_NUMBERS = ("nan", "inf", "-inf", "1e308", "-1e308", "1e-320", "-1", "0", "-0", "", "abc", "1e999",
                "99999999999999999999", "0x10", "1,2", "3 4 5 6", "2147483648", "-2147483649")
-# What a corrupted plugin name becomes: supported, unsupported and unknown ones.
-PLUGINS = ("diffuse", "conductor", "roughconductor", "dielectric", "thindielectric", "roughdielectric",
-           "plastic", "twosided", "mask", "point", "spot", "area", "directional", "constant", "sphere",
-           "rectangle", "cube", "disk", "obj", "ply", "serialized", "perspective", "orthographic", "path",
-           "ptracer", "direct", "aov", "hdrfilm", "box", "gaussian", "independent", "bitmap", "bogus", "")
+# What a corrupted plugin name becomes: every plugin Mitsuba 3 documents, and unknown ones.
+PLUGINS = tuple(p for plugins in DOCUMENTED.values() for p in plugins) + ("bogus", "")
 _NUMBER = re.compile(rb"-?\d+(?:\.\d+)?(?:[eE][+-]?\d+)?")
 _TYPE = re.compile(rb'type="[^"]*"')
 _ELEMENT = re.compile(rb"<[a-z]+ [^<>]*/>")

@@ -477,3 +477,16 @@ def test_reference_option_errors_are_one_line(tmp_path, args, message):
     out = run("reference", str(xml), "-o", str(tmp_path / "x.exr"), *args)
     assert out.returncode == 2 and message in out.stderr and out.stderr.count("\n") == 1, out.stderr
     assert not os.path.exists(tmp_path / "x.exr")
+
+
+def test_reference_of_a_file_that_crashes_mitsuba_is_one_line(tmp_path):
+    """Mitsuba 3.9 dies of a segmentation fault loading a `blendbsdf` without children:
+    `reference` loads the file in a process of its own first, and says so in one line."""
+    pytest.importorskip("mitsuba")
+    from mitsuba_plugins import scene_with
+
+    xml = tmp_path / "blend.xml"
+    xml.write_text(scene_with("bsdf", "blendbsdf"))
+    out = run("reference", str(xml), "-o", str(tmp_path / "x.exr"))
+    assert out.returncode == 2 and "Mitsuba crashed loading the scene" in out.stderr, out.stderr
+    assert out.stderr.count("\n") == 1 and not os.path.exists(tmp_path / "x.exr")

@@ -302,6 +302,7 @@ def _mitsuba_scene(args, mi, S, tmp):
         raise CliError(f"{args.scene}: neither a built-in scene ({', '.join(sorted(S.BUILTIN))}) nor a .xml file")
     if not os.path.isfile(args.scene):
         raise CliError(f"{args.scene}: no such file")
+    _load_survives(args.scene, mi)
     try:
         ms = mi.load_file(args.scene)
     except Exception as exc:  # noqa: BLE001 (Mitsuba reports XML, plugin and mesh errors as RuntimeError)
@@ -331,6 +332,22 @@ def _mitsuba_scene(args, mi, S, tmp):
     shown = spp or sensor.sampler().sample_count()
     return ms, integrator, sensor, spp, (f"the file's {plugin}" if integrator is None else plugin) + \
         f", max_depth {depth}, {shown} spp"
+
+
+def _load_survives(path, mi):
+    """CliError where Mitsuba, loading the file in a process of its own, dies of a signal:
+    Mitsuba crashes on some plugins that lack what they need (a `blendbsdf` without children),
+    and `reference` takes any file Mitsuba reads. About a second, against a render's minutes."""
+    import subprocess
+
+    code = "import sys, mitsuba as mi; mi.set_variant(sys.argv[1]); mi.load_file(sys.argv[2])"
+    try:
+        proc = subprocess.run([sys.executable, "-c", code, mi.variant(), path], capture_output=True, timeout=600)
+    except subprocess.TimeoutExpired:
+        raise CliError(f"{path}: Mitsuba did not finish loading the scene in 600 s") from None
+    if proc.returncode < 0:
+        raise CliError(f"{path}: Mitsuba crashed loading the scene (signal {-proc.returncode}); "
+                       "a plugin in it lacks what it needs")
 
 
 def _resized_sensor(path, sensor, size, mi):

@@ -886,6 +886,58 @@ def _children(obj, mi) -> dict:
     return cb.objects
 
 
+# The plugins the loader reads, by kind (Mitsuba's ObjectType names); a kind not here takes any
+# plugin (integrators: only max_depth is read; samplers and reconstruction filters are not used).
+# Textures: spectra given by type pass, to be refused by the loader where they are not
+# constant; image and procedural textures are refused here, naming the parameter.
+SUPPORTED_PLUGINS = {
+    "BSDF": ("diffuse", "conductor", "dielectric", "twosided"),
+    "Emitter": ("point", "area"),
+    "Shape": ("obj", "ply", "serialized", "rectangle", "cube") + ("sphere", "disk", "cylinder"),
+    "Sensor": ("perspective",),
+    "Film": ("hdrfilm",),
+    "Medium": (),
+    "PhaseFunction": (),
+    "Volume": (),
+}
+
+
+_SPECTRA = ("srgb", "uniform", "d65", "regular", "irregular", "blackbody", "spectrum")
+
+
+def _check_plugins(path: str, mi) -> None:
+    """SceneError naming the first plugin of the file (through Mitsuba's parser, before Mitsuba
+    instantiates anything) that the loader does not read. Checked before loading because
+    Mitsuba itself crashes on some plugins it does not get what they need (a `blendbsdf` without
+    children ends the process with a segmentation fault in Mitsuba 3.9)."""
+    nodes = _parsed_nodes(path, mi)
+    reference = getattr(mi.Properties, "ResolvedReference", ())  # (a Mitsuba without it: no names)
+    where = {}  # a node's index -> (its parent's plugin, the parameter it is given as)
+    for node in nodes:
+        try:
+            for key in node.props.keys():
+                ref = node.props[key]
+                if reference and isinstance(ref, reference):
+                    where[ref.index()] = (node.props.plugin_name(), key)
+        except UnicodeDecodeError:  # a name or value that is not UTF-8: checked below, or Mitsuba's to report
+            continue
+    for i, node in enumerate(nodes):
+        kind = str(node.type).split(".")[-1]
+        try:
+            plugin = node.props.plugin_name()
+        except UnicodeDecodeError:  # Mitsuba's parser keeps bytes that are not UTF-8
+            raise SceneError(f"{path}: a {kind.lower()} plugin's name is not UTF-8 text") from None
+        if kind == "Texture" and plugin not in _SPECTRA:
+            parent, key = where.get(i, ("", ""))
+            given = f"{parent} {key} is a {plugin!r} texture" if parent else f"a {plugin!r} texture"
+            raise SceneError(f"{path}: {given}: only constant (rgb or spectrum) values are supported")
+        allowed = SUPPORTED_PLUGINS.get(kind)
+        if allowed is not None and plugin not in allowed:
+            what = {"BSDF": "BSDF", "PhaseFunction": "phase function", "Film": "film"}.get(kind, kind.lower())
+            listed = f" (supported: {', '.join(allowed)})" if allowed else " (not supported)"
+            raise SceneError(f"{path}: unsupported {what} plugin {plugin!r}{listed}")
+
+
 def _unwrap_twosided(path, name, bsdf, mi):
     """(the BSDF, twosided): Mitsuba's `twosided` with one child (the same BSDF on both sides)
     unwrapped; a different BSDF on each side is refused."""
@@ -936,6 +988,7 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
     except SceneError:
         plys = None
     if plys is not None:
+        _check_plugins(path, mi)
         _check_ply_headers(path, plys)
     try:
         ms = mi.load_file(path)

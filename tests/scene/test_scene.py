@@ -84,7 +84,7 @@ LIGHT = '<emitter type="point"><point name="position" value="0, 0, 2"/></emitter
 @pytest.mark.parametrize("body,match", [
     ("<scene version='3.0.0'><shape type='rectangle'", "could not load"),
     (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='roughconductor'/></shape></scene>",
-     "unsupported BSDF plugin RoughConductor"),
+     "unsupported BSDF plugin 'roughconductor'"),
     (f"<scene version='3.0.0'>{SENSOR}<emitter type='spot'/><shape type='rectangle'/></scene>",
      "unsupported emitter plugin"),
     (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='shapegroup' id='g'><shape type='rectangle'/></shape>"
@@ -176,13 +176,13 @@ BIG_SENSOR = SENSOR.replace('value="8"/><integer name="height" value="8"', 'valu
     (f"<scene version='3.0.0'>{SENSOR}{LIGHT}</scene>", "no shapes"),
     (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='diffuse'>"
      "<texture type='checkerboard' name='reflectance'/></bsdf></shape></scene>",
-     "BSDF SmoothDiffuse: reflectance is a texture"),
+     "diffuse reflectance is a 'checkerboard' texture"),
     (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='conductor'>"
      "<texture type='checkerboard' name='specular_reflectance'/></bsdf></shape></scene>",
-     "specular_reflectance is a texture"),
+     "specular_reflectance is a 'checkerboard' texture"),
     (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='dielectric'>"
      "<texture type='checkerboard' name='specular_transmittance'/></bsdf></shape></scene>",
-     "specular_transmittance is a texture"),
+     "specular_transmittance is a 'checkerboard' texture"),
     (f"<scene version='3.0.0'>{SENSOR}<shape type='sphere'><float name='radius' value='-1'/>"
      "<emitter type='area'/></shape><shape type='rectangle'><bsdf type='diffuse'/></shape></scene>",
      "a sphere light needs a radius > 0"),
