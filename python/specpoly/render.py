@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from ._api import check_chains
-from .scene import Conductor, Dielectric, Diffuse, PointLight, RectangleLight, Scene, SceneError, SphereLight
+from .scene import Checkerboard, Conductor, Dielectric, Diffuse, PointLight, RectangleLight, Scene, SceneError, SphereLight
 
 
 def _core_scene(scene: Scene):
@@ -25,9 +25,14 @@ def _core_scene(scene: Scene):
     scene.validate()
     R = _core.render
     P, N, F, M = [], [], [], []
-    mats = []
+    mats, textures, uvs = [], [], []
     off = 0
+    textured = any(isinstance(m.material, Diffuse) and m.material.texture is not None for m in scene.meshes)
     for i, m in enumerate(scene.meshes):
+        if textured:  # each face's corners; barycentrics where the mesh has no texture coordinates
+            faces = np.asarray(m.faces, np.int64)
+            uvs.append(np.tile([0.0, 0.0, 1.0, 0.0, 0.0, 1.0], (len(faces), 1)) if m.texcoords is None
+                       else np.asarray(m.texcoords, float)[faces].reshape(-1, 6))
         P.append(np.asarray(m.positions, float))
         N.append(np.asarray(m.normals, float))
         F.append(np.asarray(m.faces, np.int64) + off)
@@ -36,6 +41,9 @@ def _core_scene(scene: Scene):
         mat, cm = m.material, R.Material()
         if isinstance(mat, Diffuse):
             cm.type, cm.albedo, cm.twosided = R.MaterialType.diffuse, mat.albedo, bool(mat.twosided)
+            if mat.texture is not None:
+                cm.texture = len(textures)
+                textures.append(core_texture(mat.texture))
         elif isinstance(mat, Conductor):
             cm.type, cm.eta3, cm.k3, cm.specular = R.MaterialType.conductor, mat.eta, mat.k, mat.specular_reflectance
             cm.twosided = bool(mat.twosided)
@@ -65,8 +73,22 @@ def _core_scene(scene: Scene):
     cc.origin, cc.forward, cc.up = cam.origin, np.subtract(cam.target, cam.origin), cam.up
     cc.fov, cc.width, cc.height, cc.mirror = cam.fov, cam.width, cam.height, bool(cam.mirror)
     c = np.ascontiguousarray
+    face_uv = c(np.concatenate(uvs)) if textured else np.zeros((0, 6))
     return (c(np.concatenate(P)), c(np.concatenate(N)), c(np.concatenate(F)), c(np.concatenate(M)), mats, points, areas,
-            cc)
+            cc, textures, face_uv)
+
+
+def core_texture(tex):
+    """A Checkerboard or Bitmap as the core's bound Texture (render/texture.hpp)."""
+    R = _core.render
+    t = R.Texture()
+    t.to_uv = np.asarray(tex.to_uv, float)[:2].ravel()
+    if isinstance(tex, Checkerboard):
+        t.type, t.color0, t.color1 = R.TextureType.checkerboard, tex.color0, tex.color1
+    else:
+        t.type, t.bilinear, t.wrap = R.TextureType.bitmap, bool(tex.bilinear), getattr(R.WrapMode, tex.wrap)
+        t.set_bitmap(np.ascontiguousarray(tex.texels, float))
+    return t
 
 
 class Renderer:

@@ -16,7 +16,7 @@ import math
 import os
 import re
 import tempfile
-from typing import Union
+from typing import Optional, Union
 
 import numpy as np
 
@@ -39,11 +39,39 @@ MAX_TRIANGLES = 2_000_000
 # --- materials, lights, camera ---------------------------------------------------------------
 
 @dataclasses.dataclass
+class Checkerboard:
+    """Mitsuba's `checkerboard` texture: color0 where the fractional parts of the transformed
+    texture coordinates (to_uv, a 3 x 3 affine matrix, applied to (u, v, 1)) are both above 0.5
+    or both not, color1 elsewhere."""
+    color0: tuple = (0.4, 0.4, 0.4)
+    color1: tuple = (0.2, 0.2, 0.2)
+    to_uv: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
+
+
+@dataclasses.dataclass
+class Bitmap:
+    """Mitsuba's `bitmap` texture: (height, width, 3) linear RGB texels, row 0 at v in
+    [0, 1 / height), looked up bilinearly (texel centres at (i + 1/2) / width) or at the nearest
+    texel, with wrap "repeat", "mirror" or "clamp", after to_uv."""
+    texels: np.ndarray
+    bilinear: bool = True
+    wrap: str = "repeat"
+    to_uv: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
+
+
+Texture = Union[Checkerboard, Bitmap]
+WRAP_MODES = ("repeat", "mirror", "clamp")
+
+
+@dataclasses.dataclass
 class Diffuse:
-    """A Lambertian surface. As Mitsuba's `diffuse`, it is lit and seen only on the side its
-    shading normals face (black from behind) unless `twosided` (Mitsuba's `twosided` wrapper)."""
+    """A Lambertian surface of reflectance `albedo`, or `texture` (a Checkerboard or Bitmap,
+    evaluated at the mesh's texture coordinates) where one is given. As Mitsuba's `diffuse`, it
+    is lit and seen only on the side its shading normals face (black from behind) unless
+    `twosided` (Mitsuba's `twosided` wrapper)."""
     albedo: tuple = (0.8, 0.8, 0.8)
     twosided: bool = False
+    texture: Optional[Texture] = None
 
 
 @dataclasses.dataclass
@@ -131,12 +159,14 @@ class PerspectiveCamera:
 
 @dataclasses.dataclass
 class Mesh:
-    """Vertices (V, 3), unit vertex normals (V, 3), faces (F, 3) of vertex indices."""
+    """Vertices (V, 3), unit vertex normals (V, 3), faces (F, 3) of vertex indices, and texture
+    coordinates (V, 2) or None (a face's barycentrics, as Mitsuba has it without them)."""
     positions: np.ndarray
     normals: np.ndarray
     faces: np.ndarray
     material: Material
     name: str = "mesh"
+    texcoords: Optional[np.ndarray] = None
 
     @property
     def specular(self) -> bool:
@@ -192,6 +222,10 @@ class Scene:
                                  f"out of range for {len(p)} vertices")
             if np.any(np.linalg.norm(n, axis=1) == 0):
                 raise SceneError(f"mesh {m.name!r}: a vertex normal is zero")
+            if m.texcoords is not None:
+                uv = np.asarray(m.texcoords)
+                if uv.shape != (len(p), 2) or not np.all(np.isfinite(uv)):
+                    raise SceneError(f"mesh {m.name!r}: texcoords must be (V, 2) finite numbers")
             flat = degenerate_triangles(p[f])
             if np.any(flat):
                 bad = int(np.argmax(flat))
@@ -218,6 +252,7 @@ def _check_material(mesh):
                          f"got {mat.twosided!r}")
     if isinstance(mat, Diffuse):
         channels("albedo")
+        _check_texture(mesh, mat.texture)
     elif isinstance(mat, Conductor):
         eta, k = channels("eta"), channels("k")
         channels("specular_reflectance")
@@ -228,6 +263,30 @@ def _check_material(mesh):
             raise SceneError(f"mesh {mesh.name!r}: dielectric eta must be finite, > 0 and != 1, got {mat.eta!r}")
     else:
         raise SceneError(f"mesh {mesh.name!r}: unsupported material {type(mat).__name__}")
+
+
+def _check_texture(mesh, tex):
+    """SceneError naming the mesh and the field where a diffuse texture is not usable."""
+    if tex is None:
+        return
+    at = f"mesh {mesh.name!r}: {type(tex).__name__.lower()}"
+    if not isinstance(tex, (Checkerboard, Bitmap)):
+        raise SceneError(f"mesh {mesh.name!r}: texture must be a Checkerboard or a Bitmap, got {type(tex).__name__}")
+    m = np.asarray(tex.to_uv, float)
+    if m.shape != (3, 3) or not np.all(np.isfinite(m)):
+        raise SceneError(f"{at} to_uv must be a 3 x 3 matrix of finite numbers")
+    if isinstance(tex, Checkerboard):
+        for name in ("color0", "color1"):
+            x = np.asarray(getattr(tex, name), float)
+            if x.shape != (3,) or not np.all(np.isfinite(x)) or np.any(x < 0):
+                raise SceneError(f"{at} {name} must be 3 finite numbers >= 0")
+        return
+    t = np.asarray(tex.texels)
+    if t.ndim != 3 or t.shape[2] != 3 or min(t.shape[:2]) < 1 or max(t.shape[:2]) > 65536 or \
+            not np.all(np.isfinite(t)) or np.any(t < 0):
+        raise SceneError(f"{at} texels must be (height, width, 3) finite numbers >= 0, sides 1 to 65536")
+    if tex.wrap not in WRAP_MODES or not isinstance(tex.bilinear, (bool, np.bool_)):
+        raise SceneError(f"{at} wrap must be one of {', '.join(WRAP_MODES)} and bilinear True or False")
 
 
 def check_film(width, height):
@@ -927,15 +986,66 @@ def _check_plugins(path: str, mi) -> None:
             plugin = node.props.plugin_name()
         except UnicodeDecodeError:  # Mitsuba's parser keeps bytes that are not UTF-8
             raise SceneError(f"{path}: a {kind.lower()} plugin's name is not UTF-8 text") from None
-        if kind == "Texture" and plugin not in _SPECTRA:
-            parent, key = where.get(i, ("", ""))
+        parent, key = where.get(i, ("", ""))
+        if kind == "Texture" and plugin not in _SPECTRA and not (plugin in ("checkerboard", "bitmap") and
+                                                                 parent == "diffuse" and key == "reflectance"):
             given = f"{parent} {key} is a {plugin!r} texture" if parent else f"a {plugin!r} texture"
-            raise SceneError(f"{path}: {given}: only constant (rgb or spectrum) values are supported")
+            raise SceneError(f"{path}: {given}: only constant (rgb or spectrum) values, and checkerboard and "
+                             "bitmap textures of a diffuse reflectance, are supported")
+        if kind == "Texture" and plugin == "bitmap" and "filename" not in node.props:
+            raise SceneError(f"{path}: a bitmap texture without a filename")
         allowed = SUPPORTED_PLUGINS.get(kind)
         if allowed is not None and plugin not in allowed:
             what = {"BSDF": "BSDF", "PhaseFunction": "phase function", "Film": "film"}.get(kind, kind.lower())
             listed = f" (supported: {', '.join(allowed)})" if allowed else " (not supported)"
             raise SceneError(f"{path}: unsupported {what} plugin {plugin!r}{listed}")
+
+
+_TEXTURES = ("Checkerboard", "BitmapTexture")  # class names start so (BitmapTextureImpl[uint8], ...)
+
+
+def _read_texture(path, name, tex, mi):
+    """A Checkerboard or Bitmap from Mitsuba's loaded texture. A bitmap's texels are converted
+    as Mitsuba converts them: integer data to [0, 1], then sRGB to linear unless `raw`; float
+    data (EXR) is linear already. Its filter_type and wrap_mode come from the file through the
+    parser (the loaded texture does not expose them)."""
+    tp = mi.traverse(tex)
+    to_uv = np.array(tp["to_uv"].matrix, float) if "to_uv" in tp else np.eye(3)
+    if tex.class_name() == "Checkerboard":
+        colors = []
+        for c in ("color0", "color1"):
+            if c + ".value" not in tp:
+                raise SceneError(f"{path}: shape {name!r}: checkerboard {c} is a texture; only constant (rgb or "
+                                 "spectrum) values are supported")
+            colors.append(_rgb(tp[c + ".value"]))
+        return Checkerboard(colors[0], colors[1], to_uv)
+    data = np.array(tp["data"])
+    if data.ndim == 2:
+        data = data[..., None]
+    texels = data.astype(float)
+    if np.issubdtype(data.dtype, np.integer):
+        texels /= float(np.iinfo(data.dtype).max)
+        if not re.search(r"raw = (1|true)", str(tex)):
+            texels = np.where(texels <= 0.04045, texels / 12.92, ((texels + 0.055) / 1.055) ** 2.4)
+    texels = np.repeat(texels, 3, axis=2) if texels.shape[2] == 1 else texels[..., :3]
+    filters, wraps = set(), set()
+    for node in _parsed_nodes(path, mi):
+        if node.type == mi.ObjectType.Texture and node.props.plugin_name() == "bitmap":
+            filters.add(str(node.props["filter_type"]) if "filter_type" in node.props else "bilinear")
+            wraps.add(str(node.props["wrap_mode"]) if "wrap_mode" in node.props else "repeat")
+    if len(filters) > 1 or len(wraps) > 1:
+        raise SceneError(f"{path}: bitmaps with different filter_type or wrap_mode in one file are not supported")
+    flt, wrap = (filters or {"bilinear"}).pop(), (wraps or {"repeat"}).pop()
+    if flt not in ("bilinear", "nearest") or wrap not in WRAP_MODES:
+        raise SceneError(f"{path}: shape {name!r}: bitmap filter_type {flt!r} or wrap_mode {wrap!r} is not supported")
+    return Bitmap(np.ascontiguousarray(texels), flt == "bilinear", wrap, to_uv)
+
+
+def _texture_mean(tex) -> tuple:
+    """A texture's mean colour (the albedo a textured Diffuse also carries)."""
+    if isinstance(tex, Checkerboard):
+        return tuple(float(x) for x in 0.5 * (np.asarray(tex.color0) + np.asarray(tex.color1)))
+    return tuple(float(x) for x in np.asarray(tex.texels).reshape(-1, 3).mean(0))
 
 
 def _unwrap_twosided(path, name, bsdf, mi):
@@ -1041,7 +1151,15 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
             return _rgb(bp[param + ".value"])
 
         if kind == "diffuse":
-            mat = Diffuse(constant("reflectance"), twosided)
+            tex = _children(bsdf, mi).get("reflectance")
+            if tex is not None and tex.class_name().startswith(_TEXTURES):
+                if not shape.is_mesh():
+                    raise SceneError(f"{path}: shape {name!r}: a texture on an analytic {shape.class_name().lower()} "
+                                     "is not supported (give the shape as a mesh)")
+                texture = _read_texture(path, name, tex, mi)
+                mat = Diffuse(_texture_mean(texture), twosided, texture)
+            else:
+                mat = Diffuse(constant("reflectance"), twosided)
         elif kind == "conductor":
             mat = Conductor(constant("eta"), constant("k"), constant("specular_reflectance"), twosided)
         else:
@@ -1055,6 +1173,7 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
             continue
         P = np.array(shape.vertex_positions_buffer(), float).reshape(-1, 3)
         F = np.array(shape.faces_buffer(), np.int64).reshape(-1, 3)
+        UV = np.array(shape.vertex_texcoords_buffer(), float).reshape(-1, 2) if shape.has_vertex_texcoords() else None
         if shape.has_vertex_normals():
             N = np.array(shape.vertex_normals_buffer(), float).reshape(-1, 3)
         else:
@@ -1062,12 +1181,14 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
             # without them) flat, with the normal of each face's winding: each face gets vertices
             # of its own carrying that normal
             fn = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+            if UV is not None:
+                UV = UV[F].reshape(-1, 2)
             P, N, F = P[F].reshape(-1, 3), np.repeat(fn, 3, axis=0), np.arange(3 * len(F)).reshape(-1, 3)
         lengths = np.linalg.norm(N, axis=1, keepdims=True)
         N = np.divide(N, lengths, out=np.zeros_like(N), where=lengths > 0)
         if shape.has_flipped_normals():  # Mitsuba negates the geometric and shading normals
             N = -N
-        meshes.append(Mesh(P, N, F, mat, name))
+        meshes.append(Mesh(P, N, F, mat, name, UV if isinstance(mat, Diffuse) and mat.texture is not None else None))
     for em in ms.emitters():
         cls = em.class_name()
         if cls == "PointLight":
@@ -1295,13 +1416,15 @@ def specular_vertices(max_depth: int) -> int:
     return 2 if max_depth < 0 else min(2, max(0, max_depth - 2))
 
 
-def _write_ply(path, P, N, F):
-    """A binary little-endian PLY with float positions and normals (what Mitsuba reads)."""
+def _write_ply(path, P, N, F, UV=None):
+    """A binary little-endian PLY with float positions, normals and texture coordinates (u, v)
+    if given (what Mitsuba reads)."""
     header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(P)}\n"
               "property float x\nproperty float y\nproperty float z\n"
-              "property float nx\nproperty float ny\nproperty float nz\n"
+              "property float nx\nproperty float ny\nproperty float nz\n" +
+              ("property float u\nproperty float v\n" if UV is not None else "") +
               f"element face {len(F)}\nproperty list uchar int vertex_indices\nend_header\n")
-    verts = np.hstack([P, N]).astype("<f4")
+    verts = np.hstack([P, N] + ([UV] if UV is not None else [])).astype("<f4")
     faces = np.zeros(len(F), dtype=[("n", "u1"), ("i", "<i4", (3,))])
     faces["n"] = 3
     faces["i"] = F
@@ -1317,6 +1440,21 @@ def _atomic_write(path, data):
             fh.write(data if isinstance(data, bytes) else data.encode("utf-8"))
 
     atomic_write(path, write)
+
+
+def _texture_xml(tex, exr, vec) -> str:
+    """A Checkerboard or Bitmap as Mitsuba's reflectance texture; a bitmap's texels go to the
+    float EXR `exr` (linear, as Mitsuba reads float images)."""
+    to_uv = f'<transform name="to_uv"><matrix value="{vec(np.asarray(tex.to_uv, float).ravel())}"/></transform>'
+    if isinstance(tex, Checkerboard):
+        return (f'<texture type="checkerboard" name="reflectance"><rgb name="color0" value="{vec(tex.color0)}"/>'
+                f'<rgb name="color1" value="{vec(tex.color1)}"/>{to_uv}</texture>')
+    from .imageio import write_exr
+
+    write_exr(exr, np.asarray(tex.texels, float))
+    return (f'<texture type="bitmap" name="reflectance"><string name="filename" value="{os.path.basename(exr)}"/>'
+            f'<string name="filter_type" value="{"bilinear" if tex.bilinear else "nearest"}"/>'
+            f'<string name="wrap_mode" value="{tex.wrap}"/>{to_uv}</texture>')
 
 
 def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, integrator: str = "ptracer") -> str:
@@ -1340,9 +1478,20 @@ def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, i
               '  </sensor>']
     for i, m in enumerate(scene.meshes):
         ply = f"{base}.mesh{i}.ply"
-        _write_ply(ply, np.asarray(m.positions, float), np.asarray(m.normals, float), np.asarray(m.faces))
         mat = m.material
-        if isinstance(mat, Diffuse):
+        textured = isinstance(mat, Diffuse) and mat.texture is not None
+        P, N, F = np.asarray(m.positions, float), np.asarray(m.normals, float), np.asarray(m.faces)
+        UV = None
+        if textured:
+            if m.texcoords is None:  # barycentrics: each face's corners get vertices of their own
+                P, N, F = P[F].reshape(-1, 3), N[F].reshape(-1, 3), np.arange(3 * len(F)).reshape(-1, 3)
+                UV = np.tile([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]], (len(F), 1))
+            else:
+                UV = np.asarray(m.texcoords, float)
+        _write_ply(ply, P, N, F, UV)
+        if textured:
+            bsdf = f'<bsdf type="diffuse">{_texture_xml(mat.texture, f"{base}.texture{i}.exr", vec)}</bsdf>'
+        elif isinstance(mat, Diffuse):
             bsdf = f'<bsdf type="diffuse"><rgb name="reflectance" value="{rgb(mat.albedo)}"/></bsdf>'
         elif isinstance(mat, Conductor):
             bsdf = (f'<bsdf type="conductor"><rgb name="eta" value="{rgb(mat.eta)}"/><rgb name="k" value="{rgb(mat.k)}"/>'

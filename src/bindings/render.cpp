@@ -144,11 +144,55 @@ void def_render(nb::module_ &m) {
         .def_rw("type", &RenderMaterial::type)
         .def_rw("twosided", &RenderMaterial::twosided,
                 "a diffuse or conductor material scatters on both sides (false: only where its shading normal faces)")
-        .def_rw("eta", &RenderMaterial::eta, "a dielectric's index of refraction inside");
+        .def_rw("eta", &RenderMaterial::eta, "a dielectric's index of refraction inside")
+        .def_rw("texture", &RenderMaterial::texture, "a diffuse reflectance texture (an index into the textures), or -1");
     rgb_field(material, "albedo", &RenderMaterial::albedo, "a diffuse material's reflectance");
     rgb_field(material, "eta3", &RenderMaterial::eta3, "a conductor's index of refraction per channel");
     rgb_field(material, "k3", &RenderMaterial::k3, "a conductor's extinction coefficient per channel");
     rgb_field(material, "specular", &RenderMaterial::specular, "a conductor's specular reflectance factor");
+    nb::enum_<TextureType>(m, "TextureType", "A reflectance texture's kind (Mitsuba's checkerboard or bitmap).")
+        .value("checkerboard", TextureType::checkerboard)
+        .value("bitmap", TextureType::bitmap);
+    nb::enum_<WrapMode>(m, "WrapMode", "How a bitmap's texel index outside the image comes back in.")
+        .value("repeat", WrapMode::repeat)
+        .value("mirror", WrapMode::mirror)
+        .value("clamp", WrapMode::clamp);
+    nb::class_<RenderTexture> texture(m, "Texture", "A diffuse reflectance texture (render/texture.hpp).");
+    texture.def(nb::init<>())
+        .def_rw("type", &RenderTexture::type)
+        .def_rw("bilinear", &RenderTexture::bilinear, "a bitmap's filter: bilinear (true) or the nearest texel")
+        .def_rw("wrap", &RenderTexture::wrap)
+        .def_prop_rw(
+            "to_uv", [](const RenderTexture &t) { return std::array<double, 6>{t.to_uv[0], t.to_uv[1], t.to_uv[2], t.to_uv[3], t.to_uv[4], t.to_uv[5]}; },
+            [](RenderTexture &t, const std::array<double, 6> &a) { std::copy(a.begin(), a.end(), t.to_uv); },
+            "the two rows of the affine map applied to (u, v, 1) before the lookup")
+        .def(
+            "set_bitmap",
+            [](RenderTexture &t, const InArray &texels) {
+                if (texels.ndim() != 3 || texels.shape(2) != 3 || texels.shape(0) < 1 || texels.shape(1) < 1 ||
+                    texels.shape(0) > (1u << 16) || texels.shape(1) > (1u << 16))
+                    throw std::invalid_argument("texels: expected (height, width, 3) with sides in 1..65536");
+                t.height = static_cast<int>(texels.shape(0));
+                t.width = static_cast<int>(texels.shape(1));
+                t.texels.assign(texels.data(), texels.data() + texels.size());
+            },
+            nb::arg("texels"), "Makes it a bitmap of these (height, width, 3) linear RGB texels, row 0 at v = 0.")
+        .def_ro("width", &RenderTexture::width)
+        .def_ro("height", &RenderTexture::height)
+        .def(
+            "eval",
+            [](const RenderTexture &t, const InArray &uv) {
+                if (uv.ndim() != 2 || uv.shape(1) != 2) throw std::invalid_argument("uv: expected (N, 2)");
+                if (t.type == TextureType::bitmap && t.texels.size() != 3 * static_cast<std::size_t>(t.width) * static_cast<std::size_t>(t.height))
+                    throw std::invalid_argument("texture: a bitmap without its texels");
+                const std::size_t n = uv.shape(0);
+                std::vector<double> out(3 * n);
+                for (std::size_t i = 0; i < n; ++i) t.eval(uv.data()[2 * i], uv.data()[2 * i + 1], out.data() + 3 * i);
+                return to_numpy(std::move(out), {n, 3});
+            },
+            nb::arg("uv"), "The texture's values (N, 3) at texture coordinates uv (N, 2).");
+    rgb_field(texture, "color0", &RenderTexture::color0, "a checkerboard's first colour");
+    rgb_field(texture, "color1", &RenderTexture::color1, "a checkerboard's second colour");
     nb::class_<RenderPointLight> point(m, "PointLight", "A point light (render/scene.hpp).");
     point.def(nb::init<>()).def_rw("intensity", &RenderPointLight::intensity, "radiant intensity, W / sr per channel");
     vec3_field(point, "position", &RenderPointLight::position, "where the light is");
@@ -208,7 +252,7 @@ void def_render(nb::module_ &m) {
             [](Renderer *self, const InArray &positions, const InArray &normals, const IndexArray &faces,
                const IndexArray &face_material, const std::vector<RenderMaterial> &materials,
                const std::vector<RenderPointLight> &point_lights, const std::vector<RenderAreaLight> &area_lights,
-               const RenderCamera &camera) {
+               const RenderCamera &camera, const std::vector<RenderTexture> &textures, const InArray &face_uv) {
                 RenderScene sc;
                 const size_t nv = positions.size() / 3, nf = faces.size() / 3;
                 if (positions.size() != 3 * nv || normals.size() != positions.size() || faces.size() != 3 * nf ||
@@ -227,13 +271,22 @@ void def_render(nb::module_ &m) {
                     sc.face_material.push_back(static_cast<int>(face_material.data()[f]));
                 }
                 sc.materials = materials;
+                sc.textures = textures;
+                if (face_uv.size() != 0) {
+                    if (face_uv.size() != 6 * nf) throw std::invalid_argument("face_uv: expected (F, 6) or empty");
+                    for (size_t f = 0; f < nf; ++f) {
+                        std::array<double, 6> c;
+                        std::copy(face_uv.data() + 6 * f, face_uv.data() + 6 * f + 6, c.begin());
+                        sc.face_uv.push_back(c);
+                    }
+                }
                 sc.point_lights = point_lights;
                 sc.area_lights = area_lights;
                 sc.camera = camera;
                 new (self) Renderer(std::move(sc));
             },
             nb::arg("positions"), nb::arg("normals"), nb::arg("faces"), nb::arg("face_material"), nb::arg("materials"),
-            nb::arg("point_lights"), nb::arg("area_lights"), nb::arg("camera"))
+            nb::arg("point_lights"), nb::arg("area_lights"), nb::arg("camera"), nb::arg("textures"), nb::arg("face_uv"))
         .def(
             "render_region",
             [](const Renderer &r, int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads) {

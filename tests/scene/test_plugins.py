@@ -15,7 +15,7 @@ CASES = [(kind, plugin) for kind, plugins in DOCUMENTED.items() for plugin in pl
 # what the loader reads, in the minimal scene (the others are refused, or lack what Mitsuba needs)
 LOADS = {("bsdf", p) for p in ("diffuse", "dielectric", "conductor")} | {("emitter", "area"), ("emitter", "point")} | \
     {("shape", p) for p in ("sphere", "disk", "rectangle", "cube", "cylinder")} | {("sensor", "perspective")} | \
-    {("film", "hdrfilm")} | {("rfilter", p) for p in DOCUMENTED["rfilter"]} | \
+    {("film", "hdrfilm"), ("texture", "checkerboard")} | {("rfilter", p) for p in DOCUMENTED["rfilter"]} | \
     {("sampler", p) for p in DOCUMENTED["sampler"]} | \
     {("integrator", p) for p in ("direct", "path", "volpath", "volpathmis", "ptracer", "moment", "depth")}
 
@@ -36,7 +36,8 @@ def test_every_documented_plugin_loads_or_is_refused_in_one_line(tmp_path, capsy
         if supported is not None and plugin not in supported:
             assert f"unsupported {'BSDF' if kind == 'bsdf' else kind} plugin {plugin!r}" in msg
         if kind == "texture":
-            assert f"diffuse reflectance is a {plugin!r} texture" in msg
+            assert f"diffuse reflectance is a {plugin!r} texture" in msg or \
+                (plugin == "bitmap" and "a bitmap texture without a filename" in msg)
     assert loaded == ((kind, plugin) in LOADS)
     code = cli.main(["render", str(path), "-o", str(tmp_path / "out.exr"), "--size", "4x4", "--quiet"])
     err = capsys.readouterr().err

@@ -174,9 +174,13 @@ BIG_SENSOR = SENSOR.replace('value="8"/><integer name="height" value="8"', 'valu
     (f"<scene version='3.0.0'>{BIG_SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='diffuse'/></shape></scene>",
      "camera: film 100000x100000 is out of range"),
     (f"<scene version='3.0.0'>{SENSOR}{LIGHT}</scene>", "no shapes"),
-    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='diffuse'>"
+    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='sphere'><bsdf type='diffuse'>"
      "<texture type='checkerboard' name='reflectance'/></bsdf></shape></scene>",
-     "diffuse reflectance is a 'checkerboard' texture"),
+     "a texture on an analytic sphere is not supported"),
+    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='diffuse'>"
+     "<texture type='checkerboard' name='reflectance'><texture type='checkerboard' name='color0'/></texture>"
+     "</bsdf></shape></scene>",
+     "checkerboard color0 is a 'checkerboard' texture"),
     (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='conductor'>"
      "<texture type='checkerboard' name='specular_reflectance'/></bsdf></shape></scene>",
      "specular_reflectance is a 'checkerboard' texture"),

@@ -13,7 +13,7 @@
 
 namespace specpoly {
 
-void CausticsIntegrator::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, const RenderMaterial &m,
+void CausticsIntegrator::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, const double albedo[3],
                                        std::uint64_t key, const std::uint8_t *skip, double out[3], RenderStats &st) const {
     ++st.shading_points;
     const Vec3 ng = dot(ng_in, wo) >= 0.0 ? ng_in : -ng_in;
@@ -35,7 +35,7 @@ void CausticsIntegrator::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const V
         for (std::size_t ci = 0; ci < ctx_.chains.size(); ++ci)
             if (!(skip && skip[ci * lights + static_cast<std::size_t>(em.light)])) gather_chain(ctx_, ci, em, x, ng, st, e);
     }
-    for (int k = 0; k < 3; ++k) out[k] += m.albedo[k] / kPi * e[k];
+    for (int k = 0; k < 3; ++k) out[k] += albedo[k] / kPi * e[k];
 }
 
 void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], std::uint64_t key,
@@ -76,8 +76,9 @@ void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const
     // conductor: no light scatters towards a viewer there)
     if (m.type != MaterialType::dielectric && !m.twosided && !(cos_i > 0.0)) return;
     if (m.type == MaterialType::diffuse) {
-        double c[3] = {0, 0, 0};
-        shade_diffuse(x, ng, -wd, m, key, depth == 0 ? skip : nullptr, c, st);
+        double c[3] = {0, 0, 0}, albedo[3];
+        diffuse_albedo(s, m, h.face, h.u, h.v, albedo);
+        shade_diffuse(x, ng, -wd, albedo, key, depth == 0 ? skip : nullptr, c, st);
         for (int k = 0; k < 3; ++k) out[k] += weight[k] * c[k];
         return;
     }

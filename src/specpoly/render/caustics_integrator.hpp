@@ -33,8 +33,8 @@ class CausticsIntegrator final : public Integrator {
     void radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], std::uint64_t key, const std::uint8_t *skip,
                   double out[3], RenderStats &st) const;
     // Adds the radiance a diffuse point x (geometric normal ng, towards wo the viewer) of
-    // material m sends towards wo to out: direct light and every chain from every emitter.
-    void shade_diffuse(const Vec3 &x, const Vec3 &ng, const Vec3 &wo, const RenderMaterial &m, std::uint64_t key,
+    // reflectance albedo sends towards wo to out: direct light and every chain from every emitter.
+    void shade_diffuse(const Vec3 &x, const Vec3 &ng, const Vec3 &wo, const double albedo[3], std::uint64_t key,
                        const std::uint8_t *skip, double out[3], RenderStats &st) const;
 
     const RenderContext &ctx_;

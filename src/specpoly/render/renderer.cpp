@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iterator>
 #include <stdexcept>
 #include <string>
 
@@ -105,7 +106,27 @@ Renderer::Renderer(RenderScene scene)
             throw std::invalid_argument(at + "values must be finite");
         if (m.type == MaterialType::dielectric && !(m.eta > 0.0 && std::isfinite(m.eta)))
             throw std::invalid_argument(at + "eta must be positive and finite");
+        if (m.texture < -1 || m.texture >= static_cast<int>(s_.textures.size()))
+            throw std::invalid_argument(at + "texture: no such texture");
     }
+    for (std::size_t i = 0; i < s_.textures.size(); ++i) {
+        const RenderTexture &t = s_.textures[i];
+        const std::string at = "textures[" + std::to_string(i) + "]: ";
+        if (t.type != TextureType::checkerboard && t.type != TextureType::bitmap) throw std::invalid_argument(at + "unknown type");
+        if (t.wrap != WrapMode::repeat && t.wrap != WrapMode::mirror && t.wrap != WrapMode::clamp)
+            throw std::invalid_argument(at + "unknown wrap mode");
+        bool finite = std::all_of(std::begin(t.to_uv), std::end(t.to_uv), [](double x) { return std::isfinite(x); }) &&
+                      finite3(t.color0) && finite3(t.color1);
+        for (const double x : t.texels) finite = finite && std::isfinite(x);
+        if (!finite) throw std::invalid_argument(at + "values must be finite");
+        if (t.type == TextureType::bitmap &&
+            (t.width < 1 || t.height < 1 || t.texels.size() != 3 * static_cast<std::size_t>(t.width) * static_cast<std::size_t>(t.height)))
+            throw std::invalid_argument(at + "a bitmap needs width x height x 3 texels");
+    }
+    if (!s_.face_uv.empty() && s_.face_uv.size() != s_.faces.size()) throw std::invalid_argument("face_uv: one per face, or none");
+    for (const auto &c : s_.face_uv)
+        if (!std::all_of(c.begin(), c.end(), [](double x) { return std::isfinite(x); }))
+            throw std::invalid_argument("face_uv: values must be finite");
     for (const RenderPointLight &l : s_.point_lights)
         if (!is_finite(l.position) || !finite3(l.intensity.data())) throw std::invalid_argument("point lights: values must be finite");
     for (const RenderAreaLight &l : s_.area_lights) {

@@ -9,6 +9,7 @@
 
 #include "specpoly/math/constants.hpp"
 #include "specpoly/math/vec3.hpp"
+#include "specpoly/render/texture.hpp"
 
 namespace specpoly {
 
@@ -22,6 +23,7 @@ struct RenderMaterial {
     MaterialType type = MaterialType::diffuse;
     bool twosided = false;
     double albedo[3] = {0.8, 0.8, 0.8};
+    int texture = -1;  // a diffuse reflectance texture (RenderScene::textures), or -1: albedo
     double eta3[3] = {1, 1, 1}, k3[3] = {0, 0, 0}, specular[3] = {1, 1, 1};  // conductor
     double eta = 1.5;                                                         // dielectric inside
 };
@@ -64,6 +66,10 @@ struct RenderScene {
     std::vector<std::array<std::int64_t, 3>> faces;  // vertex indices
     std::vector<int> face_material;
     std::vector<RenderMaterial> materials;
+    std::vector<RenderTexture> textures;
+    // texture coordinates at each face's three corners (u0 v0 u1 v1 u2 v2); empty: every face's
+    // barycentrics (Mitsuba's uv on a mesh without texture coordinates)
+    std::vector<std::array<double, 6>> face_uv;
     std::vector<RenderPointLight> point_lights;
     std::vector<RenderAreaLight> area_lights;
     RenderCamera camera;
@@ -74,6 +80,22 @@ struct RenderScene {
     const auto &fc = s.faces[static_cast<std::size_t>(f)];
     return normalize((1.0 - u - v) * s.normals[static_cast<std::size_t>(fc[0])] +
                      u * s.normals[static_cast<std::size_t>(fc[1])] + v * s.normals[static_cast<std::size_t>(fc[2])]);
+}
+
+// The diffuse reflectance of material m at barycentrics (u, v) of face f: its albedo, or its
+// texture at the point's texture coordinates.
+inline void diffuse_albedo(const RenderScene &s, const RenderMaterial &m, std::int64_t f, double u, double v, double out[3]) {
+    if (m.texture < 0) {
+        for (int k = 0; k < 3; ++k) out[k] = m.albedo[k];
+        return;
+    }
+    double tu = u, tv = v;
+    if (!s.face_uv.empty()) {
+        const auto &c = s.face_uv[static_cast<std::size_t>(f)];
+        tu = (1.0 - u - v) * c[0] + u * c[2] + v * c[4];
+        tv = (1.0 - u - v) * c[1] + u * c[3] + v * c[5];
+    }
+    s.textures[static_cast<std::size_t>(m.texture)].eval(tu, tv, out);
 }
 
 // The camera's image plane at distance 1 along `forward`: the ray through film point (px, py)

@@ -172,7 +172,9 @@ class Tracer {
         const double cos_c = a / r, cos_x = std::fabs(dot(v, ng)) / r;
         const double scale = cos_x / (r * r * cos_c * cos_c * cos_c) / pixel_area_;
         double rgb[3];
-        for (int k = 0; k < 3; ++k) rgb[k] = m.albedo[k] / kPi * w[k] * scale;
+        double albedo[3];
+        diffuse_albedo(s_, m, f, u, v_, albedo);
+        for (int k = 0; k < 3; ++k) rgb[k] = albedo[k] / kPi * w[k] * scale;
         // The sample's footprint: the area its solid angle covers on the receiver (the chain's
         // exact Jacobian, contribution.hpp) as a square of that area in the image, spread over
         // the pixels it overlaps. Where samples tile the receiver, their squares tile the image
