@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from ._api import check_chains
-from .scene import Checkerboard, Conductor, Dielectric, Diffuse, PointLight, RectangleLight, Scene, SceneError, SphereLight
+from .scene import Checkerboard, Conductor, Dielectric, Diffuse, PointLight, RectangleLight, Scene, SceneError, SphereLight, SpotLight
 
 
 def _core_scene(scene: Scene):
@@ -57,6 +57,10 @@ def _core_scene(scene: Scene):
         if isinstance(light, PointLight):
             cl = R.PointLight()
             cl.position, cl.intensity = light.position, light.intensity
+            if isinstance(light, SpotLight):
+                d = np.asarray(light.direction, float)
+                cl.spot, cl.axis = True, d / np.linalg.norm(d)
+                cl.cutoff, cl.beam_width = np.radians(light.cutoff_angle), np.radians(light.beam)
             points.append(cl)
         elif isinstance(light, SphereLight):
             cl = R.AreaLight()

@@ -101,6 +101,20 @@ class PointLight:
 
 
 @dataclasses.dataclass
+class SpotLight(PointLight):
+    """Mitsuba's `spot`: a point light sending `intensity` (W / sr) along `direction`, all of it
+    within `beam_width` degrees of it (default three quarters of the cutoff), none beyond
+    `cutoff_angle` degrees, falling linearly in the angle between."""
+    direction: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
+    cutoff_angle: float = 20.0
+    beam_width: Optional[float] = None
+
+    @property
+    def beam(self) -> float:
+        return 0.75 * self.cutoff_angle if self.beam_width is None else self.beam_width
+
+
+@dataclasses.dataclass
 class SphereLight:
     """A sphere emitting `radiance` (W / m^2 / sr per channel) outwards from its surface. Seen
     from afar it is a point light of intensity pi radius^2 radiance."""
@@ -314,6 +328,13 @@ def _check_light(light, i):
     if isinstance(light, PointLight):
         vec("position")
         colour("intensity")
+        if isinstance(light, SpotLight):
+            if np.linalg.norm(vec("direction")) == 0:
+                raise SceneError(f"light {i}: spot direction must not be zero")
+            if not (np.isfinite(light.cutoff_angle) and 0 < light.cutoff_angle < 180 and np.isfinite(light.beam)
+                    and 0 < light.beam <= light.cutoff_angle):
+                raise SceneError(f"light {i}: spot angles must satisfy 0 < beam_width <= cutoff_angle < 180 degrees, "
+                                 f"got {light.beam!r} and {light.cutoff_angle!r}")
     elif isinstance(light, SphereLight):
         vec("center")
         colour("radiance")
@@ -951,7 +972,7 @@ def _children(obj, mi) -> dict:
 # constant; image and procedural textures are refused here, naming the parameter.
 SUPPORTED_PLUGINS = {
     "BSDF": ("diffuse", "conductor", "dielectric", "twosided"),
-    "Emitter": ("point", "area"),
+    "Emitter": ("point", "spot", "area"),
     "Shape": ("obj", "ply", "serialized", "rectangle", "cube") + ("sphere", "disk", "cylinder"),
     "Sensor": ("perspective",),
     "Film": ("hdrfilm",),
@@ -961,6 +982,15 @@ SUPPORTED_PLUGINS = {
 }
 
 
+# Why some plugins are refused, where the reason is not just that they are not read yet.
+_WHY_NOT = {
+    "directional": "a light at infinity, where every chain the solver finds ends at a point (a point light far away "
+                   "approximates it)",
+    "roughconductor": "a rough caster scatters into a lobe, not along one direction; only smooth conductors and "
+                      "dielectrics cast exact caustics",
+    "roughdielectric": "a rough caster scatters into a lobe, not along one direction; only smooth conductors and "
+                       "dielectrics cast exact caustics",
+}
 _SPECTRA = ("srgb", "uniform", "d65", "regular", "irregular", "blackbody", "spectrum")
 
 
@@ -998,7 +1028,8 @@ def _check_plugins(path: str, mi) -> None:
         if allowed is not None and plugin not in allowed:
             what = {"BSDF": "BSDF", "PhaseFunction": "phase function", "Film": "film"}.get(kind, kind.lower())
             listed = f" (supported: {', '.join(allowed)})" if allowed else " (not supported)"
-            raise SceneError(f"{path}: unsupported {what} plugin {plugin!r}{listed}")
+            why = _WHY_NOT.get(plugin, "")
+            raise SceneError(f"{path}: unsupported {what} plugin {plugin!r}{listed}{': ' + why if why else ''}")
 
 
 _TEXTURES = ("Checkerboard", "BitmapTexture")  # class names start so (BitmapTextureImpl[uint8], ...)
@@ -1194,10 +1225,18 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
         if cls == "PointLight":
             ep = mi.traverse(em)
             lights.append(PointLight(np.array(ep["position"], float).ravel()[:3], _rgb(ep["intensity.value"])))
+        elif cls == "SpotLight":
+            ep = mi.traverse(em)
+            if "intensity.value" not in ep or ("texture.value" in ep and np.any(np.ravel(ep["texture.value"]) != 1)) \
+                    or any(k.startswith("texture.") and k != "texture.value" for k in ep.keys()):
+                raise SceneError(f"{path}: a spot light with a texture or a non-constant intensity is not supported")
+            m = np.array(ep["to_world"].matrix, float)
+            lights.append(SpotLight(m[:3, 3].copy(), _rgb(ep["intensity.value"]), m[:3, 2] / np.linalg.norm(m[:3, 2]),
+                                    float(ep["cutoff_angle"]), float(ep["beam_width"])))
         elif cls == "AreaLight":
             continue  # attached to a shape, handled above
         else:
-            raise SceneError(f"{path}: unsupported emitter plugin {cls} (supported: point, area on a sphere or rectangle)")
+            raise SceneError(f"{path}: unsupported emitter plugin {cls} (supported: point, spot, area on a sphere or rectangle)")
     sensors = ms.sensors()
     if not sensors:
         raise SceneError(f"{path}: the scene has no sensor (camera)")
@@ -1505,7 +1544,15 @@ def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, i
         lines.append(f'  <shape type="ply" id="{ident}"><string name="filename" value="{os.path.basename(ply)}"/>'
                      f'<boolean name="face_normals" value="false"/>{bsdf}</shape>')
     for light in scene.lights:
-        if isinstance(light, PointLight):
+        if isinstance(light, SpotLight):
+            p, d = np.asarray(light.position, float), np.asarray(light.direction, float)
+            up = np.eye(3)[int(np.argmin(np.abs(d)))]  # any direction not along d
+            lines.append(f'  <emitter type="spot"><transform name="to_world"><lookat origin="{vec(p)}" '
+                         f'target="{vec(p + d)}" up="{vec(up)}"/></transform>'
+                         f'<float name="cutoff_angle" value="{light.cutoff_angle:.17g}"/>'
+                         f'<float name="beam_width" value="{light.beam:.17g}"/>'
+                         f'<rgb name="intensity" value="{rgb(light.intensity)}"/></emitter>')
+        elif isinstance(light, PointLight):
             lines.append(f'  <emitter type="point"><point name="position" value="{vec(light.position)}"/>'
                          f'<rgb name="intensity" value="{rgb(light.intensity)}"/></emitter>')
         elif isinstance(light, SphereLight):

@@ -194,8 +194,16 @@ void def_render(nb::module_ &m) {
     rgb_field(texture, "color0", &RenderTexture::color0, "a checkerboard's first colour");
     rgb_field(texture, "color1", &RenderTexture::color1, "a checkerboard's second colour");
     nb::class_<RenderPointLight> point(m, "PointLight", "A point light (render/scene.hpp).");
-    point.def(nb::init<>()).def_rw("intensity", &RenderPointLight::intensity, "radiant intensity, W / sr per channel");
+    point.def(nb::init<>())
+        .def_rw("intensity", &RenderPointLight::intensity, "radiant intensity, W / sr per channel")
+        .def_rw("spot", &RenderPointLight::spot, "a spot light: intensity falling off away from its axis")
+        .def_rw("cutoff", &RenderPointLight::cutoff, "a spot's cutoff angle, radians: no light beyond it")
+        .def_rw("beam_width", &RenderPointLight::beam_width, "a spot's angle of full intensity, radians")
+        .def(
+            "falloff", [](const RenderPointLight &l, const std::array<double, 3> &d) { return l.falloff(Vec3{d[0], d[1], d[2]}); },
+            nb::arg("d"), "the fraction of the intensity sent along d");
     vec3_field(point, "position", &RenderPointLight::position, "where the light is");
+    vec3_field(point, "axis", &RenderPointLight::axis, "a spot's direction (unit)");
     nb::enum_<AreaShape>(m, "AreaShape", "An area light's shape.")
         .value("sphere", AreaShape::sphere)
         .value("parallelogram", AreaShape::parallelogram);

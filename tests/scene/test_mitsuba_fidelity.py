@@ -55,8 +55,11 @@ def _strip_obj(path, corners_bottom, corners_top):
         fh.write("\n".join(lines) + "\n")
 
 
+POINT_LIGHT = '<emitter type="point"><point name="position" value="0.1, 0.0, 0.5"/><rgb name="intensity" value="1"/></emitter>'
+
+
 def _scene_xml(tmp_path, mirror_shape, floor_bsdf='<bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf>',
-               floor="floor.obj", camera_extra="", spp=1024):
+               floor="floor.obj", camera_extra="", spp=1024, light=POINT_LIGHT):
     """The XML of a case: `mirror_shape` is the mirror's <shape> element."""
     xml = f"""<scene version="3.0.0">
   <integrator type="ptracer"><integer name="max_depth" value="3"/></integrator>
@@ -69,7 +72,7 @@ def _scene_xml(tmp_path, mirror_shape, floor_bsdf='<bsdf type="diffuse"><rgb nam
   </sensor>
   <shape type="obj" id="floor"><string name="filename" value="{floor}"/>{floor_bsdf}</shape>
   {mirror_shape}
-  <emitter type="point"><point name="position" value="0.1, 0.0, 0.5"/><rgb name="intensity" value="1"/></emitter>
+  {light}
 </scene>
 """
     path = tmp_path / "scene.xml"
@@ -291,3 +294,57 @@ def test_analytic_shapes_tessellated_match_mitsuba(tmp_path):
     region = eroded(first_hit_diffuse(sc))
     check_against(r1, r2, ours, fine, region, "analytic sphere, disk and cylinder")
     assert _caustic_share(ours, direct, region) > 0.05
+
+
+SPOT = ('<emitter type="spot"><transform name="to_world"><lookat origin="0.1, 0, 0.5" target="0.45, 0.1, 0.2" '
+        'up="0, 0, 1"/></transform><float name="cutoff_angle" value="40"/><float name="beam_width" value="25"/>'
+        '<rgb name="intensity" value="2"/></emitter>')
+
+
+def test_spot_light_falloff_is_mitsubas():
+    """Our spot's intensity towards random points against Mitsuba's (sample_direction: its
+    intensity over the squared distance), inside, across and beyond the falloff band."""
+    path_free = mi.load_string(f'<scene version="3.0.0">{SPOT}</scene>')
+    em = path_free.emitters()[0]
+    sc_light = S.SpotLight(np.array([0.1, 0, 0.5]), (2.0, 2.0, 2.0), np.array([0.35, 0.1, -0.3]), 40.0, 25.0)
+    from specpoly.render import _core
+    cl = _core.render.PointLight()
+    cl.spot, cl.axis = True, sc_light.direction / np.linalg.norm(sc_light.direction)
+    cl.cutoff, cl.beam_width = np.radians(40.0), np.radians(25.0)
+    rng = np.random.default_rng(4)
+    it = mi.Interaction3f()
+    worst = 0.0
+    for x in rng.uniform([-1, -1, -0.5], [1.5, 1, 0.4], (400, 3)):
+        it.p = mi.Point3f(*x)
+        _, spec = em.sample_direction(it, mi.Point2f(0.5, 0.5))
+        d = x - sc_light.position
+        theirs = float(np.asarray(spec)[0]) * (d @ d) / 2.0
+        ours = cl.falloff(d)
+        worst = max(worst, abs(ours - theirs))
+    assert worst < 1e-5
+
+
+def test_spot_light_matches_mitsuba(tmp_path):
+    """A spot aimed past the mirror: its cone cuts the floor's direct light and the caustic."""
+    _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
+    path = _scene_xml(tmp_path, _mirror(), light=SPOT)
+    sc = S.load_mitsuba(path)
+    assert isinstance(sc.lights[0], S.SpotLight)
+    ours, splat, direct, region = _compare(path, "spot light")
+    assert _caustic_share(ours, direct, region) > 0.05
+    assert (direct[region] == 0).any() and (direct[region] > 0).any()  # the cone's edge is in view
+
+
+def test_spot_light_export_round_trip_and_checks(tmp_path):
+    sc = S.builtin("plane", 50, 8, 8)
+    p = sc.lights[0]
+    sc.lights = [S.SpotLight(p.position, p.intensity, np.array([0.2, -0.1, -1.0]), 35.0, 12.0)]
+    back = S.load_mitsuba(S.export_mitsuba(sc, str(tmp_path / "spot.xml")))
+    (b,) = back.lights
+    assert isinstance(b, S.SpotLight) and abs(b.cutoff_angle - 35) < 1e-5 and abs(b.beam - 12) < 1e-5
+    np.testing.assert_allclose(b.direction, sc.lights[0].direction / np.linalg.norm(sc.lights[0].direction), atol=1e-6)
+    np.testing.assert_allclose(b.position, p.position, atol=1e-6)
+    for bad in ((35.0, 40.0), (0.0, None), (190.0, 10.0), (np.nan, 1.0)):
+        sc.lights = [S.SpotLight(p.position, p.intensity, np.array([0, 0, -1.0]), *bad)]
+        with pytest.raises(S.SceneError, match="spot angles"):
+            sc.validate()

@@ -26,7 +26,8 @@ void CausticsIntegrator::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const V
         // direct light
         const Vec3 l = L - x;
         const double r2 = dot(l, l), c = dot(l, ng) / std::sqrt(r2);
-        const double cy = em.oriented ? -dot(l, em.n) / std::sqrt(r2) : 1.0;  // the emitter's cosine towards x
+        // the emitter's cosine towards x, or a spot's falloff
+        const double cy = em.oriented ? -dot(l, em.n) / std::sqrt(r2) : em.falloff(-1.0 * l);
         if (c > 0.0 && cy > 0.0) {
             if (ctx_.visible(x, L, st))
                 for (int k = 0; k < 3; ++k) e[k] += em.I[k] * cy * c / r2;

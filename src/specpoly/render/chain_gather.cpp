@@ -36,7 +36,7 @@ bool add_path(const RenderContext &ctx, const ChainSpec &chain, const Emitter &e
         tv[i].mirrored = !tv[i].reflect && refraction_mirrored(tv[i], from, xs[kv - 1 - i], to);
     }
     const Vec3 w0 = normalize(xs[kv - 1] - L);  // the path's direction leaving the light
-    const double cy = em.oriented ? dot(em.n, w0) : 1.0;
+    const double cy = em.oriented ? dot(em.n, w0) : em.falloff(w0);
     if (!(cy > 0.0)) return false;
     const LightJacobian J = light_jacobian(L, w0, tv, kv, x, ng);
     if (!J.valid || !(J.area > 0.0) || norm(J.landing - x) > kLandingTolerance * ctx.scale) return false;

@@ -9,7 +9,8 @@ void sample_emitters(const RenderContext &ctx, std::uint64_t key, std::vector<Em
     out.clear();
     for (std::size_t li = 0; li < s.point_lights.size(); ++li) {
         const auto &I = s.point_lights[li].intensity;
-        out.push_back({s.point_lights[li].position, Vec3{}, {I[0], I[1], I[2]}, false, static_cast<int>(li)});
+        out.push_back({s.point_lights[li].position, Vec3{}, {I[0], I[1], I[2]}, false, static_cast<int>(li), 0,
+                       &s.point_lights[li]});
     }
     const int n = ctx.cfg.light_samples;
     for (std::size_t li = 0; li < s.area_lights.size(); ++li) {

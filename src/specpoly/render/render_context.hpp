@@ -31,6 +31,9 @@ struct Emitter {
     bool oriented;
     int light;     // point lights 0.., then area lights
     int cell = 0;  // an area light's sample: its cell of the light's beam grid
+    const RenderPointLight *point = nullptr;  // a point light's profile (spots), or none
+    // The fraction of I the emitter sends along d (away from it): a spot's falloff, else 1.
+    [[nodiscard]] double falloff(const Vec3 &d) const { return point ? point->falloff(d) : 1.0; }
 };
 
 // The light-side beams of one render: per chain (in RenderConfig::chains order), per light.

@@ -127,8 +127,12 @@ Renderer::Renderer(RenderScene scene)
     for (const auto &c : s_.face_uv)
         if (!std::all_of(c.begin(), c.end(), [](double x) { return std::isfinite(x); }))
             throw std::invalid_argument("face_uv: values must be finite");
-    for (const RenderPointLight &l : s_.point_lights)
+    for (const RenderPointLight &l : s_.point_lights) {
         if (!is_finite(l.position) || !finite3(l.intensity.data())) throw std::invalid_argument("point lights: values must be finite");
+        if (l.spot && !(is_finite(l.axis) && std::fabs(norm(l.axis) - 1.0) < 1e-9 && l.beam_width > 0.0 &&
+                        l.beam_width <= l.cutoff && l.cutoff < kPi))
+            throw std::invalid_argument("point lights: a spot needs a unit axis and 0 < beam_width <= cutoff < pi");
+    }
     for (const RenderAreaLight &l : s_.area_lights) {
         if (!is_finite(l.center) || !is_finite(l.u) || !is_finite(l.v) || !std::isfinite(l.radius) || !finite3(l.radiance.data()))
             throw std::invalid_argument("area lights: values must be finite");
@@ -347,7 +351,7 @@ Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, const std
                 std::vector<SplatEmitter> emitters;
                 if (!area) {
                     const auto &I = s_.point_lights[l].intensity;
-                    emitters.push_back({s_.point_lights[l].position, Vec3{}, {I[0], I[1], I[2]}, false});
+                    emitters.push_back({s_.point_lights[l].position, Vec3{}, {I[0], I[1], I[2]}, false, &s_.point_lights[l]});
                 } else {
                     // the area light's quadrature: the rank-1 lattice of sample_emitters' light
                     // samples, unshifted, each point an equal share of its power

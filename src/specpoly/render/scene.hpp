@@ -2,6 +2,7 @@
 // and area lights, and a pinhole camera. Plain aggregates; the Renderer validates them.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -40,10 +41,23 @@ struct RenderCamera {
 // A small area light of uniform radiance (W / m^2 / sr per channel), emitting from one side:
 // a sphere (outwards) or a parallelogram center + s u + t v, s, t in [-1, 1] (along u x v).
 // Lights are not geometry: they do not cast shadows; camera rays that meet one see its radiance.
-// A point light of radiant intensity `intensity` (W / sr per channel), the same in every direction.
+// A point light of radiant intensity `intensity` (W / sr per channel), the same in every
+// direction, or a spot (Mitsuba's `spot`): full intensity within beam_width of its axis, none
+// beyond cutoff (angles in radians), and in between falling linearly in the angle.
 struct RenderPointLight {
     Vec3 position;
     std::array<double, 3> intensity{1, 1, 1};
+    bool spot = false;
+    Vec3 axis{0, 0, 1};  // unit
+    double cutoff = 0.0, beam_width = 0.0;
+    // The fraction of `intensity` sent along d (any length, away from the light).
+    [[nodiscard]] double falloff(const Vec3 &d) const {
+        if (!spot) return 1.0;
+        const double c = dot(d, axis) / norm(d);
+        if (!(c > std::cos(cutoff))) return 0.0;
+        if (c >= std::cos(beam_width)) return 1.0;
+        return (cutoff - std::acos(std::min(1.0, c))) / (cutoff - beam_width);
+    }
 };
 
 enum class AreaShape : int { sphere = 0, parallelogram = 1 };

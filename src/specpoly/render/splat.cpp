@@ -71,7 +71,8 @@ class Tracer {
         const double r2 = dot(l, l);
         const Vec3 g = normalize(cross(p1 - p0, p2 - p0));
         const double domega = area * std::fabs(dot(g, l)) / (r2 * std::sqrt(r2));
-        const double cy = emitter_.oriented ? dot(emitter_.n, l) / std::sqrt(r2) : 1.0;  // the emitter's cosine
+        // the emitter's cosine, or a spot's falloff
+        const double cy = emitter_.oriented ? dot(emitter_.n, l) / std::sqrt(r2) : emitter_.point ? emitter_.point->falloff(l) : 1.0;
         if (!(domega > 0.0) || !(cy > 0.0) || !visible(light_, y)) return;
         double w[3];
         for (int k = 0; k < 3; ++k) w[k] = emitter_.I[k] * cy * domega;

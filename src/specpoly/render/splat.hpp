@@ -63,6 +63,7 @@ struct SplatEmitter {
     Vec3 y, n;
     double I[3] = {0, 0, 0};
     bool oriented = false;
+    const RenderPointLight *point = nullptr;  // a point light's profile (spots), or none
 };
 
 // One chain's splat from one light, over the whole film.
