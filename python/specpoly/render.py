@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from ._api import check_chains
-from .scene import Checkerboard, Conductor, Dielectric, Diffuse, PointLight, RectangleLight, Scene, SceneError, SphereLight, SpotLight
+from .scene import Checkerboard, Conductor, Dielectric, Diffuse, PointLight, RectangleLight, RoughConductor, Scene, SceneError, SphereLight, SpotLight
 
 
 def _core_scene(scene: Scene):
@@ -49,6 +49,9 @@ def _core_scene(scene: Scene):
             cm.twosided = bool(mat.twosided)
         elif isinstance(mat, Dielectric):
             cm.type, cm.eta = R.MaterialType.dielectric, mat.eta
+        elif isinstance(mat, RoughConductor):
+            cm.type, cm.eta3, cm.k3, cm.specular = R.MaterialType.rough_conductor, mat.eta, mat.k, mat.specular_reflectance
+            cm.alpha, cm.ggx, cm.twosided = float(mat.alpha), mat.distribution == "ggx", bool(mat.twosided)
         else:
             raise SceneError(f"mesh {m.name!r}: unsupported material {type(mat).__name__}")
         mats.append(cm)

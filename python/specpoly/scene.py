@@ -86,12 +86,27 @@ class Conductor:
 
 
 @dataclasses.dataclass
+class RoughConductor:
+    """Mitsuba's `roughconductor` (isotropic): microfacets of roughness `alpha` distributed as
+    "beckmann" (Mitsuba's default) or "ggx", conductor Fresnel eta + i k, times
+    `specular_reflectance`; one-sided unless `twosided`. A receiver: it shows direct light and
+    the caustics that reach it with its glossy BSDF; the light it scatters on to other surfaces
+    is not rendered (it casts no exact chain), and the CLI's summary says so."""
+    eta: tuple = (0.143, 0.374, 1.442)
+    k: tuple = (3.983, 2.385, 1.603)
+    specular_reflectance: tuple = (1.0, 1.0, 1.0)
+    alpha: float = 0.1
+    distribution: str = "beckmann"
+    twosided: bool = False
+
+
+@dataclasses.dataclass
 class Dielectric:
     """A smooth dielectric interface with index `eta` inside and 1 outside."""
     eta: float = 1.5
 
 
-Material = Union[Diffuse, Conductor, Dielectric]
+Material = Union[Diffuse, Conductor, Dielectric, RoughConductor]
 
 
 @dataclasses.dataclass
@@ -184,7 +199,7 @@ class Mesh:
 
     @property
     def specular(self) -> bool:
-        return not isinstance(self.material, Diffuse)
+        return isinstance(self.material, (Conductor, Dielectric))
 
 
 @dataclasses.dataclass
@@ -261,13 +276,19 @@ def _check_material(mesh):
                              f"{'> 0' if positive else '>= 0'}, got {getattr(mat, name)!r}")
         return x
 
-    if isinstance(mat, (Diffuse, Conductor)) and not isinstance(mat.twosided, (bool, np.bool_)):
+    if isinstance(mat, (Diffuse, Conductor, RoughConductor)) and not isinstance(mat.twosided, (bool, np.bool_)):
         raise SceneError(f"mesh {mesh.name!r}: {type(mat).__name__.lower()} twosided must be True or False, "
                          f"got {mat.twosided!r}")
     if isinstance(mat, Diffuse):
         channels("albedo")
         _check_texture(mesh, mat.texture)
-    elif isinstance(mat, Conductor):
+    elif isinstance(mat, (Conductor, RoughConductor)):
+        if isinstance(mat, RoughConductor) and not (isinstance(mat.alpha, (int, float, np.floating)) and
+                                                    np.isfinite(mat.alpha) and mat.alpha > 0):
+            raise SceneError(f"mesh {mesh.name!r}: roughconductor alpha must be finite and > 0, got {mat.alpha!r}")
+        if isinstance(mat, RoughConductor) and mat.distribution not in ("beckmann", "ggx"):
+            raise SceneError(f"mesh {mesh.name!r}: roughconductor distribution must be 'beckmann' or 'ggx', "
+                             f"got {mat.distribution!r}")
         eta, k = channels("eta"), channels("k")
         channels("specular_reflectance")
         if np.any((eta == 0) & (k == 0)):
@@ -926,7 +947,8 @@ def _rgb(v):
     return tuple(float(x) for x in (np.repeat(v, 3) if v.size == 1 else v[:3]))
 
 
-_SUPPORTED_BSDFS = {"SmoothDiffuse": "diffuse", "SmoothConductor": "conductor", "SmoothDielectric": "dielectric"}
+_SUPPORTED_BSDFS = {"SmoothDiffuse": "diffuse", "SmoothConductor": "conductor", "SmoothDielectric": "dielectric",
+                    "RoughConductor": "roughconductor"}
 
 
 def _object_id(obj) -> str:
@@ -971,7 +993,7 @@ def _children(obj, mi) -> dict:
 # Textures: spectra given by type pass, to be refused by the loader where they are not
 # constant; image and procedural textures are refused here, naming the parameter.
 SUPPORTED_PLUGINS = {
-    "BSDF": ("diffuse", "conductor", "dielectric", "twosided"),
+    "BSDF": ("diffuse", "conductor", "dielectric", "roughconductor", "twosided"),
     "Emitter": ("point", "spot", "area"),
     "Shape": ("obj", "ply", "serialized", "rectangle", "cube") + ("sphere", "disk", "cylinder"),
     "Sensor": ("perspective",),
@@ -986,8 +1008,6 @@ SUPPORTED_PLUGINS = {
 _WHY_NOT = {
     "directional": "a light at infinity, where every chain the solver finds ends at a point (a point light far away "
                    "approximates it)",
-    "roughconductor": "a rough caster scatters into a lobe, not along one direction; only smooth conductors and "
-                      "dielectrics cast exact caustics",
     "roughdielectric": "a rough caster scatters into a lobe, not along one direction; only smooth conductors and "
                        "dielectrics cast exact caustics",
 }
@@ -1172,7 +1192,8 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
         kind = _SUPPORTED_BSDFS.get(bsdf.class_name())
         if kind is None:
             raise SceneError(f"{path}: shape {name!r}: unsupported BSDF plugin {bsdf.class_name()} "
-                             "(supported: diffuse, conductor, dielectric, twosided around diffuse or conductor)")
+                             "(supported: diffuse, conductor, dielectric, roughconductor, twosided around those but "
+                             "dielectric)")
         bp = mi.traverse(bsdf)
 
         def constant(param):  # a constant (rgb or spectrum) BSDF parameter; textures are refused
@@ -1193,6 +1214,15 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
                 mat = Diffuse(constant("reflectance"), twosided)
         elif kind == "conductor":
             mat = Conductor(constant("eta"), constant("k"), constant("specular_reflectance"), twosided)
+        elif kind == "roughconductor":
+            if "alpha.value" not in bp:
+                raise SceneError(f"{path}: shape {name!r}: an anisotropic or textured roughconductor alpha is not "
+                                 "supported (give one alpha)")
+            dist = re.search(r"distribution = (\w+)", str(bsdf))
+            spec = constant("specular_reflectance") if any(k.startswith("specular_reflectance") for k in bp.keys()) \
+                else (1.0, 1.0, 1.0)
+            mat = RoughConductor(constant("eta"), constant("k"), spec, float(np.ravel(bp["alpha.value"])[0]),
+                                 dist.group(1) if dist else "beckmann", twosided)
         else:
             for param in ("specular_reflectance", "specular_transmittance"):
                 if any(k.startswith(param + ".") for k in bp.keys()) and param + ".value" not in bp:
@@ -1534,6 +1564,11 @@ def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, i
             bsdf = f'<bsdf type="diffuse"><rgb name="reflectance" value="{rgb(mat.albedo)}"/></bsdf>'
         elif isinstance(mat, Conductor):
             bsdf = (f'<bsdf type="conductor"><rgb name="eta" value="{rgb(mat.eta)}"/><rgb name="k" value="{rgb(mat.k)}"/>'
+                    f'<rgb name="specular_reflectance" value="{rgb(mat.specular_reflectance)}"/></bsdf>')
+        elif isinstance(mat, RoughConductor):
+            bsdf = (f'<bsdf type="roughconductor"><string name="distribution" value="{mat.distribution}"/>'
+                    f'<float name="alpha" value="{float(mat.alpha):.17g}"/><rgb name="eta" value="{rgb(mat.eta)}"/>'
+                    f'<rgb name="k" value="{rgb(mat.k)}"/>'
                     f'<rgb name="specular_reflectance" value="{rgb(mat.specular_reflectance)}"/></bsdf>')
         else:
             bsdf = (f'<bsdf type="dielectric"><float name="int_ior" value="{mat.eta:.17g}"/>'

@@ -16,6 +16,7 @@
 #include "signals.hpp"
 #include "specpoly/geometry/bvh.hpp"
 #include "specpoly/render/contribution.hpp"
+#include "specpoly/render/receiver_bsdf.hpp"
 #include "specpoly/render/renderer.hpp"
 
 #include <nanobind/stl/vector.h>
@@ -138,14 +139,34 @@ void def_render(nb::module_ &m) {
     nb::enum_<MaterialType>(m, "MaterialType", "A diffuse receiver, a smooth conductor or a smooth dielectric.")
         .value("diffuse", MaterialType::diffuse)
         .value("conductor", MaterialType::conductor)
-        .value("dielectric", MaterialType::dielectric);
+        .value("dielectric", MaterialType::dielectric)
+        .value("rough_conductor", MaterialType::rough_conductor);
     nb::class_<RenderMaterial> material(m, "Material", "A material as the renderer holds it (render/scene.hpp).");
     material.def(nb::init<>())
         .def_rw("type", &RenderMaterial::type)
         .def_rw("twosided", &RenderMaterial::twosided,
                 "a diffuse or conductor material scatters on both sides (false: only where its shading normal faces)")
         .def_rw("eta", &RenderMaterial::eta, "a dielectric's index of refraction inside")
-        .def_rw("texture", &RenderMaterial::texture, "a diffuse reflectance texture (an index into the textures), or -1");
+        .def_rw("texture", &RenderMaterial::texture, "a diffuse reflectance texture (an index into the textures), or -1")
+        .def_rw("alpha", &RenderMaterial::alpha, "a rough conductor's roughness")
+        .def_rw("ggx", &RenderMaterial::ggx, "a rough conductor's microfacets: GGX (true) or Beckmann")
+        .def(
+            "receiver_weight",
+            [](const RenderMaterial &mat, const std::array<double, 3> &n, const std::array<double, 3> &wo,
+               const std::array<double, 3> &wi) {
+                if (mat.type != MaterialType::rough_conductor) throw std::invalid_argument("receiver_weight: a rough conductor only");
+                ReceiverBsdf b;
+                b.lambertian = false;
+                b.m = &mat;
+                b.n = b.ng = normalize(Vec3{n[0], n[1], n[2]});
+                b.wo = normalize(Vec3{wo[0], wo[1], wo[2]});
+                double w[3];
+                b.weight(normalize(Vec3{wi[0], wi[1], wi[2]}), w);
+                return std::array<double, 3>{w[0], w[1], w[2]};
+            },
+            nb::arg("n"), nb::arg("wo"), nb::arg("wi"),
+            "A rough conductor's f(wi, wo) on a flat receiver of normal n (receiver_bsdf.hpp): the radiance towards wo "
+            "per irradiance from wi.");
     rgb_field(material, "albedo", &RenderMaterial::albedo, "a diffuse material's reflectance");
     rgb_field(material, "eta3", &RenderMaterial::eta3, "a conductor's index of refraction per channel");
     rgb_field(material, "k3", &RenderMaterial::k3, "a conductor's extinction coefficient per channel");

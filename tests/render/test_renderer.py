@@ -152,7 +152,7 @@ def test_core_scene_structs_hold_their_fields():
     with pytest.raises(TypeError):
         c.origin = (1, 2)  # three values or none
     with pytest.raises(TypeError):
-        m.type = 3  # an enum, not a number
+        m.type = 7  # an enum, not a number
 
 
 @pytest.mark.parametrize("poison,match", [

@@ -13,8 +13,8 @@
 
 namespace specpoly {
 
-void CausticsIntegrator::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, const double albedo[3],
-                                       std::uint64_t key, const std::uint8_t *skip, double out[3], RenderStats &st) const {
+void CausticsIntegrator::shade(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo, const ReceiverBsdf &b, std::uint64_t key,
+                               const std::uint8_t *skip, double out[3], RenderStats &st) const {
     ++st.shading_points;
     const Vec3 ng = dot(ng_in, wo) >= 0.0 ? ng_in : -ng_in;
     double e[3] = {0, 0, 0};  // irradiance
@@ -29,14 +29,20 @@ void CausticsIntegrator::shade_diffuse(const Vec3 &x, const Vec3 &ng_in, const V
         // the emitter's cosine towards x, or a spot's falloff
         const double cy = em.oriented ? -dot(l, em.n) / std::sqrt(r2) : em.falloff(-1.0 * l);
         if (c > 0.0 && cy > 0.0) {
-            if (ctx_.visible(x, L, st))
-                for (int k = 0; k < 3; ++k) e[k] += em.I[k] * cy * c / r2;
+            if (ctx_.visible(x, L, st)) {
+                double w[3] = {1, 1, 1};
+                if (!b.lambertian) b.weight((1.0 / std::sqrt(r2)) * l, w);
+                for (int k = 0; k < 3; ++k) e[k] += em.I[k] * cy * c / r2 * w[k];
+            }
         }
         // caustics: every specular chain to the emitter, but those the pixel takes from a splat
         for (std::size_t ci = 0; ci < ctx_.chains.size(); ++ci)
-            if (!(skip && skip[ci * lights + static_cast<std::size_t>(em.light)])) gather_chain(ctx_, ci, em, x, ng, st, e);
+            if (!(skip && skip[ci * lights + static_cast<std::size_t>(em.light)]))
+                gather_chain(ctx_, ci, em, x, ng, b.lambertian ? nullptr : &b, st, e);
     }
-    for (int k = 0; k < 3; ++k) out[k] += albedo[k] / kPi * e[k];
+    // a Lambertian receiver's radiance is albedo / pi times the irradiance; a glossy one's
+    // contributions are weighted by its BSDF already
+    for (int k = 0; k < 3; ++k) out[k] += b.lambertian ? b.albedo[k] / kPi * e[k] : e[k];
 }
 
 void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], std::uint64_t key,
@@ -76,10 +82,9 @@ void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const
     // one-sided materials are black from behind their shading normal (Mitsuba's diffuse and
     // conductor: no light scatters towards a viewer there)
     if (m.type != MaterialType::dielectric && !m.twosided && !(cos_i > 0.0)) return;
-    if (m.type == MaterialType::diffuse) {
-        double c[3] = {0, 0, 0}, albedo[3];
-        diffuse_albedo(s, m, h.face, h.u, h.v, albedo);
-        shade_diffuse(x, ng, -wd, albedo, key, depth == 0 ? skip : nullptr, c, st);
+    if (is_receiver(m.type)) {
+        double c[3] = {0, 0, 0};
+        shade(x, ng, -wd, receiver_bsdf(s, m, h.face, h.u, h.v, ns, ng, -wd), key, depth == 0 ? skip : nullptr, c, st);
         for (int k = 0; k < 3; ++k) out[k] += weight[k] * c[k];
         return;
     }

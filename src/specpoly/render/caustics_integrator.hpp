@@ -14,6 +14,7 @@
 #pragma once
 
 #include "specpoly/render/integrator.hpp"
+#include "specpoly/render/receiver_bsdf.hpp"
 #include "specpoly/render/render_context.hpp"
 
 namespace specpoly {
@@ -32,9 +33,9 @@ class CausticsIntegrator final : public Integrator {
     // to a diffuse point seen directly (depth 0) only.
     void radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], std::uint64_t key, const std::uint8_t *skip,
                   double out[3], RenderStats &st) const;
-    // Adds the radiance a diffuse point x (geometric normal ng, towards wo the viewer) of
-    // reflectance albedo sends towards wo to out: direct light and every chain from every emitter.
-    void shade_diffuse(const Vec3 &x, const Vec3 &ng, const Vec3 &wo, const double albedo[3], std::uint64_t key,
+    // Adds the radiance a receiver's point x (geometric normal ng, towards wo the viewer) of BSDF
+    // b sends towards wo to out: direct light and every chain from every emitter.
+    void shade(const Vec3 &x, const Vec3 &ng, const Vec3 &wo, const ReceiverBsdf &b, std::uint64_t key,
                        const std::uint8_t *skip, double out[3], RenderStats &st) const;
 
     const RenderContext &ctx_;

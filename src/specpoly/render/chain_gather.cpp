@@ -17,7 +17,7 @@ namespace {
 // The irradiance at x of one path of `chain` through faces fs (counted from x) with vertices xs,
 // added to e; false (nothing added) where the path does not count.
 bool add_path(const RenderContext &ctx, const ChainSpec &chain, const Emitter &em, const std::int64_t *fs, const Vec3 *xs,
-              const Vec3 &x, const Vec3 &ng, RenderStats &st, double e[3]) {
+              const Vec3 &x, const Vec3 &ng, const ReceiverBsdf *glossy, RenderStats &st, double e[3]) {
     const int kv = chain.vertices;
     const Vec3 &L = em.y;
     if (!(dot(xs[0] - x, ng) > 0.0)) return false;  // the path must arrive from the lit side
@@ -64,6 +64,11 @@ bool add_path(const RenderContext &ctx, const ChainSpec &chain, const Emitter &e
                 T[k] *= 1.0 - fresnel_dielectric(J.cos_in[i], J.eta_i[i], J.eta_t[i]);
         }
     }
+    if (glossy) {
+        double w[3];
+        glossy->weight(normalize(xs[0] - x), w);
+        for (int k = 0; k < 3; ++k) T[k] *= w[k];
+    }
     for (int k = 0; k < 3; ++k) e[k] += em.I[k] * cy * T[k] / J.area;
     return true;
 }
@@ -71,12 +76,12 @@ bool add_path(const RenderContext &ctx, const ChainSpec &chain, const Emitter &e
 }  // namespace
 
 void gather_chain(const RenderContext &ctx, std::size_t ci, const Emitter &em, const Vec3 &x, const Vec3 &ng,
-                  RenderStats &st, double e[3]) {
+                  const ReceiverBsdf *glossy, RenderStats &st, double e[3]) {
     const ChainSpec &chain = ctx.chains[ci];
     const RenderConfig &cfg = ctx.cfg;
     const Vec3 &L = em.y;
     auto counted = [&](const std::int64_t *fs, const Vec3 *xs) {
-        if (add_path(ctx, chain, em, fs, xs, x, ng, st, e)) {
+        if (add_path(ctx, chain, em, fs, xs, x, ng, glossy, st, e)) {
             ++st.paths;
             ++st.chain_paths[ci];
         }

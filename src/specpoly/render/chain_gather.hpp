@@ -11,13 +11,16 @@
 
 #include <cstddef>
 
+#include "specpoly/render/receiver_bsdf.hpp"
 #include "specpoly/render/render_context.hpp"
 
 namespace specpoly {
 
 // Adds the irradiance at x (geometric normal ng, facing the viewer) of every path of chain
-// ctx.chains[ci] from em to e (per channel); counts candidates, paths and rays in st.
+// ctx.chains[ci] from em to e (per channel), each weighted by a glossy receiver's BSDF
+// (ReceiverBsdf::weight, for the path's incident direction) where `glossy` is given; counts
+// candidates, paths and rays in st.
 void gather_chain(const RenderContext &ctx, std::size_t ci, const Emitter &em, const Vec3 &x, const Vec3 &ng,
-                  RenderStats &st, double e[3]);
+                  const ReceiverBsdf *glossy, RenderStats &st, double e[3]);
 
 }  // namespace specpoly

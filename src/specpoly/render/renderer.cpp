@@ -100,8 +100,11 @@ Renderer::Renderer(RenderScene scene)
     for (std::size_t i = 0; i < s_.materials.size(); ++i) {
         const RenderMaterial &m = s_.materials[i];
         const std::string at = "materials[" + std::to_string(i) + "]: ";
-        if (m.type != MaterialType::diffuse && m.type != MaterialType::conductor && m.type != MaterialType::dielectric)
+        if (m.type != MaterialType::diffuse && m.type != MaterialType::conductor && m.type != MaterialType::dielectric &&
+            m.type != MaterialType::rough_conductor)
             throw std::invalid_argument(at + "unknown type");
+        if (m.type == MaterialType::rough_conductor && !(m.alpha > 0.0 && std::isfinite(m.alpha)))
+            throw std::invalid_argument(at + "alpha must be positive and finite");
         if (!finite3(m.albedo) || !finite3(m.eta3) || !finite3(m.k3) || !finite3(m.specular))
             throw std::invalid_argument(at + "values must be finite");
         if (m.type == MaterialType::dielectric && !(m.eta > 0.0 && std::isfinite(m.eta)))
@@ -156,7 +159,7 @@ Renderer::Renderer(RenderScene scene)
         const int m = s_.face_material[f];
         if (m < 0 || m >= static_cast<int>(s_.materials.size())) throw std::invalid_argument("face_material: out of range");
         const MaterialType type = s_.materials[static_cast<std::size_t>(m)].type;
-        if (type != MaterialType::diffuse) reflective_faces_.push_back(static_cast<std::int64_t>(f));
+        if (is_specular(type)) reflective_faces_.push_back(static_cast<std::int64_t>(f));
         if (type == MaterialType::dielectric) dielectric_faces_.push_back(static_cast<std::int64_t>(f));
     }
     auto point = [&](std::int64_t f, int k) { return corner(f, k); };
@@ -190,7 +193,7 @@ Renderer::Renderer(RenderScene scene)
     // clipped to them, so that a beam's box in the beam tree is its footprint on the receivers.
     std::vector<std::int64_t> diffuse;
     for (std::size_t f = 0; f < s_.faces.size(); ++f)
-        if (s_.materials[static_cast<std::size_t>(s_.face_material[f])].type == MaterialType::diffuse) diffuse.push_back(static_cast<std::int64_t>(f));
+        if (is_receiver(s_.materials[static_cast<std::size_t>(s_.face_material[f])].type)) diffuse.push_back(static_cast<std::int64_t>(f));
     auto centroid = [&](std::int64_t f, int axis) { return point(f, 0)[axis] + point(f, 1)[axis] + point(f, 2)[axis]; };
     std::vector<std::array<std::size_t, 3>> ranges{{0, diffuse.size(), 0}};  // first, end, depth
     while (!ranges.empty()) {

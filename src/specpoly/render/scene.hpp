@@ -14,8 +14,13 @@
 
 namespace specpoly {
 
-// A diffuse receiver, a smooth conductor (R vertices) or a smooth dielectric (R and T vertices).
-enum class MaterialType : int { diffuse = 0, conductor = 1, dielectric = 2 };
+// A diffuse receiver, a smooth conductor (R vertices), a smooth dielectric (R and T vertices),
+// or a rough conductor (a glossy receiver: receiver_bsdf.hpp).
+enum class MaterialType : int { diffuse = 0, conductor = 1, dielectric = 2, rough_conductor = 3 };
+
+// Receivers gather light at shading points; specular materials are the chains' vertices.
+[[nodiscard]] inline bool is_receiver(MaterialType t) { return t == MaterialType::diffuse || t == MaterialType::rough_conductor; }
+[[nodiscard]] inline bool is_specular(MaterialType t) { return t == MaterialType::conductor || t == MaterialType::dielectric; }
 
 // Sidedness is Mitsuba 3's (METHOD.md section 6): a diffuse surface scatters, and a conductor
 // reflects, only light arriving on the side its shading normal faces, unless `twosided`; a
@@ -25,7 +30,9 @@ struct RenderMaterial {
     bool twosided = false;
     double albedo[3] = {0.8, 0.8, 0.8};
     int texture = -1;  // a diffuse reflectance texture (RenderScene::textures), or -1: albedo
-    double eta3[3] = {1, 1, 1}, k3[3] = {0, 0, 0}, specular[3] = {1, 1, 1};  // conductor
+    double eta3[3] = {1, 1, 1}, k3[3] = {0, 0, 0}, specular[3] = {1, 1, 1};  // conductor (smooth or rough)
+    double alpha = 0.1;  // rough conductor: the microfacets' roughness
+    bool ggx = true;     // rough conductor: GGX (true) or Beckmann microfacets
     double eta = 1.5;                                                         // dielectric inside
 };
 

@@ -8,6 +8,7 @@
 #include "specpoly/math/parallel.hpp"
 #include "specpoly/render/contribution.hpp"
 #include "specpoly/render/ray_offsets.hpp"
+#include "specpoly/render/receiver_bsdf.hpp"
 
 namespace specpoly {
 
@@ -40,7 +41,7 @@ constexpr double kMaxFootprint = 4.0;
 constexpr int kMaxSplatVertices = 8;
 
 bool matches(char letter, MaterialType type) {
-    return letter == 'R' ? type != MaterialType::diffuse : type == MaterialType::dielectric;
+    return letter == 'R' ? is_specular(type) : type == MaterialType::dielectric;
 }
 
 // One sample's path while it is traced: its vertices so far (trace order) for the Jacobian at
@@ -144,7 +145,7 @@ class Tracer {
             if (matches(letters_[static_cast<std::size_t>(i + 1)], type)) vertex(i + 1, h.face, h.u, h.v, y, x, w, walk, out);
             return;
         }
-        if (type == MaterialType::diffuse) land(y, x, h.face, h.u, h.v, w, walk, out);
+        if (is_receiver(type)) land(y, x, h.face, h.u, h.v, w, walk, out);
     }
 
     // The sample lands at x (barycentrics u, v) on diffuse face f, arriving from o: its pixel, if
@@ -173,9 +174,14 @@ class Tracer {
         const double cos_c = a / r, cos_x = std::fabs(dot(v, ng)) / r;
         const double scale = cos_x / (r * r * cos_c * cos_c * cos_c) / pixel_area_;
         double rgb[3];
-        double albedo[3];
-        diffuse_albedo(s_, m, f, u, v_, albedo);
-        for (int k = 0; k < 3; ++k) rgb[k] = albedo[k] / kPi * w[k] * scale;
+        const Vec3 ns = shading_normal(s_, f, u, v_), ngo = dot(ng, ns) >= 0.0 ? ng : -ng;
+        const ReceiverBsdf b = receiver_bsdf(s_, m, f, u, v_, ns, ngo, normalize(cam.origin - x));
+        double fw[3];
+        if (b.lambertian)
+            for (int k = 0; k < 3; ++k) fw[k] = b.albedo[k] / kPi;
+        else
+            b.weight(normalize(o - x), fw);
+        for (int k = 0; k < 3; ++k) rgb[k] = fw[k] * w[k] * scale;
         // The sample's footprint: the area its solid angle covers on the receiver (the chain's
         // exact Jacobian, contribution.hpp) as a square of that area in the image, spread over
         // the pixels it overlaps. Where samples tile the receiver, their squares tile the image

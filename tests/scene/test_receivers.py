@@ -1,0 +1,94 @@
+"""Glossy receivers: Mitsuba 3's `roughconductor` (receiver_bsdf.hpp) against Mitsuba's own
+bsdf.eval on random directions (relative error below 1e-4), and a rough metal floor under a
+mirror, lit by a point light, against Mitsuba's light tracer (bounds of tests/mitsuba_compare.py)."""
+
+import numpy as np
+import pytest
+
+from specpoly import _core
+from specpoly import scene as S
+from specpoly.render import Renderer
+from mitsuba_compare import check_against, eroded, first_hit_diffuse
+
+pytest.importorskip("mitsuba")
+mi = S._mitsuba()
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+@pytest.mark.parametrize("distribution", ["ggx", "beckmann"])
+@pytest.mark.parametrize("alpha", [0.05, 0.3, 0.8])
+def test_rough_conductor_eval_matches_mitsuba(distribution, alpha):
+    theirs = mi.load_dict({"type": "roughconductor", "distribution": distribution, "alpha": alpha, "material": "Au",
+                           "specular_reflectance": {"type": "rgb", "value": [0.9, 0.8, 0.7]}})
+    tp = mi.traverse(theirs)
+    m = _core.render.Material()
+    m.type, m.alpha, m.ggx = _core.render.MaterialType.rough_conductor, alpha, distribution == "ggx"
+    m.eta3, m.k3 = np.ravel(tp["eta.value"])[:3], np.ravel(tp["k.value"])[:3]
+    m.specular = [0.9, 0.8, 0.7]
+    rng = np.random.default_rng(5)
+    si = mi.SurfaceInteraction3f()
+    si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+    ctx = mi.BSDFContext()
+    worst, compared = 0.0, 0
+    for _ in range(600):
+        # view and light on the front, some near the reflection direction (where the lobe is)
+        wo = _unit(rng.normal(size=3) * [1, 1, 0.5] + [0, 0, 0.8])
+        wi = _unit(np.array([-wo[0], -wo[1], wo[2]]) + rng.normal(size=3) * alpha)
+        if wo[2] <= 0.02 or wi[2] <= 0.02:
+            continue
+        si.wi = mi.Vector3f(*wo)
+        ref = np.asarray(theirs.eval(ctx, si, mi.Vector3f(*wi)), float)[:3]  # f cos(light)
+        ours = np.asarray(m.receiver_weight([0, 0, 1], wo, wi)) * wi[2]
+        if ref.max() < 1e-6:
+            assert ours.max() < 1e-5
+            continue
+        worst = max(worst, float(np.max(np.abs(ours - ref) / np.maximum(ref, 1e-2 * ref.max()))))
+        compared += 1
+    assert compared > 400 and worst < 1e-4, worst
+
+
+def test_rough_conductor_back_and_below_are_black():
+    m = _core.render.Material()
+    m.type, m.alpha = _core.render.MaterialType.rough_conductor, 0.3
+    assert m.receiver_weight([0, 0, 1], [0.3, 0, -0.9], [0, 0, 1]) == [0, 0, 0]  # viewed from behind
+    assert m.receiver_weight([0, 0, 1], [0.3, 0, 0.9], [0.2, 0, -1]) == [0, 0, 0]  # lit from behind
+
+
+_SCENE = """<scene version="3.0.0">
+  <integrator type="ptracer"><integer name="max_depth" value="3"/></integrator>
+  <sensor type="perspective"><float name="fov" value="50"/>
+    <transform name="to_world"><lookat origin="0, -0.8, 2.2" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="1024"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="48"/><integer name="height" value="48"/>
+      <rfilter type="box"/></film></sensor>
+  <shape type="rectangle" id="floor"><transform name="to_world"><scale value="1.2"/></transform>
+    <bsdf type="roughconductor"><string name="distribution" value="{distribution}"/><float name="alpha" value="0.35"/>
+      <string name="material" value="Cu"/></bsdf></shape>
+  <shape type="rectangle" id="mirror"><transform name="to_world"><scale x="0.3" y="0.15"/><rotate y="1" angle="-90"/>
+    <translate x="0.5" z="0.17"/></transform><bsdf type="conductor"/></shape>
+  <emitter type="point"><point name="position" value="0.1, 0.0, 0.5"/><rgb name="intensity" value="1"/></emitter>
+</scene>
+"""
+
+
+@pytest.mark.parametrize("distribution", ["ggx", "beckmann"])
+def test_rough_metal_floor_under_a_mirror_matches_mitsuba(tmp_path, distribution):
+    """Direct light's glossy highlight and the mirror's caustic on a rough copper floor."""
+    path = tmp_path / "rough.xml"
+    path.write_text(_SCENE.format(distribution=distribution))
+    scene = mi.load_file(str(path))
+    r1, r2 = np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
+    sc = S.load_mitsuba(str(path))
+    floor = next(m for m in sc.meshes if m.name == "floor")
+    assert isinstance(floor.material, S.RoughConductor) and floor.material.distribution == distribution
+    R = Renderer(sc)
+    ours, st = R.render(chains=["R"], max_delta=0, spp=4, seed=1)
+    fine, _ = R.render(chains=["R"], max_delta=0, spp=16, seed=2)
+    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1)
+    region = eroded(first_hit_diffuse(sc))
+    assert region.sum() > 1500 and st["paths"] > 500
+    check_against(r1, r2, ours, fine, region, f"rough copper floor ({distribution})")
+    assert (ours - direct)[region].sum() > 0.02 * ours[region].sum()
