@@ -216,10 +216,10 @@ def _summary(sc, chains, spp, seconds, stats, exr, png, defaults):
             reasons.setdefault(why, []).append(c)
         lines.append("left out (no path can exist): "
                      + "; ".join(f"{','.join(cs)} ({why})" for why, cs in reasons.items()))
-    rough = [m.name for m in sc.meshes if type(m.material).__name__ == "RoughConductor"]
-    if rough:
-        lines.append(f"rough conductors are receivers only (the light they scatter on to other surfaces is not "
-                     f"rendered): {', '.join(rough)}")
+    glossy = [m.name for m in sc.meshes if type(m.material).__name__ in ("RoughConductor", "Plastic")]
+    if glossy:
+        lines.append(f"rough conductors and plastics are receivers only (the light they scatter on to other surfaces "
+                     f"is not rendered): {', '.join(glossy)}")
     if stats.get("splat_samples"):
         lines.append(f"splats: {stats['splat_pixels']} focused pixels integrated from {stats['splat_samples']} "
                      f"light-side samples ({stats['splat_seconds']:.1f} s)")

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from ._api import check_chains
-from .scene import Checkerboard, Conductor, Dielectric, Diffuse, PointLight, RectangleLight, RoughConductor, Scene, SceneError, SphereLight, SpotLight
+from .scene import Checkerboard, Conductor, Dielectric, Diffuse, Plastic, PointLight, RectangleLight, RoughConductor, Scene, SceneError, SphereLight, SpotLight
 
 
 def _core_scene(scene: Scene):
@@ -27,7 +27,7 @@ def _core_scene(scene: Scene):
     P, N, F, M = [], [], [], []
     mats, textures, uvs = [], [], []
     off = 0
-    textured = any(isinstance(m.material, Diffuse) and m.material.texture is not None for m in scene.meshes)
+    textured = any(getattr(m.material, "texture", None) is not None for m in scene.meshes)
     for i, m in enumerate(scene.meshes):
         if textured:  # each face's corners; barycentrics where the mesh has no texture coordinates
             faces = np.asarray(m.faces, np.int64)
@@ -49,6 +49,12 @@ def _core_scene(scene: Scene):
             cm.twosided = bool(mat.twosided)
         elif isinstance(mat, Dielectric):
             cm.type, cm.eta = R.MaterialType.dielectric, mat.eta
+        elif isinstance(mat, Plastic):
+            cm.type, cm.albedo, cm.specular = R.MaterialType.plastic, mat.diffuse_reflectance, mat.specular_reflectance
+            cm.eta, cm.nonlinear, cm.twosided = float(mat.eta), bool(mat.nonlinear), bool(mat.twosided)
+            if mat.texture is not None:
+                cm.texture = len(textures)
+                textures.append(core_texture(mat.texture))
         elif isinstance(mat, RoughConductor):
             cm.type, cm.eta3, cm.k3, cm.specular = R.MaterialType.rough_conductor, mat.eta, mat.k, mat.specular_reflectance
             cm.alpha, cm.ggx, cm.twosided = float(mat.alpha), mat.distribution == "ggx", bool(mat.twosided)

@@ -101,12 +101,28 @@ class RoughConductor:
 
 
 @dataclasses.dataclass
+class Plastic:
+    """Mitsuba's `plastic`: a Lambertian base of `diffuse_reflectance` (or `texture`) under a
+    smooth dielectric coating of index `eta` (int_ior / ext_ior; Mitsuba's default is
+    polypropylene in air), whose mirror reflection is scaled by `specular_reflectance`;
+    `nonlinear` as Mitsuba's; one-sided unless `twosided`. A receiver: direct light and caustics
+    reach its base through the coating, and camera rays see the coating's reflection; the light
+    the coating reflects on to other surfaces is not rendered, and the CLI's summary says so."""
+    diffuse_reflectance: tuple = (0.5, 0.5, 0.5)
+    specular_reflectance: tuple = (1.0, 1.0, 1.0)
+    eta: float = 1.49 / 1.000277
+    nonlinear: bool = False
+    twosided: bool = False
+    texture: Optional[Texture] = None
+
+
+@dataclasses.dataclass
 class Dielectric:
     """A smooth dielectric interface with index `eta` inside and 1 outside."""
     eta: float = 1.5
 
 
-Material = Union[Diffuse, Conductor, Dielectric, RoughConductor]
+Material = Union[Diffuse, Conductor, Dielectric, RoughConductor, Plastic]
 
 
 @dataclasses.dataclass
@@ -276,12 +292,20 @@ def _check_material(mesh):
                              f"{'> 0' if positive else '>= 0'}, got {getattr(mat, name)!r}")
         return x
 
-    if isinstance(mat, (Diffuse, Conductor, RoughConductor)) and not isinstance(mat.twosided, (bool, np.bool_)):
+    if isinstance(mat, (Diffuse, Conductor, RoughConductor, Plastic)) and not isinstance(mat.twosided, (bool, np.bool_)):
         raise SceneError(f"mesh {mesh.name!r}: {type(mat).__name__.lower()} twosided must be True or False, "
                          f"got {mat.twosided!r}")
     if isinstance(mat, Diffuse):
         channels("albedo")
         _check_texture(mesh, mat.texture)
+    elif isinstance(mat, Plastic):
+        channels("diffuse_reflectance")
+        channels("specular_reflectance")
+        _check_texture(mesh, mat.texture)
+        if not (isinstance(mat.eta, (int, float, np.floating)) and np.isfinite(mat.eta) and mat.eta > 0 and mat.eta != 1):
+            raise SceneError(f"mesh {mesh.name!r}: plastic eta must be finite, > 0 and != 1, got {mat.eta!r}")
+        if not isinstance(mat.nonlinear, (bool, np.bool_)):
+            raise SceneError(f"mesh {mesh.name!r}: plastic nonlinear must be True or False, got {mat.nonlinear!r}")
     elif isinstance(mat, (Conductor, RoughConductor)):
         if isinstance(mat, RoughConductor) and not (isinstance(mat.alpha, (int, float, np.floating)) and
                                                     np.isfinite(mat.alpha) and mat.alpha > 0):
@@ -948,7 +972,7 @@ def _rgb(v):
 
 
 _SUPPORTED_BSDFS = {"SmoothDiffuse": "diffuse", "SmoothConductor": "conductor", "SmoothDielectric": "dielectric",
-                    "RoughConductor": "roughconductor"}
+                    "RoughConductor": "roughconductor", "SmoothPlastic": "plastic"}
 
 
 def _object_id(obj) -> str:
@@ -979,7 +1003,7 @@ def _children(obj, mi) -> dict:
             super().__init__()
             self.objects = {}
 
-        def put(self, name, value, flags):
+        def put(self, name, value, *flags):  # (name, value, flags), and a type name where Mitsuba gives one
             if isinstance(value, mi.Object):
                 self.objects[name] = value
 
@@ -993,7 +1017,7 @@ def _children(obj, mi) -> dict:
 # Textures: spectra given by type pass, to be refused by the loader where they are not
 # constant; image and procedural textures are refused here, naming the parameter.
 SUPPORTED_PLUGINS = {
-    "BSDF": ("diffuse", "conductor", "dielectric", "roughconductor", "twosided"),
+    "BSDF": ("diffuse", "conductor", "dielectric", "roughconductor", "plastic", "twosided"),
     "Emitter": ("point", "spot", "area"),
     "Shape": ("obj", "ply", "serialized", "rectangle", "cube") + ("sphere", "disk", "cylinder"),
     "Sensor": ("perspective",),
@@ -1037,11 +1061,11 @@ def _check_plugins(path: str, mi) -> None:
         except UnicodeDecodeError:  # Mitsuba's parser keeps bytes that are not UTF-8
             raise SceneError(f"{path}: a {kind.lower()} plugin's name is not UTF-8 text") from None
         parent, key = where.get(i, ("", ""))
-        if kind == "Texture" and plugin not in _SPECTRA and not (plugin in ("checkerboard", "bitmap") and
-                                                                 parent == "diffuse" and key == "reflectance"):
+        if kind == "Texture" and plugin not in _SPECTRA and not (plugin in ("checkerboard", "bitmap") and (
+                (parent, key) in (("diffuse", "reflectance"), ("plastic", "diffuse_reflectance")))):
             given = f"{parent} {key} is a {plugin!r} texture" if parent else f"a {plugin!r} texture"
             raise SceneError(f"{path}: {given}: only constant (rgb or spectrum) values, and checkerboard and "
-                             "bitmap textures of a diffuse reflectance, are supported")
+                             "bitmap textures of a diffuse or plastic's diffuse reflectance, are supported")
         if kind == "Texture" and plugin == "bitmap" and "filename" not in node.props:
             raise SceneError(f"{path}: a bitmap texture without a filename")
         allowed = SUPPORTED_PLUGINS.get(kind)
@@ -1214,6 +1238,19 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
                 mat = Diffuse(constant("reflectance"), twosided)
         elif kind == "conductor":
             mat = Conductor(constant("eta"), constant("k"), constant("specular_reflectance"), twosided)
+        elif kind == "plastic":
+            tex = _children(bsdf, mi).get("diffuse_reflectance")
+            texture = None
+            if tex is not None and tex.class_name().startswith(_TEXTURES):
+                if not shape.is_mesh():
+                    raise SceneError(f"{path}: shape {name!r}: a texture on an analytic {shape.class_name().lower()} "
+                                     "is not supported (give the shape as a mesh)")
+                texture = _read_texture(path, name, tex, mi)
+            spec = constant("specular_reflectance") if any(k.startswith("specular_reflectance") for k in bp.keys()) \
+                else (1.0, 1.0, 1.0)
+            mat = Plastic(_texture_mean(texture) if texture is not None else constant("diffuse_reflectance"), spec,
+                          float(np.ravel(bp["eta"])[0]), bool(re.search(r"nonlinear = (1|true)", str(bsdf))), twosided,
+                          texture)
         elif kind == "roughconductor":
             if "alpha.value" not in bp:
                 raise SceneError(f"{path}: shape {name!r}: an anisotropic or textured roughconductor alpha is not "
@@ -1249,7 +1286,7 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
         N = np.divide(N, lengths, out=np.zeros_like(N), where=lengths > 0)
         if shape.has_flipped_normals():  # Mitsuba negates the geometric and shading normals
             N = -N
-        meshes.append(Mesh(P, N, F, mat, name, UV if isinstance(mat, Diffuse) and mat.texture is not None else None))
+        meshes.append(Mesh(P, N, F, mat, name, UV if getattr(mat, "texture", None) is not None else None))
     for em in ms.emitters():
         cls = em.class_name()
         if cls == "PointLight":
@@ -1511,17 +1548,17 @@ def _atomic_write(path, data):
     atomic_write(path, write)
 
 
-def _texture_xml(tex, exr, vec) -> str:
+def _texture_xml(tex, exr, vec, name="reflectance") -> str:
     """A Checkerboard or Bitmap as Mitsuba's reflectance texture; a bitmap's texels go to the
     float EXR `exr` (linear, as Mitsuba reads float images)."""
     to_uv = f'<transform name="to_uv"><matrix value="{vec(np.asarray(tex.to_uv, float).ravel())}"/></transform>'
     if isinstance(tex, Checkerboard):
-        return (f'<texture type="checkerboard" name="reflectance"><rgb name="color0" value="{vec(tex.color0)}"/>'
+        return (f'<texture type="checkerboard" name="{name}"><rgb name="color0" value="{vec(tex.color0)}"/>'
                 f'<rgb name="color1" value="{vec(tex.color1)}"/>{to_uv}</texture>')
     from .imageio import write_exr
 
     write_exr(exr, np.asarray(tex.texels, float))
-    return (f'<texture type="bitmap" name="reflectance"><string name="filename" value="{os.path.basename(exr)}"/>'
+    return (f'<texture type="bitmap" name="{name}"><string name="filename" value="{os.path.basename(exr)}"/>'
             f'<string name="filter_type" value="{"bilinear" if tex.bilinear else "nearest"}"/>'
             f'<string name="wrap_mode" value="{tex.wrap}"/>{to_uv}</texture>')
 
@@ -1548,7 +1585,7 @@ def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, i
     for i, m in enumerate(scene.meshes):
         ply = f"{base}.mesh{i}.ply"
         mat = m.material
-        textured = isinstance(mat, Diffuse) and mat.texture is not None
+        textured = getattr(mat, "texture", None) is not None
         P, N, F = np.asarray(m.positions, float), np.asarray(m.normals, float), np.asarray(m.faces)
         UV = None
         if textured:
@@ -1558,7 +1595,14 @@ def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, i
             else:
                 UV = np.asarray(m.texcoords, float)
         _write_ply(ply, P, N, F, UV)
-        if textured:
+        if isinstance(mat, Plastic):
+            reflectance = (_texture_xml(mat.texture, f"{base}.texture{i}.exr", vec, "diffuse_reflectance") if textured
+                           else f'<rgb name="diffuse_reflectance" value="{rgb(mat.diffuse_reflectance)}"/>')
+            bsdf = (f'<bsdf type="plastic">{reflectance}<float name="int_ior" value="{mat.eta:.17g}"/>'
+                    '<float name="ext_ior" value="1"/>'
+                    f'<rgb name="specular_reflectance" value="{rgb(mat.specular_reflectance)}"/>'
+                    f'<boolean name="nonlinear" value="{str(bool(mat.nonlinear)).lower()}"/></bsdf>')
+        elif textured:
             bsdf = f'<bsdf type="diffuse">{_texture_xml(mat.texture, f"{base}.texture{i}.exr", vec)}</bsdf>'
         elif isinstance(mat, Diffuse):
             bsdf = f'<bsdf type="diffuse"><rgb name="reflectance" value="{rgb(mat.albedo)}"/></bsdf>'

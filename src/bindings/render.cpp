@@ -140,7 +140,8 @@ void def_render(nb::module_ &m) {
         .value("diffuse", MaterialType::diffuse)
         .value("conductor", MaterialType::conductor)
         .value("dielectric", MaterialType::dielectric)
-        .value("rough_conductor", MaterialType::rough_conductor);
+        .value("rough_conductor", MaterialType::rough_conductor)
+        .value("plastic", MaterialType::plastic);
     nb::class_<RenderMaterial> material(m, "Material", "A material as the renderer holds it (render/scene.hpp).");
     material.def(nb::init<>())
         .def_rw("type", &RenderMaterial::type)
@@ -150,14 +151,18 @@ void def_render(nb::module_ &m) {
         .def_rw("texture", &RenderMaterial::texture, "a diffuse reflectance texture (an index into the textures), or -1")
         .def_rw("alpha", &RenderMaterial::alpha, "a rough conductor's roughness")
         .def_rw("ggx", &RenderMaterial::ggx, "a rough conductor's microfacets: GGX (true) or Beckmann")
+        .def_rw("nonlinear", &RenderMaterial::nonlinear, "a plastic's nonlinear internal scattering (Mitsuba's flag)")
         .def(
             "receiver_weight",
             [](const RenderMaterial &mat, const std::array<double, 3> &n, const std::array<double, 3> &wo,
                const std::array<double, 3> &wi) {
-                if (mat.type != MaterialType::rough_conductor) throw std::invalid_argument("receiver_weight: a rough conductor only");
+                if (mat.type != MaterialType::rough_conductor && mat.type != MaterialType::plastic)
+                    throw std::invalid_argument("receiver_weight: a rough conductor or a plastic");
+                if (mat.texture >= 0) throw std::invalid_argument("receiver_weight: not with a texture");
                 ReceiverBsdf b;
                 b.lambertian = false;
                 b.m = &mat;
+                for (int k = 0; k < 3; ++k) b.albedo[k] = mat.albedo[k];
                 b.n = b.ng = normalize(Vec3{n[0], n[1], n[2]});
                 b.wo = normalize(Vec3{wo[0], wo[1], wo[2]});
                 double w[3];
@@ -165,8 +170,8 @@ void def_render(nb::module_ &m) {
                 return std::array<double, 3>{w[0], w[1], w[2]};
             },
             nb::arg("n"), nb::arg("wo"), nb::arg("wi"),
-            "A rough conductor's f(wi, wo) on a flat receiver of normal n (receiver_bsdf.hpp): the radiance towards wo "
-            "per irradiance from wi.");
+            "A rough conductor's or plastic's f(wi, wo) on a flat receiver of normal n (receiver_bsdf.hpp): the "
+            "radiance towards wo per irradiance from wi.");
     rgb_field(material, "albedo", &RenderMaterial::albedo, "a diffuse material's reflectance");
     rgb_field(material, "eta3", &RenderMaterial::eta3, "a conductor's index of refraction per channel");
     rgb_field(material, "k3", &RenderMaterial::k3, "a conductor's extinction coefficient per channel");

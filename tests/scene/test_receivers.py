@@ -92,3 +92,53 @@ def test_rough_metal_floor_under_a_mirror_matches_mitsuba(tmp_path, distribution
     assert region.sum() > 1500 and st["paths"] > 500
     check_against(r1, r2, ours, fine, region, f"rough copper floor ({distribution})")
     assert (ours - direct)[region].sum() > 0.02 * ours[region].sum()
+
+
+@pytest.mark.parametrize("nonlinear", [False, True])
+@pytest.mark.parametrize("ior", [1.3, 1.49, 1.9])
+def test_plastic_eval_matches_mitsuba(nonlinear, ior):
+    """The diffuse part of Mitsuba's smooth plastic (its coating's reflection is a delta, which
+    eval does not hold)."""
+    theirs = mi.load_dict({"type": "plastic", "int_ior": ior, "ext_ior": 1.0, "nonlinear": nonlinear,
+                           "diffuse_reflectance": {"type": "rgb", "value": [0.7, 0.3, 0.05]}})
+    m = _core.render.Material()
+    m.type, m.eta, m.nonlinear, m.albedo = _core.render.MaterialType.plastic, ior, nonlinear, [0.7, 0.3, 0.05]
+    rng = np.random.default_rng(6)
+    si = mi.SurfaceInteraction3f()
+    si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+    ctx = mi.BSDFContext()
+    worst = 0.0
+    for _ in range(300):
+        wo, wi = _unit(rng.normal(size=3)), _unit(rng.normal(size=3))
+        wo[2], wi[2] = abs(wo[2]) + 0.01, abs(wi[2]) + 0.01
+        wo, wi = _unit(wo), _unit(wi)
+        si.wi = mi.Vector3f(*wo)
+        ref = np.asarray(theirs.eval(ctx, si, mi.Vector3f(*wi)), float)[:3]
+        ours = np.asarray(m.receiver_weight([0, 0, 1], wo, wi)) * wi[2]
+        worst = max(worst, float(np.max(np.abs(ours - ref) / ref)))
+    assert worst < 1e-4, worst
+
+
+def test_plastic_floor_under_a_mirror_matches_mitsuba(tmp_path):
+    """A checkered plastic floor (its base textured) under the mirror: direct light and the
+    caustic through the coating. A pinhole light tracer cannot see the coating's mirror
+    reflection, and ours renders without camera-side delta bounces here."""
+    path = tmp_path / "plastic.xml"
+    path.write_text(_SCENE.format(distribution="ggx").replace(
+        '<bsdf type="roughconductor"><string name="distribution" value="ggx"/><float name="alpha" value="0.35"/>\n'
+        '      <string name="material" value="Cu"/></bsdf>',
+        '<bsdf type="plastic"><float name="int_ior" value="1.6"/><texture type="checkerboard" name="diffuse_reflectance">'
+        '<rgb name="color0" value="0.8, 0.5, 0.2"/><rgb name="color1" value="0.2, 0.4, 0.7"/>'
+        '<transform name="to_uv"><scale x="5" y="5"/></transform></texture></bsdf>'))
+    scene = mi.load_file(str(path))
+    r1, r2 = np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
+    sc = S.load_mitsuba(str(path))
+    floor = next(m for m in sc.meshes if m.name == "floor")
+    assert isinstance(floor.material, S.Plastic) and isinstance(floor.material.texture, S.Checkerboard)
+    R = Renderer(sc)
+    ours, st = R.render(chains=["R"], max_delta=0, spp=4, seed=1)
+    fine, _ = R.render(chains=["R"], max_delta=0, spp=16, seed=2)
+    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1)
+    region = eroded(first_hit_diffuse(sc))
+    check_against(r1, r2, ours, fine, region, "checkered plastic floor")
+    assert (ours - direct)[region].sum() > 0.02 * ours[region].sum()

@@ -86,6 +86,13 @@ void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const
         double c[3] = {0, 0, 0};
         shade(x, ng, -wd, receiver_bsdf(s, m, h.face, h.u, h.v, ns, ng, -wd), key, depth == 0 ? skip : nullptr, c, st);
         for (int k = 0; k < 3; ++k) out[k] += weight[k] * c[k];
+        if (m.type != MaterialType::plastic || depth >= ctx_.cfg.max_delta) return;
+        // a plastic's coating: a smooth dielectric's reflection, times its specular reflectance
+        // (Mitsuba's plastic is one-sided: cos_i > 0 here, or twosided about the viewer's side)
+        const double c_i = std::fabs(cos_i), F = fresnel_dielectric(c_i, 1.0, m.eta);
+        double w[3];
+        for (int k = 0; k < 3; ++k) w[k] = weight[k] * F * m.specular[k];
+        radiance(x, wd + (2.0 * cos_i) * ns, depth + 1, w, key, nullptr, out, st);
         return;
     }
     if (depth >= ctx_.cfg.max_delta) return;

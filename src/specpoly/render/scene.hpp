@@ -15,11 +15,13 @@
 namespace specpoly {
 
 // A diffuse receiver, a smooth conductor (R vertices), a smooth dielectric (R and T vertices),
-// or a rough conductor (a glossy receiver: receiver_bsdf.hpp).
-enum class MaterialType : int { diffuse = 0, conductor = 1, dielectric = 2, rough_conductor = 3 };
+// a rough conductor or a plastic (glossy receivers: receiver_bsdf.hpp).
+enum class MaterialType : int { diffuse = 0, conductor = 1, dielectric = 2, rough_conductor = 3, plastic = 4 };
 
 // Receivers gather light at shading points; specular materials are the chains' vertices.
-[[nodiscard]] inline bool is_receiver(MaterialType t) { return t == MaterialType::diffuse || t == MaterialType::rough_conductor; }
+[[nodiscard]] inline bool is_receiver(MaterialType t) {
+    return t == MaterialType::diffuse || t == MaterialType::rough_conductor || t == MaterialType::plastic;
+}
 [[nodiscard]] inline bool is_specular(MaterialType t) { return t == MaterialType::conductor || t == MaterialType::dielectric; }
 
 // Sidedness is Mitsuba 3's (METHOD.md section 6): a diffuse surface scatters, and a conductor
@@ -29,11 +31,13 @@ struct RenderMaterial {
     MaterialType type = MaterialType::diffuse;
     bool twosided = false;
     double albedo[3] = {0.8, 0.8, 0.8};
-    int texture = -1;  // a diffuse reflectance texture (RenderScene::textures), or -1: albedo
+    int texture = -1;  // a diffuse reflectance texture (RenderScene::textures), or -1: albedo (plastic: its diffuse
+                       // reflectance)
     double eta3[3] = {1, 1, 1}, k3[3] = {0, 0, 0}, specular[3] = {1, 1, 1};  // conductor (smooth or rough)
     double alpha = 0.1;  // rough conductor: the microfacets' roughness
     bool ggx = true;     // rough conductor: GGX (true) or Beckmann microfacets
-    double eta = 1.5;                                                         // dielectric inside
+    double eta = 1.5;        // dielectric inside; plastic: its coating's index (int_ior / ext_ior)
+    bool nonlinear = false;  // plastic: Mitsuba's `nonlinear` (internal scattering shifts its colour)
 };
 
 struct RenderCamera {
