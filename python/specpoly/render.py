@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from ._api import check_chains
-from .scene import Checkerboard, Conductor, Dielectric, Diffuse, Plastic, PointLight, RectangleLight, RoughConductor, Scene, SceneError, SphereLight, SpotLight
+from .scene import Checkerboard, Conductor, ConstantLight, Dielectric, Diffuse, Plastic, PointLight, RectangleLight, RoughConductor, Scene, SceneError, SphereLight, SpotLight
 
 
 def _core_scene(scene: Scene):
@@ -62,8 +62,11 @@ def _core_scene(scene: Scene):
             raise SceneError(f"mesh {m.name!r}: unsupported material {type(mat).__name__}")
         mats.append(cm)
     points, areas = [], []
+    environment = np.zeros(3)
     for light in scene.lights:
-        if isinstance(light, PointLight):
+        if isinstance(light, ConstantLight):
+            environment += np.asarray(light.radiance, float)
+        elif isinstance(light, PointLight):
             cl = R.PointLight()
             cl.position, cl.intensity = light.position, light.intensity
             if isinstance(light, SpotLight):
@@ -88,7 +91,7 @@ def _core_scene(scene: Scene):
     c = np.ascontiguousarray
     face_uv = c(np.concatenate(uvs)) if textured else np.zeros((0, 6))
     return (c(np.concatenate(P)), c(np.concatenate(N)), c(np.concatenate(F)), c(np.concatenate(M)), mats, points, areas,
-            cc, textures, face_uv)
+            cc, textures, face_uv, tuple(float(x) for x in environment))
 
 
 def core_texture(tex):

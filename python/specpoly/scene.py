@@ -146,6 +146,14 @@ class SpotLight(PointLight):
 
 
 @dataclasses.dataclass
+class ConstantLight:
+    """Mitsuba's `constant` emitter: `radiance` (W / m^2 / sr per channel) from every direction
+    at infinity. The renderer samples its direct light (RenderConfig's light samples per pixel
+    sample) and shows it where camera rays leave the scene; it casts no caustics."""
+    radiance: tuple = (1.0, 1.0, 1.0)
+
+
+@dataclasses.dataclass
 class SphereLight:
     """A sphere emitting `radiance` (W / m^2 / sr per channel) outwards from its surface. Seen
     from afar it is a point light of intensity pi radius^2 radiance."""
@@ -380,6 +388,8 @@ def _check_light(light, i):
                     and 0 < light.beam <= light.cutoff_angle):
                 raise SceneError(f"light {i}: spot angles must satisfy 0 < beam_width <= cutoff_angle < 180 degrees, "
                                  f"got {light.beam!r} and {light.cutoff_angle!r}")
+    elif isinstance(light, ConstantLight):
+        colour("radiance")
     elif isinstance(light, SphereLight):
         vec("center")
         colour("radiance")
@@ -860,6 +870,11 @@ def _light_meets(light, T, tol) -> bool:
     return _meets(np.array([corners[:3], [corners[0], corners[2], corners[3]]]), T, tol)
 
 
+def _local_lights(scene: Scene) -> list:
+    """The lights at finite positions (a constant environment is outside everything)."""
+    return [light for light in scene.lights if not isinstance(light, ConstantLight)]
+
+
 def _light_point(light) -> np.ndarray:
     return np.asarray(light.position if isinstance(light, PointLight) else light.center, float)
 
@@ -871,9 +886,9 @@ def _all_outside(scene: Scene, mesh: Mesh, tol) -> bool:
     vertex of each piece of a diffuse mesh (the vertices joined through its faces; welded, so
     that split vertices do not cut it into single faces)."""
     T = _triangles(mesh)
-    if any(_light_meets(light, T, tol) for light in scene.lights):
+    if any(_light_meets(light, T, tol) for light in _local_lights(scene)):
         return False
-    points = [np.array([_light_point(light) for light in scene.lights])]
+    points = [np.array([_light_point(light) for light in _local_lights(scene)]).reshape(-1, 3)]
     for m in scene.meshes:
         if m.specular:
             continue
@@ -888,7 +903,7 @@ def _scene_tolerance(scene: Scene) -> float:
     """1e-6 of the scene's size (its meshes and lights): what counts as touching. The renderer's
     shadow rays ignore surfaces within 1e-7 of it from their ends."""
     pts = [np.asarray(m.positions, float).reshape(-1, 3) for m in scene.meshes]
-    pts += [_light_point(light)[None] for light in scene.lights]
+    pts += [_light_point(light)[None] for light in _local_lights(scene)]
     pts = np.concatenate(pts)
     return 1e-6 * float(np.linalg.norm(pts.max(0) - pts.min(0)))
 
@@ -1018,7 +1033,7 @@ def _children(obj, mi) -> dict:
 # constant; image and procedural textures are refused here, naming the parameter.
 SUPPORTED_PLUGINS = {
     "BSDF": ("diffuse", "conductor", "dielectric", "roughconductor", "plastic", "twosided"),
-    "Emitter": ("point", "spot", "area"),
+    "Emitter": ("point", "spot", "area", "constant"),
     "Shape": ("obj", "ply", "serialized", "rectangle", "cube") + ("sphere", "disk", "cylinder"),
     "Sensor": ("perspective",),
     "Film": ("hdrfilm",),
@@ -1300,10 +1315,15 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
             m = np.array(ep["to_world"].matrix, float)
             lights.append(SpotLight(m[:3, 3].copy(), _rgb(ep["intensity.value"]), m[:3, 2] / np.linalg.norm(m[:3, 2]),
                                     float(ep["cutoff_angle"]), float(ep["beam_width"])))
+        elif cls == "ConstantBackgroundEmitter":
+            ep = mi.traverse(em)
+            if "radiance.value" not in ep:
+                raise SceneError(f"{path}: only a constant (rgb or spectrum) constant-emitter radiance is supported")
+            lights.append(ConstantLight(_rgb(ep["radiance.value"])))
         elif cls == "AreaLight":
             continue  # attached to a shape, handled above
         else:
-            raise SceneError(f"{path}: unsupported emitter plugin {cls} (supported: point, spot, area on a sphere or rectangle)")
+            raise SceneError(f"{path}: unsupported emitter plugin {cls} (supported: point, spot, constant, area on a sphere or rectangle)")
     sensors = ms.sensors()
     if not sensors:
         raise SceneError(f"{path}: the scene has no sensor (camera)")
@@ -1623,7 +1643,9 @@ def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, i
         lines.append(f'  <shape type="ply" id="{ident}"><string name="filename" value="{os.path.basename(ply)}"/>'
                      f'<boolean name="face_normals" value="false"/>{bsdf}</shape>')
     for light in scene.lights:
-        if isinstance(light, SpotLight):
+        if isinstance(light, ConstantLight):
+            lines.append(f'  <emitter type="constant"><rgb name="radiance" value="{rgb(light.radiance)}"/></emitter>')
+        elif isinstance(light, SpotLight):
             p, d = np.asarray(light.position, float), np.asarray(light.direction, float)
             up = np.eye(3)[int(np.argmin(np.abs(d)))]  # any direction not along d
             lines.append(f'  <emitter type="spot"><transform name="to_world"><lookat origin="{vec(p)}" '

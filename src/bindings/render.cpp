@@ -286,7 +286,8 @@ void def_render(nb::module_ &m) {
             [](Renderer *self, const InArray &positions, const InArray &normals, const IndexArray &faces,
                const IndexArray &face_material, const std::vector<RenderMaterial> &materials,
                const std::vector<RenderPointLight> &point_lights, const std::vector<RenderAreaLight> &area_lights,
-               const RenderCamera &camera, const std::vector<RenderTexture> &textures, const InArray &face_uv) {
+               const RenderCamera &camera, const std::vector<RenderTexture> &textures, const InArray &face_uv,
+               const std::array<double, 3> &environment) {
                 RenderScene sc;
                 const size_t nv = positions.size() / 3, nf = faces.size() / 3;
                 if (positions.size() != 3 * nv || normals.size() != positions.size() || faces.size() != 3 * nf ||
@@ -315,12 +316,14 @@ void def_render(nb::module_ &m) {
                     }
                 }
                 sc.point_lights = point_lights;
+                sc.environment = environment;
                 sc.area_lights = area_lights;
                 sc.camera = camera;
                 new (self) Renderer(std::move(sc));
             },
             nb::arg("positions"), nb::arg("normals"), nb::arg("faces"), nb::arg("face_material"), nb::arg("materials"),
-            nb::arg("point_lights"), nb::arg("area_lights"), nb::arg("camera"), nb::arg("textures"), nb::arg("face_uv"))
+            nb::arg("point_lights"), nb::arg("area_lights"), nb::arg("camera"), nb::arg("textures"), nb::arg("face_uv"),
+            nb::arg("environment"))
         .def(
             "render_region",
             [](const Renderer &r, int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads) {

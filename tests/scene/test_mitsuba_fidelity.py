@@ -348,3 +348,39 @@ def test_spot_light_export_round_trip_and_checks(tmp_path):
         sc.lights = [S.SpotLight(p.position, p.intensity, np.array([0, 0, -1.0]), *bad)]
         with pytest.raises(S.SceneError, match="spot angles"):
             sc.validate()
+
+
+def test_constant_environment_matches_mitsuba(tmp_path):
+    """A constant environment over the floor, shadowed by a cube standing on it (direct light
+    only: max_depth 2, so that neither renders the light the cube and floor exchange), with 16
+    cosine-weighted directions per pixel sample of ours."""
+    path = tmp_path / "env.xml"
+    path.write_text(f"""<scene version="3.0.0">
+  <integrator type="ptracer"><integer name="max_depth" value="2"/></integrator>
+  <sensor type="perspective"><float name="fov" value="50"/>
+    <transform name="to_world"><lookat origin="0, -0.9, 2.2" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="2048"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="{SIZE}"/><integer name="height" value="{SIZE}"/>
+      <rfilter type="box"/></film></sensor>
+  <shape type="rectangle" id="floor"><transform name="to_world"><scale value="1.2"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.6, 0.5"/></bsdf></shape>
+  <shape type="cube" id="box"><transform name="to_world"><scale value="0.2"/><translate x="0.1" z="0.2"/></transform>
+    <bsdf type="diffuse"/></shape>
+  <emitter type="constant"><rgb name="radiance" value="0.8, 0.9, 1.0"/></emitter>
+</scene>
+""")
+    scene = mi.load_file(str(path))
+    r1, r2 = np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
+    sc = S.load_mitsuba(str(path))
+    assert any(isinstance(light, S.ConstantLight) for light in sc.lights)
+    R = Renderer(sc)
+    ours, _ = R.render(chains=[], max_delta=0, spp=4, seed=1, light_samples=16)
+    fine, _ = R.render(chains=[], max_delta=0, spp=16, seed=2, light_samples=16)
+    region = eroded(first_hit_diffuse(sc))
+    assert region.sum() > 1500
+    check_against(r1, r2, ours, fine, region, "constant environment")
+    # where camera rays leave the scene they see the environment (as Mitsuba's path tracer shows it)
+    sky = eroded(~first_hit_diffuse(sc))
+    if sky.any():
+        env = next(light for light in sc.lights if isinstance(light, S.ConstantLight)).radiance
+        np.testing.assert_allclose(ours[sky], np.broadcast_to(env, ours[sky].shape), rtol=1e-12)

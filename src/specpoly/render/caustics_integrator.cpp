@@ -9,6 +9,7 @@
 #include "specpoly/render/contribution.hpp"
 #include "specpoly/render/light_sampling.hpp"
 #include "specpoly/render/ray_offsets.hpp"
+#include "specpoly/render/sampling.hpp"
 #include "specpoly/render/timer.hpp"
 
 namespace specpoly {
@@ -40,6 +41,27 @@ void CausticsIntegrator::shade(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo,
             if (!(skip && skip[ci * lights + static_cast<std::size_t>(em.light)]))
                 gather_chain(ctx_, ci, em, x, ng, b.lambertian ? nullptr : &b, st, e);
     }
+    const auto &env = ctx_.scene.environment;
+    if (env[0] > 0.0 || env[1] > 0.0 || env[2] > 0.0) {
+        // the environment's direct light: light_samples directions, cosine-weighted about ng
+        // (pdf cos / pi, so each unoccluded one adds pi / n of its radiance to the irradiance),
+        // a lattice shifted once per pixel sample as an area light's points are
+        const int n = ctx_.cfg.light_samples;
+        const std::uint64_t h = mix(key ^ 0x9e6c63d0676a9a99ULL);
+        const double r1 = unit(h), r2 = unit(mix(h));
+        Vec3 t1, t2;
+        orthonormal_basis(ng, t1, t2);
+        for (int j = 0; j < n; ++j) {
+            double s1, s2;
+            light_lattice(j, n, r1, r2, s1, s2);
+            const double r = std::sqrt(s1), phi = 2.0 * kPi * s2;
+            const Vec3 w = (r * std::cos(phi)) * t1 + (r * std::sin(phi)) * t2 + std::sqrt(std::max(0.0, 1.0 - s1)) * ng;
+            if (!ctx_.escapes(x, w, st)) continue;
+            double f[3] = {1, 1, 1};
+            if (!b.lambertian) b.weight(w, f);
+            for (int k = 0; k < 3; ++k) e[k] += kPi / n * env[static_cast<std::size_t>(k)] * f[k];
+        }
+    }
     // a Lambertian receiver's radiance is albedo / pi times the irradiance; a glossy one's
     // contributions are weighted by its BSDF already
     for (int k = 0; k < 3; ++k) out[k] += b.lambertian ? b.albedo[k] / kPi * e[k] : e[k];
@@ -68,7 +90,10 @@ void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const
         for (int k = 0; k < 3; ++k) out[k] += weight[k] * seen->radiance[static_cast<std::size_t>(k)];
         return;
     }
-    if (h.face < 0) return;
+    if (h.face < 0) {  // the environment, if any
+        for (int k = 0; k < 3; ++k) out[k] += weight[k] * s.environment[static_cast<std::size_t>(k)];
+        return;
+    }
     const auto &fc = s.faces[static_cast<std::size_t>(h.face)];
     const Vec3 &p0 = s.positions[static_cast<std::size_t>(fc[0])], &p1 = s.positions[static_cast<std::size_t>(fc[1])],
                &p2 = s.positions[static_cast<std::size_t>(fc[2])];

@@ -1,5 +1,7 @@
 #include "specpoly/render/render_context.hpp"
 
+#include <limits>
+
 #include "specpoly/render/ray_offsets.hpp"
 #include "specpoly/render/timer.hpp"
 
@@ -12,6 +14,12 @@ bool RenderContext::visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const
     if (eps >= 0.5) return true;
     const ScopedTimer timer(st.ray_seconds);
     return bvh.intersect(a, d, eps, 1.0 - eps, true).face < 0;
+}
+
+bool RenderContext::escapes(const Vec3 &a, const Vec3 &d, RenderStats &st) const {
+    ++st.shadow_rays;
+    const ScopedTimer timer(st.ray_seconds);
+    return bvh.intersect(a, d, ray_t_min(scale, d), std::numeric_limits<double>::infinity(), true).face < 0;
 }
 
 }  // namespace specpoly

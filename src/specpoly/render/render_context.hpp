@@ -99,6 +99,8 @@ struct RenderContext {
     // Whether the segment a -> b is unoccluded (its ends offset by ray_offsets.hpp's rule);
     // counts a shadow ray and its time in st.
     [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const;
+    // Whether the ray from a along d (any length) leaves the scene unoccluded; counts likewise.
+    [[nodiscard]] bool escapes(const Vec3 &a, const Vec3 &d, RenderStats &st) const;
 };
 
 }  // namespace specpoly

@@ -143,6 +143,8 @@ Renderer::Renderer(RenderScene scene)
             throw std::invalid_argument("area lights: shape must be a sphere or a parallelogram");
         if (!(l.area() > 0.0) || !std::isfinite(l.area())) throw std::invalid_argument("area lights: zero or non-finite area");
     }
+    if (!finite3(s_.environment.data()) || s_.environment[0] < 0.0 || s_.environment[1] < 0.0 || s_.environment[2] < 0.0)
+        throw std::invalid_argument("environment: radiance must be finite and >= 0");
     const RenderCamera &cam = s_.camera;
     if (!is_finite(cam.origin) || !is_finite(cam.forward) || !is_finite(cam.up) || !(norm(cam.forward) > 0.0) ||
         !(norm(cross(cam.forward, cam.up)) > 0.0))

@@ -97,6 +97,9 @@ struct RenderScene {
     std::vector<std::array<double, 6>> face_uv;
     std::vector<RenderPointLight> point_lights;
     std::vector<RenderAreaLight> area_lights;
+    // Mitsuba's `constant` emitter: radiance from every direction at infinity (0: none). Direct
+    // light from it is sampled per pixel sample; it casts no caustics.
+    std::array<double, 3> environment{0, 0, 0};
     RenderCamera camera;
 };
 
