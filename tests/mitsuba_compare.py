@@ -72,3 +72,39 @@ def check_against(r1, r2, ours, fine, region, label, tolerance=0.03, direct=None
     assert abs(energy - 1.0) < tolerance
     if direct is not None:
         assert abs(caustic - 1.0) < tolerance
+
+
+def header_xml(origin="0, 0, 2.2", target="0, 0, 0", spp=1024, width=48, height=48, max_depth=3, integrator="ptracer",
+               camera_extra=""):
+    """The start of a test scene file: `<scene>`, the integrator and a perspective sensor (fov 50,
+    up +y, independent sampler, box filter; `camera_extra`, transform elements applied before its
+    lookat); shapes and emitters follow, then `</scene>`."""
+    return f"""<scene version="3.0.0">
+  <integrator type="{integrator}"><integer name="max_depth" value="{max_depth}"/></integrator>
+  <sensor type="perspective"><float name="fov" value="50"/>
+    <transform name="to_world">{camera_extra}<lookat origin="{origin}" target="{target}" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="{spp}"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="{width}"/><integer name="height" value="{height}"/>
+      <rfilter type="box"/></film></sensor>
+"""
+
+
+def compare_with_file(mi, path, label, chains=("R",), light_samples=1, segments=None, tolerance=0.03):
+    """Loads the scene file `path`, renders it with Mitsuba (its own integrator, seeds 1 and 2)
+    and with ours (4 jittered samples per pixel, and 16 for `own`), and requires the bounds of
+    `check_against` over the receiver pixels eroded by one. Returns (scene, ours, our direct
+    light alone, the region, our stats)."""
+    from specpoly import scene as S
+    from specpoly.render import Renderer
+
+    scene = mi.load_file(str(path))
+    r1, r2 = np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
+    sc = S.load_mitsuba(str(path)) if segments is None else S.load_mitsuba(str(path), segments=segments)
+    R = Renderer(sc)
+    kw = dict(max_delta=0, light_samples=light_samples)
+    ours, st = R.render(chains=list(chains), spp=4, seed=1, **kw)
+    fine, _ = R.render(chains=list(chains), spp=16, seed=2, **kw)
+    direct, _ = R.render(chains=[], spp=4, seed=1, **kw)
+    region = eroded(first_hit_diffuse(sc))
+    check_against(r1, r2, ours, fine, region, label, tolerance=tolerance)
+    return sc, ours, direct, region, st

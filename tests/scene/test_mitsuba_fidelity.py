@@ -20,7 +20,7 @@ import pytest
 
 from specpoly import scene as S
 from specpoly.render import Renderer
-from mitsuba_compare import check_against, eroded, first_hit_diffuse
+from mitsuba_compare import check_against, compare_with_file, eroded, first_hit_diffuse, header_xml
 
 pytest.importorskip("mitsuba")
 mi = S._mitsuba()  # with the scalar_rgb variant set
@@ -61,15 +61,7 @@ POINT_LIGHT = '<emitter type="point"><point name="position" value="0.1, 0.0, 0.5
 def _scene_xml(tmp_path, mirror_shape, floor_bsdf='<bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf>',
                floor="floor.obj", camera_extra="", spp=1024, light=POINT_LIGHT):
     """The XML of a case: `mirror_shape` is the mirror's <shape> element."""
-    xml = f"""<scene version="3.0.0">
-  <integrator type="ptracer"><integer name="max_depth" value="3"/></integrator>
-  <sensor type="perspective">
-    <float name="fov" value="50"/>
-    <transform name="to_world">{camera_extra}<lookat origin="0, 0, 2.2" target="0, 0, 0" up="0, 1, 0"/></transform>
-    <sampler type="independent"><integer name="sample_count" value="{spp}"/></sampler>
-    <film type="hdrfilm"><integer name="width" value="{SIZE}"/><integer name="height" value="{SIZE}"/>
-      <rfilter type="box"/></film>
-  </sensor>
+    xml = header_xml(spp=spp, width=SIZE, height=SIZE, camera_extra=camera_extra) + f"""
   <shape type="obj" id="floor"><string name="filename" value="{floor}"/>{floor_bsdf}</shape>
   {mirror_shape}
   {light}
@@ -253,13 +245,7 @@ def test_scaled_camera_is_refused_in_one_line(tmp_path):
     assert "\n" not in str(e.value)
 
 
-_ANALYTIC = """<scene version="3.0.0">
-  <integrator type="ptracer"><integer name="max_depth" value="3"/></integrator>
-  <sensor type="perspective"><float name="fov" value="50"/>
-    <transform name="to_world"><lookat origin="0, 0, 2.2" target="0, 0, 0" up="0, 1, 0"/></transform>
-    <sampler type="independent"><integer name="sample_count" value="1024"/></sampler>
-    <film type="hdrfilm"><integer name="width" value="48"/><integer name="height" value="48"/>
-      <rfilter type="box"/></film></sensor>
+_ANALYTIC = header_xml() + """
   <shape type="rectangle" id="floor"><transform name="to_world"><scale value="1.2"/></transform>
     <bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf></shape>
   <shape type="sphere" id="ball"><point name="center" value="0.45, 0, 0.25"/><float name="radius" value="0.12"/>
@@ -282,17 +268,9 @@ def test_analytic_shapes_tessellated_match_mitsuba(tmp_path):
     the noise bound can see."""
     path = tmp_path / "analytic.xml"
     path.write_text(_ANALYTIC)
-    scene = mi.load_file(str(path))
-    r1, r2 = np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
-    sc = S.load_mitsuba(str(path), segments=128)
+    sc, ours, direct, region, st = compare_with_file(mi, path, "analytic sphere, disk and cylinder", segments=128)
     assert sorted(m.name for m in sc.meshes) == ["ball", "disk", "floor", "post"]
     assert _named(sc, "disk").normals[:, 2].max() < -0.8  # flipped: facing down
-    R = Renderer(sc)
-    ours, st = R.render(chains=["R"], max_delta=0, spp=4, seed=1)
-    fine, _ = R.render(chains=["R"], max_delta=0, spp=16, seed=2)
-    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1)
-    region = eroded(first_hit_diffuse(sc))
-    check_against(r1, r2, ours, fine, region, "analytic sphere, disk and cylinder")
     assert _caustic_share(ours, direct, region) > 0.05
 
 
@@ -355,13 +333,7 @@ def test_constant_environment_matches_mitsuba(tmp_path):
     only: max_depth 2, so that neither renders the light the cube and floor exchange), with 16
     cosine-weighted directions per pixel sample of ours."""
     path = tmp_path / "env.xml"
-    path.write_text(f"""<scene version="3.0.0">
-  <integrator type="ptracer"><integer name="max_depth" value="2"/></integrator>
-  <sensor type="perspective"><float name="fov" value="50"/>
-    <transform name="to_world"><lookat origin="0, -0.9, 2.2" target="0, 0, 0" up="0, 1, 0"/></transform>
-    <sampler type="independent"><integer name="sample_count" value="2048"/></sampler>
-    <film type="hdrfilm"><integer name="width" value="{SIZE}"/><integer name="height" value="{SIZE}"/>
-      <rfilter type="box"/></film></sensor>
+    path.write_text(header_xml(origin="0, -0.9, 2.2", spp=2048, width=SIZE, height=SIZE, max_depth=2) + """
   <shape type="rectangle" id="floor"><transform name="to_world"><scale value="1.2"/></transform>
     <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.6, 0.5"/></bsdf></shape>
   <shape type="cube" id="box"><transform name="to_world"><scale value="0.2"/><translate x="0.1" z="0.2"/></transform>
@@ -369,16 +341,8 @@ def test_constant_environment_matches_mitsuba(tmp_path):
   <emitter type="constant"><rgb name="radiance" value="0.8, 0.9, 1.0"/></emitter>
 </scene>
 """)
-    scene = mi.load_file(str(path))
-    r1, r2 = np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
-    sc = S.load_mitsuba(str(path))
-    assert any(isinstance(light, S.ConstantLight) for light in sc.lights)
-    R = Renderer(sc)
-    ours, _ = R.render(chains=[], max_delta=0, spp=4, seed=1, light_samples=16)
-    fine, _ = R.render(chains=[], max_delta=0, spp=16, seed=2, light_samples=16)
-    region = eroded(first_hit_diffuse(sc))
-    assert region.sum() > 1500
-    check_against(r1, r2, ours, fine, region, "constant environment")
+    sc, ours, direct, region, st = compare_with_file(mi, path, "constant environment", chains=(), light_samples=16)
+    assert any(isinstance(light, S.ConstantLight) for light in sc.lights) and region.sum() > 1500
     # where camera rays leave the scene they see the environment (as Mitsuba's path tracer shows it)
     sky = eroded(~first_hit_diffuse(sc))
     if sky.any():

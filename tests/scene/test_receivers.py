@@ -7,8 +7,7 @@ import pytest
 
 from specpoly import _core
 from specpoly import scene as S
-from specpoly.render import Renderer
-from mitsuba_compare import check_against, eroded, first_hit_diffuse
+from mitsuba_compare import compare_with_file, header_xml
 
 pytest.importorskip("mitsuba")
 mi = S._mitsuba()
@@ -57,13 +56,7 @@ def test_rough_conductor_back_and_below_are_black():
     assert m.receiver_weight([0, 0, 1], [0.3, 0, 0.9], [0.2, 0, -1]) == [0, 0, 0]  # lit from behind
 
 
-_SCENE = """<scene version="3.0.0">
-  <integrator type="ptracer"><integer name="max_depth" value="3"/></integrator>
-  <sensor type="perspective"><float name="fov" value="50"/>
-    <transform name="to_world"><lookat origin="0, -0.8, 2.2" target="0, 0, 0" up="0, 1, 0"/></transform>
-    <sampler type="independent"><integer name="sample_count" value="1024"/></sampler>
-    <film type="hdrfilm"><integer name="width" value="48"/><integer name="height" value="48"/>
-      <rfilter type="box"/></film></sensor>
+_SCENE = header_xml(origin="0, -0.8, 2.2") + """
   <shape type="rectangle" id="floor"><transform name="to_world"><scale value="1.2"/></transform>
     <bsdf type="roughconductor"><string name="distribution" value="{distribution}"/><float name="alpha" value="0.35"/>
       <string name="material" value="Cu"/></bsdf></shape>
@@ -79,18 +72,10 @@ def test_rough_metal_floor_under_a_mirror_matches_mitsuba(tmp_path, distribution
     """Direct light's glossy highlight and the mirror's caustic on a rough copper floor."""
     path = tmp_path / "rough.xml"
     path.write_text(_SCENE.format(distribution=distribution))
-    scene = mi.load_file(str(path))
-    r1, r2 = np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
-    sc = S.load_mitsuba(str(path))
+    sc, ours, direct, region, st = compare_with_file(mi, path, f"rough copper floor ({distribution})")
     floor = next(m for m in sc.meshes if m.name == "floor")
     assert isinstance(floor.material, S.RoughConductor) and floor.material.distribution == distribution
-    R = Renderer(sc)
-    ours, st = R.render(chains=["R"], max_delta=0, spp=4, seed=1)
-    fine, _ = R.render(chains=["R"], max_delta=0, spp=16, seed=2)
-    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1)
-    region = eroded(first_hit_diffuse(sc))
     assert region.sum() > 1500 and st["paths"] > 500
-    check_against(r1, r2, ours, fine, region, f"rough copper floor ({distribution})")
     assert (ours - direct)[region].sum() > 0.02 * ours[region].sum()
 
 
@@ -130,15 +115,7 @@ def test_plastic_floor_under_a_mirror_matches_mitsuba(tmp_path):
         '<bsdf type="plastic"><float name="int_ior" value="1.6"/><texture type="checkerboard" name="diffuse_reflectance">'
         '<rgb name="color0" value="0.8, 0.5, 0.2"/><rgb name="color1" value="0.2, 0.4, 0.7"/>'
         '<transform name="to_uv"><scale x="5" y="5"/></transform></texture></bsdf>'))
-    scene = mi.load_file(str(path))
-    r1, r2 = np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
-    sc = S.load_mitsuba(str(path))
+    sc, ours, direct, region, st = compare_with_file(mi, path, "checkered plastic floor")
     floor = next(m for m in sc.meshes if m.name == "floor")
     assert isinstance(floor.material, S.Plastic) and isinstance(floor.material.texture, S.Checkerboard)
-    R = Renderer(sc)
-    ours, st = R.render(chains=["R"], max_delta=0, spp=4, seed=1)
-    fine, _ = R.render(chains=["R"], max_delta=0, spp=16, seed=2)
-    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1)
-    region = eroded(first_hit_diffuse(sc))
-    check_against(r1, r2, ours, fine, region, "checkered plastic floor")
     assert (ours - direct)[region].sum() > 0.02 * ours[region].sum()
