@@ -45,7 +45,7 @@ def check_paths(paths, k: int, residual: float = 1e-9, inside: float = 1e-6):
 
 # Small exports of the built-in scenes (every material and chain kind), each rendering in
 # milliseconds at the film the checks use.
-BASE_SCENES = (("plane", 8), ("pool", 8), ("slab", 8), ("ring", 8), ("ball", 48))
+BASE_SCENES = (("plane", 8), ("pool", 8), ("slab", 8), ("ring", 8), ("ball", 48), ("mixed", 8))
 _BASE_DIRS: dict = {}
 
 # What a corrupted number becomes: non-finite, huge, tiny, negative, zero, not a number at all.
@@ -58,13 +58,32 @@ _TYPE = re.compile(rb'type="[^"]*"')
 _ELEMENT = re.compile(rb"<[a-z]+ [^<>]*/>")
 
 
+def _mixed(triangles: int) -> S.Scene:
+    """The built-in plane with what else a file may hold: a textured plastic floor (a bitmap at
+    texture coordinates), a twosided rough conductor, a spot, a point light and a constant
+    environment, a mirroring camera."""
+    sc = S.builtin("plane", triangles, 4, 4)
+    floor = next(m for m in sc.meshes if not m.specular)
+    floor.material = S.Plastic(texture=S.Bitmap(np.linspace(0.1, 0.9, 12).reshape(2, 2, 3), wrap="mirror"))
+    floor.texcoords = floor.positions[:, :2].copy()
+    rough = S.Mesh(floor.positions + [0.0, 0.0, 0.05], floor.normals, floor.faces,
+                   S.RoughConductor(alpha=0.3, distribution="ggx", twosided=True), "rough")
+    sc.meshes.append(rough)
+    p = sc.lights[0]
+    sc.lights = [S.SpotLight(p.position, p.intensity, np.array([0.1, 0.0, -1.0]), 30.0, 20.0), p,
+                 S.ConstantLight((0.2, 0.3, 0.4))]
+    sc.camera.mirror = True
+    return sc.validate()
+
+
 def base_scene(index: int) -> str:
     """The directory of base scene `index` (exported once per process, removed at its exit)."""
     name, triangles = BASE_SCENES[index % len(BASE_SCENES)]
     if name not in _BASE_DIRS:
         d = tempfile.mkdtemp(prefix=f"specpoly-fuzz-{name}-")
         atexit.register(shutil.rmtree, d, True)
-        S.export_mitsuba(S.builtin(name, triangles, 4, 4), os.path.join(d, "scene.xml"), spp=4)
+        sc = _mixed(triangles) if name == "mixed" else S.builtin(name, triangles, 4, 4)
+        S.export_mitsuba(sc, os.path.join(d, "scene.xml"), spp=4)
         _BASE_DIRS[name] = d
     return _BASE_DIRS[name]
 
