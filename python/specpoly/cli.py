@@ -216,8 +216,8 @@ def _summary(sc, chains, spp, seconds, stats, exr, png, defaults):
             reasons.setdefault(why, []).append(c)
         lines.append("left out (no path can exist): "
                      + "; ".join(f"{','.join(cs)} ({why})" for why, cs in reasons.items()))
-    if any(type(light).__name__ == "ConstantLight" for light in sc.lights):
-        lines.append("constant environment: direct light only (it casts no caustics)")
+    if any(type(light).__name__ in ("ConstantLight", "EnvironmentMap") for light in sc.lights):
+        lines.append("environment light: direct light only (it casts no caustics)")
     glossy = [m.name for m in sc.meshes if type(m.material).__name__ in ("RoughConductor", "Plastic")]
     if glossy:
         lines.append(f"rough conductors and plastics are receivers only (the light they scatter on to other surfaces "

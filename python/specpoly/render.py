@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from ._api import check_chains
-from .scene import Checkerboard, Conductor, ConstantLight, Dielectric, Diffuse, Plastic, PointLight, RectangleLight, RoughConductor, Scene, SceneError, SphereLight, SpotLight
+from .scene import Checkerboard, Conductor, ConstantLight, EnvironmentMap, Dielectric, Diffuse, Plastic, PointLight, RectangleLight, RoughConductor, Scene, SceneError, SphereLight, SpotLight
 
 
 def _core_scene(scene: Scene):
@@ -62,10 +62,18 @@ def _core_scene(scene: Scene):
             raise SceneError(f"mesh {m.name!r}: unsupported material {type(mat).__name__}")
         mats.append(cm)
     points, areas = [], []
-    environment = np.zeros(3)
+    environment, constant, maps = R.Environment(), np.zeros(3), 0
     for light in scene.lights:
         if isinstance(light, ConstantLight):
-            environment += np.asarray(light.radiance, float)
+            constant += np.asarray(light.radiance, float)
+        elif isinstance(light, EnvironmentMap):
+            maps += 1
+            if maps > 1:
+                raise SceneError("the scene has more than one envmap (one is supported)")
+            t = np.asarray(light.texels, float)
+            environment.set_map(np.ascontiguousarray(np.concatenate([t[:, -1:], t, t[:, :1]], axis=1)))
+            environment.to_local = np.linalg.inv(np.asarray(light.to_world, float)).ravel()
+            environment.scale = float(light.scale)
         elif isinstance(light, PointLight):
             cl = R.PointLight()
             cl.position, cl.intensity = light.position, light.intensity
@@ -91,7 +99,12 @@ def _core_scene(scene: Scene):
     c = np.ascontiguousarray
     face_uv = c(np.concatenate(uvs)) if textured else np.zeros((0, 6))
     return (c(np.concatenate(P)), c(np.concatenate(N)), c(np.concatenate(F)), c(np.concatenate(M)), mats, points, areas,
-            cc, textures, face_uv, tuple(float(x) for x in environment))
+            cc, textures, face_uv, _with_radiance(environment, constant))
+
+
+def _with_radiance(environment, radiance):
+    environment.radiance = tuple(float(x) for x in radiance)
+    return environment
 
 
 def core_texture(tex):

@@ -154,6 +154,17 @@ class ConstantLight:
 
 
 @dataclasses.dataclass
+class EnvironmentMap:
+    """Mitsuba's `envmap`: an equirectangular image (height, width, 3) of linear radiance at
+    infinity, times `scale`, oriented by `to_world` (3 x 3, a rotation: the map's +y pole is its
+    second column). Looked up as Mitsuba does (environment.hpp); direct light from it is sampled
+    as a constant environment's; it casts no caustics."""
+    texels: np.ndarray
+    scale: float = 1.0
+    to_world: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
+
+
+@dataclasses.dataclass
 class SphereLight:
     """A sphere emitting `radiance` (W / m^2 / sr per channel) outwards from its surface. Seen
     from afar it is a point light of intensity pi radius^2 radiance."""
@@ -390,6 +401,16 @@ def _check_light(light, i):
                                  f"got {light.beam!r} and {light.cutoff_angle!r}")
     elif isinstance(light, ConstantLight):
         colour("radiance")
+    elif isinstance(light, EnvironmentMap):
+        t = np.asarray(light.texels)
+        if t.ndim != 3 or t.shape[2] != 3 or t.shape[0] < 2 or t.shape[1] < 1 or max(t.shape[:2]) > 65536 or \
+                not np.all(np.isfinite(t)) or np.any(t < 0):
+            raise SceneError(f"light {i}: envmap texels must be (height >= 2, width, 3) finite numbers >= 0")
+        m = np.asarray(light.to_world, float)
+        if m.shape != (3, 3) or not np.all(np.isfinite(m)) or not abs(np.linalg.det(m)) > 1e-12:
+            raise SceneError(f"light {i}: envmap to_world must be an invertible 3 x 3 matrix")
+        if not (np.isfinite(light.scale) and light.scale >= 0):
+            raise SceneError(f"light {i}: envmap scale must be finite and >= 0, got {light.scale!r}")
     elif isinstance(light, SphereLight):
         vec("center")
         colour("radiance")
@@ -872,7 +893,7 @@ def _light_meets(light, T, tol) -> bool:
 
 def _local_lights(scene: Scene) -> list:
     """The lights at finite positions (a constant environment is outside everything)."""
-    return [light for light in scene.lights if not isinstance(light, ConstantLight)]
+    return [light for light in scene.lights if not isinstance(light, (ConstantLight, EnvironmentMap))]
 
 
 def _light_point(light) -> np.ndarray:
@@ -1033,7 +1054,7 @@ def _children(obj, mi) -> dict:
 # constant; image and procedural textures are refused here, naming the parameter.
 SUPPORTED_PLUGINS = {
     "BSDF": ("diffuse", "conductor", "dielectric", "roughconductor", "plastic", "twosided"),
-    "Emitter": ("point", "spot", "area", "constant"),
+    "Emitter": ("point", "spot", "area", "constant", "envmap"),
     "Shape": ("obj", "ply", "serialized", "rectangle", "cube") + ("sphere", "disk", "cylinder"),
     "Sensor": ("perspective",),
     "Film": ("hdrfilm",),
@@ -1320,10 +1341,19 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
             if "radiance.value" not in ep:
                 raise SceneError(f"{path}: only a constant (rgb or spectrum) constant-emitter radiance is supported")
             lights.append(ConstantLight(_rgb(ep["radiance.value"])))
+        elif cls == "EnvironmentMapEmitter":
+            ep = mi.traverse(em)
+            data = np.array(ep["data"], float)  # Mitsuba's texels, a wrap column added at each side
+            m = np.array(ep["to_world"].matrix, float)[:3, :3]
+            # a rotation only: Mitsuba's XML rotates about an axis as given, and one that is not of
+            # unit length makes a matrix that is no rotation, which its envmap then does not invert
+            if np.abs(m.T @ m - np.eye(3)).max() > 1e-5:
+                raise SceneError(f"{path}: an envmap's to_world must be a rotation (a rotate axis of unit length)")
+            lights.append(EnvironmentMap(np.ascontiguousarray(data[:, 1:-1, :3]), float(np.ravel(ep["scale"])[0]), m))
         elif cls == "AreaLight":
             continue  # attached to a shape, handled above
         else:
-            raise SceneError(f"{path}: unsupported emitter plugin {cls} (supported: point, spot, constant, area on a sphere or rectangle)")
+            raise SceneError(f"{path}: unsupported emitter plugin {cls} (supported: point, spot, constant, envmap, area on a sphere or rectangle)")
     sensors = ms.sensors()
     if not sensors:
         raise SceneError(f"{path}: the scene has no sensor (camera)")
@@ -1645,6 +1675,16 @@ def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, i
     for light in scene.lights:
         if isinstance(light, ConstantLight):
             lines.append(f'  <emitter type="constant"><rgb name="radiance" value="{rgb(light.radiance)}"/></emitter>')
+        elif isinstance(light, EnvironmentMap):
+            from .imageio import write_exr
+
+            exr = f"{base}.envmap{len(lines)}.exr"
+            write_exr(exr, np.asarray(light.texels, float))
+            M = np.eye(4)
+            M[:3, :3] = light.to_world
+            lines.append(f'  <emitter type="envmap"><string name="filename" value="{os.path.basename(exr)}"/>'
+                         f'<float name="scale" value="{float(light.scale):.17g}"/>'
+                         f'<transform name="to_world"><matrix value="{vec(M.ravel())}"/></transform></emitter>')
         elif isinstance(light, SpotLight):
             p, d = np.asarray(light.position, float), np.asarray(light.direction, float)
             up = np.eye(3)[int(np.argmin(np.abs(d)))]  # any direction not along d

@@ -219,6 +219,38 @@ void def_render(nb::module_ &m) {
             nb::arg("uv"), "The texture's values (N, 3) at texture coordinates uv (N, 2).");
     rgb_field(texture, "color0", &RenderTexture::color0, "a checkerboard's first colour");
     rgb_field(texture, "color1", &RenderTexture::color1, "a checkerboard's second colour");
+    nb::class_<RenderEnvironment> env(m, "Environment", "Light from infinity: constant and an envmap (render/environment.hpp).");
+    env.def(nb::init<>())
+        .def_rw("radiance", &RenderEnvironment::radiance, "a constant emitter's radiance")
+        .def_rw("scale", &RenderEnvironment::scale, "the envmap's scale")
+        .def_prop_rw(
+            "to_local", [](const RenderEnvironment &e) { std::array<double, 9> a; std::copy(e.to_local, e.to_local + 9, a.begin()); return a; },
+            [](RenderEnvironment &e, const std::array<double, 9> &a) { std::copy(a.begin(), a.end(), e.to_local); },
+            "world directions into the envmap's frame (row-major 3 x 3)")
+        .def(
+            "set_map",
+            [](RenderEnvironment &e, const InArray &texels) {
+                if (texels.ndim() != 3 || texels.shape(2) != 3 || texels.shape(0) < 2 || texels.shape(1) < 3 ||
+                    texels.shape(0) > (1u << 16) || texels.shape(1) > (1u << 16) + 2)
+                    throw std::invalid_argument("texels: expected (height >= 2, width + 2 >= 3, 3), Mitsuba's padded map");
+                e.height = static_cast<int>(texels.shape(0));
+                e.width = static_cast<int>(texels.shape(1)) - 2;
+                e.texels.assign(texels.data(), texels.data() + texels.size());
+            },
+            nb::arg("texels"), "Makes it an envmap of Mitsuba's padded texels (height, width + 2, 3).")
+        .def(
+            "eval",
+            [](const RenderEnvironment &e, const InArray &d) {
+                if (d.ndim() != 2 || d.shape(1) != 3) throw std::invalid_argument("d: expected (N, 3)");
+                const std::size_t n = d.shape(0);
+                std::vector<double> out(3 * n);
+                for (std::size_t i = 0; i < n; ++i) {
+                    const double *p = d.data() + 3 * i;
+                    e.eval(Vec3{p[0], p[1], p[2]}, out.data() + 3 * i);
+                }
+                return to_numpy(std::move(out), {n, 3});
+            },
+            nb::arg("d"), "The radiance (N, 3) arriving from directions d (N, 3).");
     nb::class_<RenderPointLight> point(m, "PointLight", "A point light (render/scene.hpp).");
     point.def(nb::init<>())
         .def_rw("intensity", &RenderPointLight::intensity, "radiant intensity, W / sr per channel")
@@ -287,7 +319,7 @@ void def_render(nb::module_ &m) {
                const IndexArray &face_material, const std::vector<RenderMaterial> &materials,
                const std::vector<RenderPointLight> &point_lights, const std::vector<RenderAreaLight> &area_lights,
                const RenderCamera &camera, const std::vector<RenderTexture> &textures, const InArray &face_uv,
-               const std::array<double, 3> &environment) {
+               const RenderEnvironment &environment) {
                 RenderScene sc;
                 const size_t nv = positions.size() / 3, nf = faces.size() / 3;
                 if (positions.size() != 3 * nv || normals.size() != positions.size() || faces.size() != 3 * nf ||

@@ -348,3 +348,70 @@ def test_constant_environment_matches_mitsuba(tmp_path):
     if sky.any():
         env = next(light for light in sc.lights if isinstance(light, S.ConstantLight)).radiance
         np.testing.assert_allclose(ours[sky], np.broadcast_to(env, ours[sky].shape), rtol=1e-12)
+
+
+_ENVMAP = ('<emitter type="envmap"><string name="filename" value="env.exr"/><float name="scale" value="1.7"/>'
+           '<transform name="to_world"><rotate x="0.9578262852" y="0.2873478856" angle="40"/></transform></emitter>')
+
+
+def _env_exr(tmp_path):
+    from specpoly.imageio import write_exr
+
+    write_exr(str(tmp_path / "env.exr"), np.random.default_rng(7).random((6, 12, 3)) * [1.0, 0.8, 0.6])
+
+
+def test_envmap_eval_is_mitsubas(tmp_path):
+    """Our envmap's radiance from random directions against Mitsuba's emitter eval (its texel
+    layout, latitude-longitude mapping, rotation and scale): relative error below 1e-4."""
+    _env_exr(tmp_path)
+    path = tmp_path / "env.xml"
+    path.write_text(header_xml() + '<shape type="rectangle"/>' + _ENVMAP + "</scene>")
+    sc = S.load_mitsuba(str(path))
+    (env,) = [light for light in sc.lights if isinstance(light, S.EnvironmentMap)]
+    from specpoly.render import _core_scene
+
+    ours = _core_scene(sc)[10]
+    em = mi.load_file(str(path)).emitters()[0]
+    d = np.random.default_rng(8).normal(size=(500, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    mine = ours.eval(np.ascontiguousarray(d))
+    si = mi.SurfaceInteraction3f()
+    theirs = np.empty_like(mine)
+    for i, x in enumerate(d):
+        si.wi = mi.Vector3f(*(-x))
+        theirs[i] = np.asarray(em.eval(si), float)[:3]
+    assert np.max(np.abs(mine - theirs) / np.maximum(theirs, 1e-2)) < 1e-4
+    # written back by export_mitsuba and read again: the same map, scale and rotation
+    os.makedirs(tmp_path / "again")
+    back = S.load_mitsuba(S.export_mitsuba(sc, str(tmp_path / "again" / "env.xml")))
+    (b,) = [light for light in back.lights if isinstance(light, S.EnvironmentMap)]
+    np.testing.assert_allclose(b.texels, env.texels, rtol=1e-6)
+    np.testing.assert_allclose(b.to_world, env.to_world, atol=1e-6)
+    assert abs(b.scale - env.scale) < 1e-6
+
+
+def test_envmap_matches_mitsuba(tmp_path):
+    """The envmap's direct light on the floor and the cube (max_depth 2), 16 directions per
+    pixel sample of ours, against Mitsuba's path tracer: its light tracer gives this rotated map
+    18% less light than its own path tracer does (measured: 0.825 of ours over the floor, where
+    the path tracer gives 0.9997 of ours), so the path tracer is the reference here."""
+    _env_exr(tmp_path)
+    path = tmp_path / "envmap.xml"
+    path.write_text(header_xml(origin="0, -0.9, 2.2", spp=1024, width=SIZE, height=SIZE, max_depth=2,
+                               integrator="path") + """
+  <shape type="rectangle" id="floor"><transform name="to_world"><scale value="1.2"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.6, 0.5"/></bsdf></shape>
+  <shape type="cube" id="box"><transform name="to_world"><scale value="0.2"/><translate x="0.1" z="0.2"/></transform>
+    <bsdf type="diffuse"/></shape>
+""" + _ENVMAP + "</scene>")
+    sc, ours, direct, region, st = compare_with_file(mi, path, "envmap", chains=(), light_samples=16)
+    assert region.sum() > 1500
+
+
+def test_envmap_rotation_must_be_a_rotation(tmp_path):
+    _env_exr(tmp_path)
+    path = tmp_path / "env.xml"
+    path.write_text(header_xml() + '<shape type="rectangle"/>' + _ENVMAP.replace('x="0.9578262852" y="0.2873478856"',
+                                                                                'x="1" y="0.3"') + "</scene>")
+    with pytest.raises(S.SceneError, match="to_world must be a rotation"):
+        S.load_mitsuba(str(path))

@@ -41,8 +41,8 @@ void CausticsIntegrator::shade(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo,
             if (!(skip && skip[ci * lights + static_cast<std::size_t>(em.light)]))
                 gather_chain(ctx_, ci, em, x, ng, b.lambertian ? nullptr : &b, st, e);
     }
-    const auto &env = ctx_.scene.environment;
-    if (env[0] > 0.0 || env[1] > 0.0 || env[2] > 0.0) {
+    const RenderEnvironment &env = ctx_.scene.environment;
+    if (env.active()) {
         // the environment's direct light: light_samples directions, cosine-weighted about ng
         // (pdf cos / pi, so each unoccluded one adds pi / n of its radiance to the irradiance),
         // a lattice shifted once per pixel sample as an area light's points are
@@ -57,9 +57,10 @@ void CausticsIntegrator::shade(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo,
             const double r = std::sqrt(s1), phi = 2.0 * kPi * s2;
             const Vec3 w = (r * std::cos(phi)) * t1 + (r * std::sin(phi)) * t2 + std::sqrt(std::max(0.0, 1.0 - s1)) * ng;
             if (!ctx_.escapes(x, w, st)) continue;
-            double f[3] = {1, 1, 1};
+            double f[3] = {1, 1, 1}, L[3];
             if (!b.lambertian) b.weight(w, f);
-            for (int k = 0; k < 3; ++k) e[k] += kPi / n * env[static_cast<std::size_t>(k)] * f[k];
+            env.eval(w, L);
+            for (int k = 0; k < 3; ++k) e[k] += kPi / n * L[k] * f[k];
         }
     }
     // a Lambertian receiver's radiance is albedo / pi times the irradiance; a glossy one's
@@ -91,7 +92,11 @@ void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const
         return;
     }
     if (h.face < 0) {  // the environment, if any
-        for (int k = 0; k < 3; ++k) out[k] += weight[k] * s.environment[static_cast<std::size_t>(k)];
+        if (s.environment.active()) {
+            double L[3];
+            s.environment.eval(d, L);
+            for (int k = 0; k < 3; ++k) out[k] += weight[k] * L[k];
+        }
         return;
     }
     const auto &fc = s.faces[static_cast<std::size_t>(h.face)];

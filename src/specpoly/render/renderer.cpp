@@ -143,8 +143,17 @@ Renderer::Renderer(RenderScene scene)
             throw std::invalid_argument("area lights: shape must be a sphere or a parallelogram");
         if (!(l.area() > 0.0) || !std::isfinite(l.area())) throw std::invalid_argument("area lights: zero or non-finite area");
     }
-    if (!finite3(s_.environment.data()) || s_.environment[0] < 0.0 || s_.environment[1] < 0.0 || s_.environment[2] < 0.0)
-        throw std::invalid_argument("environment: radiance must be finite and >= 0");
+    {
+        const RenderEnvironment &env = s_.environment;
+        bool ok = finite3(env.radiance.data()) && env.radiance[0] >= 0.0 && env.radiance[1] >= 0.0 && env.radiance[2] >= 0.0 &&
+                  std::isfinite(env.scale) && env.scale >= 0.0 &&
+                  std::all_of(std::begin(env.to_local), std::end(env.to_local), [](double x) { return std::isfinite(x); });
+        for (const double x : env.texels) ok = ok && std::isfinite(x) && x >= 0.0;
+        if (!ok) throw std::invalid_argument("environment: radiance, scale, transform and texels must be finite (and >= 0)");
+        if (env.width < 0 || env.height < 0 || (env.width > 0 && env.height < 2) ||
+            env.texels.size() != 3 * static_cast<std::size_t>(env.width > 0 ? env.width + 2 : 0) * static_cast<std::size_t>(env.height))
+            throw std::invalid_argument("environment: a map needs height >= 2 rows of width + 2 texels");
+    }
     const RenderCamera &cam = s_.camera;
     if (!is_finite(cam.origin) || !is_finite(cam.forward) || !is_finite(cam.up) || !(norm(cam.forward) > 0.0) ||
         !(norm(cross(cam.forward, cam.up)) > 0.0))

@@ -10,6 +10,7 @@
 
 #include "specpoly/math/constants.hpp"
 #include "specpoly/math/vec3.hpp"
+#include "specpoly/render/environment.hpp"
 #include "specpoly/render/texture.hpp"
 
 namespace specpoly {
@@ -97,9 +98,7 @@ struct RenderScene {
     std::vector<std::array<double, 6>> face_uv;
     std::vector<RenderPointLight> point_lights;
     std::vector<RenderAreaLight> area_lights;
-    // Mitsuba's `constant` emitter: radiance from every direction at infinity (0: none). Direct
-    // light from it is sampled per pixel sample; it casts no caustics.
-    std::array<double, 3> environment{0, 0, 0};
+    RenderEnvironment environment;  // light from infinity (environment.hpp), or none
     RenderCamera camera;
 };
 
