@@ -156,9 +156,10 @@ def _size(text: str):
     return w, h
 
 
-def load_scene(spec: str, triangles: int = 2048, size=None, segments=None):
+def load_scene(spec: str, triangles: int = 2048, size=None, segments=None, rough_as_smooth=False):
     """A built-in scene by name, or a Mitsuba 3 XML file, its analytic shapes tessellated with
-    `segments` around a circle (SceneError becomes a CliError)."""
+    `segments` around a circle and its rough BSDFs read as smooth with `rough_as_smooth`
+    (SceneError becomes a CliError)."""
     from . import scene as S
 
     try:
@@ -167,7 +168,7 @@ def load_scene(spec: str, triangles: int = 2048, size=None, segments=None):
             return S.builtin(spec, triangles, w, h)
         if not spec.lower().endswith(".xml"):
             raise CliError(f"{spec}: neither a built-in scene ({', '.join(sorted(S.BUILTIN))}) nor a .xml file")
-        sc = S.load_mitsuba(spec) if segments is None else S.load_mitsuba(spec, segments)
+        sc = S.load_mitsuba(spec, **({} if segments is None else {"segments": segments}), rough_as_smooth=rough_as_smooth)
         if size:
             sc.camera.width, sc.camera.height = size
         return sc
@@ -181,7 +182,8 @@ def _cmd_export(args) -> int:
     if not args.output.lower().endswith(".xml"):
         raise CliError(f"-o: {args.output!r}: export writes a Mitsuba 3 scene file; give a name ending in .xml")
     _check_output(args.output)
-    sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None, args.segments)
+    sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None, args.segments,
+                    args.rough_as_smooth)
     try:
         S.export_mitsuba(sc, args.output, spp=args.spp)
     except (OSError, S.SceneError) as exc:
@@ -266,7 +268,8 @@ def _cmd_render(args) -> int:
 
     exr, png = _outputs(args.output)
     chains = _chains(args.chains) if args.chains is not None else None
-    sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None, args.segments)
+    sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None, args.segments,
+                    args.rough_as_smooth)
     if chains is None:
         chains = list(sc.chains)
     try:
@@ -299,7 +302,8 @@ def _mitsuba_scene(args, mi, S, tmp):
     it is, with its own integrator, max_depth, samples and film unless given, so that the
     reference shows what Mitsuba means by the file, which may differ from what we render."""
     if args.scene in S.BUILTIN:
-        sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None, args.segments)
+        sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None, args.segments,
+                    args.rough_as_smooth)
         depth = 3 if args.max_depth is None else args.max_depth
         xml = S.export_mitsuba(sc, os.path.join(tmp, "scene.xml"), spp=args.spp or 256, max_depth=depth,
                                integrator=args.integrator or "ptracer")
@@ -417,6 +421,10 @@ def _scene_arguments(p, output_help):
     p.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
     p.add_argument("--triangles", type=_int_in(2, 2_000_000), default=2048,
                    help="specular triangles of a built-in scene (2 to 2000000)")
+    p.add_argument("--rough-as-smooth", action="store_true",
+                   help="a Mitsuba file's roughconductor, roughdielectric and roughplastic read as their smooth limits "
+                        "(exact casters), where a rough conductor is otherwise a glossy receiver only and the others "
+                        "are refused")
     p.add_argument("--segments", type=_int_in(3, 4096), default=None,
                    help="a Mitsuba file's analytic sphere, disk and cylinder become triangles with exact normals, "
                         "N segments around a circle (default 64)")

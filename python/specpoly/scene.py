@@ -1069,12 +1069,17 @@ _WHY_NOT = {
     "directional": "a light at infinity, where every chain the solver finds ends at a point (a point light far away "
                    "approximates it)",
     "roughdielectric": "a rough caster scatters into a lobe, not along one direction; only smooth conductors and "
-                       "dielectrics cast exact caustics",
+                       "dielectrics cast exact caustics (--rough-as-smooth reads it as smooth)",
+    "roughplastic": "not read yet (--rough-as-smooth reads it as a smooth plastic)",
 }
 _SPECTRA = ("srgb", "uniform", "d65", "regular", "irregular", "blackbody", "spectrum")
 
 
-def _check_plugins(path: str, mi) -> None:
+# With rough_as_smooth, the rough BSDFs read as their smooth limits.
+_SMOOTH_LIMITS = {"RoughConductor": "conductor", "RoughDielectric": "dielectric", "RoughPlastic": "plastic"}
+
+
+def _check_plugins(path: str, mi, rough_as_smooth: bool = False) -> None:
     """SceneError naming the first plugin of the file (through Mitsuba's parser, before Mitsuba
     instantiates anything) that the loader does not read. Checked before loading because
     Mitsuba itself crashes on some plugins it does not get what they need (a `blendbsdf` without
@@ -1105,6 +1110,8 @@ def _check_plugins(path: str, mi) -> None:
         if kind == "Texture" and plugin == "bitmap" and "filename" not in node.props:
             raise SceneError(f"{path}: a bitmap texture without a filename")
         allowed = SUPPORTED_PLUGINS.get(kind)
+        if rough_as_smooth and kind == "BSDF":
+            allowed = allowed + ("roughdielectric", "roughplastic")
         if allowed is not None and plugin not in allowed:
             what = {"BSDF": "BSDF", "PhaseFunction": "phase function", "Film": "film"}.get(kind, kind.lower())
             listed = f" (supported: {', '.join(allowed)})" if allowed else " (not supported)"
@@ -1185,7 +1192,7 @@ def _camera_mirror(path, m) -> bool:
     return bool(np.linalg.det(a) < 0)
 
 
-def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scene:
+def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS, rough_as_smooth: bool = False) -> Scene:
     """A scene from a Mitsuba 3 XML file, meaning what Mitsuba means: meshes in world space with
     their normals (flat-shaded meshes, face_normals or a file without normals, with each face's
     normal; flip_normals flips them, and with them the outside), diffuse / conductor /
@@ -1193,7 +1200,10 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
     others are refused by name), point lights, the first perspective sensor (a mirroring
     to_world mirrors the image); area emitters on spheres and rectangles. The analytic sphere,
     disk and cylinder become triangles with exact normals, `segments` around a full circle
-    (tessellate.py). Its default chains are those `analyse_chains` keeps with as many
+    (tessellate.py). `rough_as_smooth`: roughconductor, roughdielectric and roughplastic read as
+    their smooth limits (conductor, dielectric, plastic: casters of exact caustics where
+    smooth), where otherwise a rough conductor is a glossy receiver only and the other two are
+    refused. Its default chains are those `analyse_chains` keeps with as many
     specular vertices as the integrator's max_depth allows (`integrator_max_depth`). Raises
     SceneError with one line for a missing or malformed file, unsupported plugins, bad meshes
     and a missing camera."""
@@ -1209,7 +1219,7 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
     except SceneError:
         plys = None
     if plys is not None:
-        _check_plugins(path, mi)
+        _check_plugins(path, mi, rough_as_smooth)
         _check_ply_headers(path, plys)
     try:
         ms = mi.load_file(path)
@@ -1249,7 +1259,8 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
             raise SceneError(f"{path}: shape {name!r}: unsupported shape plugin {shape.class_name()} "
                              "(supported: triangle meshes, sphere, disk, cylinder)")
         bsdf, twosided = _unwrap_twosided(path, name, shape.bsdf(), mi)
-        kind = _SUPPORTED_BSDFS.get(bsdf.class_name())
+        kind = (_SMOOTH_LIMITS.get(bsdf.class_name()) if rough_as_smooth else None) or \
+            _SUPPORTED_BSDFS.get(bsdf.class_name())
         if kind is None:
             raise SceneError(f"{path}: shape {name!r}: unsupported BSDF plugin {bsdf.class_name()} "
                              "(supported: diffuse, conductor, dielectric, roughconductor, twosided around those but "
@@ -1273,7 +1284,9 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS) -> Scen
             else:
                 mat = Diffuse(constant("reflectance"), twosided)
         elif kind == "conductor":
-            mat = Conductor(constant("eta"), constant("k"), constant("specular_reflectance"), twosided)
+            spec = constant("specular_reflectance") if any(k.startswith("specular_reflectance") for k in bp.keys()) \
+                else (1.0, 1.0, 1.0)
+            mat = Conductor(constant("eta"), constant("k"), spec, twosided)
         elif kind == "plastic":
             tex = _children(bsdf, mi).get("diffuse_reflectance")
             texture = None

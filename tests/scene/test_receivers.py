@@ -119,3 +119,37 @@ def test_plastic_floor_under_a_mirror_matches_mitsuba(tmp_path):
     floor = next(m for m in sc.meshes if m.name == "floor")
     assert isinstance(floor.material, S.Plastic) and isinstance(floor.material.texture, S.Checkerboard)
     assert (ours - direct)[region].sum() > 0.02 * ours[region].sum()
+
+
+def test_rough_as_smooth_reads_the_smooth_limit(tmp_path):
+    """With rough_as_smooth a nearly smooth roughconductor mirror (alpha 0.002) is a smooth
+    conductor, a caster: its caustic against Mitsuba's light tracer on the rough file. Without
+    it the mirror is a glossy receiver, and a roughdielectric is refused."""
+    path = tmp_path / "rough_mirror.xml"
+    path.write_text(_SCENE.format(distribution="ggx").replace(
+        '<bsdf type="roughconductor"><string name="distribution" value="ggx"/><float name="alpha" value="0.35"/>\n'
+        '      <string name="material" value="Cu"/></bsdf>', '<bsdf type="diffuse"/>').replace(
+        '<bsdf type="conductor"/>', '<bsdf type="roughconductor"><float name="alpha" value="0.002"/></bsdf>'))
+    assert isinstance(next(m for m in S.load_mitsuba(str(path)).meshes if m.name == "mirror").material,
+                      S.RoughConductor)
+    scene = mi.load_file(str(path))
+    r1, r2 = np.array(mi.render(scene, seed=1), float), np.array(mi.render(scene, seed=2), float)
+    sc = S.load_mitsuba(str(path), rough_as_smooth=True)
+    assert isinstance(next(m for m in sc.meshes if m.name == "mirror").material, S.Conductor)
+    from specpoly.render import Renderer
+    from mitsuba_compare import check_against, eroded, first_hit_diffuse
+
+    R = Renderer(sc)
+    ours, st = R.render(chains=["R"], max_delta=0, spp=4, seed=1)
+    fine, _ = R.render(chains=["R"], max_delta=0, spp=16, seed=2)
+    direct, _ = R.render(chains=[], max_delta=0, spp=4, seed=1)
+    region = eroded(first_hit_diffuse(sc))
+    check_against(r1, r2, ours, fine, region, "roughconductor alpha 0.002 as smooth")
+    assert (ours - direct)[region].sum() > 0.05 * ours[region].sum()
+    glass = tmp_path / "rough_glass.xml"
+    glass.write_text(path.read_text().replace('<bsdf type="roughconductor"><float name="alpha" value="0.002"/></bsdf>',
+                                              '<bsdf type="roughdielectric"/>'))
+    with pytest.raises(S.SceneError, match="--rough-as-smooth reads it as smooth"):
+        S.load_mitsuba(str(glass))
+    assert isinstance(next(m for m in S.load_mitsuba(str(glass), rough_as_smooth=True).meshes
+                           if m.name == "mirror").material, S.Dielectric)
