@@ -85,7 +85,7 @@ def _sees_light(sc):
 
 
 @pytest.mark.heavy
-def test_cornell_box_of_twosided_walls():
+def test_cornell_box_of_twosided_walls(tmp_path):
     path = os.path.join(SCENES, "cbox.xml")
     sc = S.load_mitsuba(path, segments=128)
     walls = [m for m in sc.meshes if isinstance(m.material, S.Diffuse)]
@@ -96,13 +96,9 @@ def test_cornell_box_of_twosided_walls():
     half = re.sub(r'(<rgb name="reflectance" value=")([^"]*)"',
                   lambda m: m.group(1) + ", ".join(f"{0.5 * float(x):.9g}" for x in m.group(2).split(",")) + '"', text)
     assert half != text
-    half_path = os.path.join(os.path.dirname(path), ".cbox-half.xml")
-    with open(half_path, "w") as fh:
-        fh.write(half)
-    try:
-        full_scene, half_scene = mi.load_file(path, res="40"), mi.load_file(half_path, res="40")
-    finally:
-        os.remove(half_path)
+    half_path = tmp_path / "cbox-half.xml"  # the file names no other file
+    half_path.write_text(half)
+    full_scene, half_scene = mi.load_file(path, res="40"), mi.load_file(str(half_path), res="40")
     # single-bounce part of Mitsuba's image, from two independent pairs of renders
     x1 = 4 * _ptracer(half_scene, 1, 4096) - _ptracer(full_scene, 2, 4096)
     x2 = 4 * _ptracer(half_scene, 3, 4096) - _ptracer(full_scene, 4, 4096)
