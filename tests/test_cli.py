@@ -479,6 +479,7 @@ def test_reference_option_errors_are_one_line(tmp_path, args, message):
     assert not os.path.exists(tmp_path / "x.exr")
 
 
+@pytest.mark.crashes_mitsuba
 def test_reference_of_a_file_that_crashes_mitsuba_is_one_line(tmp_path):
     """Mitsuba 3.9 dies of a segmentation fault loading a `blendbsdf` without children:
     `reference` loads the file in a process of its own first, and says so in one line."""

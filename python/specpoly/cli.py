@@ -350,14 +350,18 @@ def _load_survives(path, mi):
     and `reference` takes any file Mitsuba reads. About a second, against a render's minutes."""
     import subprocess
 
-    code = "import sys, mitsuba as mi; mi.set_variant(sys.argv[1]); mi.load_file(sys.argv[2])"
+    # the child exits 0 when the file loads and 3 when Mitsuba raises (this process reports that
+    # error as it loads the file itself); any other end is a crash: a signal, or a runtime that
+    # caught one and exited with its own status
+    code = ("import sys, mitsuba as mi\nmi.set_variant(sys.argv[1])\ntry:\n    mi.load_file(sys.argv[2])\n"
+            "except Exception:\n    sys.exit(3)\n")
     try:
         proc = subprocess.run([sys.executable, "-c", code, mi.variant(), path], capture_output=True, timeout=600)
     except subprocess.TimeoutExpired:
         raise CliError(f"{path}: Mitsuba did not finish loading the scene in 600 s") from None
-    if proc.returncode < 0:
-        raise CliError(f"{path}: Mitsuba crashed loading the scene (signal {-proc.returncode}); "
-                       "a plugin in it lacks what it needs")
+    if proc.returncode not in (0, 3):
+        how = f"signal {-proc.returncode}" if proc.returncode < 0 else f"status {proc.returncode}"
+        raise CliError(f"{path}: Mitsuba crashed loading the scene ({how}); a plugin in it lacks what it needs")
 
 
 def _resized_sensor(path, sensor, size, mi):
