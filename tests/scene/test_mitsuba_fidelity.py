@@ -9,8 +9,8 @@ we load the same file and render chain R with direct light. The bounds are those
 tests/mitsuba_compare.py: relMSE <= 2 (noise + own) over the floor pixels, and the floor's
 energy within 3%.
 
-Which cases the code before sidedness failed, and by how much, is in each test's docstring (the
-caustic is about a tenth of the floor's light where it is there).
+Each test's docstring says what a renderer that misreads the feature draws instead (the caustic
+is about a tenth of the floor's light where it is there).
 """
 
 import os
@@ -107,7 +107,7 @@ def _caustic_share(ours, direct, region):
 
 def test_front_of_a_conductor_reflects(tmp_path):
     """The mirror's normals face the light: a caustic on the floor, as Mitsuba draws it (the
-    case that held before sidedness too)."""
+    case a renderer without sidedness gets right too)."""
     _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
     ours, splat, direct, region = _compare(_scene_xml(tmp_path, _mirror()), "conductor, front to the light")
     assert _caustic_share(ours, direct, region) > 0.08
@@ -115,7 +115,7 @@ def test_front_of_a_conductor_reflects(tmp_path):
 
 def test_back_of_a_conductor_is_black(tmp_path):
     """The mirror's back faces the light: Mitsuba's one-sided conductor reflects nothing, so the
-    floor has direct light only. The code before sidedness reflected on both sides and drew the
+    floor has direct light only. A conductor that reflects on both sides draws the
     caustic (a tenth of the floor's light) that Mitsuba does not have."""
     _obj(tmp_path / "mirror.obj", MIRROR_FRONT[::-1])
     ours, splat, direct, region = _compare(_scene_xml(tmp_path, _mirror()), "conductor, back to the light")
@@ -133,7 +133,7 @@ def test_twosided_conductor_reflects_on_its_back(tmp_path):
 
 def test_flip_normals_turns_the_front_away(tmp_path):
     """Normals facing the light, flipped by flip_normals: the back faces the light, and Mitsuba
-    draws no caustic. The code before ignored the flag (and reflected on both sides)."""
+    draws no caustic, where a loader that ignores the flag draws one."""
     _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
     path = _scene_xml(tmp_path, _mirror(extra='<boolean name="flip_normals" value="true"/>'))
     ours, splat, direct, region = _compare(path, "flip_normals, back to the light")
@@ -161,8 +161,8 @@ def _concave_mirror(tmp_path, segments=3):
 def test_face_normals_shade_flat(tmp_path, face_normals):
     """A concave mirror of three flat facets, with no normals in the file. face_normals="true":
     Mitsuba shades each facet flat, so the caustic is three images of the light side by side.
-    "false": Mitsuba computes smooth vertex normals. The code before smoothed both (its own
-    area-weighted vertex normals), so the flat-shaded case failed."""
+    "false": Mitsuba computes smooth vertex normals. A loader that smooths both (with
+    area-weighted vertex normals) fails the flat-shaded case (relMSE 3.6 times its bound)."""
     _concave_mirror(tmp_path)
     flag = f'<boolean name="face_normals" value="{str(face_normals).lower()}"/>'
     path = _scene_xml(tmp_path, _mirror(extra=flag))
@@ -178,8 +178,8 @@ def test_face_normals_shade_flat(tmp_path, face_normals):
 
 def test_mirroring_camera(tmp_path):
     """The camera transform `<scale x="-1"/>` then the lookat: Mitsuba's image is mirrored left
-    to right, the caustic (on one side of the light) with it. The code before ignored the
-    reflection and drew the caustic on the other side."""
+    to right, the caustic (on one side of the light) with it. A camera that ignores the
+    reflection draws the caustic on the other side."""
     _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
     path = _scene_xml(tmp_path, _mirror(), camera_extra='<scale x="-1"/>')
     assert S.load_mitsuba(path).camera.mirror
@@ -189,7 +189,7 @@ def test_mirroring_camera(tmp_path):
 
 def test_back_of_a_diffuse_floor_is_black(tmp_path):
     """The floor's normals face down, away from the camera and the light: Mitsuba's diffuse is
-    one-sided and the image is black, exactly; ours too. The code before lit it from both sides."""
+    one-sided and the image is black, exactly; ours too, where a two-sided floor would be lit."""
     _obj(tmp_path / "floor.obj", FLOOR_UP[::-1])
     _obj(tmp_path / "mirror.obj", MIRROR_FRONT)
     path = _scene_xml(tmp_path, _mirror(), spp=64)
