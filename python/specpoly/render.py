@@ -28,6 +28,13 @@ def _core_scene(scene: Scene):
     mats, textures, uvs = [], [], []
     off = 0
     textured = any(getattr(m.material, "texture", None) is not None for m in scene.meshes)
+
+    def add_texture(tex):  # the core's index of a material's texture, or -1
+        if tex is None:
+            return -1
+        textures.append(core_texture(tex))
+        return len(textures) - 1
+
     for i, m in enumerate(scene.meshes):
         if textured:  # each face's corners; barycentrics where the mesh has no texture coordinates
             faces = np.asarray(m.faces, np.int64)
@@ -41,9 +48,7 @@ def _core_scene(scene: Scene):
         mat, cm = m.material, R.Material()
         if isinstance(mat, Diffuse):
             cm.type, cm.albedo, cm.twosided = R.MaterialType.diffuse, mat.albedo, bool(mat.twosided)
-            if mat.texture is not None:
-                cm.texture = len(textures)
-                textures.append(core_texture(mat.texture))
+            cm.texture = add_texture(mat.texture)
         elif isinstance(mat, Conductor):
             cm.type, cm.eta3, cm.k3, cm.specular = R.MaterialType.conductor, mat.eta, mat.k, mat.specular_reflectance
             cm.twosided = bool(mat.twosided)
@@ -52,9 +57,7 @@ def _core_scene(scene: Scene):
         elif isinstance(mat, Plastic):
             cm.type, cm.albedo, cm.specular = R.MaterialType.plastic, mat.diffuse_reflectance, mat.specular_reflectance
             cm.eta, cm.nonlinear, cm.twosided = float(mat.eta), bool(mat.nonlinear), bool(mat.twosided)
-            if mat.texture is not None:
-                cm.texture = len(textures)
-                textures.append(core_texture(mat.texture))
+            cm.texture = add_texture(mat.texture)
         elif isinstance(mat, RoughConductor):
             cm.type, cm.eta3, cm.k3, cm.specular = R.MaterialType.rough_conductor, mat.eta, mat.k, mat.specular_reflectance
             cm.alpha, cm.ggx, cm.twosided = float(mat.alpha), mat.distribution == "ggx", bool(mat.twosided)

@@ -1122,11 +1122,26 @@ def _check_plugins(path: str, mi, rough_as_smooth: bool = False) -> None:
 _TEXTURES = ("Checkerboard", "BitmapTexture")  # class names start so (BitmapTextureImpl[uint8], ...)
 
 
-def _read_texture(path, name, tex, mi):
-    """A Checkerboard or Bitmap from Mitsuba's loaded texture. A bitmap's texels are converted
-    as Mitsuba converts them: integer data to [0, 1], then sRGB to linear unless `raw`; float
-    data (EXR) is linear already. Its filter_type and wrap_mode come from the file through the
-    parser (the loaded texture does not expose them)."""
+def _bitmap_modes(path, mi) -> tuple:
+    """(bilinear, wrap_mode) of the file's bitmap textures, read through the parser (the loaded
+    texture does not expose them); one pair for the whole file."""
+    filters, wraps = set(), set()
+    for node in _parsed_nodes(path, mi):
+        if node.type == mi.ObjectType.Texture and node.props.plugin_name() == "bitmap":
+            filters.add(str(node.props["filter_type"]) if "filter_type" in node.props else "bilinear")
+            wraps.add(str(node.props["wrap_mode"]) if "wrap_mode" in node.props else "repeat")
+    if len(filters) > 1 or len(wraps) > 1:
+        raise SceneError(f"{path}: bitmaps with different filter_type or wrap_mode in one file are not supported")
+    flt, wrap = (filters or {"bilinear"}).pop(), (wraps or {"repeat"}).pop()
+    if flt not in ("bilinear", "nearest") or wrap not in WRAP_MODES:
+        raise SceneError(f"{path}: bitmap filter_type {flt!r} or wrap_mode {wrap!r} is not supported")
+    return flt == "bilinear", wrap
+
+
+def _read_texture(path, name, tex, mi, modes):
+    """A Checkerboard or Bitmap from Mitsuba's loaded texture; a bitmap's filter and wrap are
+    `modes` (`_bitmap_modes`). A bitmap's texels are converted as Mitsuba converts them:
+    integer data to [0, 1], then sRGB to linear unless `raw`; float data (EXR) is linear."""
     tp = mi.traverse(tex)
     to_uv = np.array(tp["to_uv"].matrix, float) if "to_uv" in tp else np.eye(3)
     if tex.class_name() == "Checkerboard":
@@ -1146,17 +1161,7 @@ def _read_texture(path, name, tex, mi):
         if not re.search(r"raw = (1|true)", str(tex)):
             texels = np.where(texels <= 0.04045, texels / 12.92, ((texels + 0.055) / 1.055) ** 2.4)
     texels = np.repeat(texels, 3, axis=2) if texels.shape[2] == 1 else texels[..., :3]
-    filters, wraps = set(), set()
-    for node in _parsed_nodes(path, mi):
-        if node.type == mi.ObjectType.Texture and node.props.plugin_name() == "bitmap":
-            filters.add(str(node.props["filter_type"]) if "filter_type" in node.props else "bilinear")
-            wraps.add(str(node.props["wrap_mode"]) if "wrap_mode" in node.props else "repeat")
-    if len(filters) > 1 or len(wraps) > 1:
-        raise SceneError(f"{path}: bitmaps with different filter_type or wrap_mode in one file are not supported")
-    flt, wrap = (filters or {"bilinear"}).pop(), (wraps or {"repeat"}).pop()
-    if flt not in ("bilinear", "nearest") or wrap not in WRAP_MODES:
-        raise SceneError(f"{path}: shape {name!r}: bitmap filter_type {flt!r} or wrap_mode {wrap!r} is not supported")
-    return Bitmap(np.ascontiguousarray(texels), flt == "bilinear", wrap, to_uv)
+    return Bitmap(np.ascontiguousarray(texels), modes[0], modes[1], to_uv)
 
 
 def _texture_mean(tex) -> tuple:
@@ -1228,6 +1233,7 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS, rough_a
         raise SceneError(f"{path}: Mitsuba could not load the scene: {msg[:300]}") from None
     _check_ply_indices(path, plys if plys is not None else list(_ply_files(path, mi)))
     meshes, lights = [], []
+    bitmap_modes = []  # the file's bitmap filter and wrap, read once where a bitmap is met
     for shape in ms.shapes():
         name = _object_id(shape) or f"shape{len(meshes)}"
         if shape.is_emitter():
@@ -1273,41 +1279,37 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS, rough_a
                                  "only constant (rgb or spectrum) values are supported")
             return _rgb(bp[param + ".value"])
 
+        def specular():  # specular_reflectance, 1 where the file gives none (traverse() then lists none)
+            return constant("specular_reflectance") if any(k.startswith("specular_reflectance") for k in bp.keys()) \
+                else (1.0, 1.0, 1.0)
+
+        def texture(param):  # a checkerboard or bitmap reflectance, or None
+            tex = _children(bsdf, mi).get(param)
+            if tex is None or not tex.class_name().startswith(_TEXTURES):
+                return None
+            if not shape.is_mesh():
+                raise SceneError(f"{path}: shape {name!r}: a texture on an analytic {shape.class_name().lower()} "
+                                 "is not supported (give the shape as a mesh)")
+            if not bitmap_modes:
+                bitmap_modes.append(_bitmap_modes(path, mi))
+            return _read_texture(path, name, tex, mi, bitmap_modes[0])
+
         if kind == "diffuse":
-            tex = _children(bsdf, mi).get("reflectance")
-            if tex is not None and tex.class_name().startswith(_TEXTURES):
-                if not shape.is_mesh():
-                    raise SceneError(f"{path}: shape {name!r}: a texture on an analytic {shape.class_name().lower()} "
-                                     "is not supported (give the shape as a mesh)")
-                texture = _read_texture(path, name, tex, mi)
-                mat = Diffuse(_texture_mean(texture), twosided, texture)
-            else:
-                mat = Diffuse(constant("reflectance"), twosided)
+            tex = texture("reflectance")
+            mat = Diffuse(constant("reflectance"), twosided) if tex is None else Diffuse(_texture_mean(tex), twosided, tex)
         elif kind == "conductor":
-            spec = constant("specular_reflectance") if any(k.startswith("specular_reflectance") for k in bp.keys()) \
-                else (1.0, 1.0, 1.0)
-            mat = Conductor(constant("eta"), constant("k"), spec, twosided)
+            mat = Conductor(constant("eta"), constant("k"), specular(), twosided)
         elif kind == "plastic":
-            tex = _children(bsdf, mi).get("diffuse_reflectance")
-            texture = None
-            if tex is not None and tex.class_name().startswith(_TEXTURES):
-                if not shape.is_mesh():
-                    raise SceneError(f"{path}: shape {name!r}: a texture on an analytic {shape.class_name().lower()} "
-                                     "is not supported (give the shape as a mesh)")
-                texture = _read_texture(path, name, tex, mi)
-            spec = constant("specular_reflectance") if any(k.startswith("specular_reflectance") for k in bp.keys()) \
-                else (1.0, 1.0, 1.0)
-            mat = Plastic(_texture_mean(texture) if texture is not None else constant("diffuse_reflectance"), spec,
+            tex = texture("diffuse_reflectance")
+            mat = Plastic(_texture_mean(tex) if tex is not None else constant("diffuse_reflectance"), specular(),
                           float(np.ravel(bp["eta"])[0]), bool(re.search(r"nonlinear = (1|true)", str(bsdf))), twosided,
-                          texture)
+                          tex)
         elif kind == "roughconductor":
             if "alpha.value" not in bp:
                 raise SceneError(f"{path}: shape {name!r}: an anisotropic or textured roughconductor alpha is not "
                                  "supported (give one alpha)")
             dist = re.search(r"distribution = (\w+)", str(bsdf))
-            spec = constant("specular_reflectance") if any(k.startswith("specular_reflectance") for k in bp.keys()) \
-                else (1.0, 1.0, 1.0)
-            mat = RoughConductor(constant("eta"), constant("k"), spec, float(np.ravel(bp["alpha.value"])[0]),
+            mat = RoughConductor(constant("eta"), constant("k"), specular(), float(np.ravel(bp["alpha.value"])[0]),
                                  dist.group(1) if dist else "beckmann", twosided)
         else:
             for param in ("specular_reflectance", "specular_transmittance"):
