@@ -45,6 +45,7 @@ add_library(specpoly_core STATIC
   src/specpoly/render/chain_gather.cpp
   src/specpoly/render/chain_spec.cpp
   src/specpoly/render/light_sampling.cpp
+  src/specpoly/render/microfacet.cpp
   src/specpoly/render/render_config.cpp
   src/specpoly/render/render_context.cpp
   src/specpoly/render/renderer.cpp

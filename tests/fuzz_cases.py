@@ -60,8 +60,8 @@ _ELEMENT = re.compile(rb"<[a-z]+ [^<>]*/>")
 
 def _mixed(triangles: int) -> S.Scene:
     """The built-in plane with what else a file may hold: a textured plastic floor (a bitmap at
-    texture coordinates), a twosided rough conductor, a spot, a point light and a constant
-    environment, a mirroring camera."""
+    texture coordinates), a twosided rough conductor, a nonlinear rough plastic, a spot, a point
+    light and a constant environment, a mirroring camera."""
     sc = S.builtin("plane", triangles, 4, 4)
     floor = next(m for m in sc.meshes if not m.specular)
     floor.material = S.Plastic(texture=S.Bitmap(np.linspace(0.1, 0.9, 12).reshape(2, 2, 3), wrap="mirror"))
@@ -69,6 +69,8 @@ def _mixed(triangles: int) -> S.Scene:
     rough = S.Mesh(floor.positions + [0.0, 0.0, 0.05], floor.normals, floor.faces,
                    S.RoughConductor(alpha=0.3, distribution="ggx", twosided=True), "rough")
     sc.meshes.append(rough)
+    sc.meshes.append(S.Mesh(floor.positions + [0.0, 0.0, 0.1], floor.normals, floor.faces,
+                            S.RoughPlastic((0.3, 0.5, 0.7), alpha=0.2, nonlinear=True), "rough_plastic"))
     p = sc.lights[0]
     sc.lights = [S.SpotLight(p.position, p.intensity, np.array([0.1, 0.0, -1.0]), 30.0, 20.0), p,
                  S.ConstantLight((0.2, 0.3, 0.4))]

@@ -418,7 +418,7 @@ def test_outputs_keep_their_mode_and_symlinks(tmp_path):
     assert (target.stat().st_mode & 0o777) == 0o640
 
 
-_ROUGH_PLASTIC_SCENE = """<scene version="3.0.0">
+_ROUGH_GLASS_SCENE = """<scene version="3.0.0">
   <integrator type="{integrator}"><integer name="max_depth" value="3"/></integrator>
   <sensor type="perspective">
     <float name="fov" value="50"/>
@@ -429,7 +429,7 @@ _ROUGH_PLASTIC_SCENE = """<scene version="3.0.0">
   </sensor>
   <shape type="rectangle"><bsdf type="diffuse"/></shape>
   <shape type="cube"><transform name="to_world"><scale value="0.2"/><translate x="0.5" z="0.3"/></transform>
-    <bsdf type="roughplastic"/></shape>
+    <bsdf type="roughdielectric"/></shape>
   <emitter type="point"><point name="position" value="0.1, 0.0, 0.5"/></emitter>
 </scene>
 """
@@ -439,7 +439,7 @@ def test_reference_renders_the_file_itself(tmp_path):
     """`reference FILE` is Mitsuba's own render of the file (its integrator, max_depth, samples
     and film), what mitsuba.render gives with the same seed (to float rounding: the light
     tracer's splats add up in the threads' order): so a file we cannot
-    load (a rough plastic) still has its reference, and where we
+    load (a rough dielectric) still has its reference, and where we
     render a file differently the reference shows it. --integrator, --max-depth, --spp and
     --size override the file's."""
     pytest.importorskip("mitsuba")
@@ -448,9 +448,9 @@ def test_reference_renders_the_file_itself(tmp_path):
 
     mi = S._mitsuba()
     xml = tmp_path / "rough.xml"
-    xml.write_text(_ROUGH_PLASTIC_SCENE.format(integrator="ptracer"))
+    xml.write_text(_ROUGH_GLASS_SCENE.format(integrator="ptracer"))
     with pytest.raises(S.SceneError):
-        S.load_mitsuba(str(xml))  # ours refuses the rough plastic
+        S.load_mitsuba(str(xml))  # ours refuses the rough dielectric (a caster of a lobe)
     out = run("reference", str(xml), "-o", str(tmp_path / "ref.exr"), "--seed", "3")
     assert out.returncode == 0, out.stderr
     assert "the file's ptracer, max_depth 3, 16 spp" in out.stdout
@@ -471,7 +471,7 @@ def test_reference_renders_the_file_itself(tmp_path):
 def test_reference_option_errors_are_one_line(tmp_path, args, message):
     pytest.importorskip("mitsuba")
     xml = tmp_path / "aov.xml"
-    xml.write_text(_ROUGH_PLASTIC_SCENE.replace(
+    xml.write_text(_ROUGH_GLASS_SCENE.replace(
         '<integrator type="{integrator}"><integer name="max_depth" value="3"/></integrator>',
         '<integrator type="aov"><string name="aovs" value="dd.y:depth"/><integrator type="path"/></integrator>'))
     out = run("reference", str(xml), "-o", str(tmp_path / "x.exr"), *args)

@@ -220,7 +220,7 @@ def _summary(sc, chains, spp, seconds, stats, exr, png, defaults):
                      + "; ".join(f"{','.join(cs)} ({why})" for why, cs in reasons.items()))
     if any(type(light).__name__ in ("ConstantLight", "EnvironmentMap") for light in sc.lights):
         lines.append("environment light: direct light only (it casts no caustics)")
-    glossy = [m.name for m in sc.meshes if type(m.material).__name__ in ("RoughConductor", "Plastic")]
+    glossy = [m.name for m in sc.meshes if type(m.material).__name__ in ("RoughConductor", "Plastic", "RoughPlastic")]
     if glossy:
         lines.append(f"rough conductors and plastics are receivers only (the light they scatter on to other surfaces "
                      f"is not rendered): {', '.join(glossy)}")

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from ._api import check_chains
-from .scene import Checkerboard, Conductor, ConstantLight, EnvironmentMap, Dielectric, Diffuse, Plastic, PointLight, RectangleLight, RoughConductor, Scene, SceneError, SphereLight, SpotLight
+from .scene import Checkerboard, Conductor, ConstantLight, EnvironmentMap, Dielectric, Diffuse, Plastic, PointLight, RectangleLight, RoughConductor, RoughPlastic, Scene, SceneError, SphereLight, SpotLight
 
 
 def _core_scene(scene: Scene):
@@ -54,10 +54,13 @@ def _core_scene(scene: Scene):
             cm.twosided = bool(mat.twosided)
         elif isinstance(mat, Dielectric):
             cm.type, cm.eta = R.MaterialType.dielectric, mat.eta
-        elif isinstance(mat, Plastic):
-            cm.type, cm.albedo, cm.specular = R.MaterialType.plastic, mat.diffuse_reflectance, mat.specular_reflectance
+        elif isinstance(mat, (Plastic, RoughPlastic)):
+            cm.type = R.MaterialType.plastic if isinstance(mat, Plastic) else R.MaterialType.rough_plastic
+            cm.albedo, cm.specular = mat.diffuse_reflectance, mat.specular_reflectance
             cm.eta, cm.nonlinear, cm.twosided = float(mat.eta), bool(mat.nonlinear), bool(mat.twosided)
             cm.texture = add_texture(mat.texture)
+            if isinstance(mat, RoughPlastic):
+                cm.alpha, cm.ggx = float(mat.alpha), mat.distribution == "ggx"
         elif isinstance(mat, RoughConductor):
             cm.type, cm.eta3, cm.k3, cm.specular = R.MaterialType.rough_conductor, mat.eta, mat.k, mat.specular_reflectance
             cm.alpha, cm.ggx, cm.twosided = float(mat.alpha), mat.distribution == "ggx", bool(mat.twosided)

@@ -117,12 +117,31 @@ class Plastic:
 
 
 @dataclasses.dataclass
+class RoughPlastic:
+    """Mitsuba's `roughplastic`: the Lambertian base of `Plastic` under a rough dielectric coating
+    of index `eta`, microfacets of roughness `alpha` distributed as "beckmann" (Mitsuba's
+    default) or "ggx". Its BSDF is the coating's glossy reflection (times
+    `specular_reflectance`) plus the base's light through the coating's rough transmittance,
+    tabulated as Mitsuba tabulates it (render/microfacet.hpp); one-sided unless `twosided`. A
+    receiver: direct light and caustics reach it with that BSDF; the light it scatters on to
+    other surfaces is not rendered, and the CLI's summary says so."""
+    diffuse_reflectance: tuple = (0.5, 0.5, 0.5)
+    specular_reflectance: tuple = (1.0, 1.0, 1.0)
+    eta: float = 1.49 / 1.000277
+    alpha: float = 0.1
+    distribution: str = "beckmann"
+    nonlinear: bool = False
+    twosided: bool = False
+    texture: Optional[Texture] = None
+
+
+@dataclasses.dataclass
 class Dielectric:
     """A smooth dielectric interface with index `eta` inside and 1 outside."""
     eta: float = 1.5
 
 
-Material = Union[Diffuse, Conductor, Dielectric, RoughConductor, Plastic]
+Material = Union[Diffuse, Conductor, Dielectric, RoughConductor, Plastic, RoughPlastic]
 
 
 @dataclasses.dataclass
@@ -311,27 +330,34 @@ def _check_material(mesh):
                              f"{'> 0' if positive else '>= 0'}, got {getattr(mat, name)!r}")
         return x
 
-    if isinstance(mat, (Diffuse, Conductor, RoughConductor, Plastic)) and not isinstance(mat.twosided, (bool, np.bool_)):
-        raise SceneError(f"mesh {mesh.name!r}: {type(mat).__name__.lower()} twosided must be True or False, "
-                         f"got {mat.twosided!r}")
+    kind = type(mat).__name__.lower()
+    if isinstance(mat, (Diffuse, Conductor, RoughConductor, Plastic, RoughPlastic)) and \
+            not isinstance(mat.twosided, (bool, np.bool_)):
+        raise SceneError(f"mesh {mesh.name!r}: {kind} twosided must be True or False, got {mat.twosided!r}")
+    if isinstance(mat, (RoughConductor, RoughPlastic)):
+        if not (isinstance(mat.alpha, (int, float, np.floating)) and np.isfinite(mat.alpha) and mat.alpha > 0):
+            raise SceneError(f"mesh {mesh.name!r}: {kind} alpha must be finite and > 0, got {mat.alpha!r}")
+        if mat.distribution not in ("beckmann", "ggx"):
+            raise SceneError(f"mesh {mesh.name!r}: {kind} distribution must be 'beckmann' or 'ggx', "
+                             f"got {mat.distribution!r}")
     if isinstance(mat, Diffuse):
         channels("albedo")
         _check_texture(mesh, mat.texture)
-    elif isinstance(mat, Plastic):
+    elif isinstance(mat, (Plastic, RoughPlastic)):
         channels("diffuse_reflectance")
         channels("specular_reflectance")
         _check_texture(mesh, mat.texture)
-        if not (isinstance(mat.eta, (int, float, np.floating)) and np.isfinite(mat.eta) and mat.eta > 0 and mat.eta != 1):
-            raise SceneError(f"mesh {mesh.name!r}: plastic eta must be finite, > 0 and != 1, got {mat.eta!r}")
+        if not (isinstance(mat.eta, (int, float, np.floating)) and 1e-4 <= mat.eta <= 1e4 and mat.eta != 1):
+            raise SceneError(f"mesh {mesh.name!r}: {kind} eta must be in [1e-4, 1e4] and != 1 (real coatings: 1.3 to "
+                             f"2.5), got {mat.eta!r}")
+        if isinstance(mat, Plastic) and not 0 <= _fresnel_diffuse_reflectance(1 / mat.eta) < 1:
+            raise SceneError(f"mesh {mesh.name!r}: plastic eta {mat.eta:g} is outside the range of Mitsuba's fit of "
+                             f"the coating's internal reflectance ({_fresnel_diffuse_reflectance(1 / mat.eta):.3g} "
+                             "there, not in [0, 1): its BSDF would be negative or infinite); roughplastic has no such "
+                             "limit")
         if not isinstance(mat.nonlinear, (bool, np.bool_)):
-            raise SceneError(f"mesh {mesh.name!r}: plastic nonlinear must be True or False, got {mat.nonlinear!r}")
+            raise SceneError(f"mesh {mesh.name!r}: {kind} nonlinear must be True or False, got {mat.nonlinear!r}")
     elif isinstance(mat, (Conductor, RoughConductor)):
-        if isinstance(mat, RoughConductor) and not (isinstance(mat.alpha, (int, float, np.floating)) and
-                                                    np.isfinite(mat.alpha) and mat.alpha > 0):
-            raise SceneError(f"mesh {mesh.name!r}: roughconductor alpha must be finite and > 0, got {mat.alpha!r}")
-        if isinstance(mat, RoughConductor) and mat.distribution not in ("beckmann", "ggx"):
-            raise SceneError(f"mesh {mesh.name!r}: roughconductor distribution must be 'beckmann' or 'ggx', "
-                             f"got {mat.distribution!r}")
         eta, k = channels("eta"), channels("k")
         channels("specular_reflectance")
         if np.any((eta == 0) & (k == 0)):
@@ -341,6 +367,16 @@ def _check_material(mesh):
             raise SceneError(f"mesh {mesh.name!r}: dielectric eta must be finite, > 0 and != 1, got {mat.eta!r}")
     else:
         raise SceneError(f"mesh {mesh.name!r}: unsupported material {type(mat).__name__}")
+
+
+def _fresnel_diffuse_reflectance(eta: float) -> float:
+    """Mitsuba's fit (Egan and Hilgeman 1973) of the diffuse Fresnel reflectance of an interface of
+    relative index eta, as render/receiver_bsdf.hpp evaluates it: a smooth plastic's internal
+    reflectance at eta = 1 / its index. It leaves [0, 1) above an index of about 3.9."""
+    if eta < 1:
+        return 0.0636 / eta + eta * (eta * -1.4399 + 0.7099) + 0.6681
+    r = 1 / eta
+    return 0.919317 - 3.4793 * r + 6.75335 * r ** 2 - 7.80989 * r ** 3 + 4.98554 * r ** 4 - 1.36881 * r ** 5
 
 
 def _check_texture(mesh, tex):
@@ -1008,7 +1044,7 @@ def _rgb(v):
 
 
 _SUPPORTED_BSDFS = {"SmoothDiffuse": "diffuse", "SmoothConductor": "conductor", "SmoothDielectric": "dielectric",
-                    "RoughConductor": "roughconductor", "SmoothPlastic": "plastic"}
+                    "RoughConductor": "roughconductor", "SmoothPlastic": "plastic", "RoughPlastic": "roughplastic"}
 
 
 def _object_id(obj) -> str:
@@ -1053,7 +1089,7 @@ def _children(obj, mi) -> dict:
 # Textures: spectra given by type pass, to be refused by the loader where they are not
 # constant; image and procedural textures are refused here, naming the parameter.
 SUPPORTED_PLUGINS = {
-    "BSDF": ("diffuse", "conductor", "dielectric", "roughconductor", "plastic", "twosided"),
+    "BSDF": ("diffuse", "conductor", "dielectric", "roughconductor", "plastic", "roughplastic", "twosided"),
     "Emitter": ("point", "spot", "area", "constant", "envmap"),
     "Shape": ("obj", "ply", "serialized", "rectangle", "cube") + ("sphere", "disk", "cylinder"),
     "Sensor": ("perspective",),
@@ -1070,7 +1106,6 @@ _WHY_NOT = {
                    "approximates it)",
     "roughdielectric": "a rough caster scatters into a lobe, not along one direction; only smooth conductors and "
                        "dielectrics cast exact caustics (--rough-as-smooth reads it as smooth)",
-    "roughplastic": "not read yet (--rough-as-smooth reads it as a smooth plastic)",
 }
 _SPECTRA = ("srgb", "uniform", "d65", "regular", "irregular", "blackbody", "spectrum")
 
@@ -1103,15 +1138,16 @@ def _check_plugins(path: str, mi, rough_as_smooth: bool = False) -> None:
             raise SceneError(f"{path}: a {kind.lower()} plugin's name is not UTF-8 text") from None
         parent, key = where.get(i, ("", ""))
         if kind == "Texture" and plugin not in _SPECTRA and not (plugin in ("checkerboard", "bitmap") and (
-                (parent, key) in (("diffuse", "reflectance"), ("plastic", "diffuse_reflectance")))):
+                (parent, key) in (("diffuse", "reflectance"), ("plastic", "diffuse_reflectance"),
+                                  ("roughplastic", "diffuse_reflectance")))):
             given = f"{parent} {key} is a {plugin!r} texture" if parent else f"a {plugin!r} texture"
             raise SceneError(f"{path}: {given}: only constant (rgb or spectrum) values, and checkerboard and "
-                             "bitmap textures of a diffuse or plastic's diffuse reflectance, are supported")
+                             "bitmap textures of a diffuse or (rough) plastic's diffuse reflectance, are supported")
         if kind == "Texture" and plugin == "bitmap" and "filename" not in node.props:
             raise SceneError(f"{path}: a bitmap texture without a filename")
         allowed = SUPPORTED_PLUGINS.get(kind)
         if rough_as_smooth and kind == "BSDF":
-            allowed = allowed + ("roughdielectric", "roughplastic")
+            allowed = allowed + ("roughdielectric",)
         if allowed is not None and plugin not in allowed:
             what = {"BSDF": "BSDF", "PhaseFunction": "phase function", "Film": "film"}.get(kind, kind.lower())
             listed = f" (supported: {', '.join(allowed)})" if allowed else " (not supported)"
@@ -1269,8 +1305,8 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS, rough_a
             _SUPPORTED_BSDFS.get(bsdf.class_name())
         if kind is None:
             raise SceneError(f"{path}: shape {name!r}: unsupported BSDF plugin {bsdf.class_name()} "
-                             "(supported: diffuse, conductor, dielectric, roughconductor, twosided around those but "
-                             "dielectric)")
+                             "(supported: diffuse, conductor, dielectric, roughconductor, plastic, roughplastic, "
+                             "twosided around those but dielectric)")
         bp = mi.traverse(bsdf)
 
         def constant(param):  # a constant (rgb or spectrum) BSDF parameter; textures are refused
@@ -1282,6 +1318,10 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS, rough_a
         def specular():  # specular_reflectance, 1 where the file gives none (traverse() then lists none)
             return constant("specular_reflectance") if any(k.startswith("specular_reflectance") for k in bp.keys()) \
                 else (1.0, 1.0, 1.0)
+
+        def distribution():  # a microfacet BSDF's distribution, as its description names it
+            dist = re.search(r"distribution = (\w+)", str(bsdf))
+            return dist.group(1) if dist else "beckmann"
 
         def texture(param):  # a checkerboard or bitmap reflectance, or None
             tex = _children(bsdf, mi).get(param)
@@ -1299,18 +1339,21 @@ def load_mitsuba(path: str, segments: int = tessellate.DEFAULT_SEGMENTS, rough_a
             mat = Diffuse(constant("reflectance"), twosided) if tex is None else Diffuse(_texture_mean(tex), twosided, tex)
         elif kind == "conductor":
             mat = Conductor(constant("eta"), constant("k"), specular(), twosided)
-        elif kind == "plastic":
+        elif kind in ("plastic", "roughplastic"):
             tex = texture("diffuse_reflectance")
-            mat = Plastic(_texture_mean(tex) if tex is not None else constant("diffuse_reflectance"), specular(),
-                          float(np.ravel(bp["eta"])[0]), bool(re.search(r"nonlinear = (1|true)", str(bsdf))), twosided,
-                          tex)
+            base = (_texture_mean(tex) if tex is not None else constant("diffuse_reflectance"), specular(),
+                    float(np.ravel(bp["eta"])[0]))
+            nonlinear = bool(re.search(r"nonlinear = (1|true)", str(bsdf)))
+            if kind == "plastic":
+                mat = Plastic(*base, nonlinear, twosided, tex)
+            else:  # isotropic by Mitsuba's own check; alpha is a float, not a texture
+                mat = RoughPlastic(*base, float(np.ravel(bp["alpha"])[0]), distribution(), nonlinear, twosided, tex)
         elif kind == "roughconductor":
             if "alpha.value" not in bp:
                 raise SceneError(f"{path}: shape {name!r}: an anisotropic or textured roughconductor alpha is not "
                                  "supported (give one alpha)")
-            dist = re.search(r"distribution = (\w+)", str(bsdf))
             mat = RoughConductor(constant("eta"), constant("k"), specular(), float(np.ravel(bp["alpha.value"])[0]),
-                                 dist.group(1) if dist else "beckmann", twosided)
+                                 distribution(), twosided)
         else:
             for param in ("specular_reflectance", "specular_transmittance"):
                 if any(k.startswith(param + ".") for k in bp.keys()) and param + ".value" not in bp:
@@ -1660,11 +1703,13 @@ def export_mitsuba(scene: Scene, path: str, spp: int = 64, max_depth: int = 8, i
             else:
                 UV = np.asarray(m.texcoords, float)
         _write_ply(ply, P, N, F, UV)
-        if isinstance(mat, Plastic):
+        if isinstance(mat, (Plastic, RoughPlastic)):
             reflectance = (_texture_xml(mat.texture, f"{base}.texture{i}.exr", vec, "diffuse_reflectance") if textured
                            else f'<rgb name="diffuse_reflectance" value="{rgb(mat.diffuse_reflectance)}"/>')
-            bsdf = (f'<bsdf type="plastic">{reflectance}<float name="int_ior" value="{mat.eta:.17g}"/>'
-                    '<float name="ext_ior" value="1"/>'
+            rough = (f'<string name="distribution" value="{mat.distribution}"/>'
+                     f'<float name="alpha" value="{float(mat.alpha):.17g}"/>') if isinstance(mat, RoughPlastic) else ""
+            bsdf = (f'<bsdf type="{"roughplastic" if rough else "plastic"}">{reflectance}{rough}'
+                    f'<float name="int_ior" value="{mat.eta:.17g}"/><float name="ext_ior" value="1"/>'
                     f'<rgb name="specular_reflectance" value="{rgb(mat.specular_reflectance)}"/>'
                     f'<boolean name="nonlinear" value="{str(bool(mat.nonlinear)).lower()}"/></bsdf>')
         elif textured:

@@ -141,7 +141,8 @@ void def_render(nb::module_ &m) {
         .value("conductor", MaterialType::conductor)
         .value("dielectric", MaterialType::dielectric)
         .value("rough_conductor", MaterialType::rough_conductor)
-        .value("plastic", MaterialType::plastic);
+        .value("plastic", MaterialType::plastic)
+        .value("rough_plastic", MaterialType::rough_plastic);
     nb::class_<RenderMaterial> material(m, "Material", "A material as the renderer holds it (render/scene.hpp).");
     material.def(nb::init<>())
         .def_rw("type", &RenderMaterial::type)
@@ -149,29 +150,36 @@ void def_render(nb::module_ &m) {
                 "a diffuse or conductor material scatters on both sides (false: only where its shading normal faces)")
         .def_rw("eta", &RenderMaterial::eta, "a dielectric's index of refraction inside")
         .def_rw("texture", &RenderMaterial::texture, "a diffuse reflectance texture (an index into the textures), or -1")
-        .def_rw("alpha", &RenderMaterial::alpha, "a rough conductor's roughness")
-        .def_rw("ggx", &RenderMaterial::ggx, "a rough conductor's microfacets: GGX (true) or Beckmann")
+        .def_rw("alpha", &RenderMaterial::alpha, "a rough conductor's or rough plastic's roughness")
+        .def_rw("ggx", &RenderMaterial::ggx, "a rough conductor's or rough plastic's microfacets: GGX (true) or Beckmann")
         .def_rw("nonlinear", &RenderMaterial::nonlinear, "a plastic's nonlinear internal scattering (Mitsuba's flag)")
         .def(
             "receiver_weight",
-            [](const RenderMaterial &mat, const std::array<double, 3> &n, const std::array<double, 3> &wo,
-               const std::array<double, 3> &wi) {
-                if (mat.type != MaterialType::rough_conductor && mat.type != MaterialType::plastic)
-                    throw std::invalid_argument("receiver_weight: a rough conductor or a plastic");
+            [](RenderMaterial mat, const std::array<double, 3> &n, const std::vector<std::array<double, 3>> &wo,
+               const std::vector<std::array<double, 3>> &wi) {
+                if (mat.type != MaterialType::rough_conductor && mat.type != MaterialType::plastic &&
+                    mat.type != MaterialType::rough_plastic)
+                    throw std::invalid_argument("receiver_weight: a rough conductor, a plastic or a rough plastic");
+                if (const char *why = material_error(mat)) throw std::invalid_argument(std::string("receiver_weight: ") + why);
                 if (mat.texture >= 0) throw std::invalid_argument("receiver_weight: not with a texture");
+                if (wo.size() != wi.size()) throw std::invalid_argument("receiver_weight: wo and wi, one pair per row");
+                prepare_material(mat);
                 ReceiverBsdf b;
                 b.lambertian = false;
                 b.m = &mat;
                 for (int k = 0; k < 3; ++k) b.albedo[k] = mat.albedo[k];
                 b.n = b.ng = normalize(Vec3{n[0], n[1], n[2]});
-                b.wo = normalize(Vec3{wo[0], wo[1], wo[2]});
-                double w[3];
-                b.weight(normalize(Vec3{wi[0], wi[1], wi[2]}), w);
-                return std::array<double, 3>{w[0], w[1], w[2]};
+                std::vector<std::array<double, 3>> out(wo.size());
+                for (std::size_t i = 0; i < wo.size(); ++i) {
+                    b.wo = normalize(Vec3{wo[i][0], wo[i][1], wo[i][2]});
+                    b.weight(normalize(Vec3{wi[i][0], wi[i][1], wi[i][2]}), out[i].data());
+                }
+                return out;
             },
             nb::arg("n"), nb::arg("wo"), nb::arg("wi"),
-            "A rough conductor's or plastic's f(wi, wo) on a flat receiver of normal n (receiver_bsdf.hpp): the "
-            "radiance towards wo per irradiance from wi.");
+            "A rough conductor's, plastic's or rough plastic's f(wi, wo) on a flat receiver of normal n "
+            "(receiver_bsdf.hpp): the radiance towards wo per irradiance from wi, per row of the (k, 3) unit "
+            "directions wo and wi (a rough plastic's tables are computed once per call).");
     rgb_field(material, "albedo", &RenderMaterial::albedo, "a diffuse material's reflectance");
     rgb_field(material, "eta3", &RenderMaterial::eta3, "a conductor's index of refraction per channel");
     rgb_field(material, "k3", &RenderMaterial::k3, "a conductor's extinction coefficient per channel");

@@ -13,7 +13,7 @@ pytest.importorskip("mitsuba")
 
 CASES = [(kind, plugin) for kind, plugins in DOCUMENTED.items() for plugin in plugins]
 # what the loader reads, in the minimal scene (the others are refused, or lack what Mitsuba needs)
-LOADS = {("bsdf", p) for p in ("diffuse", "dielectric", "conductor", "roughconductor", "plastic")} | \
+LOADS = {("bsdf", p) for p in ("diffuse", "dielectric", "conductor", "roughconductor", "plastic", "roughplastic")} | \
     {("emitter", p) for p in ("area", "point", "spot", "constant")} | \
     {("shape", p) for p in ("sphere", "disk", "rectangle", "cube", "cylinder")} | {("sensor", "perspective")} | \
     {("film", "hdrfilm"), ("texture", "checkerboard")} | {("rfilter", p) for p in DOCUMENTED["rfilter"]} | \

@@ -83,8 +83,8 @@ LIGHT = '<emitter type="point"><point name="position" value="0, 0, 2"/></emitter
 
 @pytest.mark.parametrize("body,match", [
     ("<scene version='3.0.0'><shape type='rectangle'", "could not load"),
-    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='roughplastic'/></shape></scene>",
-     "unsupported BSDF plugin 'roughplastic'"),
+    (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='rectangle'><bsdf type='thindielectric'/></shape></scene>",
+     "unsupported BSDF plugin 'thindielectric'"),
     (f"<scene version='3.0.0'>{SENSOR}<emitter type='projector'/><shape type='rectangle'/></scene>",
      "unsupported emitter plugin"),
     (f"<scene version='3.0.0'>{SENSOR}{LIGHT}<shape type='shapegroup' id='g'><shape type='rectangle'/></shape>"

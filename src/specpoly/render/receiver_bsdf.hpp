@@ -1,8 +1,10 @@
 // The BSDF of a receiver, the surface whose shading point gathers direct light and caustics: a
 // Lambertian surface (albedo / pi, or its texture), Mitsuba 3's `roughconductor` (isotropic GGX
-// or Beckmann microfacets, Smith shadowing-masking, conductor Fresnel) or the diffuse part of its
-// `plastic` (a Lambertian base under a smooth dielectric coating; the coating's own reflection
-// is a delta, followed by camera rays), evaluated as Mitsuba evaluates them
+// or Beckmann microfacets, Smith shadowing-masking, conductor Fresnel: microfacet.hpp), the
+// diffuse part of its `plastic` (a Lambertian base under a smooth dielectric coating; the
+// coating's own reflection is a delta, followed by camera rays) or its `roughplastic` (the same
+// base under a rough coating: the coating's glossy reflection plus the base's light through
+// the coating's tabulated rough transmittance), evaluated as Mitsuba evaluates them
 // (tests/scene/test_receivers.py: against its bsdf.eval on random directions, relative error
 // below 1e-4). Plain functions; no allocation, no exceptions.
 #pragma once
@@ -12,33 +14,10 @@
 
 #include "specpoly/math/constants.hpp"
 #include "specpoly/render/contribution.hpp"
+#include "specpoly/render/microfacet.hpp"
 #include "specpoly/render/scene.hpp"
 
 namespace specpoly {
-
-// Mitsuba's microfacet normal distribution D at a microfacet normal with cosine cos_h to the
-// shading normal, roughness alpha.
-[[nodiscard]] inline double microfacet_d(double cos_h, double alpha, bool ggx) {
-    if (!(cos_h > 0.0)) return 0.0;
-    const double c2 = cos_h * cos_h, t2 = (1.0 - c2) / c2, a2 = alpha * alpha;
-    if (ggx) {
-        const double k = 1.0 + t2 / a2;
-        return 1.0 / (kPi * a2 * c2 * c2 * k * k);
-    }
-    return std::exp(-t2 / a2) / (kPi * a2 * c2 * c2);
-}
-
-// Mitsuba's Smith shadowing-masking for one direction v (cosine cos_v to the shading normal;
-// v . m its cosine to the microfacet normal), with Beckmann's rational approximation.
-[[nodiscard]] inline double smith_g1(double cos_v, double v_dot_m, double alpha, bool ggx) {
-    if (!(v_dot_m * cos_v > 0.0)) return 0.0;  // the back of a microfacet is not seen from the front
-    const double xy = alpha * alpha * std::max(0.0, 1.0 - cos_v * cos_v);
-    if (xy == 0.0) return 1.0;
-    const double t = xy / (cos_v * cos_v);
-    if (ggx) return 2.0 / (1.0 + std::sqrt(1.0 + t));
-    const double a = 1.0 / std::sqrt(t);
-    return a >= 1.6 ? 1.0 : (3.535 * a + 2.181 * a * a) / (1.0 + 2.276 * a + 2.577 * a * a);
-}
 
 // Mitsuba's fit (Egan and Hilgeman 1973) of the diffuse Fresnel reflectance of an interface of
 // relative index eta: the share of uniformly diffuse light inside a plastic's coating that the
@@ -47,6 +26,30 @@ namespace specpoly {
     if (eta < 1.0) return 0.0636 / eta + eta * (eta * -1.4399 + 0.7099) + 0.6681;
     const double r = 1.0 / eta, r2 = r * r, r3 = r2 * r, r4 = r3 * r, r5 = r4 * r;
     return 0.919317 - 3.4793 * r + 6.75335 * r2 - 7.80989 * r3 + 4.98554 * r4 - 1.36881 * r5;
+}
+
+// What is wrong with material m's values (a phrase for an error message), or nullptr: an unknown
+// type, non-finite values, a roughness that is not positive, an index of refraction out of range
+// (a plastic's in [1e-4, 1e4], and a smooth plastic's within the range of Mitsuba's fit of its
+// internal reflectance, which leaves [0, 1) above an index of about 3.9: its BSDF would turn
+// negative, as Mitsuba's does).
+[[nodiscard]] inline const char *material_error(const RenderMaterial &m) {
+    const auto finite3 = [](const double *v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); };
+    const MaterialType t = m.type;
+    if (t != MaterialType::diffuse && t != MaterialType::conductor && t != MaterialType::dielectric &&
+        t != MaterialType::rough_conductor && t != MaterialType::plastic && t != MaterialType::rough_plastic)
+        return "unknown type";
+    if ((t == MaterialType::rough_conductor || t == MaterialType::rough_plastic) && !(m.alpha > 0.0 && std::isfinite(m.alpha)))
+        return "alpha must be positive and finite";
+    if (!finite3(m.albedo) || !finite3(m.eta3) || !finite3(m.k3) || !finite3(m.specular)) return "values must be finite";
+    if (t == MaterialType::dielectric && !(m.eta > 0.0 && std::isfinite(m.eta))) return "eta must be positive and finite";
+    if ((t == MaterialType::plastic || t == MaterialType::rough_plastic) && !(m.eta >= 1e-4 && m.eta <= 1e4 && m.eta != 1.0))
+        return "a plastic's eta must be in [1e-4, 1e4] and differ from 1";
+    if (t == MaterialType::plastic) {
+        const double fdr = fresnel_diffuse_reflectance(1.0 / m.eta);
+        if (!(fdr >= 0.0 && fdr < 1.0)) return "a plastic's eta is outside the range of Mitsuba's fit of its internal reflectance";
+    }
+    return nullptr;
 }
 
 struct ReceiverBsdf {
@@ -74,8 +77,18 @@ struct ReceiverBsdf {
         const Vec3 h = normalize(wi + wo);
         const double D = microfacet_d(dot(h, n), m->alpha, m->ggx);
         const double G = smith_g1(cv, dot(wo, h), m->alpha, m->ggx) * smith_g1(cl, dot(wi, h), m->alpha, m->ggx);
-        if (!(D * G > 0.0)) return;
-        const double base = D * G / (4.0 * cv * cg);
+        const double base = D * G > 0.0 ? D * G / (4.0 * cv * cg) : 0.0;
+        if (m->type == MaterialType::rough_plastic) {
+            // the coating's glossy reflection (dielectric Fresnel), and the base's light through
+            // the coating's rough transmittance both ways (its table: microfacet.hpp)
+            const double spec = base * fresnel_dielectric(dot(wo, h), 1.0, m->eta);
+            const double ri = m->rough.internal_reflectance;
+            const double diff = m->rough.at(cv) * m->rough.at(cl) / (kPi * m->eta * m->eta) * cl / cg;
+            for (int k = 0; k < 3; ++k)
+                out[k] = spec * m->specular[k] + albedo[k] / (1.0 - (m->nonlinear ? albedo[k] * ri : ri)) * diff;
+            return;
+        }
+        if (!(base > 0.0)) return;
         for (int k = 0; k < 3; ++k) out[k] = base * fresnel_conductor(dot(wo, h), m->eta3[k], m->k3[k]) * m->specular[k];
     }
 };
@@ -93,7 +106,7 @@ struct ReceiverBsdf {
     }
     b.lambertian = false;
     b.m = &m;
-    if (m.type == MaterialType::plastic) diffuse_albedo(s, m, f, u, v, b.albedo);
+    if (m.type == MaterialType::plastic || m.type == MaterialType::rough_plastic) diffuse_albedo(s, m, f, u, v, b.albedo);
     const bool flip = dot(wo, ns) < 0.0;
     b.n = flip ? -ns : ns;
     b.ng = flip ? -ng : ng;

@@ -100,18 +100,11 @@ Renderer::Renderer(RenderScene scene)
     for (std::size_t i = 0; i < s_.materials.size(); ++i) {
         const RenderMaterial &m = s_.materials[i];
         const std::string at = "materials[" + std::to_string(i) + "]: ";
-        if (m.type != MaterialType::diffuse && m.type != MaterialType::conductor && m.type != MaterialType::dielectric &&
-            m.type != MaterialType::rough_conductor && m.type != MaterialType::plastic)
-            throw std::invalid_argument(at + "unknown type");
-        if (m.type == MaterialType::rough_conductor && !(m.alpha > 0.0 && std::isfinite(m.alpha)))
-            throw std::invalid_argument(at + "alpha must be positive and finite");
-        if (!finite3(m.albedo) || !finite3(m.eta3) || !finite3(m.k3) || !finite3(m.specular))
-            throw std::invalid_argument(at + "values must be finite");
-        if ((m.type == MaterialType::dielectric || m.type == MaterialType::plastic) && !(m.eta > 0.0 && std::isfinite(m.eta)))
-            throw std::invalid_argument(at + "eta must be positive and finite");
+        if (const char *why = material_error(m)) throw std::invalid_argument(at + why);
         if (m.texture < -1 || m.texture >= static_cast<int>(s_.textures.size()))
             throw std::invalid_argument(at + "texture: no such texture");
     }
+    for (RenderMaterial &m : s_.materials) prepare_material(m);
     for (std::size_t i = 0; i < s_.textures.size(); ++i) {
         const RenderTexture &t = s_.textures[i];
         const std::string at = "textures[" + std::to_string(i) + "]: ";

@@ -11,17 +11,19 @@
 #include "specpoly/math/constants.hpp"
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/render/environment.hpp"
+#include "specpoly/render/microfacet.hpp"
 #include "specpoly/render/texture.hpp"
 
 namespace specpoly {
 
 // A diffuse receiver, a smooth conductor (R vertices), a smooth dielectric (R and T vertices),
-// a rough conductor or a plastic (glossy receivers: receiver_bsdf.hpp).
-enum class MaterialType : int { diffuse = 0, conductor = 1, dielectric = 2, rough_conductor = 3, plastic = 4 };
+// a rough conductor, a plastic or a rough plastic (glossy receivers: receiver_bsdf.hpp).
+enum class MaterialType : int { diffuse = 0, conductor = 1, dielectric = 2, rough_conductor = 3, plastic = 4, rough_plastic = 5 };
 
 // Receivers gather light at shading points; specular materials are the chains' vertices.
 [[nodiscard]] inline bool is_receiver(MaterialType t) {
-    return t == MaterialType::diffuse || t == MaterialType::rough_conductor || t == MaterialType::plastic;
+    return t == MaterialType::diffuse || t == MaterialType::rough_conductor || t == MaterialType::plastic ||
+           t == MaterialType::rough_plastic;
 }
 [[nodiscard]] inline bool is_specular(MaterialType t) { return t == MaterialType::conductor || t == MaterialType::dielectric; }
 
@@ -35,11 +37,19 @@ struct RenderMaterial {
     int texture = -1;  // a diffuse reflectance texture (RenderScene::textures), or -1: albedo (plastic: its diffuse
                        // reflectance)
     double eta3[3] = {1, 1, 1}, k3[3] = {0, 0, 0}, specular[3] = {1, 1, 1};  // conductor (smooth or rough)
-    double alpha = 0.1;  // rough conductor: the microfacets' roughness
-    bool ggx = true;     // rough conductor: GGX (true) or Beckmann microfacets
+    double alpha = 0.1;  // rough conductor or rough plastic: the microfacets' roughness
+    bool ggx = true;     // rough conductor or rough plastic: GGX (true) or Beckmann microfacets
     double eta = 1.5;        // dielectric inside; plastic: its coating's index (int_ior / ext_ior)
     bool nonlinear = false;  // plastic: Mitsuba's `nonlinear` (internal scattering shifts its colour)
+    // rough plastic: its coating's tables, derived from alpha, ggx and eta (the Renderer fills
+    // them: prepare_material)
+    RoughTransmittance rough;
 };
+
+// Fills what a material derives from its parameters (a rough plastic's tables).
+inline void prepare_material(RenderMaterial &m) {
+    if (m.type == MaterialType::rough_plastic) m.rough = rough_transmittance(m.alpha, m.eta, m.ggx);
+}
 
 struct RenderCamera {
     Vec3 origin, forward, up;
