@@ -1,5 +1,6 @@
 """Mitsuba 3 scene files rendered as Mitsuba renders them: sidedness (one-sided conductors and
-diffuse surfaces, `twosided`), `flip_normals`, `face_normals` and a mirroring camera transform.
+diffuse surfaces, `twosided`), `flip_normals`, `face_normals`, `serialized` meshes and a
+mirroring camera transform.
 
 Each case is one hand-written XML file (OBJ meshes, the way Mitsuba's documentation writes
 scenes): a diffuse floor, a mirror standing on it, a point light between them, and a camera
@@ -173,6 +174,54 @@ def test_face_normals_shade_flat(tmp_path, face_normals):
     flat = all(np.allclose(mesh.normals[F[:, k]], g) for k in range(3))
     assert flat == face_normals
     ours, splat, direct, region = _compare(path, f"concave mirror, face_normals {face_normals}")
+    assert _caustic_share(ours, direct, region) > 0.08
+
+
+def _serialized(path, meshes):
+    """Mitsuba's `serialized` format (its plugin documentation): per mesh, the header 0x041C,
+    version 4, then a zlib stream of flags (vertex normals, double precision), the name, the
+    vertex and triangle counts, positions, normals and uint32 indices; at the end, each mesh's
+    offset and their count."""
+    import struct
+    import zlib
+
+    out, offsets = b"", []
+    for name, P, N, F in meshes:
+        offsets.append(len(out))
+        body = struct.pack("<I", 0x0001 | 0x2000) + name.encode() + b"\0" + struct.pack("<QQ", len(P), len(F))
+        body += np.asarray(P, "<f8").tobytes() + np.asarray(N, "<f8").tobytes() + np.asarray(F, "<u4").tobytes()
+        out += struct.pack("<HH", 0x041C, 4) + zlib.compress(body)
+    with open(path, "wb") as fh:
+        fh.write(out + struct.pack(f"<{len(offsets)}Q", *offsets) + struct.pack("<I", len(offsets)))
+
+
+def test_serialized_meshes_match_mitsuba(tmp_path):
+    """The floor and a concave mirror (the strip of test_face_normals_shade_flat, with its smooth
+    inward normals in the file) as meshes 0 and 1 of one `serialized` file, picked by
+    shape_index: loaded from Mitsuba's buffers with the file's normals, and rendered as Mitsuba
+    renders them."""
+    a = np.radians(np.linspace(-40, 40, 4))
+    ring = np.stack([0.5 * np.cos(a), 0.5 * np.sin(a)], 1)
+    P = np.concatenate([np.c_[ring, np.full(4, 0.02)], np.c_[ring, np.full(4, 0.3)]])
+    N = np.concatenate([np.c_[-ring / 0.5, np.zeros(4)]] * 2)
+    F = np.array([[i, 4 + i, 5 + i] for i in range(3)] + [[i, 5 + i, i + 1] for i in range(3)])
+    floor = np.array(FLOOR_UP, float)
+    _serialized(tmp_path / "meshes.serialized", [
+        ("floor", floor, np.tile([0.0, 0.0, 1.0], (4, 1)), np.array([[0, 1, 2], [0, 2, 3]])), ("mirror", P, N, F)])
+    def shape(ident, index, bsdf):
+        return (f'<shape type="serialized" id="{ident}"><string name="filename" value="meshes.serialized"/>'
+                f'<integer name="shape_index" value="{index}"/>{bsdf}</shape>')
+    path = _scene_xml(tmp_path, shape("mirror", 1, '<bsdf type="conductor"/>'))
+    xml = open(path).read()
+    xml = xml.replace('<shape type="obj" id="floor"><string name="filename" value="floor.obj"/>'
+                      '<bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf></shape>',
+                      shape("floor", 0, '<bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf>'))
+    assert 'type="obj"' not in xml
+    open(path, "w").write(xml)
+    sc = S.load_mitsuba(path)
+    mirror = _named(sc, "mirror")
+    assert len(mirror.faces) == 6 and np.allclose(mirror.positions, P) and np.allclose(mirror.normals, N)
+    ours, splat, direct, region = _compare(path, "serialized floor and concave mirror")
     assert _caustic_share(ours, direct, region) > 0.08
 
 
