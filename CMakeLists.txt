@@ -40,6 +40,7 @@ add_library(specpoly_core STATIC
   src/specpoly/solver/batch.cpp
   src/specpoly/solver/config.cpp
   src/specpoly/render/beams.cpp
+  src/specpoly/render/glints.cpp
   src/specpoly/render/hierarchy.cpp
   src/specpoly/render/caustics_integrator.cpp
   src/specpoly/render/chain_gather.cpp

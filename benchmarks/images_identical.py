@@ -6,7 +6,7 @@ that a change which should change no result (a refactor) changes none.
     python benchmarks/images_identical.py --check before.npz     # after: exit 1 on any difference
 
 Each scene renders at 48x48 with 2 spp (jittered pixel samples), its default chains, 2 light
-samples, seed 3, with the beams and (where it costs seconds, not minutes) the hierarchy and
+samples, seed 3 (the camera-ray image; its glints, where the code has them, are stored apart), with the beams and (where it costs seconds, not minutes) the hierarchy and
 exhaustive enumeration, on all threads (the image does not depend on the thread count; tests/render check that). About a
 minute on 2 cores.
 """
@@ -14,6 +14,7 @@ minute on 2 cores.
 from __future__ import annotations
 
 import argparse
+import inspect
 import os
 import subprocess
 import sys
@@ -48,13 +49,22 @@ def render_all() -> dict:
         r = Renderer(sc)
         for pruning in prunings:
             t = time.perf_counter()
-            img, st = r.render(spp=SPP, chains=list(sc.chains), seed=SEED, light_samples=LIGHT_SAMPLES, pruning=pruning)
+            # the camera-ray image alone; the glints (where the code has them) are stored apart, so
+            # that a run stored before they existed still compares
+            kw = {"glints": False} if "glints" in inspect.signature(r.render).parameters else {}
+            img, st = r.render(spp=SPP, chains=list(sc.chains), seed=SEED, light_samples=LIGHT_SAMPLES, pruning=pruning,
+                               **kw)
             key = f"{label}/{pruning}"
             results[key + "/image"] = img
             results[key + "/paths"] = np.array([st["chain_paths"][c] for c in sc.chains], np.int64)
             results[key + "/candidates"] = np.array([st["candidates"]], np.int64)
             print(f"{key:24s} chains {','.join(sc.chains):6s} paths {st['paths']:7d} "
                   f"candidates {st['candidates']:9d}  {time.perf_counter() - t:6.1f} s", flush=True)
+        glint_chains = [c for c in sc.chains if c in ("R", "RR")]
+        if hasattr(r, "glints") and glint_chains:
+            gimg, g, _ = r.glints(chains=glint_chains)
+            results[f"{label}/glints/image"] = gimg
+            results[f"{label}/glints/vertices"] = g["vertices"]
     return results
 
 
@@ -81,7 +91,7 @@ def main(argv=None) -> int:
                                              else f"shape {a.shape} -> {b.shape}")
         print(f"DIFFERS {k}: {detail}")
     for k in missing:
-        print(f"NEW     {k} (not in {args.check})")
+        print(f"NEW     {k} (not in {args.check}; not compared)")
     print(f"{len(keys) - len(differ)} of {len(keys)} arrays identical to {args.check} "
           f"(commit {ref['commit']}), now at {commit}")
     return 1 if differ else 0

@@ -208,7 +208,8 @@ def _summary(stdout):
 
 def test_render_summary_counts_paths_per_chain(tmp_path):
     """The summary line's per-chain counts are the render's own (the Python API, same
-    settings); chains given with --chains leave nothing to explain."""
+    settings); chains given with --chains leave nothing to explain but the glints (none with
+    --no-glints)."""
     from specpoly import scene as S
     from specpoly.render import Renderer
 
@@ -219,7 +220,15 @@ def test_render_summary_counts_paths_per_chain(tmp_path):
     _, stats = Renderer(S.builtin("ball", 48, 8, 8)).render(chains=["R", "TT"], spp=1, seed=0, light_samples=1)
     assert chains == "R,TT" and counts == stats["chain_paths"] and total == stats["paths"] == sum(counts.values())
     assert counts["R"] > 0 and counts["TT"] > 0
-    assert len(out.stdout.strip().splitlines()) == 1
+    # and the glints line: the glints of the reflection-only chain R, the render's own
+    lines = out.stdout.strip().splitlines()
+    assert len(lines) == 2
+    g = stats["glints"]
+    assert g["paths"] >= 1 and lines[1].startswith(f"glints: {g['paths']} from the camera to point lights (R "
+                                                   f"{g['chain_paths']['R']}; {g['candidates']} candidates")
+    out = run("render", "ball", "-o", str(tmp_path / "ball.exr"), "--size", "8x8", "--triangles", "48",
+              "--chains", "R,TT", "--quiet", "--splat", "0", "--no-glints")
+    assert out.returncode == 0 and len(out.stdout.strip().splitlines()) == 1, out.stdout
 
 
 def test_render_splat_says_what_it_integrated(tmp_path):
@@ -235,7 +244,7 @@ def test_render_splat_says_what_it_integrated(tmp_path):
     assert out.returncode == 0, out.stderr
     image, stats = Renderer(S.builtin("ball", 432, 24, 24)).render(chains=["R", "TT"], max_delta=0,
                                                                    splat_samples=65536, splat_min_count=64)
-    lines = out.stdout.strip().splitlines()
+    lines = [line for line in out.stdout.strip().splitlines() if not line.startswith("glints: ")]
     assert stats["splat_pixels"] > 0 and len(lines) == 2
     assert lines[1].startswith(f"splats: {stats['splat_pixels']} focused pixels integrated from "
                                f"{stats['splat_samples']} light-side samples")
@@ -250,7 +259,8 @@ def test_render_says_which_default_chains_were_left_out(tmp_path):
     out = run("render", xml, "-o", str(tmp_path / "ball.exr"), "--quiet")
     assert out.returncode == 0, out.stderr
     lines = out.stdout.strip().splitlines()
-    assert _summary(out.stdout)[0] == "R,TT" and len(lines) == 3 and lines[2].startswith("splats: ")
+    assert _summary(out.stdout)[0] == "R,TT" and len(lines) == 4 and lines[2].startswith("glints: ")
+    assert lines[3].startswith("splats: ")
     assert lines[1] == f"left out (no path can exist): T,RT,TR ({S.WHY_REFRACTIONS_PAIR}); RR ({S.WHY_CONVEX})"
     # asked for, a pathless chain runs anyway, and finds nothing
     out = run("render", xml, "-o", str(tmp_path / "ball.exr"), "--quiet", "--chains", "T")

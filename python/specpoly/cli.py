@@ -224,6 +224,14 @@ def _summary(sc, chains, spp, seconds, stats, exr, png, defaults):
     if glossy:
         lines.append(f"rough conductors and plastics are receivers only (the light they scatter on to other surfaces "
                      f"is not rendered): {', '.join(glossy)}")
+    glints = stats.get("glints", {})
+    if glints.get("chains"):
+        per = ", ".join(f"{c} {n}" for c, n in glints["chain_paths"].items())
+        lines.append(f"glints: {glints['paths']} from the camera to point lights ({per}; {glints['candidates']} "
+                     f"candidates, {glints['seconds']:.1f} s)")
+    if stats.get("solver_truncated") or stats.get("solver_dropped"):
+        lines.append(f"solver: {stats['solver_truncated']} queries stopped at their subdivision budget (paths there "
+                     f"may be missing), {stats['solver_dropped']} solutions beyond a full buffer")
     if stats.get("splat_samples"):
         lines.append(f"splats: {stats['splat_pixels']} focused pixels integrated from {stats['splat_samples']} "
                      f"light-side samples ({stats['splat_seconds']:.1f} s)")
@@ -282,7 +290,8 @@ def _cmd_render(args) -> int:
         image, stats = renderer.render(spp=args.spp, chains=chains, threads=args.threads, max_delta=args.max_delta,
                                        pruning=args.pruning, splat_samples=splat, splat_min_count=args.splat_min_count,
                                        splat_light_points=args.splat_light_points,
-                                       seed=args.seed, light_samples=args.light_samples, progress=bar.update)
+                                       seed=args.seed, light_samples=args.light_samples, progress=bar.update,
+                                       glints=not args.no_glints)
     # unfinished rows stay NaN in the EXR (0 would read as black, a valid radiance); the PNG
     # shows them black and says in its metadata how many rows finished
     rows = f"{stats['rows']} of {sc.camera.height}"
@@ -469,6 +478,10 @@ def build_parser() -> argparse.ArgumentParser:
                           help="a pixel takes the splat where at least K samples land in it (default 16)")
     p_render.add_argument("--splat-light-points", type=_int_in(1, 1 << 16), default=64, metavar="P",
                           help="an area light's splat: a quadrature over P points of the light (default 64)")
+    p_render.add_argument("--no-glints", action="store_true",
+                          help="leave out the glints: the chains of reflections alone among --chains (R, RR) also "
+                               "join the camera's centre to each point light, the sparkles of the light in mirrors "
+                               "and metal meshes (default: on)")
     p_render.add_argument("--quiet", action="store_true", help="no progress bar")
     p_render.set_defaults(func=_cmd_render)
     p_ref = sub.add_parser("reference", help="render the scene with Mitsuba 3: a file as it is, with its own "

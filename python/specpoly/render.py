@@ -133,9 +133,30 @@ class Renderer:
         self.scene = scene
         self._r = _core.render.Renderer(*_core_scene(scene))
 
+    def glints(self, chains=("R", "RR"), pruning="hierarchy", threads=0, method="polynomial"):
+        """Every glint: each specular path from the camera's centre to a point light through
+        `chains` (R: one mirror vertex; RR: two, on one mesh or on two), with every segment
+        unoccluded, and what it adds to the pixel its direction crosses (src/specpoly/render/
+        glints.hpp: the light's intensity times the Fresnel factors over the area the path's
+        pencil covers, times the camera's importance; a box filter). `pruning`: the specular
+        hierarchy's tests, or every face and ordered pair ("exhaustive"): the same glints.
+        `method`: the polynomial solver, or "newton" (the Path Cuts baseline, which misses some).
+        Returns (image, glints, stats): the (height, width, 3) image of the glints alone; glints
+        as arrays (position (n, 2) on the film in pixels, value (n, 3), faces (n, 2) and vertices
+        (n, 2, 3) counted from the camera, -1 and 0 as a one-vertex chain's second, light (n,),
+        chain (n,) into `chains`); stats (candidates, paths, outside: paths whose direction
+        misses the film, nodes, shadow_rays, the wall time and its prune, solve and ray parts,
+        solver_truncated, solver_dropped, interrupted). Ctrl-C is not raised: the search stops,
+        stats["interrupted"] is True and nothing is returned but empty arrays."""
+        threads = int(threads) if isinstance(threads, (int, np.integer)) and not isinstance(threads, bool) \
+            and 0 <= threads <= 4096 else None
+        if threads is None:
+            raise ValueError("threads: expected an integer in 0..4096")
+        return self._r.find_glints(_glint_config(chains, pruning, method), threads)
+
     def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None,
                pruning="beams", light_samples=1, beams=None, splat_samples=0, splat_min_count=16,
-               splat_light_points=64):
+               splat_light_points=64, glints=True):
         """Renders the whole image in bands of `band` rows. `spp`: samples per pixel (1: the
         pixel centres); `light_samples`: points on each area light per pixel sample; `chains`:
         the specular chains gathered at diffuse points; `max_delta`: camera-side delta bounces;
@@ -150,11 +171,17 @@ class Renderer:
         caustics by a quadrature over the light's side, traced forward through the chain; 0:
         off); a pixel seen directly takes a chain's splat instead of its point samples where at
         least `splat_min_count` samples land in it; an area light's splat is a quadrature over
-        `splat_light_points` points of it. `progress(rows)` is called after each band with the rows it
+        `splat_light_points` points of it. `glints`: the chains among `chains` made of reflections
+        alone (R, RR) also join the camera's centre to each point light directly (the glints of
+        Renderer.glints, added to the pixels they cross); False: camera rays alone.
+        `progress(rows)` is called after each band with the rows it
         finished. Ctrl-C (KeyboardInterrupt, during a band or between bands) is not raised: the
         render stops at once and keeps every finished row, `stats["interrupted"]` is True and the
         unfinished rows are NaN. Returns (image, stats); `stats["rows"]` counts the finished rows."""
         chains = check_chains(chains)
+        if not isinstance(glints, (bool, np.bool_)):
+            raise ValueError(f"glints: expected True or False, got {glints!r}")
+
         def integer(name, value, lo, hi):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
                 raise ValueError(f"{name}: expected an integer in {lo}..{hi}, got {value!r}")
@@ -183,15 +210,30 @@ class Renderer:
         cfg.splat.samples, cfg.splat.min_count, cfg.splat.light_points = splat_samples, splat_min_count, splat_light_points
         w, h = self.scene.camera.width, self.scene.camera.height
         image = np.full((h, w, 3), np.nan)
+        cfg.glint_chains = [c for c in chains if c in ("R", "RR")] if glints else []
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
                  "shading_seconds": 0.0, "beams": 0, "beam_candidates": 0, "beam_unbounded": 0, "beam_budget_hits": 0,
                  "beam_seconds": 0.0, "splat_samples": 0, "splat_pixels": 0, "splat_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0}
+        total["glints"] = {"chains": list(cfg.glint_chains), "paths": 0, "candidates": 0, "seconds": 0.0,
+                           "chain_paths": {c: 0 for c in cfg.glint_chains}}
+        added = 0.0
         try:
+            if cfg.glint_chains:
+                # a Ctrl-C during the search comes back as st["interrupted"], with no glint kept
+                added, found, gst = self._r.find_glints(cfg, threads)
+                per = np.bincount(found["chain"], minlength=len(cfg.glint_chains))
+                total["glints"].update(paths=len(found["value"]), candidates=gst["candidates"], seconds=gst["seconds"],
+                                       chain_paths={c: int(n) for c, n in zip(cfg.glint_chains, per)})
+                total["solver_truncated"] += gst["solver_truncated"]
+                total["solver_dropped"] += gst["solver_dropped"]
+                if gst["interrupted"]:
+                    total["interrupted"] = True
+                    return image, total
             for y in range(0, h, band):
                 # a Ctrl-C inside the band comes back as st["interrupted"], with the rows it finished
                 img, st, done = self._r.render_region(0, y, w, min(h, y + band), cfg, threads)
-                image[y:y + len(done)][done] = img[done]
+                image[y:y + len(done)][done] = img[done] + (added[y:y + len(done)][done] if cfg.glint_chains else 0.0)
                 for k in st:
                     if k.startswith("beam") and k != "beam_seconds":  # the same tables serve every band
                         total[k] = max(total[k], st[k])
@@ -210,6 +252,22 @@ class Renderer:
         # counted from the image itself, which an interrupt at any point leaves consistent
         total["rows"] = int((~np.isnan(image).all(axis=(1, 2))).sum())
         return image, total
+
+
+def _glint_config(chains, pruning, method):
+    chains = check_chains(chains, "chains")
+    for c in chains:
+        if c not in ("R", "RR"):
+            raise ValueError(f"chains: {c!r} is not a glint chain (glints are chains of reflections: R, RR)")
+    if pruning not in ("hierarchy", "exhaustive"):
+        raise ValueError(f"pruning: expected 'hierarchy' or 'exhaustive', got {pruning!r}")
+    if method not in ("polynomial", "newton"):
+        raise ValueError(f"method: expected 'polynomial' or 'newton', got {method!r}")
+    R = _core.render
+    cfg = R.RenderConfig()
+    cfg.chains, cfg.glint_chains, cfg.pruning = [], chains, getattr(R.Pruning, pruning)
+    cfg.solver.method = getattr(_core.solver.Method, method)
+    return cfg
 
 
 def render(scene: Scene, **kwargs):

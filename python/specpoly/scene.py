@@ -639,7 +639,88 @@ def make_ball(triangles: int = 2028, width: int = 256, height: int = 256) -> Sce
     return Scene([ball, floor], [light], cam, "ball", ("R", "TT")).validate()
 
 
-BUILTIN = {"plane": make_plane, "pool": make_pool, "slab": make_slab, "ring": make_ring, "ball": make_ball}
+ALUMINIUM = dict(eta=(1.657, 0.880, 0.521), k=(9.224, 6.270, 4.837))  # Mitsuba's "Al" at R, G, B
+
+
+def _crumples(seed: int, waves: int = 60, slope: float = 0.5):
+    """A crumpled sheet's height field: `waves` plane waves of random directions and phases,
+    wavenumbers 10 to 120 spread evenly in log, amplitudes falling as 1 / k^1.5 and scaled so that
+    the rms slope is `slope` (steep enough that the normals turn a glint's way all over the
+    sheet); seeded. Returns (height, gradient)."""
+    rng = np.random.default_rng(seed)
+    k = np.exp(rng.uniform(np.log(10.0), np.log(120.0), waves))
+    theta = rng.uniform(0.0, 2.0 * np.pi, waves)
+    phase = rng.uniform(0.0, 2.0 * np.pi, waves)
+    amp = k ** -1.5
+    amp *= slope / np.sqrt(0.5 * np.sum((amp * k) ** 2))
+    kx, ky = k * np.cos(theta), k * np.sin(theta)
+
+    def h(x, y):
+        return sum(a * np.sin(u * x + v * y + p) for a, u, v, p in zip(amp, kx, ky, phase))
+
+    def g(x, y):
+        c = [a * np.cos(u * x + v * y + p) for a, u, v, p in zip(amp, kx, ky, phase)]
+        return sum(ci * u for ci, u in zip(c, kx)), sum(ci * v for ci, v in zip(c, ky))
+
+    return h, g
+
+
+def make_foil(triangles: int = 16928, width: int = 256, height: int = 256) -> Scene:
+    """Crumpled aluminium foil (a height field of random waves, interpolated normals) lit by a
+    point light, seen from above at an angle: single-reflection glints (chain R), as the Specular
+    Polynomials paper's tin foil (16,809 triangles at 256 x 256; the default here is the nearest
+    grid, 92 x 92 x 2)."""
+    h, grad = _crumples(7)
+    foil = height_field(_grid_for(triangles), 2.0, h, grad, name="foil", material=Conductor(**ALUMINIUM))
+    light = PointLight(np.array([-0.6, 0.9, 1.6]), (2.0, 2.0, 2.0))
+    cam = PerspectiveCamera(np.array([0.0, -1.9, 1.5]), np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]),
+                            45.0, width, height)
+    return Scene([foil], [light], cam, "foil", ("R",)).validate()
+
+
+def bumpy_sphere(triangles: int, radius: float, center, seed: int = 3, slope: float = 0.6, name="object",
+                 material=None) -> Mesh:
+    """A closed sphere (cube_sphere) with its radius modulated by random waves over the sphere
+    (48 waves, wavenumbers 20 to 40 per radius, amplitudes falling as 1 / k and scaled so that
+    the rms slope is `slope`), normals averaged from the faces around each vertex (weighted by
+    area): a detailed, non-convex metal object whose highlight breaks into glints."""
+    base = cube_sphere(triangles, 1.0, (0.0, 0.0, 0.0))
+    U = base.positions
+    rng = np.random.default_rng(seed)
+    waves = 48
+    d = rng.normal(size=(waves, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    k = np.exp(rng.uniform(np.log(20.0), np.log(40.0), waves))
+    amp = k ** -1.0
+    amp *= slope / np.sqrt(0.5 * np.sum((amp * k) ** 2))
+    phase = rng.uniform(0.0, 2.0 * np.pi, waves)
+    bump = np.sin((U @ d.T) * k + phase) @ amp
+    P = np.asarray(center, float) + radius * (1.0 + bump)[:, None] * U
+    F = base.faces
+    fn = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])  # area-weighted, outwards
+    N = np.zeros_like(P)
+    for j in range(3):
+        np.add.at(N, F[:, j], fn)
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    return Mesh(P, N, F, material if material is not None else Conductor(), name)
+
+
+def make_mirror_pair(triangles: int = 20000, width: int = 256, height: int = 256) -> Scene:
+    """A bumpy gold object (bumpy_sphere, `triangles` of them) standing on a planar silver-like
+    mirror, lit by a point light: the object's glints (chain R), and glints of two reflections
+    (RR), object then mirror and mirror then object, as the Specular Polynomials paper's metal
+    dragons on a mirror."""
+    obj = bumpy_sphere(triangles, 0.4, (0.0, 0.0, 0.42), material=Conductor())
+    fh, fg = _flat()
+    mirror = height_field(1, 4.0, fh, fg, z0=0.0, name="mirror", material=Conductor(**ALUMINIUM))
+    light = PointLight(np.array([0.9, -0.5, 1.4]), (2.0, 2.0, 2.0))
+    cam = PerspectiveCamera(np.array([0.0, -2.4, 0.7]), np.array([0.0, 0.0, 0.15]), np.array([0.0, 0.0, 1.0]),
+                            40.0, width, height)
+    return Scene([obj, mirror], [light], cam, "mirror-pair", ("R", "RR")).validate()
+
+
+BUILTIN = {"plane": make_plane, "pool": make_pool, "slab": make_slab, "ring": make_ring, "ball": make_ball,
+           "foil": make_foil, "mirror-pair": make_mirror_pair}
 
 
 def builtin(name: str, triangles: int = 2048, width: int = 256, height: int = 256) -> Scene:

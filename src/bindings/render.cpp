@@ -16,6 +16,7 @@
 #include "signals.hpp"
 #include "specpoly/geometry/bvh.hpp"
 #include "specpoly/render/contribution.hpp"
+#include "specpoly/render/film.hpp"
 #include "specpoly/render/receiver_bsdf.hpp"
 #include "specpoly/render/renderer.hpp"
 
@@ -315,6 +316,8 @@ void def_render(nb::module_ &m) {
         .def_rw("light_samples", &RenderConfig::light_samples, "points on each area light per pixel sample")
         .def_rw("max_delta", &RenderConfig::max_delta, "camera-side delta bounces before a diffuse point (4)")
         .def_rw("chains", &RenderConfig::chains, "the chains gathered at diffuse points, letters from the receiver")
+        .def_rw("glint_chains", &RenderConfig::glint_chains,
+                "the chains from the camera's centre to point lights (R, RR; Renderer.find_glints)")
         .def_rw("pruning", &RenderConfig::pruning)
         .def_rw("beams", &RenderConfig::beams)
         .def_rw("splat", &RenderConfig::splat)
@@ -418,7 +421,68 @@ void def_render(nb::module_ &m) {
             "bool). A KeyboardInterrupt (Ctrl-C) during the render stops it within one pixel sample and is not "
             "raised: stats['interrupted'] is True, the rows flagged in rows_done are complete, the others may "
             "be partial (unfinished pixels 0). Another exception from a signal handler is raised once the "
-            "render has stopped.");
+            "render has stopped.")
+        .def(
+            "find_glints",
+            [](const Renderer &r, const RenderConfig &cfg, int threads) {
+                GlintTable t;
+                std::atomic<bool> cancel{false};
+                std::optional<nb::python_error> signal_error =
+                    run_answering_signals([&] { t = r.find_glints(cfg, threads, &cancel); }, cancel);
+                const bool interrupted = signal_error && signal_error->matches(PyExc_KeyboardInterrupt);
+                if (signal_error && !interrupted) throw std::move(*signal_error);
+                const RenderCamera &cam = r.camera();
+                // the film: each glint added to the pixel its direction crosses (box filter), in
+                // the table's order
+                Film film(0, 0, cam.width, cam.height);
+                const size_t n = t.glints.size();
+                std::vector<double> pos(2 * n), value(3 * n), x(6 * n);
+                std::vector<std::int64_t> faces(2 * n), light(n), chain(n);
+                for (size_t i = 0; i < n; ++i) {
+                    const Glint &g = t.glints[i];
+                    film.add(static_cast<int>(g.px), static_cast<int>(g.py), g.value);
+                    pos[2 * i] = g.px;
+                    pos[2 * i + 1] = g.py;
+                    for (int k = 0; k < 3; ++k) value[3 * i + static_cast<size_t>(k)] = g.value[k];
+                    for (int k = 0; k < 2; ++k) {
+                        faces[2 * i + static_cast<size_t>(k)] = g.faces[k];
+                        const Vec3 &v = g.x[k];
+                        x[6 * i + 3 * static_cast<size_t>(k)] = v.x;
+                        x[6 * i + 3 * static_cast<size_t>(k) + 1] = v.y;
+                        x[6 * i + 3 * static_cast<size_t>(k) + 2] = v.z;
+                    }
+                    light[i] = g.light;
+                    chain[i] = g.chain;
+                }
+                nb::dict glints;
+                glints["position"] = to_numpy(std::move(pos), {n, 2});
+                glints["value"] = to_numpy(std::move(value), {n, 3});
+                glints["faces"] = to_numpy(std::move(faces), {n, 2});
+                glints["vertices"] = to_numpy(std::move(x), {n, 2, 3});
+                glints["light"] = to_numpy(std::move(light), {n});
+                glints["chain"] = to_numpy(std::move(chain), {n});
+                nb::dict stats;
+                stats["candidates"] = t.stats.candidates;
+                stats["paths"] = t.stats.paths;
+                stats["outside"] = t.stats.outside;
+                stats["nodes"] = t.stats.nodes;
+                stats["shadow_rays"] = t.stats.shadow_rays;
+                stats["seconds"] = t.stats.seconds;
+                stats["prune_seconds"] = t.stats.prune_seconds;
+                stats["solve_seconds"] = t.stats.solve_seconds;
+                stats["ray_seconds"] = t.stats.ray_seconds;
+                stats["solver_truncated"] = t.stats.solver.truncated;
+                stats["solver_dropped"] = t.stats.solver.dropped;
+                stats["interrupted"] = interrupted || !t.complete;
+                const size_t h = static_cast<size_t>(cam.height), w = static_cast<size_t>(cam.width);
+                return nb::make_tuple(to_numpy(std::move(film).take(), {h, w, 3}), glints, stats);
+            },
+            nb::arg("config"), nb::arg("threads"),
+            "Every glint of config.glint_chains (render/glints.hpp): (image (h, w, 3) of what they add to the "
+            "pixels, the glints as arrays (position (n, 2) on the film, value (n, 3), faces (n, 2) and vertices "
+            "(n, 2, 3) counted from the camera, -1 and 0 for a one-vertex chain's second, light (n,), chain (n,) "
+            "into glint_chains), stats). A KeyboardInterrupt stops the search and is not raised: "
+            "stats['interrupted'] is True and the image and glints are empty.");
     m.def("fresnel_dielectric", &fresnel_dielectric, nb::arg("cos_i"), nb::arg("eta_i"), nb::arg("eta_t"));
     m.def("fresnel_conductor", &fresnel_conductor, nb::arg("cos_i"), nb::arg("eta"), nb::arg("k"));
 }

@@ -12,12 +12,8 @@
 
 namespace specpoly {
 
-namespace {
-
-// The irradiance at x of one path of `chain` through faces fs (counted from x) with vertices xs,
-// added to e; false (nothing added) where the path does not count.
-bool add_path(const RenderContext &ctx, const ChainSpec &chain, const Emitter &em, const std::int64_t *fs, const Vec3 *xs,
-              const Vec3 &x, const Vec3 &ng, const ReceiverBsdf *glossy, RenderStats &st, double e[3]) {
+bool path_irradiance(const RenderContext &ctx, const ChainSpec &chain, const Emitter &em, const std::int64_t *fs,
+                     const Vec3 *xs, const Vec3 &x, const Vec3 &ng, const ReceiverBsdf *glossy, RenderStats &st, double e[3]) {
     const int kv = chain.vertices;
     const Vec3 &L = em.y;
     if (!(dot(xs[0] - x, ng) > 0.0)) return false;  // the path must arrive from the lit side
@@ -73,83 +69,54 @@ bool add_path(const RenderContext &ctx, const ChainSpec &chain, const Emitter &e
     return true;
 }
 
-}  // namespace
-
-void gather_chain(const RenderContext &ctx, std::size_t ci, const Emitter &em, const Vec3 &x, const Vec3 &ng,
-                  const ReceiverBsdf *glossy, RenderStats &st, double e[3]) {
-    const ChainSpec &chain = ctx.chains[ci];
+void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const LightBeams *lb, const Vec3 &x, const Vec3 &L,
+                      RenderStats &st, std::vector<std::array<std::int64_t, 2>> &out) {
+    out.clear();
     const RenderConfig &cfg = ctx.cfg;
-    const Vec3 &L = em.y;
-    auto counted = [&](const std::int64_t *fs, const Vec3 *xs) {
-        if (add_path(ctx, chain, em, fs, xs, x, ng, glossy, st, e)) {
-            ++st.paths;
-            ++st.chain_paths[ci];
-        }
-    };
-    const LightBeams *lb = cfg.pruning == Pruning::exhaustive ? nullptr : ctx.beams.at(ci, em.light, em.cell);
     if (chain.vertices == 1) {
-        VertexSolution sols[kMaxVertexSolutions];
-        auto solve_face = [&](std::int64_t f) {
-            ++st.candidates;
-            int n;
-            {
-                const ScopedTimer timer(st.solve_seconds);
-                n = solve_vertex(chain.letters[0], ctx.triangle(f), x, L, cfg.solver, sols, &st.solver);
-            }
-            for (int j = 0; j < n; ++j) counted(&f, &sols[j].x);
-        };
         if (cfg.pruning == Pruning::exhaustive) {
-            for (std::int64_t f : ctx.faces(chain.type(0))) solve_face(f);
+            for (std::int64_t f : ctx.faces(chain.type(0))) out.push_back({f, -1});
             return;
         }
-        // solve the surviving faces in face order, so that the sum of the paths' contributions
-        // rounds exactly as in exhaustive enumeration
-        thread_local std::vector<std::int64_t> found;  // reused: no allocation per call
-        found.clear();
-        {
-            const ScopedTimer timer(st.prune_seconds);
-            if (lb)
-                st.nodes += lb->query(x, [&](std::int64_t f, std::int64_t) { found.push_back(f); });
-            else
-                st.nodes += ctx.tree(chain.type(0)).visit(x, L, ctx.law(chain.type(0)), [&](std::int64_t f) { found.push_back(f); });
-            std::sort(found.begin(), found.end());
-            found.erase(std::unique(found.begin(), found.end()), found.end());
-        }
-        for (std::int64_t f : found) solve_face(f);
-        return;
-    }
-    ChainSolution sols[kMaxChainSolutions];
-    auto solve_pair = [&](std::int64_t f0, std::int64_t f1) {
-        ++st.candidates;
-        const Triangle tris[2] = {ctx.triangle(f0), ctx.triangle(f1)};
-        int n;
-        {
-            const ScopedTimer timer(st.solve_seconds);
-            n = solve_two_vertex(chain.c_str(), tris, x, L, cfg.solver, sols, &st.solver);
-        }
-        const std::int64_t fs[2] = {f0, f1};
-        for (int j = 0; j < n; ++j) counted(fs, sols[j].x);
-    };
-    if (cfg.pruning == Pruning::exhaustive) {
-        for (std::int64_t f0 : ctx.faces(chain.type(0)))
-            for (std::int64_t f1 : ctx.faces(chain.type(1)))
-                if (f0 != f1) solve_pair(f0, f1);
-        return;
-    }
-    thread_local std::vector<std::array<std::int64_t, 2>> found;  // reused
-    found.clear();
-    {
         const ScopedTimer timer(st.prune_seconds);
-        auto keep = [&](std::int64_t a, std::int64_t b) { found.push_back({a, b}); };
+        auto keep = [&](std::int64_t f) { out.push_back({f, -1}); };
+        if (lb)
+            st.nodes += lb->query(x, [&](std::int64_t f, std::int64_t) { keep(f); });
+        else
+            st.nodes += ctx.tree(chain.type(0)).visit(x, L, ctx.law(chain.type(0)), keep);
+    } else {
+        if (cfg.pruning == Pruning::exhaustive) {
+            for (std::int64_t f0 : ctx.faces(chain.type(0)))
+                for (std::int64_t f1 : ctx.faces(chain.type(1)))
+                    if (f0 != f1) out.push_back({f0, f1});
+            return;
+        }
+        const ScopedTimer timer(st.prune_seconds);
+        auto keep = [&](std::int64_t a, std::int64_t b) { out.push_back({a, b}); };
         if (lb)
             st.nodes += lb->query(x, keep);
         else
             st.nodes += SpecularHierarchy::visit_pairs(ctx.tree(chain.type(0)), ctx.tree(chain.type(1)), x, L,
                                                        ctx.law(chain.type(0)), ctx.law(chain.type(1)), keep);
-        std::sort(found.begin(), found.end());  // the exhaustive order: same sums
-        found.erase(std::unique(found.begin(), found.end()), found.end());
     }
-    for (const auto &pr : found) solve_pair(pr[0], pr[1]);
+    // the exhaustive order: the paths' contributions sum as in exhaustive enumeration
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+}
+
+void gather_chain(const RenderContext &ctx, std::size_t ci, const Emitter &em, const Vec3 &x, const Vec3 &ng,
+                  const ReceiverBsdf *glossy, RenderStats &st, double e[3]) {
+    const ChainSpec &chain = ctx.chains[ci];
+    thread_local std::vector<std::array<std::int64_t, 2>> found;  // reused: no allocation per call
+    const LightBeams *lb = ctx.cfg.pruning == Pruning::exhaustive ? nullptr : ctx.beams.at(ci, em.light, em.cell);
+    chain_candidates(ctx, chain, lb, x, em.y, st, found);
+    for (const auto &c : found)
+        solve_candidate(ctx, chain, c, x, em.y, st, [&](const std::int64_t *fs, const Vec3 *xs) {
+            if (path_irradiance(ctx, chain, em, fs, xs, x, ng, glossy, st, e)) {
+                ++st.paths;
+                ++st.chain_paths[ci];
+            }
+        });
 }
 
 }  // namespace specpoly

@@ -9,12 +9,61 @@
 // light on its emitting side, and the chain traced forwards from the light lands at the point.
 #pragma once
 
+#include <array>
 #include <cstddef>
+#include <cstdint>
+#include <vector>
 
 #include "specpoly/render/receiver_bsdf.hpp"
 #include "specpoly/render/render_context.hpp"
+#include "specpoly/render/timer.hpp"
+#include "specpoly/solver/pair.hpp"
+#include "specpoly/solver/single.hpp"
 
 namespace specpoly {
+
+// The candidates of `chain` for paths between x and the light point L: faces {f, -1} (one
+// vertex) or ordered pairs {f0, f1} (two; counted from x), sorted, as ctx.cfg.pruning finds
+// them: every tuple (exhaustive), the light-side beams lb where given, else the specular
+// hierarchy's node tests. Counts nodes and prune time in st.
+void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const LightBeams *lb, const Vec3 &x, const Vec3 &L,
+                      RenderStats &st, std::vector<std::array<std::int64_t, 2>> &out);
+
+// Solves candidate c of `chain` between x and L (counts it and the solve time in st) and calls
+// on_path(fs, xs) for each solution: its faces and vertices, counted from x.
+template <class OnPath>
+void solve_candidate(const RenderContext &ctx, const ChainSpec &chain, const std::array<std::int64_t, 2> &c, const Vec3 &x,
+                     const Vec3 &L, RenderStats &st, OnPath &&on_path) {
+    ++st.candidates;
+    if (chain.vertices == 1) {
+        VertexSolution sols[kMaxVertexSolutions];
+        int n;
+        {
+            const ScopedTimer timer(st.solve_seconds);
+            n = solve_vertex(chain.letters[0], ctx.triangle(c[0]), x, L, ctx.cfg.solver, sols, &st.solver);
+        }
+        for (int j = 0; j < n; ++j) on_path(c.data(), &sols[j].x);
+        return;
+    }
+    ChainSolution sols[kMaxChainSolutions];
+    const Triangle tris[2] = {ctx.triangle(c[0]), ctx.triangle(c[1])};
+    int n;
+    {
+        const ScopedTimer timer(st.solve_seconds);
+        n = solve_two_vertex(chain.c_str(), tris, x, L, ctx.cfg.solver, sols, &st.solver);
+    }
+    for (int j = 0; j < n; ++j) on_path(c.data(), sols[j].x);
+}
+
+// The irradiance at x (on the plane of unit normal ng, the path's side) of one path of `chain`
+// from em through faces fs (counted from x) with vertices xs, each weighted by a glossy
+// receiver's BSDF where `glossy` is given, added to e; false (nothing added) where the path
+// does not count (it arrives from behind ng, a segment is occluded, it leaves an area light
+// from behind or a one-sided conductor from behind, or the chain traced forwards misses x).
+// Counts shadow rays in st.
+[[nodiscard]] bool path_irradiance(const RenderContext &ctx, const ChainSpec &chain, const Emitter &em,
+                                   const std::int64_t *fs, const Vec3 *xs, const Vec3 &x, const Vec3 &ng,
+                                   const ReceiverBsdf *glossy, RenderStats &st, double e[3]);
 
 // Adds the irradiance at x (geometric normal ng, facing the viewer) of every path of chain
 // ctx.chains[ci] from em to e (per channel), each weighted by a glossy receiver's BSDF

@@ -11,6 +11,9 @@ void check_render_config(const RenderConfig &cfg) {
     if (cfg.light_samples < 1) fail("light_samples: must be at least 1");
     if (cfg.max_delta < 0 || cfg.max_delta > 16) fail("max_delta: must be in 0..16");
     (void)parse_chains(cfg.chains);
+    (void)parse_chains(cfg.glint_chains);
+    for (const std::string &c : cfg.glint_chains)
+        if (c != "R" && c != "RR") fail("glint_chains: '" + c + "': glints are chains of reflections, R or RR");
     if (!(cfg.beams.target_half > 0.0) || !std::isfinite(cfg.beams.target_half))
         fail("beam_target: must be a positive angle in radians");
     if (cfg.beams.max_depth < 0 || cfg.beams.max_depth > 20) fail("beam_max_depth: must be in 0..20");

@@ -25,6 +25,9 @@ struct RenderConfig {
     int light_samples = 1;   // points on each area light per pixel sample (seeded, uniform in area)
     int max_delta = 4;       // camera-side delta bounces before a diffuse point
     std::vector<std::string> chains{"R", "T"};  // distinct, at most kMaxRenderChains (validated)
+    // chains from the camera's centre to point lights (glints.hpp): distinct, R and RR only;
+    // render_region does not draw them (Renderer::find_glints does)
+    std::vector<std::string> glint_chains;
     Pruning pruning = Pruning::beams;  // how candidates are found (every choice: the same image)
     BeamConfig beams;                  // the light-side beams' refinement
     SplatConfig splat;                 // light-side pixel integration of focused caustics (off by default)
@@ -34,7 +37,7 @@ struct RenderConfig {
 
 // Throws std::invalid_argument naming the field unless cfg is valid: spp and light_samples >= 1,
 // max_delta in 0..16 (the dielectrics' two branches make up to 2^max_delta rays), distinct chains
-// of one or two letters R, T (at most kMaxRenderChains), beams with a finite positive target,
+// of one or two letters R, T (at most kMaxRenderChains), distinct glint chains R or RR, beams with a finite positive target,
 // max_depth in 0..20, max_pieces >= 1 and light_grid in 0..64, splat samples in
 // 0..kMaxSplatSamples and min_count >= 1, and a valid solver config.
 void check_render_config(const RenderConfig &cfg);

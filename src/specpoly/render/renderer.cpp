@@ -387,6 +387,32 @@ Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, const std
     return spt;
 }
 
+void Renderer::prepare_trees(const std::vector<ChainSpec> &chains) const {
+    const std::lock_guard<std::mutex> lock(pairs_mutex_);
+    if (!trees_ready_) {
+        auto point = [&](std::int64_t f, int k) { return corner(f, k); };
+        auto normal = [&](std::int64_t f, int k) { return corner_normal(f, k); };
+        reflective_tree_ = SpecularHierarchy(reflective_faces_, point, normal);
+        dielectric_tree_ = SpecularHierarchy(dielectric_faces_, point, normal);
+        trees_ready_ = true;
+    }
+    for (const ChainSpec &c : chains)
+        if (c.vertices == 2)
+            for (int i = 0; i < 2; ++i) (c.reflect(i) ? reflective_tree_ : dielectric_tree_).prepare_pairs();
+}
+
+GlintTable Renderer::find_glints(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const {
+    check_render_config(cfg);
+    const std::vector<ChainSpec> chains = parse_chains(cfg.glint_chains);
+    RenderConfig gcfg = cfg;
+    if (gcfg.pruning == Pruning::beams) gcfg.pruning = Pruning::hierarchy;  // light-side beams cover receivers only
+    if (gcfg.pruning == Pruning::hierarchy) prepare_trees(chains);
+    const BeamTable none;
+    const RenderContext ctx{s_, bvh_, scale_, gcfg, chains, none, reflective_faces_, dielectric_faces_, reflective_tree_,
+                            dielectric_tree_, dielectric_eta_};
+    return specpoly::find_glints(ctx, chains, resolve_threads(threads), cancel);
+}
+
 std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads,
                                             RenderStats *stats, const std::atomic<bool> *cancel,
                                             std::vector<std::uint8_t> *rows_done) const {
@@ -401,20 +427,8 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     Film film(x0, y0, x1, y1);
     const CameraFrame frame(cam);
     threads = resolve_threads(threads);
-    if (cfg.pruning == Pruning::hierarchy) {
-        // built on first use: beams (the default) and exhaustive enumeration do without
-        const std::lock_guard<std::mutex> lock(pairs_mutex_);
-        if (!trees_ready_) {
-            auto point = [&](std::int64_t f, int k) { return corner(f, k); };
-            auto normal = [&](std::int64_t f, int k) { return corner_normal(f, k); };
-            reflective_tree_ = SpecularHierarchy(reflective_faces_, point, normal);
-            dielectric_tree_ = SpecularHierarchy(dielectric_faces_, point, normal);
-            trees_ready_ = true;
-        }
-        for (const ChainSpec &c : chains)
-            if (c.vertices == 2)
-                for (int i = 0; i < 2; ++i) (c.reflect(i) ? reflective_tree_ : dielectric_tree_).prepare_pairs();
-    }
+    // built on first use: beams (the default) and exhaustive enumeration do without
+    if (cfg.pruning == Pruning::hierarchy) prepare_trees(chains);
     const auto beams0 = std::chrono::steady_clock::now();
     const BeamTable bt = prepare_beams(cfg, chains, threads, cancel);
     const double beam_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - beams0).count();

@@ -22,6 +22,7 @@
 #include "specpoly/render/render_config.hpp"
 #include "specpoly/render/render_context.hpp"
 #include "specpoly/render/scene.hpp"
+#include "specpoly/render/glints.hpp"
 #include "specpoly/render/splat.hpp"
 
 namespace specpoly {
@@ -40,7 +41,15 @@ class Renderer {
                                                     RenderStats *stats, const std::atomic<bool> *cancel = nullptr,
                                                     std::vector<std::uint8_t> *rows_done = nullptr) const;
 
+    // Every glint of cfg.glint_chains (glints.hpp), the candidates found as cfg.pruning says
+    // (beams: the hierarchy, which the camera's centre needs). `cancel`: as render_region's; a
+    // cancelled search returns an incomplete table.
+    [[nodiscard]] GlintTable find_glints(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel = nullptr) const;
+    [[nodiscard]] const RenderCamera &camera() const { return s_.camera; }
+
   private:
+    // Builds the specular hierarchies (first use), and their pairs' bounds for two-vertex chains.
+    void prepare_trees(const std::vector<ChainSpec> &chains) const;
     // The splats of one render: per chain (in RenderConfig::chains order) and light (point lights,
     // then area lights); empty where splats are off.
     struct SplatTable {
