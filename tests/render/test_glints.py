@@ -254,3 +254,44 @@ def test_core_checks_glint_chains():
     cfg.glint_chains = ["T"]
     with pytest.raises(ValueError, match="glint_chains: 'T'"):
         Renderer(sc)._r.find_glints(cfg, 1)
+
+
+def test_glints_match_mitsubas_path_tracer_with_a_small_sphere_light(tmp_path):
+    """The foil (16,928 triangles, 64 x 64) exported to Mitsuba with its point light replaced by a
+    sphere light of radius 0.02 and the same intensity, rendered by Mitsuba's path tracer
+    (max_depth 2, 4 seeds x 1024 spp): its total glint energy within 5% of ours and within three
+    standard errors (over the seeds) plus 1% (the finite light's bias, measured at 0.8% with
+    16 x 2048 spp by benchmarks/glints_vs_mitsuba.py, which also shows it shrinking with the
+    radius: 2.8% at 0.04)."""
+    pytest.importorskip("mitsuba")
+    import subprocess
+    import sys
+
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[2] / "benchmarks"))
+    from glints_vs_mitsuba import _MITSUBA, with_sphere_light
+
+    sc = S.builtin("foil", 16928, 64, 64)
+    ours, g, _ = Renderer(sc).glints(chains=["R"])
+    xml = open(S.export_mitsuba(sc, str(tmp_path / "foil.xml"), spp=1024, max_depth=2, integrator="path")).read()
+    path = tmp_path / "sphere.xml"
+    path.write_text(with_sphere_light(xml, sc.lights[0], 0.02))
+    npy = tmp_path / "ref.npy"
+    subprocess.run([sys.executable, "-c", _MITSUBA, str(path), "4", "1024", str(npy)], check=True)
+    ratios = np.load(npy).sum(axis=(1, 2, 3)) / ours.sum()
+    mean, err = ratios.mean(), ratios.std(ddof=1) / 2
+    print(f"\nfoil, sphere light r 0.02: Mitsuba / ours = {mean:.4f} +- {err:.4f} ({len(g['value'])} glints)")
+    assert abs(mean - 1) < 0.05 and abs(mean - 1) < 3 * err + 0.01
+
+
+def test_a_mitsuba_file_renders_its_glints(tmp_path):
+    """A Mitsuba 3 file with a conductor mesh and a point light (the foil, exported): its default
+    chains (R and RR: a conductor, max_depth 8) hold the glint chains, and rendering R brings
+    the same glints as the built-in scene, to float32 rounding of the file's vertices."""
+    pytest.importorskip("mitsuba")
+    sc = S.builtin("foil", 2000, W, H)
+    back = S.load_mitsuba(S.export_mitsuba(sc, str(tmp_path / "foil.xml")))
+    assert {"R", "RR"} <= set(back.chains)
+    img, st = Renderer(back).render(chains=["R"])
+    ref, g, _ = Renderer(sc).glints(chains=["R"])
+    assert st["glints"]["chain_paths"]["R"] == len(g["value"]) > 20
+    np.testing.assert_allclose(img.sum(axis=(0, 1)), ref.sum(axis=(0, 1)), rtol=1e-4)

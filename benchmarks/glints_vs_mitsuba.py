@@ -1,0 +1,133 @@
+"""Glints against Mitsuba 3's path tracer: the built-in `foil` (chain R) exported to Mitsuba with
+its point light replaced by a small sphere light of the same intensity (radiance I / (pi r^2)),
+rendered by Mitsuba's `path` integrator (max_depth 2: camera -> foil -> light, the paths our
+glints are; box reconstruction filter) at several radii, many seeds each, against our glints of
+the point light. Prints a table and writes JSON (machine, commit, config, every figure).
+
+    python benchmarks/glints_vs_mitsuba.py [--quick] [--out benchmarks/results/glints_vs_mitsuba.json]
+
+Per radius: the total energy of Mitsuba's image over ours, with its standard error over the
+seeds (a path tracer hits a small light's image in a mirror with few of its pixel samples, so
+its total is noisy); and a per-pixel comparison after a Gaussian blur of `--blur` pixels (which
+turns each glint and Mitsuba's noisy blob of it into comparable spots): the relative MSE of ours
+against Mitsuba's mean, and, as its noise floor, that mean's own expected relative MSE: a
+quarter of the relative MSE between the means of the two halves of the seeds (each half has twice
+the full mean's variance, their difference four times). Ours against the mean is that noise plus
+the bias of the finite light (which shrinks with r) plus any error of ours. Pixels where the blurred reference is below 1% of its peak are left out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+from bench_render import table, uncommitted  # noqa: E402
+from bench_solve import machine, write_results  # noqa: E402
+from specpoly import scene as S  # noqa: E402
+from specpoly.render import Renderer  # noqa: E402
+
+DEFAULT = {"triangles": 16928, "size": 64, "radii": [0.04, 0.02, 0.01], "seeds": 16, "spp": 2048, "blur": 2.5}
+QUICK = {"triangles": 500, "size": 32, "radii": [0.02], "seeds": 2, "spp": 64, "blur": 1.5}
+
+# renders the file once per seed with Mitsuba (scalar_rgb, in a process of its own) into an .npy
+_MITSUBA = r'''
+import sys
+import numpy as np
+import mitsuba as mi
+mi.set_variant("scalar_rgb")
+scene = mi.load_file(sys.argv[1])
+seeds, spp = int(sys.argv[2]), int(sys.argv[3])
+np.save(sys.argv[4], np.stack([np.array(mi.render(scene, seed=s + 1, spp=spp), float) for s in range(seeds)]))
+'''
+
+
+def with_sphere_light(xml: str, light, radius: float) -> str:
+    """The exported file with its point light replaced by a sphere light of the same intensity."""
+    rad = np.asarray(light.intensity, float) / (np.pi * radius * radius)
+    x, y, z = (float(v) for v in light.position)
+    sphere = (f'<shape type="sphere"><point name="center" x="{x!r}" y="{y!r}" z="{z!r}"/>'
+              f'<float name="radius" value="{radius!r}"/><emitter type="area"><rgb name="radiance" '
+              f'value="{float(rad[0])!r}, {float(rad[1])!r}, {float(rad[2])!r}"/></emitter></shape>')
+    out, n = re.subn(r'<emitter type="point">.*?</emitter>', sphere, xml, flags=re.S)
+    if n != 1:
+        raise RuntimeError("expected one point light in the exported scene")
+    return out
+
+
+def blur(img: np.ndarray, sigma: float) -> np.ndarray:
+    """A separable Gaussian blur (radius 4 sigma, zero outside the image) of an (h, w, 3) image."""
+    r = int(np.ceil(4 * sigma))
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    k /= k.sum()
+    out = np.apply_along_axis(lambda v: np.convolve(v, k, mode="same"), 0, img)
+    return np.apply_along_axis(lambda v: np.convolve(v, k, mode="same"), 1, out)
+
+
+def relmse(a, b, ref, mask):
+    """Mean over the masked pixels and channels of (a - b)^2 / ref^2."""
+    return float(np.mean(((a - b)[mask] ** 2) / (ref[mask] ** 2 + 1e-12)))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="tiny sizes (a test of the script)")
+    ap.add_argument("--out", default=None)
+    ap.add_argument("--triangles", type=int, default=None, help="the foil's triangles (default 16928)")
+    args = ap.parse_args()
+    cfg = dict(QUICK if args.quick else DEFAULT)
+    if args.triangles:
+        cfg["triangles"] = args.triangles
+    out = args.out or os.path.join(HERE, "results", "glints_vs_mitsuba_quick.json" if args.quick else
+                                   "glints_vs_mitsuba.json")
+    info = machine()
+    info["uncommitted_changes"] = uncommitted()
+    n = cfg["size"]
+    sc = S.builtin("foil", cfg["triangles"], n, n)
+    ours, g, st = Renderer(sc).glints(chains=["R"])
+    print(f"{info['cpu']}, {info['cores']} cores, commit {info['commit']}; foil {cfg['triangles']} triangles, "
+          f"{n}x{n}: {len(g['value'])} glints; Mitsuba path tracer, {cfg['seeds']} seeds x {cfg['spp']} spp per radius")
+    ours_blur = blur(ours, cfg["blur"])
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        xml = open(S.export_mitsuba(sc, os.path.join(tmp, "foil.xml"), spp=cfg["spp"], max_depth=2,
+                                    integrator="path")).read()
+        for radius in cfg["radii"]:
+            path = os.path.join(tmp, f"sphere_{radius}.xml")
+            with open(path, "w") as fh:
+                fh.write(with_sphere_light(xml, sc.lights[0], radius))
+            npy = os.path.join(tmp, "ref.npy")
+            subprocess.run([sys.executable, "-c", _MITSUBA, path, str(cfg["seeds"]), str(cfg["spp"]), npy], check=True)
+            refs = np.load(npy)
+            totals = refs.sum(axis=(1, 2, 3)) / ours.sum()
+            mean = refs.mean(axis=0)
+            half = len(refs) // 2
+            mb, ab, bb = blur(mean, cfg["blur"]), blur(refs[:half].mean(0), cfg["blur"]), blur(refs[half:].mean(0),
+                                                                                                cfg["blur"])
+            mask = mb.sum(-1) > 0.01 * mb.sum(-1).max()
+            rows.append({"radius": radius, "energy_ratio": float(totals.mean()),
+                         "energy_stderr": float(totals.std(ddof=1) / np.sqrt(len(totals))) if len(totals) > 1 else None,
+                         "relmse_blurred": relmse(ours_blur, mb, mb, mask), "noise_relmse": relmse(ab, bb, mb, mask) / 4,
+                         "pixels": int(mask.sum())})
+    table("glints (ours, point light) against Mitsuba's path tracer (sphere light of radius r, same intensity)", rows,
+          [("r", "radius", ".3f"), ("energy (theirs/ours)", "energy_ratio", ".4f"), ("+-", "energy_stderr", ".4f"),
+           ("relMSE blurred", "relmse_blurred", ".4f"), ("noise relMSE", "noise_relmse", ".4f"),
+           ("pixels", "pixels", "d")],
+          f"energy = Mitsuba's total over ours (mean over seeds, +- its standard error); relMSE blurred = ours against "
+          f"Mitsuba's mean after a Gaussian blur of {cfg['blur']} px, over pixels above 1% of the blurred reference's "
+          "peak; noise relMSE = the reference mean's own, from its two halves")
+    write_results({"machine": info, "config": {**cfg, "quick": args.quick, "out": out}, "glints": len(g["value"]),
+                   "ours_energy": float(ours.sum()), "rows": rows}, out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
