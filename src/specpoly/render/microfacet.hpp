@@ -2,7 +2,8 @@
 // the normal distribution D (GGX or Beckmann), Smith's shadowing-masking G1 (Beckmann's with
 // Mitsuba's rational fit), sampling of the visible normals, and `roughplastic`'s precomputed
 // tables of the coating's rough transmittance, computed with Mitsuba's quadrature so that its
-// eval is matched to 1e-4 (tests/scene/test_receivers.py; the measured worst is about 3e-6).
+// eval is matched to 1e-4 (tests/scene/test_receivers.py; measured worst 8.8e-6 over GGX and Beckmann,
+// alpha 0.05 to 0.8, indices 0.8 to 1.5).
 // Plain functions; no allocation, no exceptions.
 #pragma once
 
@@ -75,7 +76,8 @@ struct RoughTransmittance {
 };
 
 // The tables of a rough dielectric interface of roughness alpha and relative index eta (> 0,
-// != 1). About 10 ms for GGX; Beckmann's inversion costs more (measured by the test suite).
+// != 1): 25 to 60 ms on one core (a million integrand evaluations, most in the 128 x 128 rule),
+// once per material when the Renderer is built.
 [[nodiscard]] RoughTransmittance rough_transmittance(double alpha, double eta, bool ggx);
 
 }  // namespace specpoly
