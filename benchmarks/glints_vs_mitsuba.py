@@ -113,17 +113,31 @@ def main():
             mb, ab, bb = blur(mean, cfg["blur"]), blur(refs[:half].mean(0), cfg["blur"]), blur(refs[half:].mean(0),
                                                                                                 cfg["blur"])
             mask = mb.sum(-1) > 0.01 * mb.sum(-1).max()
+            # the glints 8 px or more inside the film, each with the 7 x 7 window around it, less
+            # the windows of glints nearer the border: a finite light's blob there spills off the
+            # film in Mitsuba's image, and the point light's glint does not
+            inner = np.all((g["position"] >= 8) & (g["position"] < n - 8), axis=1)
+            win = np.zeros((2, n, n), bool)
+            for k, (x, y) in zip(inner, g["position"].astype(int)):
+                win[int(k), max(0, y - 3):y + 4, max(0, x - 3):x + 4] = True
+            keep = win[1] & ~win[0]
+            interior = refs.sum(-1)[:, keep].sum(axis=1) / ours.sum(-1)[keep].sum()
             rows.append({"radius": radius, "energy_ratio": float(totals.mean()),
                          "energy_stderr": float(totals.std(ddof=1) / np.sqrt(len(totals))) if len(totals) > 1 else None,
                          "relmse_blurred": relmse(ours_blur, mb, mb, mask), "noise_relmse": relmse(ab, bb, mb, mask) / 4,
-                         "pixels": int(mask.sum())})
+                         "pixels": int(mask.sum()), "interior_ratio": float(interior.mean()),
+                         "interior_stderr": float(interior.std(ddof=1) / np.sqrt(len(interior))) if len(interior) > 1
+                         else None, "interior_glints": int(inner.sum())})
     table("glints (ours, point light) against Mitsuba's path tracer (sphere light of radius r, same intensity)", rows,
           [("r", "radius", ".3f"), ("energy (theirs/ours)", "energy_ratio", ".4f"), ("+-", "energy_stderr", ".4f"),
            ("relMSE blurred", "relmse_blurred", ".4f"), ("noise relMSE", "noise_relmse", ".4f"),
-           ("pixels", "pixels", "d")],
+           ("pixels", "pixels", "d"), ("interior", "interior_ratio", ".4f"), ("+-", "interior_stderr", ".4f"),
+           ("glints", "interior_glints", "d")],
           f"energy = Mitsuba's total over ours (mean over seeds, +- its standard error); relMSE blurred = ours against "
           f"Mitsuba's mean after a Gaussian blur of {cfg['blur']} px, over pixels above 1% of the blurred reference's "
-          "peak; noise relMSE = the reference mean's own, from its two halves")
+          "peak; noise relMSE = the reference mean's own, from its two halves; interior = the energy ratio over the "
+          "7 x 7 windows of the glints 8 px or more inside the film (a finite light's blob near the border spills "
+          "off the film)")
     write_results({"machine": info, "config": {**cfg, "quick": args.quick, "out": out}, "glints": len(g["value"]),
                    "ours_energy": float(ours.sum()), "rows": rows}, out)
     return 0

@@ -253,3 +253,23 @@ def test_ctrl_c_while_the_splats_are_built_answers_at_once():
     fresh, _ = Renderer(sc).render(**kw)
     np.testing.assert_array_equal(again, fresh)
     assert st["splat_pixels"] > 0
+
+
+@posix
+def test_ctrl_c_during_the_glint_search_answers_at_once():
+    """The glints are searched before any row (the foil's RR pairs take seconds of solver time
+    after a short serial prune): Ctrl-C stops the search within a couple of seconds, no row is
+    finished and no glint is kept; the same renderer then finds every glint a fresh one does."""
+    sc = S.builtin("foil", 16928, 32, 32)
+    r = Renderer(sc)
+    with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
+        handler.fire_after_cpu(1.5)
+        image, stats = r.render(chains=["R", "RR"], threads=2)
+        returned = time.monotonic()
+    assert handler.at is not None and stats["interrupted"]
+    print(f"\nglint search: returned {returned - handler.at:.3f} s after SIGINT")
+    assert returned - handler.at < 2.0
+    assert stats["rows"] == 0 and np.isnan(image).all() and stats["glints"]["paths"] == 0
+    _, g, st = r.glints(chains=["R"])
+    _, fresh, _ = Renderer(sc).glints(chains=["R"])
+    np.testing.assert_array_equal(g["value"], fresh["value"])
