@@ -273,3 +273,21 @@ def test_ctrl_c_during_the_glint_search_answers_at_once():
     _, g, st = r.glints(chains=["R"])
     _, fresh, _ = Renderer(sc).glints(chains=["R"])
     np.testing.assert_array_equal(g["value"], fresh["value"])
+
+
+@posix
+def test_ctrl_c_during_the_glint_prune_answers_at_once():
+    """mirror-pair's RR pairs are pruned on one thread for seconds (the hierarchy's pair visit):
+    Ctrl-C there stops the visit too."""
+    sc = S.builtin("mirror-pair", 20000, 32, 32)
+    r = Renderer(sc)
+    # the hierarchy and its pairs' bounds, built by a render that prunes with them (no diffuse
+    # receiver: nothing else to do), so that the signal lands in the visit
+    r.render(chains=["RR"], pruning="hierarchy", glints=False)
+    with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
+        handler.fire_after_cpu(0.5)
+        _, g, st = r.glints(chains=["RR"], threads=2)
+        returned = time.monotonic()
+    assert handler.at is not None and st["interrupted"] and len(g["value"]) == 0
+    print(f"\nglint prune: returned {returned - handler.at:.3f} s after SIGINT")
+    assert returned - handler.at < 2.0

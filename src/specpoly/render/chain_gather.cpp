@@ -70,7 +70,7 @@ bool path_irradiance(const RenderContext &ctx, const ChainSpec &chain, const Emi
 }
 
 void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const LightBeams *lb, const Vec3 &x, const Vec3 &L,
-                      RenderStats &st, std::vector<std::array<std::int64_t, 2>> &out) {
+                      RenderStats &st, std::vector<std::array<std::int64_t, 2>> &out, const std::atomic<bool> *cancel) {
     out.clear();
     const RenderConfig &cfg = ctx.cfg;
     if (chain.vertices == 1) {
@@ -97,7 +97,7 @@ void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const Li
             st.nodes += lb->query(x, keep);
         else
             st.nodes += SpecularHierarchy::visit_pairs(ctx.tree(chain.type(0)), ctx.tree(chain.type(1)), x, L,
-                                                       ctx.law(chain.type(0)), ctx.law(chain.type(1)), keep);
+                                                       ctx.law(chain.type(0)), ctx.law(chain.type(1)), keep, cancel);
     }
     // the exhaustive order: the paths' contributions sum as in exhaustive enumeration
     std::sort(out.begin(), out.end());

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -25,9 +26,11 @@ namespace specpoly {
 // The candidates of `chain` for paths between x and the light point L: faces {f, -1} (one
 // vertex) or ordered pairs {f0, f1} (two; counted from x), sorted, as ctx.cfg.pruning finds
 // them: every tuple (exhaustive), the light-side beams lb where given, else the specular
-// hierarchy's node tests. Counts nodes and prune time in st.
+// hierarchy's node tests. Counts nodes and prune time in st. A set `cancel` may stop the pair
+// hierarchy's visit early: the list is then incomplete.
 void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const LightBeams *lb, const Vec3 &x, const Vec3 &L,
-                      RenderStats &st, std::vector<std::array<std::int64_t, 2>> &out);
+                      RenderStats &st, std::vector<std::array<std::int64_t, 2>> &out,
+                      const std::atomic<bool> *cancel = nullptr);
 
 // Solves candidate c of `chain` between x and L (counts it and the solve time in st) and calls
 // on_path(fs, xs) for each solution: its faces and vertices, counted from x.

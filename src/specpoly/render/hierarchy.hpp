@@ -30,6 +30,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <utility>
@@ -123,10 +124,12 @@ class SpecularHierarchy {
 
     // Calls leaf(fa, fb) for every pair of faces (fa from ta, fb from tb, fa != fb) whose node pair
     // the pair test cannot exclude: vertex 1 on ta next to a, vertex 2 on tb next to b. Returns
-    // the number of node pairs visited.
+    // the number of node pairs visited. A set `cancel` (optional) stops the visit within 4096
+    // node pairs, its leaves then incomplete (the glint search's prune runs seconds on one thread).
     template <class Leaf>
     static std::uint64_t visit_pairs(const SpecularHierarchy &ta, const SpecularHierarchy &tb, const Vec3 &a, const Vec3 &b,
-                                     const VertexLaw &la, const VertexLaw &lb, Leaf &&leaf) {
+                                     const VertexLaw &la, const VertexLaw &lb, Leaf &&leaf,
+                                     const std::atomic<bool> *cancel = nullptr) {
         if (ta.nodes_.empty() || tb.nodes_.empty()) return 0;
         if (!la.testable() || !lb.testable()) {
             for (std::int64_t fa : ta.faces_)
@@ -148,6 +151,7 @@ class SpecularHierarchy {
             const Node &B = tb.nodes_[static_cast<std::size_t>(stack[top][1])];
             const std::int64_t ia = stack[top][0], ib = stack[top][1];
             ++visited;
+            if (cancel && (visited & 4095) == 0 && cancel->load(std::memory_order_relaxed)) return visited;
             if (pair_excludes(A, B, cache_a.of_node(static_cast<std::size_t>(ia)), cache_b.of_node(static_cast<std::size_t>(ib)),
                               la, lb))
                 continue;
