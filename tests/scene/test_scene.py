@@ -65,9 +65,12 @@ def test_export_and_load_round_trip(tmp_path, name):
     np.testing.assert_allclose(cb.origin, cam.origin, atol=1e-6)
     np.testing.assert_allclose(cb.target - cb.origin, fwd, atol=1e-6)
     assert (cb.width, cb.height) == (64, 48) and cb.fov == pytest.approx(cam.fov)
-    # the exported file renders in Mitsuba (light tracer) and the caustic receiver is lit
+    # the exported file renders in Mitsuba (light tracer) and the caustic receiver is lit; a scene
+    # of mirrors alone (foil, mirror-pair) is black to a light tracer, which cannot reach a
+    # pinhole through delta reflections
     img = np.array(mi.render(mi.load_file(path), spp=4))
-    assert img.shape == (48, 64, 3) and np.isfinite(img).all() and img.mean() > 0
+    receiver = any(not m.specular for m in sc.meshes)
+    assert img.shape == (48, 64, 3) and np.isfinite(img).all() and (img.mean() > 0) == receiver
 
 
 def _write(tmp_path, body, name="bad.xml"):
