@@ -4,8 +4,8 @@ a change which should cost nothing (a refactor) costs nothing.
 
     python benchmarks/ab_render.py --a /path/to/base/venv/bin/python --b python
 
-Each workload renders a built-in scene, one thread, fixed settings (seeded), in a fresh process
-per repeat; prints per workload the median seconds of each build, the median of the per-repeat
+Each workload renders a built-in scene, one thread, fixed settings (seeded), without glints
+where the build has them, in a fresh process per repeat; prints per workload the median seconds of each build, the median of the per-repeat
 ratios b / a, and whether the images are identical; writes JSON (machine, builds, config, runs)
 to benchmarks/results/ab_render.json. Label each build with --a-label / --b-label when it is an
 install rather than a checkout (a checkout is labelled by its commit).
@@ -40,10 +40,13 @@ import numpy as np
 from specpoly import scene as S
 from specpoly.render import Renderer
 name, tris, n, chains, pruning, spp, ls = json.loads(sys.argv[1])
+import inspect
 r = Renderer(S.builtin(name, tris, n, n))
-r.render(spp=spp, chains=chains, threads=1, pruning=pruning, light_samples=ls)  # builds the beams: not timed
+# the camera-ray image alone where the build also draws glints (a separate pass; bench_glints.py)
+kw = {"glints": False} if "glints" in inspect.signature(r.render).parameters else {}
+r.render(spp=spp, chains=chains, threads=1, pruning=pruning, light_samples=ls, **kw)  # builds the beams: not timed
 t = time.perf_counter()
-img, st = r.render(spp=spp, chains=chains, threads=1, pruning=pruning, light_samples=ls)
+img, st = r.render(spp=spp, chains=chains, threads=1, pruning=pruning, light_samples=ls, **kw)
 sec = time.perf_counter() - t
 print(json.dumps({"seconds": sec, "paths": st["paths"], "digest": hashlib.sha256(np.ascontiguousarray(img).tobytes()).hexdigest()}))
 """
