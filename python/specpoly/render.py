@@ -126,6 +126,13 @@ def core_texture(tex):
     return t
 
 
+def _integer(name, value, lo, hi):
+    """value as an int of the core, ValueError naming `name` unless an integer in lo..hi."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
+        raise ValueError(f"{name}: expected an integer in {lo}..{hi}, got {value!r}")
+    return int(value)
+
+
 class Renderer:
     """A scene prepared for rendering (BVH built once)."""
 
@@ -148,11 +155,7 @@ class Renderer:
         misses the film, nodes, shadow_rays, the wall time and its prune, solve and ray parts,
         solver_truncated, solver_dropped, interrupted). Ctrl-C is not raised: the search stops,
         stats["interrupted"] is True and nothing is returned but empty arrays."""
-        threads = int(threads) if isinstance(threads, (int, np.integer)) and not isinstance(threads, bool) \
-            and 0 <= threads <= 4096 else None
-        if threads is None:
-            raise ValueError("threads: expected an integer in 0..4096")
-        return self._r.find_glints(_glint_config(chains, pruning, method), threads)
+        return self._r.find_glints(_glint_config(chains, pruning, method), _integer("threads", threads, 0, 4096))
 
     def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None,
                pruning="beams", light_samples=1, beams=None, splat_samples=0, splat_min_count=16,
@@ -182,21 +185,16 @@ class Renderer:
         if not isinstance(glints, (bool, np.bool_)):
             raise ValueError(f"glints: expected True or False, got {glints!r}")
 
-        def integer(name, value, lo, hi):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
-                raise ValueError(f"{name}: expected an integer in {lo}..{hi}, got {value!r}")
-            return int(value)
-
         # ints of the core; max_delta: the dielectrics' two branches make 2^max_delta rays at most
-        spp = integer("spp", spp, 1, 1 << 20)
-        light_samples = integer("light_samples", light_samples, 1, 1 << 16)
-        threads = integer("threads", threads, 0, 4096)
-        max_delta = integer("max_delta", max_delta, 0, 16)
-        seed = integer("seed", seed, 0, 2**64 - 1)
-        band = integer("band", band, 1, 1 << 20)
-        splat_samples = integer("splat_samples", splat_samples, 0, 1 << 30)
-        splat_min_count = integer("splat_min_count", splat_min_count, 1, 2**62)
-        splat_light_points = integer("splat_light_points", splat_light_points, 1, 1 << 16)
+        spp = _integer("spp", spp, 1, 1 << 20)
+        light_samples = _integer("light_samples", light_samples, 1, 1 << 16)
+        threads = _integer("threads", threads, 0, 4096)
+        max_delta = _integer("max_delta", max_delta, 0, 16)
+        seed = _integer("seed", seed, 0, 2**64 - 1)
+        band = _integer("band", band, 1, 1 << 20)
+        splat_samples = _integer("splat_samples", splat_samples, 0, 1 << 30)
+        splat_min_count = _integer("splat_min_count", splat_min_count, 1, 2**62)
+        splat_light_points = _integer("splat_light_points", splat_light_points, 1, 1 << 16)
         if pruning not in ("beams", "hierarchy", "exhaustive"):
             raise ValueError(f"pruning: expected 'beams', 'hierarchy' or 'exhaustive', got {pruning!r}")
         R = _core.render
