@@ -54,7 +54,6 @@ GlintTable find_glints(const RenderContext &ctx, const std::vector<ChainSpec> &c
             out.stats.nodes += pst.nodes;
             out.stats.prune_seconds += pst.prune_seconds;
             std::atomic<std::size_t> next{0};
-            bool stopped = false;
             const int n = static_cast<int>(std::clamp<std::size_t>(found.size() / kGlintUnit + 1, 1, workers.size()));
             run_workers(n, [&](int t) {
                 GlintWorker &w = workers[static_cast<std::size_t>(t)];
@@ -90,8 +89,7 @@ GlintTable find_glints(const RenderContext &ctx, const std::vector<ChainSpec> &c
                         });
                 }
             });
-            stopped = cancel && cancel->load(std::memory_order_relaxed);
-            if (stopped) {  // cancelled: nothing kept
+            if (cancel && cancel->load(std::memory_order_relaxed)) {  // cancelled: nothing kept
                 out.complete = false;
                 out.glints.clear();
                 return out;
