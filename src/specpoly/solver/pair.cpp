@@ -241,6 +241,15 @@ struct ReflectedPiece {
     }
 };
 
+// r widened by tol and by a relative 1e-12 (the few roundings of building it).
+Range padded(Range r, double tol) { return widen(r, tol + 1e-12 * std::max(std::fabs(r.lo), std::fabs(r.hi))); }
+
+// The box of the reflected direction d~ over the piece of R, widened by its rounding bound.
+void direction_box(const ReflectedPiece &R, Range (&D)[3]) {
+    const Poly2<3> *comp[3] = {&R.m.dir.x, &R.m.dir.y, &R.m.dir.z};
+    for (int k = 0; k < 3; ++k) D[k] = padded(Bernstein2<3>(*comp[k]).range(), tolerance(3, R.dir, l1(*comp[k])));
+}
+
 template <bool ReflectSecond>
 struct ReflectFirst {
     static constexpr int LD = ReflectSecond ? 15 : 22;
@@ -248,12 +257,14 @@ struct ReflectFirst {
     Poly2<LD> L;
     JacobianBounds J;  // of M (C, L)
     double M[2][2];
+    Range D[3];  // the box of the scattered direction over the piece (for grazing_excluded)
 
     // False when the piece (qs's triangle 1) provably holds no chain; `unique` when it holds at
     // most one common root of C and L.
     bool examine(const ChainQuery &qs, double margin, bool &unique) {
         unique = false;
         const ReflectedPiece R(qs, margin);
+        direction_box(R, D);
         const ReflectedMapping &m = R.m;
         const ME &dir = R.dir;
         const MapErrors &me = R.me;
@@ -398,12 +409,121 @@ bool beyond_critical(const Range (&D)[3], const ChainQuery &qs, double margin) {
     return phi - slack > crit && phi + slack < kPi - crit;
 }
 
+// --- Pieces whose image sweeps triangle 2: a bound on the direction, not the image ---------------
+//
+// Where x1 lies in triangle 2's plane (tn = 0: its line of intersection with triangle 1, the
+// shared edge of two neighbours) and the scattered direction d~ runs parallel to that plane
+// (kappa = 0), kappa, u~ and v~ vanish together: the image (u2, v2) is 0/0 and every polynomial
+// of the system vanishes there (a base point of the mapping), so no Bernstein bound or Jacobian
+// certificate holds on any piece around it, and the search refines it to the depth limit. Near
+// such a point (kappa small but of one sign) the image of a tiny piece still sweeps all of
+// triangle 2. Measured: on a 300-triangle foil, 199 of 3,082 neighbouring RR pairs ran to the
+// depth limit (~1,000 pieces each, 76% of the pairs' solve time); on mirror-pair, 2,731 of 904k
+// RR queries, 2,522 of them neighbours, and one mirror-object pair at the piece budget.
+//
+// There the mapping is the wrong coordinate; the chain's own geometry is not. A chain with x1 in
+// a piece P has x2 = x1 + t d~ (t > 0) in triangle 2 (grown by the domain margin), d~ in a box D
+// enclosing the scattered direction over P, and obeys the law at x2. grazing_excluded proves
+// that no such chain exists by subdividing triangle 2 into pieces Q, each excluded
+//   * when no direction of D is a positive multiple of x2 - x1 (x1 in P, x2 in Q: the positive
+//     hull of the nine corner differences), or
+//   * when no generalized half-vector eta_p w_p + eta_n w_n (w_p towards x1: the directions of
+//     -D; w_n towards x3 from Q) is parallel to a normal of Q (half_vector_misses).
+// Pieces along the grazing ray's footprint pass the first test and fall to the second unless the
+// law nearly holds along it; P is then refined as usual. The test is tried on every piece the
+// search could not settle at the sizes grazing_due picks.
+
+// Pieces of triangle 2 one grazing test may examine, and their deepest 4-split.
+constexpr int kGrazingPieces = 512;
+constexpr int kGrazingDepth = 10;
+// The grazing test is tried on a piece of triangle 1 whose size is 2^-h of the triangle's, for h
+// (halvings: two per 4-split, one per bisection) from kGrazingFrom on, every kGrazingEvery.
+// Measured on mirror-pair R,RR (2 threads, solve thread-seconds, one run each): 4/2 11.1 s,
+// 6/2 12.1, 8/4 12.1, 4/1 13.5, 2/1 16.1, 16/8 18.3.
+constexpr int kGrazingFrom = 4;
+constexpr int kGrazingEvery = 2;
+
+[[nodiscard]] bool grazing_due(int halvings) {
+    return halvings >= kGrazingFrom && (halvings - kGrazingFrom) % kGrazingEvery == 0;
+}
+
+// A circular cone around the unit directions of v[0..n), as bounding_cone, with its half-angle.
+bool cone_of(const Vec3 *v, int n, Vec3 &axis, double &half) {
+    double c;
+    if (!bounding_cone(v, n, axis, c)) return false;
+    half = std::acos(std::min(1.0, c));
+    return true;
+}
+
+// True when no generalized half-vector h = ep wp + en wn, wp and wn unit directions of the
+// positive hulls of p[0..np) and w[0..nw), is parallel (either way) to a direction of the
+// positive hull of the normals nv[0..nn) (the law at a vertex: h parallel to n, METHOD.md
+// section 2). Each hull lies in a circular cone, so wp and wn lie within chords of
+// 2 sin(half / 2) of their axes and h within ep rp + en rw of ep ap + en aw: a cone of h.
+bool half_vector_misses(const Vec3 *p, int np, const Vec3 *w, int nw, const Vec3 *nv, int nn, double ep, double en) {
+    Vec3 ap, aw, an;
+    double hp, hw, hn;
+    if (!cone_of(p, np, ap, hp) || !cone_of(w, nw, aw, hw) || !cone_of(nv, nn, an, hn)) return false;
+    const Vec3 c = ep * ap + en * aw;
+    const double r = ep * 2.0 * std::sin(0.5 * hp) + en * 2.0 * std::sin(0.5 * hw), lc = norm(c);
+    if (!(lc > r)) return false;
+    const double hh = std::asin(r / lc);
+    const double phi = std::acos(std::clamp(dot(c, an) / lc, -1.0, 1.0));
+    const double slack = hh + hn + 1e-9;
+    return phi > slack && kPi - phi > slack;
+}
+
+// True when the piece of qs (its triangle 1 is the piece, as sub_query makes it), whose scattered
+// directions at vertex 1 lie in the box D, provably holds no chain, by the argument above.
+bool grazing_excluded(const ChainQuery &qs, const Range (&D)[3], double margin) {
+    Vec3 back[8];  // -D's corners: towards x1
+    for (int c = 0; c < 8; ++c) back[c] = {-((c & 1) ? D[0].hi : D[0].lo), -((c & 2) ? D[1].hi : D[1].lo), -((c & 4) ? D[2].hi : D[2].lo)};
+    const double ep = qs.reflect[1] ? 1.0 : qs.eta_prev[1], en = qs.reflect[1] ? 1.0 : qs.eta_next[1];
+    const Vec3 p[3] = {qs.p0[0], qs.p0[0] + qs.e1[0], qs.p0[0] + qs.e2[0]};
+    struct Q {
+        double c[3][2];
+        int depth;
+    };
+    Q stack[3 * kGrazingDepth + 4];
+    int top = 0;
+    stack[top] = Q{};
+    root_corners(margin, stack[top++].c);
+    int pieces = 0;
+    while (top > 0) {
+        const Q s = stack[--top];
+        if (++pieces > kGrazingPieces) return false;
+        Vec3 x[3], n[3], v[9], w[3];
+        for (int j = 0; j < 3; ++j) {
+            x[j] = qs.position(1, s.c[j][0], s.c[j][1]);
+            n[j] = qs.normal(1, s.c[j][0], s.c[j][1]);
+            w[j] = qs.b - x[j];
+            for (int i = 0; i < 3; ++i) v[3 * j + i] = x[j] - p[i];
+        }
+        if (direction_misses(D, v, 9) || half_vector_misses(back, 8, w, 3, n, 3, ep, en)) continue;
+        if (s.depth >= kGrazingDepth) return false;
+        const double(&k)[3][2] = s.c;
+        double mid[3][2];
+        for (int j = 0; j < 2; ++j) {
+            mid[0][j] = 0.5 * (k[0][j] + k[1][j]);
+            mid[1][j] = 0.5 * (k[1][j] + k[2][j]);
+            mid[2][j] = 0.5 * (k[2][j] + k[0][j]);
+        }
+        const int d = s.depth + 1;
+        stack[top++] = Q{{{k[0][0], k[0][1]}, {mid[0][0], mid[0][1]}, {mid[2][0], mid[2][1]}}, d};
+        stack[top++] = Q{{{mid[0][0], mid[0][1]}, {k[1][0], k[1][1]}, {mid[1][0], mid[1][1]}}, d};
+        stack[top++] = Q{{{mid[2][0], mid[2][1]}, {mid[1][0], mid[1][1]}, {k[2][0], k[2][1]}}, d};
+        stack[top++] = Q{{{mid[1][0], mid[1][1]}, {mid[2][0], mid[2][1]}, {mid[0][0], mid[0][1]}}, d};
+    }
+    return true;
+}
+
 struct RefractFirst {
     SPoly<8> C;
     SPoly<22> L;
     Poly2<4> beta;
     JacobianBounds J;  // of M (C, L)
     double M[2][2];
+    Range D[3];  // the box of the refracted direction over the piece (for grazing_excluded)
 
     bool examine(const ChainQuery &qs, double margin, double sigma, bool &unique) {
         unique = false;
@@ -446,6 +566,10 @@ struct RefractFirst {
         dir.z = {tang.z, sigma * n1.z};
         const double ldir = size(dir.x) + size(dir.y) + size(dir.z);
         const ME edir = sized(add(mul(exact(er * ld), mul(exact(ln), exact(ln))), mul(exact(er * ld * ln), exact(ln))), ldir);
+        {
+            const SPoly<3> *comp[3] = {&dir.x, &dir.y, &dir.z};
+            for (int k = 0; k < 3; ++k) D[k] = padded(rng(*comp[k]), tolerance(3, edir, size(*comp[k])));
+        }
         {
             // Sides are geometric (METHOD.md section 2): x2 = x1 + t dir (t > 0) lies across
             // triangle 1's plane from the start, so dir . g and (a - x1) . g have opposite
@@ -490,9 +614,6 @@ struct RefractFirst {
                                  tolerance(4, add(add(me.u, me.v), me.kappa), size(gw)), tolerance(1, ME{}, 4.0 * l1(tn))};
             if (signs_conflict(r, t, 5)) return false;
             if (!rk.excludes_zero(tk)) {  // a ray nearly parallel to triangle 2: the ratios say nothing
-                Range D[3] = {rng(dir.x), rng(dir.y), rng(dir.z)};
-                const SPoly<3> *comp[3] = {&dir.x, &dir.y, &dir.z};
-                for (int k = 0; k < 3; ++k) D[k] = widen(D[k], tolerance(3, edir, size(*comp[k])));
                 Vec3 v[9];
                 difference_vectors(qs, margin, v);
                 if (direction_misses(D, v, 9) || beyond_critical(D, qs, margin)) return false;
@@ -607,13 +728,26 @@ bool resolve(const System &sys, double &al, double &be, int &found) {
 // (near a fold Newton's method stalls at residuals of 1e-10 at distinct points).
 constexpr double kStrictResidual = 1e-13;
 
-// Solutions collected over the pieces, de-duplicated.
+// Most pieces a search may leave unsettled and still have them covered by the reversed search
+// (reversed_cover); beyond that the query counts as truncated.
+constexpr int kPendingMax = 64;
+
+// Solutions collected over the pieces, de-duplicated, and the pieces left unsettled.
 struct Collector {
     const ChainQuery &q;
     const SolverConfig &cfg;
     std::span<ChainSolution> out;
     SolveStats &st;
     int count = 0;
+    bool unresolved = false;  // some piece was left unsettled (its centroid offered)
+    int pending = 0;          // how many (those beyond kPendingMax are counted, not kept)
+    double pieces[kPendingMax][3][2];
+
+    void pend(const double (&c)[3][2]) {
+        unresolved = true;
+        if (pending < kPendingMax) std::copy(&c[0][0], &c[0][0] + 6, &pieces[pending][0][0]);
+        ++pending;
+    }
 
     // Polish (u1, v1) on the exact law of both vertices and keep it if admissible (and its
     // residual is at most max_residual).
@@ -647,7 +781,7 @@ struct Collector {
     // level, not separated (a fold, where two roots merge, or a law that vanishes to rounding
     // along a curve) and with no root from Newton's method on (C, L), its centroid offered and
     // the search marked unresolved. Returns false when the piece is to be split instead.
-    bool settle(const double (&c)[3][2], int found, double al, double be, bool finest, bool &unresolved) {
+    bool settle(const double (&c)[3][2], int found, double al, double be, bool finest) {
         if (found == 1) {
             double u, v;
             piece_point(c, al, be, u, v);
@@ -656,7 +790,7 @@ struct Collector {
         }
         if (!finest) return false;
         offer_centroid(c);
-        unresolved = true;
+        pend(c);
         return true;
     }
 
@@ -670,6 +804,7 @@ struct Collector {
             double c[3][2];
             corners(i == top ? current : stack[i], c);
             offer_centroid(c);
+            pend(c);
         }
     }
 };
@@ -683,8 +818,8 @@ void grown(const Piece &p, double (&c)[3][2]) {
     }
 }
 
-// The subdivision search (see pair.hpp). `examine(qs, unique, sys)` returns false when the
-// piece is excluded and points `sys` at the system holding the piece's polynomials.
+// The subdivision search (see pair.hpp). `examine(qs, finest, halvings, unique, al, be, found)`
+// returns false when the piece (qs's triangle 1, 2^-halvings of triangle 1's size) is excluded.
 template <class Examine>
 void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examine &&examine) {
     constexpr int kStack = 3 * kPairMaxDepth + 8;
@@ -694,11 +829,9 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
     stack[top] = Piece{};
     root_corners(m, stack[top++].c);
     std::uint64_t pieces = 0;
-    bool unresolved = false;
     while (top > 0) {
         const Piece p = stack[--top];
         if (++pieces > static_cast<std::uint64_t>(kPairMaxPieces)) {
-            unresolved = true;
             col.offer_waiting(stack, top, p, grown);
             break;
         }
@@ -710,8 +843,8 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
         int found = -1;  // 1: root located, 0: none in the piece, -1: unknown
         // At the finest level Newton's method is tried even without a uniqueness certificate.
         const bool finest = p.depth >= kPairMaxDepth || top + 4 > kStack;
-        if (!examine(qs, finest, unique, al, be, found)) continue;
-        if (col.settle(c, found, al, be, finest, unresolved)) continue;
+        if (!examine(qs, finest, 2 * p.depth, unique, al, be, found)) continue;
+        if (col.settle(c, found, al, be, finest)) continue;
         const double(&k)[3][2] = p.c;
         double mid[3][2];
         for (int j = 0; j < 2; ++j) {
@@ -726,7 +859,6 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
         stack[top++] = Piece{{{mid[1][0], mid[1][1]}, {mid[2][0], mid[2][1]}, {mid[0][0], mid[0][1]}}, d};
     }
     col.st.pieces += pieces;
-    if (unresolved) ++col.st.truncated;
 }
 
 
@@ -849,13 +981,11 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
     };
     int top = 1;
     std::uint64_t pieces = 0;
-    bool unresolved = false;
     NetPiece<ND> cur;
     double G1[NS], G2[NS];
     while (top > 0) {
         cur = stack[--top];
         if (++pieces > 2 * static_cast<std::uint64_t>(kPairMaxPieces)) {
-            unresolved = true;
             col.offer_waiting(stack.data(), top, cur, [](const NetPiece<ND> &w, double (&c)[3][2]) {
                 std::copy(&w.c[0][0], &w.c[0][0] + 6, &c[0][0]);
             });
@@ -931,7 +1061,13 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
                 found = 1;
             }
         }
-        if (col.settle(p.c, found, al, be, finest, unresolved)) continue;
+        if (found != 1 && grazing_due(p.depth)) {
+            const ChainQuery qs = sub_query(q, p.c);
+            Range D[3];
+            direction_box(ReflectedPiece(qs, m), D);
+            if (grazing_excluded(qs, D, m)) continue;
+        }
+        if (col.settle(p.c, found, al, be, finest)) continue;
         // bisect the longest edge (in space), keeping pieces well shaped
         const double e01 = edge2(p.c[0], p.c[1]), e12 = edge2(p.c[1], p.c[2]), e20 = edge2(p.c[2], p.c[0]);
         const int e = (e01 >= e12 && e01 >= e20) ? 0 : (e12 >= e20 ? 1 : 2);
@@ -963,22 +1099,27 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
         split_net<N>(p.L, e, a.L, b.L);
     }
     col.st.pieces += pieces;
-    if (unresolved) ++col.st.truncated;
 }
 
 }  // namespace
 
-int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats) {
-    SolveStats local;
-    SolveStats &st = stats ? *stats : local;
-    ++st.queries;
-    if (q.k != 2 || (!q.reflect[0] && q.reflect[1])) return 0;
-    if (cfg.exclusion_test && chain_excluded(q)) {
-        ++st.excluded;
-        return 0;
-    }
-    if (cfg.stop_after_stage <= 1) return 0;  // benchmarks: the pair test alone
-    Collector col{q, cfg, out, st};
+// The search's examine for a system that rebuilds each piece's polynomials (sys.examine(qs,
+// margin, extra..., unique)): excluded, or its root located (certified, or by Newton's method at
+// the finest level), or excluded by grazing_excluded at the sizes grazing_due picks.
+template <class System, class... Extra>
+auto piece_examiner(System &sys, double margin, Extra... extra) {
+    return [&sys, margin, extra...](const ChainQuery &qs, bool finest, int halvings, bool &unique, double &al, double &be,
+                                    int &found) {
+        if (!sys.examine(qs, margin, extra..., unique)) return false;
+        if (unique && !resolve(sys, al, be, found)) return false;
+        if (!unique && finest && piece_newton(sys, al, be)) found = 1;
+        return found == 1 || !grazing_due(halvings) || !grazing_excluded(qs, sys.D, margin);
+    };
+}
+
+// Every piece of triangle 1 searched, by the method q's chain takes; solutions and unsettled
+// pieces go to col.
+void run_search(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
     const double margin = cfg.domain_margin;
     if (q.reflect[0] && !cfg.pair_reference) {
         // Most pairs a renderer hands over are settled by the root piece (excluded, or one
@@ -990,11 +1131,11 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
             double al = 0.0, be = 0.0;
             int found = -1;
             if (!sys.examine(sub_query(q, c), margin, unique) || (unique && !resolve(sys, al, be, found))) {
-                ++st.pieces;
+                ++col.st.pieces;
                 return;
             }
             if (found == 1) {
-                ++st.pieces;
+                ++col.st.pieces;
                 double u, v;
                 piece_point(c, al, be, u, v);
                 col.offer(u, v);
@@ -1010,14 +1151,7 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
             root_then_nets(sys, search_nets<22>);
         }
     } else if (q.reflect[0]) {
-        auto run = [&](auto &sys) {
-            search(q, cfg, col, [&](const ChainQuery &qs, bool finest, bool &unique, double &al, double &be, int &found) {
-                if (!sys.examine(qs, margin, unique)) return false;
-                if (unique) return resolve(sys, al, be, found);
-                if (finest && piece_newton(sys, al, be)) found = 1;
-                return true;
-            });
-        };
+        auto run = [&](auto &sys) { search(q, cfg, col, piece_examiner(sys, margin)); };
         if (q.reflect[1]) {
             ReflectFirst<true> sys;
             run(sys);
@@ -1032,14 +1166,77 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
         // refined only by the branch that holds a root there.
         for (const double sigma : {1.0, -1.0}) {
             RefractFirst sys;
-            search(q, cfg, col, [&](const ChainQuery &qs, bool finest, bool &unique, double &al, double &be, int &found) {
-                if (!sys.examine(qs, margin, sigma, unique)) return false;
-                if (unique) return resolve(sys, al, be, found);
-                if (finest && piece_newton(sys, al, be)) found = 1;
-                return true;
-            });
+            search(q, cfg, col, piece_examiner(sys, margin, sigma));
         }
     }
+}
+
+// q with its vertices in the other order (the path from b to a): the law at every vertex is
+// reciprocal, so its chains are q's, their vertices swapped.
+ChainQuery reversed_query(const ChainQuery &q) {
+    ChainQuery r = q;
+    std::swap(r.a, r.b);
+    auto swap2 = [](auto &x) { std::swap(x[0], x[1]); };
+    swap2(r.p0), swap2(r.e1), swap2(r.e2), swap2(r.n0), swap2(r.dn1), swap2(r.dn2), swap2(r.g), swap2(r.reflect);
+    for (int i = 0; i < 2; ++i) {
+        r.side_prev[i] = q.side_next[1 - i];
+        r.side_next[i] = q.side_prev[1 - i];
+        r.eta_prev[i] = q.eta_next[1 - i];
+        r.eta_next[i] = q.eta_prev[1 - i];
+    }
+    return r;
+}
+
+// Where the search left pieces of triangle 1 unsettled, the same search over triangle 2 (the
+// reversed query: the path from the end) maps in other coordinates: a base point or a
+// near-degenerate curve of one mapping is, as a rule, a regular point of the other (a chain
+// near the shared edge of two neighbours with x1 grazing triangle 2 has x2 well inside
+// triangle 2). Its chains are added to col. The query is complete (true) when the reversed
+// search settles every piece, or when no chain can have x1 in a piece the first left unsettled
+// and x2 in one the second left (chain_excluded on each pair of pieces): every chain then lies
+// in a piece one of the two searches settled. For RR and TT (an RT's reverse is a TR, which
+// has no mapping of its own).
+bool reversed_cover(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
+    const ChainQuery r = reversed_query(q);
+    ChainSolution rout[kMaxChainSolutions];
+    Collector rc{r, cfg, std::span<ChainSolution>(rout, kMaxChainSolutions), col.st};
+    run_search(r, cfg, rc);
+    for (int j = 0; j < rc.count; ++j) {
+        double uv[kMaxChain][2] = {{rout[j].uv[1][0], rout[j].uv[1][1]}, {rout[j].uv[0][0], rout[j].uv[0][1]}};
+        double res;
+        if (chain_admissible(q, uv, cfg, res) && !add_chain_solution(2, uv, res, cfg.duplicate_distance, col.out, col.count))
+            ++col.st.dropped;
+    }
+    if (!rc.unresolved) return true;
+    if (col.pending > kPendingMax || rc.pending > kPendingMax) return false;
+    for (int i = 0; i < col.pending; ++i)
+        for (int j = 0; j < rc.pending; ++j) {
+            ChainQuery s = sub_query(q, col.pieces[i]);
+            const ChainQuery t = sub_query(r, rc.pieces[j]);  // its triangle 1 is q's triangle 2
+            s.p0[1] = t.p0[0];
+            s.e1[1] = t.e1[0];
+            s.e2[1] = t.e2[0];
+            s.n0[1] = t.n0[0];
+            s.dn1[1] = t.dn1[0];
+            s.dn2[1] = t.dn2[0];
+            if (!chain_excluded(s)) return false;
+        }
+    return true;
+}
+
+int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats) {
+    SolveStats local;
+    SolveStats &st = stats ? *stats : local;
+    ++st.queries;
+    if (q.k != 2 || (!q.reflect[0] && q.reflect[1])) return 0;
+    if (cfg.exclusion_test && chain_excluded(q)) {
+        ++st.excluded;
+        return 0;
+    }
+    if (cfg.stop_after_stage <= 1) return 0;  // benchmarks: the pair test alone
+    Collector col{q, cfg, out, st};
+    run_search(q, cfg, col);
+    if (col.unresolved && !reversed_cover(q, cfg, col)) ++st.truncated;
     const int count = chain_fold_twins(q, cfg, out, col.count, st);
     finish_chain_solutions(q, out, count);
     st.accepted += count;
