@@ -291,3 +291,36 @@ def test_ctrl_c_during_the_glint_prune_answers_at_once():
     assert handler.at is not None and st["interrupted"] and len(g["value"]) == 0
     print(f"\nglint prune: returned {returned - handler.at:.3f} s after SIGINT")
     assert returned - handler.at < 2.0
+
+
+@posix
+def test_ctrl_c_while_the_pairs_bounds_are_built_answers_at_once():
+    """The hierarchy's bounds for nearby triangle pairs are built once per renderer before the
+    first RR prune, on one thread (2.5 s on the default foil, 8.9 s at 200k triangles): Ctrl-C
+    stops that build too (the search then has visited no node), and nothing of it is kept: the
+    same renderer then finds every RR glint a fresh one does. A render pruning with the
+    hierarchy stops there alike."""
+    sc = S.builtin("foil", 16928, 32, 32)
+    r = Renderer(sc)
+    r.glints(chains=["R"])  # the hierarchy itself, so that the signal lands in the pairs' bounds
+    with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
+        handler.fire_after_cpu(0.5)
+        _, g, st = r.glints(chains=["RR"], threads=2)
+        returned = time.monotonic()
+    assert handler.at is not None and st["interrupted"] and len(g["value"]) == 0
+    print(f"\npairs' bounds: returned {returned - handler.at:.3f} s after SIGINT")
+    assert returned - handler.at < 2.0
+    assert st["nodes"] == 0  # stopped before the prune began
+    _, again, st = r.glints(chains=["RR"], threads=2)
+    _, fresh, _ = Renderer(sc).glints(chains=["RR"], threads=2)
+    assert not st["interrupted"] and len(fresh["value"]) > 0
+    np.testing.assert_array_equal(again["faces"], fresh["faces"])
+    np.testing.assert_array_equal(again["value"], fresh["value"])
+    # a render that prunes with the hierarchy builds them first: Ctrl-C there finishes no row
+    r = Renderer(sc)
+    with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
+        handler.fire_after_cpu(0.5)
+        image, stats = r.render(chains=["RR"], pruning="hierarchy", glints=False, threads=2)
+        returned = time.monotonic()
+    assert handler.at is not None and stats["interrupted"] and returned - handler.at < 2.0
+    assert stats["rows"] == 0 and np.isnan(image).all()

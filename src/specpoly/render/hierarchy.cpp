@@ -362,8 +362,9 @@ bool SpecularHierarchy::pair_excludes(const Node &A, const Node &B, const EndCon
     return vertex_excluded(A, ea, fwd, true, la) || vertex_excluded(B, eb, back, false, lb);
 }
 
-void SpecularHierarchy::prepare_pairs() {
-    if (touch_ready_) return;
+bool SpecularHierarchy::prepare_pairs(const std::atomic<bool> *cancel) {
+    if (touch_ready_) return true;
+    auto cancelled = [&] { return cancel && cancel->load(std::memory_order_relaxed); };
     const std::size_t n = faces_.size();
     std::vector<std::pair<Vec3Key, std::uint32_t>> corners;
     corners.reserve(3 * n);
@@ -381,7 +382,15 @@ void SpecularHierarchy::prepare_pairs() {
     }
     touch_first_.assign(n + 1, 0);
     touch_.clear();
+    // what a cancelled build leaves: nothing (touch_ready_ stays false)
+    auto abandon = [&] {
+        touch_first_.clear();
+        touch_.clear();
+        close_leaves_.clear();
+        return false;
+    };
     for (std::size_t i = 0; i < n; ++i) {
+        if (i % 1024 == 0 && cancelled()) return abandon();
         std::sort(nb[i].begin(), nb[i].end());
         nb[i].erase(std::unique(nb[i].begin(), nb[i].end()), nb[i].end());
         for (std::uint32_t j : nb[i]) {
@@ -391,8 +400,9 @@ void SpecularHierarchy::prepare_pairs() {
         }
         touch_first_[i + 1] = touch_.size();
     }
+    if (!prepare_close_leaves(cancel)) return abandon();
     touch_ready_ = true;
-    prepare_close_leaves();
+    return true;
 }
 
 // A lower bound on sin(angle) between the chords from triangle i to triangle j (leaf
@@ -415,10 +425,11 @@ double SpecularHierarchy::chord_sine(std::size_t i, std::size_t j) const {
     return angle > 0.0 ? std::max(0.0, std::sin(angle) - kAngleSlack) : 0.0;
 }
 
-void SpecularHierarchy::prepare_close_leaves() {
+bool SpecularHierarchy::prepare_close_leaves(const std::atomic<bool> *cancel) {
     close_leaves_.clear();
     std::vector<std::array<std::uint32_t, 2>> stack{{0, 0}};
-    while (!stack.empty()) {
+    for (std::uint64_t visited = 0; !stack.empty(); ++visited) {
+        if (visited % 4096 == 0 && cancel && cancel->load(std::memory_order_relaxed)) return false;
         const auto [ia, ib] = stack.back();
         stack.pop_back();
         const Node &A = nodes_[ia], &B = nodes_[ib];
@@ -447,6 +458,7 @@ void SpecularHierarchy::prepare_close_leaves() {
         }
     }
     std::sort(close_leaves_.begin(), close_leaves_.end());
+    return true;
 }
 
 // The precomputed bounds of leaves (a, b), or nullptr.

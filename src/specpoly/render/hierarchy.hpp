@@ -120,7 +120,10 @@ class SpecularHierarchy {
     // leaves too close for a node test (their difference box holds 0 or no narrow cone), a
     // lower bound on the sine between their chords and each leaf's normals (close_leaves_).
     // Not thread-safe: call once before concurrent visit_pairs (the renderer does, under a lock).
-    void prepare_pairs();
+    // A set `cancel` (optional) stops it within 1024 triangles or 4096 node pairs and returns
+    // false, keeping nothing of the bounds (a later call builds them whole): 8.9 s at 200k
+    // triangles on one thread.
+    [[nodiscard]] bool prepare_pairs(const std::atomic<bool> *cancel = nullptr);
 
     // Calls leaf(fa, fb) for every pair of faces (fa from ta, fb from tb, fa != fb) whose node pair
     // the pair test cannot exclude: vertex 1 on ta next to a, vertex 2 on tb next to b. Returns
@@ -257,8 +260,9 @@ class SpecularHierarchy {
                               const VertexLaw &lb);
     // A lower bound on the sine between chords from triangle i to j and i's normals.
     double chord_sine(std::size_t i, std::size_t j) const;
-    // Fills close_leaves_ (sorted) for prepare_pairs.
-    void prepare_close_leaves();
+    // Fills close_leaves_ (sorted) for prepare_pairs; false when cancelled (close_leaves_ then
+    // partial).
+    bool prepare_close_leaves(const std::atomic<bool> *cancel);
     // The precomputed bounds of leaves (a, b), or nullptr.
     const CloseLeaves *close_leaves(std::size_t a, std::size_t b) const;
     // The sine test for a whole close leaf pair at one vertex: true proves the law impossible.

@@ -387,7 +387,7 @@ Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, const std
     return spt;
 }
 
-void Renderer::prepare_trees(const std::vector<ChainSpec> &chains) const {
+bool Renderer::prepare_trees(const std::vector<ChainSpec> &chains, const std::atomic<bool> *cancel) const {
     const std::lock_guard<std::mutex> lock(pairs_mutex_);
     if (!trees_ready_) {
         auto point = [&](std::int64_t f, int k) { return corner(f, k); };
@@ -398,7 +398,9 @@ void Renderer::prepare_trees(const std::vector<ChainSpec> &chains) const {
     }
     for (const ChainSpec &c : chains)
         if (c.vertices == 2)
-            for (int i = 0; i < 2; ++i) (c.reflect(i) ? reflective_tree_ : dielectric_tree_).prepare_pairs();
+            for (int i = 0; i < 2; ++i)
+                if (!(c.reflect(i) ? reflective_tree_ : dielectric_tree_).prepare_pairs(cancel)) return false;
+    return true;
 }
 
 GlintTable Renderer::find_glints(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel) const {
@@ -406,7 +408,11 @@ GlintTable Renderer::find_glints(const RenderConfig &cfg, int threads, const std
     const std::vector<ChainSpec> chains = parse_chains(cfg.glint_chains);
     RenderConfig gcfg = cfg;
     if (gcfg.pruning == Pruning::beams) gcfg.pruning = Pruning::hierarchy;  // light-side beams cover receivers only
-    if (gcfg.pruning == Pruning::hierarchy) prepare_trees(chains);
+    if (gcfg.pruning == Pruning::hierarchy && !prepare_trees(chains, cancel)) {
+        GlintTable stopped;
+        stopped.complete = false;
+        return stopped;
+    }
     const BeamTable none;
     const RenderContext ctx{s_, bvh_, scale_, gcfg, chains, none, reflective_faces_, dielectric_faces_, reflective_tree_,
                             dielectric_tree_, dielectric_eta_};
@@ -428,7 +434,10 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     const CameraFrame frame(cam);
     threads = resolve_threads(threads);
     // built on first use: beams (the default) and exhaustive enumeration do without
-    if (cfg.pruning == Pruning::hierarchy) prepare_trees(chains);
+    if (cfg.pruning == Pruning::hierarchy && !prepare_trees(chains, cancel)) {
+        if (rows_done) rows_done->assign(static_cast<std::size_t>(h), 0);
+        return std::move(film).take();  // stopped while building the pairs' bounds: no row finished
+    }
     const auto beams0 = std::chrono::steady_clock::now();
     const BeamTable bt = prepare_beams(cfg, chains, threads, cancel);
     const double beam_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - beams0).count();

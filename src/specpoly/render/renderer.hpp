@@ -48,8 +48,9 @@ class Renderer {
     [[nodiscard]] const RenderCamera &camera() const { return s_.camera; }
 
   private:
-    // Builds the specular hierarchies (first use), and their pairs' bounds for two-vertex chains.
-    void prepare_trees(const std::vector<ChainSpec> &chains) const;
+    // Builds the specular hierarchies (first use), and their pairs' bounds for two-vertex chains;
+    // false when `cancel` stopped the bounds (nothing of them kept).
+    [[nodiscard]] bool prepare_trees(const std::vector<ChainSpec> &chains, const std::atomic<bool> *cancel) const;
     // The splats of one render: per chain (in RenderConfig::chains order) and light (point lights,
     // then area lights); empty where splats are off.
     struct SplatTable {
