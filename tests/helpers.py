@@ -160,6 +160,78 @@ def forward_chain(rng, P, N, chain, eta, dist=(0.5, 5.0), cos_range=(0.1, 1.0)):
     return a, b, np.array([uv1, uv2])
 
 
+
+def _rotation(rng):
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q
+
+
+def neighbour_chain(rng, chain, eta, eps, shared):
+    """A two-vertex path between neighbouring triangles whose first vertex lies eps (barycentric)
+    from the shared edge (shared=2) or vertex (shared=1) and whose middle segment grazes triangle
+    2: x1 then lies near a base point of the solver's mapping (x1 in triangle 2's plane, the ray
+    parallel to it). Triangle 2 folds by 3 to 70 degrees either way; normals tilted, shared
+    vertices sharing them 60% of the time (a mesh). x2 anywhere in triangle 2; the endpoints
+    are placed along the exact scattered directions. Returns (P, N, a, b, uv) or None."""
+    size = 10.0 ** rng.uniform(-2, 1)
+    phi = rng.choice([-1, 1]) * rng.uniform(np.radians(3), np.radians(70))
+    A, B = np.zeros(3), np.array([1.0, 0, 0])
+    C1 = np.array([rng.uniform(0.2, 0.8), -rng.uniform(0.5, 1.2), 0])
+    C2 = np.array([rng.uniform(0.2, 0.8), rng.uniform(0.5, 1.2) * np.cos(phi), rng.uniform(0.5, 1.2) * np.sin(phi)])
+    if shared == 2:
+        T1, T2 = np.array([A, B, C1]), np.array([B, A, C2])
+    else:  # one shared vertex, A: triangle 2 turned about it, off the edge
+        D2 = np.array([-rng.uniform(0.3, 1.0), rng.uniform(0.2, 0.8) * np.cos(phi), rng.uniform(0.2, 0.8) * np.sin(phi)])
+        T1, T2 = np.array([A, B, C1]), np.array([A, C2, D2])
+    R, t = _rotation(rng), rng.normal(size=3) * 3 * size
+    T1, T2 = T1 @ R.T * size + t, T2 @ R.T * size + t
+
+    def normals(T):
+        g = np.cross(T[1] - T[0], T[2] - T[0])
+        return g / np.linalg.norm(g) + rng.choice([0.05, 0.3]) * rng.normal(size=(3, 3))
+
+    N1, N2 = normals(T1), normals(T2)
+    if rng.uniform() < 0.6:  # a mesh: triangle 2's winding keeps the orientation, shared normals
+        if shared == 2:
+            N2[0], N2[1] = N1[1], N1[0]
+        else:
+            N2[0] = N1[0]
+    for T, N in ((T1, N1), (T2, N2)):
+        if (N @ np.cross(T[1] - T[0], T[2] - T[0])).min() <= 0:
+            return None
+    if shared == 2:
+        uv1 = np.array([rng.uniform(0.05, 0.95) * (1 - eps), eps])  # eps from the edge A-B
+    else:
+        uv1 = eps * rng.uniform(0.2, 1.0, size=2)  # near A
+    uv2 = rng.dirichlet([1, 1, 1])[1:]
+    x1, n1 = interp(T1, N1, uv1)
+    x2, n2 = interp(T2, N2, uv2)
+    # the solver's side rule (METHOD.md section 2) wants x1 beyond 1e-10 of the longest edge from
+    # triangle 2's plane: keep a hundredfold margin
+    g2 = geometric_normal(T2, N2)
+    edge = max(np.linalg.norm(T[i] - T[j]) for T in (T1, T2) for i, j in ((0, 1), (1, 2), (2, 0)))
+    if abs((x1 - T2[0]) @ g2) < 1e-8 * edge * np.linalg.norm(g2):
+        return None
+    w1 = (x2 - x1) / np.linalg.norm(x2 - x1)
+    s2 = side(T1, N1, x2)
+    if chain[0] == "R":
+        wa = scatter(w1, n1, "R", 1.0, 1.0)
+    else:  # the law is reciprocal: the incoming direction from the outgoing one, indices swapped
+        wa = scatter(w1, n1, "T", *((1.0, eta) if s2 > 0 else (eta, 1.0)))
+    if wa is None:
+        return None
+    a = x1 + size * rng.uniform(0.5, 5) * wa
+    if side(T1, N1, a) != (s2 if chain[0] == "R" else -s2):
+        return None
+    s1 = side(T2, N2, x1)
+    w2 = scatter(-w1, n2, chain[1], *_indices(chain[1], s1, eta))
+    if w2 is None:
+        return None
+    b = x2 + size * rng.uniform(0.5, 5) * w2
+    if side(T2, N2, b) != (s1 if chain[1] == "R" else -s1):
+        return None
+    return np.array([T1, T2]), np.array([N1, N2]), a, b, np.array([uv1, uv2])
+
 def chain_residual(P, N, eta, chain, a, b, uv):
     """Largest |normalize(h) x normalize(n)| of a chain (numpy, independent of the solver)."""
     xs = [a] + [interp(P[i], N[i], uv[i])[0] for i in range(len(chain))] + [b]

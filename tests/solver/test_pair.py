@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import specpoly
-from helpers import chain_residual, forward_chain, random_triangle
+from helpers import chain_residual, forward_chain, neighbour_chain, random_triangle
 from solver.test_oracle_double import _check_admissible, _recall
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data", "oracle_double.npz")
@@ -149,3 +149,78 @@ def test_touching_refractive_neighbours_are_resolved(x):
         row = newton.query[r]
         mine = poly.uv[poly.query == row]
         assert len(mine) and np.min(np.abs(mine - newton.uv[r]).max(axis=(1, 2))) < 1e-7
+
+
+@pytest.mark.parametrize("chain", CHAINS)
+def test_chains_grazing_a_neighbour_are_recovered(chain):
+    """Paths built forward between neighbouring triangles, the first vertex 1e-9 to 1e-3 from the
+    shared edge or vertex and the middle segment grazing triangle 2 (helpers.neighbour_chain):
+    the class where the mapping has a base point a hair from the root, every polynomial of the
+    system vanishing there, so the search around it cannot settle and the reversed search must
+    find the root in its own coordinates. All are recovered, and RR is certified complete on
+    every query. Before the grazing exclusion and the reversed search (measured on these draws):
+    RR 118 of 120 recovered, 104 queries truncated; RT 120, 109; TR 120, 14; TT 118, 123 (each
+    crossing sign's search counted); now RT 3, TR 1 and TT 8 truncated, printed."""
+    rng = np.random.default_rng(7 + ord(chain[0]) + 3 * ord(chain[1]))
+    rows = []
+    while len(rows) < 120:
+        out = neighbour_chain(rng, chain, 1.5, 10.0 ** rng.uniform(-9, -3), rng.choice([1, 2]))
+        if out is not None and chain_residual(out[0], out[1], [1.5, 1.5], chain, *out[2:]) < 1e-9:
+            rows.append(out)
+    P, N, A, B, UV = (np.array(x) for x in zip(*rows))
+    res = specpoly.solve_batch(chain, P, N, A, B, eta=1.5, threads=2)
+    found = np.zeros(len(rows), bool)
+    for q, uv in zip(res.query, res.uv):
+        found[q] |= np.abs(uv - UV[q]).max() < 1e-7
+    print(f"\n{chain}: {found.sum()} of {len(rows)} recovered, {res.stats['truncated']} truncated, "
+          f"{res.stats['pieces']} pieces")
+    assert found.all(), np.flatnonzero(~found)
+    if chain == "RR":
+        assert res.stats["truncated"] == 0
+
+
+def _foil_neighbours(triangles=300):
+    """Ordered pairs of triangles of the built-in foil that share a vertex or an edge, with its
+    camera centre and light (the glint search's RR queries between neighbours)."""
+    from specpoly.scene import make_foil
+
+    sc = make_foil(triangles, 8, 8)
+    m = sc.meshes[0]
+    F = m.faces
+    around = {}
+    for f, tri in enumerate(F):
+        for v in tri:
+            around.setdefault(int(v), set()).add(f)
+    pairs = [(f, g) for f, tri in enumerate(F) for g in sorted(set().union(*(around[int(v)] for v in tri)) - {f})]
+    pairs = np.array(pairs)
+    P = np.stack([m.positions[F[pairs[:, 0]]], m.positions[F[pairs[:, 1]]]], axis=1)
+    N = np.stack([m.normals[F[pairs[:, 0]]], m.normals[F[pairs[:, 1]]]], axis=1)
+    return P, N, sc.camera.origin, sc.lights[0].position
+
+
+@pytest.mark.parametrize("reverse", [False, True])
+def test_neighbouring_foil_pairs_are_resolved(reverse):
+    """Every RR query between touching triangles of a 300-triangle foil, camera to light and light
+    to camera, is settled without reaching the depth limit or the piece budget (before the
+    grazing exclusion and the reversed search: 199 of the 3,082 camera-to-light pairs ran to the
+    depth limit, 76% of their solve time). The rebuild reference returns the same paths, and
+    every path Newton's method finds from 16 seeds."""
+    P, N, a, b = _foil_neighbours()
+    if reverse:
+        a, b = b, a
+    poly = specpoly.solve_batch("RR", P, N, a, b, threads=2)
+    assert poly.stats["truncated"] == 0
+    cfg = specpoly.SolverConfig()
+    cfg.pair_reference = True
+    ref = specpoly.solve_batch("RR", P, N, a, b, threads=2, config=cfg)
+    assert ref.stats["truncated"] == 0
+    np.testing.assert_array_equal(poly.query, ref.query)
+    np.testing.assert_allclose(poly.uv, ref.uv, atol=1e-9)
+    cfg = specpoly.SolverConfig()
+    cfg.newton_seeds = 16
+    newton = specpoly.solve_batch("RR", P, N, a, b, method="newton", config=cfg, threads=2)
+    for r in range(len(newton)):
+        mine = poly.uv[poly.query == newton.query[r]]
+        assert len(mine) and np.min(np.abs(mine - newton.uv[r]).max(axis=(1, 2))) < 1e-7
+    print(f"\n{len(P)} pairs: {len(poly)} paths, {poly.stats['pieces']} pieces (reference {ref.stats['pieces']}); "
+          f"newton (16 seeds) {len(newton)}")

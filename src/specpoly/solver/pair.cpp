@@ -729,7 +729,7 @@ bool resolve(const System &sys, double &al, double &be, int &found) {
 constexpr double kStrictResidual = 1e-13;
 
 // Most pieces a search may leave unsettled and still have them covered by the reversed search
-// (reversed_cover); beyond that the query counts as truncated.
+// (search_complete); beyond that the query counts as truncated.
 constexpr int kPendingMax = 64;
 
 // Solutions collected over the pieces, de-duplicated, and the pieces left unsettled.
@@ -739,9 +739,19 @@ struct Collector {
     std::span<ChainSolution> out;
     SolveStats &st;
     int count = 0;
-    bool unresolved = false;  // some piece was left unsettled (its centroid offered)
-    int pending = 0;          // how many (those beyond kPendingMax are counted, not kept)
+    // most pieces of one search (of a 4-split; the nets' search, which bisects, has twice as many)
+    std::uint64_t budget = kPairMaxPieces;
+    bool unresolved = false;    // some piece was left unsettled (its centroid offered)
+    bool out_of_budget = false;  // the search stopped at its budget
+    int pending = 0;            // how many (those beyond kPendingMax are counted, not kept)
     double pieces[kPendingMax][3][2];
+
+    // Forgets the unsettled pieces (the solutions stay), for a search run again.
+    void restart(std::uint64_t new_budget) {
+        budget = new_budget;
+        unresolved = out_of_budget = false;
+        pending = 0;
+    }
 
     void pend(const double (&c)[3][2]) {
         unresolved = true;
@@ -831,7 +841,8 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
     std::uint64_t pieces = 0;
     while (top > 0) {
         const Piece p = stack[--top];
-        if (++pieces > static_cast<std::uint64_t>(kPairMaxPieces)) {
+        if (++pieces > col.budget) {
+            col.out_of_budget = true;
             col.offer_waiting(stack, top, p, grown);
             break;
         }
@@ -985,7 +996,8 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
     double G1[NS], G2[NS];
     while (top > 0) {
         cur = stack[--top];
-        if (++pieces > 2 * static_cast<std::uint64_t>(kPairMaxPieces)) {
+        if (++pieces > 2 * col.budget) {
+            col.out_of_budget = true;
             col.offer_waiting(stack.data(), top, cur, [](const NetPiece<ND> &w, double (&c)[3][2]) {
                 std::copy(&w.c[0][0], &w.c[0][0] + 6, &c[0][0]);
             });
@@ -1187,32 +1199,14 @@ ChainQuery reversed_query(const ChainQuery &q) {
     return r;
 }
 
-// Where the search left pieces of triangle 1 unsettled, the same search over triangle 2 (the
-// reversed query: the path from the end) maps in other coordinates: a base point or a
-// near-degenerate curve of one mapping is, as a rule, a regular point of the other (a chain
-// near the shared edge of two neighbours with x1 grazing triangle 2 has x2 well inside
-// triangle 2). Its chains are added to col. The query is complete (true) when the reversed
-// search settles every piece, or when no chain can have x1 in a piece the first left unsettled
-// and x2 in one the second left (chain_excluded on each pair of pieces): every chain then lies
-// in a piece one of the two searches settled. For RR and TT (an RT's reverse is a TR, which
-// has no mapping of its own).
-bool reversed_cover(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
-    const ChainQuery r = reversed_query(q);
-    ChainSolution rout[kMaxChainSolutions];
-    Collector rc{r, cfg, std::span<ChainSolution>(rout, kMaxChainSolutions), col.st};
-    run_search(r, cfg, rc);
-    for (int j = 0; j < rc.count; ++j) {
-        double uv[kMaxChain][2] = {{rout[j].uv[1][0], rout[j].uv[1][1]}, {rout[j].uv[0][0], rout[j].uv[0][1]}};
-        double res;
-        if (chain_admissible(q, uv, cfg, res) && !add_chain_solution(2, uv, res, cfg.duplicate_distance, col.out, col.count))
-            ++col.st.dropped;
-    }
-    if (!rc.unresolved) return true;
-    if (col.pending > kPendingMax || rc.pending > kPendingMax) return false;
-    for (int i = 0; i < col.pending; ++i)
-        for (int j = 0; j < rc.pending; ++j) {
-            ChainQuery s = sub_query(q, col.pieces[i]);
-            const ChainQuery t = sub_query(r, rc.pieces[j]);  // its triangle 1 is q's triangle 2
+// True when no chain of q can have x1 in a piece a left unsettled and x2 in one b (the search of
+// the reversed query) left: chain_excluded on each pair of pieces.
+bool unsettled_pairs_excluded(const ChainQuery &q, const Collector &a, const Collector &b) {
+    if (a.pending > kPendingMax || b.pending > kPendingMax) return false;
+    for (int i = 0; i < a.pending; ++i)
+        for (int j = 0; j < b.pending; ++j) {
+            ChainQuery s = sub_query(q, a.pieces[i]);
+            const ChainQuery t = sub_query(b.q, b.pieces[j]);  // its triangle 1 is q's triangle 2
             s.p0[1] = t.p0[0];
             s.e1[1] = t.e1[0];
             s.e2[1] = t.e2[0];
@@ -1222,6 +1216,50 @@ bool reversed_cover(const ChainQuery &q, const SolverConfig &cfg, Collector &col
             if (!chain_excluded(s)) return false;
         }
     return true;
+}
+
+// The search of q, completed by the reversed search where it leaves pieces unsettled; false
+// when the chains found are not certified complete (the query is then counted as truncated).
+//
+// Where the search leaves pieces of triangle 1 unsettled, the same search over triangle 2 (the
+// reversed query: the path from the end; an RT's reverse, TR, runs the refraction-first search)
+// maps in other coordinates: a base point or a near-degenerate curve of one mapping is, as a
+// rule, a regular point of the other (a chain with x1 near the shared edge of two neighbours,
+// grazing triangle 2, has x2 well inside triangle 2). The chains of both go to col. The query is
+// complete when either search settles every piece, or when no chain can have x1 in a piece the
+// first left and x2 in one the second left: every chain then lies in a piece one of them
+// settled.
+//
+// The first search runs on kPairFirstPieces: a query whose forward search the budget stops is,
+// as measured, one the reversed search settles outright (RR chains grazing a neighbour: 37 of 60
+// ran the 8,192-bisection budget, 0.27 s each, and the reversed search then took 30 to 300
+// pieces). Only where the reversed search does not settle is the first one run again on the
+// full budget.
+bool search_complete(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
+    col.restart(kPairFirstPieces);
+    run_search(q, cfg, col);
+    if (!col.unresolved) return true;
+    const ChainQuery r = reversed_query(q);
+    ChainSolution rout[kMaxChainSolutions];
+    Collector rc{r, cfg, std::span<ChainSolution>(rout, kMaxChainSolutions), col.st};
+    run_search(r, cfg, rc);
+    // polished again in q's own frame, as the first search's roots are: the same root found by both
+    // then rounds to the same value, and a point where Newton's method stalled beside a fold (a
+    // residual of 1e-10 a micron from the root) moves onto its root
+    for (int j = 0; j < rc.count; ++j) {
+        double uv[kMaxChain][2] = {{rout[j].uv[1][0], rout[j].uv[1][1]}, {rout[j].uv[0][0], rout[j].uv[0][1]}};
+        double res;
+        if (!chain_newton(q, uv, cfg.polish_iterations) || !chain_refine(q, uv) || !chain_admissible(q, uv, cfg, res))
+            continue;
+        if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, col.out, col.count)) ++col.st.dropped;
+    }
+    if (!rc.unresolved) return true;
+    if (col.out_of_budget) {
+        col.restart(kPairMaxPieces);
+        run_search(q, cfg, col);
+        if (!col.unresolved) return true;
+    }
+    return unsettled_pairs_excluded(q, col, rc);
 }
 
 int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats) {
@@ -1235,8 +1273,7 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
     }
     if (cfg.stop_after_stage <= 1) return 0;  // benchmarks: the pair test alone
     Collector col{q, cfg, out, st};
-    run_search(q, cfg, col);
-    if (col.unresolved && !reversed_cover(q, cfg, col)) ++st.truncated;
+    if (!search_complete(q, cfg, col)) ++st.truncated;
     const int count = chain_fold_twins(q, cfg, out, col.count, st);
     finish_chain_solutions(q, out, count);
     st.accepted += count;

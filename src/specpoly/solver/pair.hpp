@@ -36,6 +36,9 @@ namespace specpoly {
 // query before the search stops and counts the query in SolveStats::truncated.
 inline constexpr int kPairMaxDepth = 28;
 inline constexpr int kPairMaxPieces = 4096;
+// The budget of a query's first search; where it stops there, the reversed search follows, and
+// the first is run again on kPairMaxPieces only if that does not settle the query either.
+inline constexpr int kPairFirstPieces = 512;
 
 // Every admissible chain of q (q.k == 2, q.reflect[0] or both vertices T: build a TR query
 // reversed, as RT). Solutions are de-duplicated (cfg.duplicate_distance), sorted by the first
