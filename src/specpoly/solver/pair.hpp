@@ -19,7 +19,15 @@
 //     on a convex set), and Newton's method on (C2, L2) from its centroid finds it or shows it
 //     is elsewhere (the piece is then subdivided further);
 //   * each child is tested on its triangle grown by 10% about its centroid (kGrow), so a root near a
-//     shared edge is certified by one piece instead of chased to the depth limit by all of them.
+//     shared edge is certified by one piece instead of chased to the depth limit by all of them;
+//   * around a base point of the mapping (x1 in triangle 2's plane and the ray parallel to it,
+//     as on the shared edge of two neighbours) every polynomial vanishes and no bound holds: a
+//     piece there goes when the chain's geometry excludes it instead (grazing_excluded: the ray
+//     from the piece within its direction box, the law at every part of triangle 2);
+//   * pieces still unsettled (at the depth limit or the budget) are covered by the same search
+//     of the reversed query (x2 first), whose mapping is regular there as a rule; the query counts
+//     as truncated only where neither settles and chain_excluded cannot rule out every pair of
+//     pieces the two left.
 // Every root found is polished by Newton on the exact law of both vertices (chain_newton) and
 // validated (chain_admissible): inside both triangles, sides, residual. TR is solved as the
 // reversed RT (the law is reciprocal), so refraction at vertex 1 is needed only for TT.
