@@ -63,6 +63,44 @@ def with_sphere_light(xml: str, light, radius: float) -> str:
     return out
 
 
+def sphere_points(count: int, rotation: np.ndarray) -> np.ndarray:
+    """`count` unit vectors spread evenly over the sphere (a Fibonacci lattice), rotated."""
+    i = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * i / count
+    phi = np.pi * (1.0 + 5.0 ** 0.5) * i
+    rho = np.sqrt(1.0 - z * z)
+    return np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1) @ rotation.T
+
+
+def sphere_light_glints(sc, radius: float, count: int, seed: int = 0, chains=("R",)) -> np.ndarray:
+    """Our image of the glints of the scene's point light replaced by a sphere light of radius
+    `radius` and the same intensity I (radiance L = I / (pi r^2), as with_sphere_light makes it):
+    the sphere's surface as `count` points x_k = c + r n_k (sphere_points, a random rotation),
+    each a point light whose glints are found exactly (Renderer.glints), each glint weighted by
+    the emission of its patch towards the glint's last vertex, L cos(theta) 4 pi r^2 / count =
+    I 4 max(0, n_k . w) / count, and added to the pixel it crosses (the box filter of the
+    glint image). What remains is the quadrature over the sphere, not any approximation of the
+    finite light: the same light Mitsuba renders."""
+    light = sc.lights[0]
+    c, I = np.asarray(light.position, float), np.asarray(light.intensity, float)
+    q, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    normals = sphere_points(count, q)
+    lights = [S.PointLight(c + radius * nk, (1.0, 1.0, 1.0)) for nk in normals]
+    scene = S.Scene(sc.meshes, lights, sc.camera, sc.name, sc.chains)
+    _, g, st = Renderer(scene).glints(chains=list(chains))
+    if st["interrupted"]:
+        raise KeyboardInterrupt
+    k = g["light"]
+    last = g["vertices"][np.arange(len(k)), np.where(g["faces"][:, 1] >= 0, 1, 0)]
+    w = last - (c + radius * normals[k])
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    weight = 4.0 * np.maximum(0.0, np.sum(normals[k] * w, axis=1)) / count
+    img = np.zeros((sc.camera.height, sc.camera.width, 3))
+    px = g["position"].astype(int)
+    np.add.at(img, (px[:, 1], px[:, 0]), g["value"] * weight[:, None] * I[None, :])
+    return img
+
+
 def blur(img: np.ndarray, sigma: float) -> np.ndarray:
     """A separable Gaussian blur (radius 4 sigma, zero outside the image) of an (h, w, 3) image."""
     r = int(np.ceil(4 * sigma))

@@ -382,8 +382,9 @@ bool SpecularHierarchy::prepare_pairs(const std::atomic<bool> *cancel) {
     }
     touch_first_.assign(n + 1, 0);
     touch_.clear();
-    // what a cancelled build leaves: nothing (touch_ready_ stays false)
+    // what a cancelled build leaves: nothing
     auto abandon = [&] {
+        touch_ready_ = false;
         touch_first_.clear();
         touch_.clear();
         close_leaves_.clear();
@@ -400,8 +401,8 @@ bool SpecularHierarchy::prepare_pairs(const std::atomic<bool> *cancel) {
         }
         touch_first_[i + 1] = touch_.size();
     }
+    touch_ready_ = true;  // the close leaves' bounds look the touching pairs up (touching_cos)
     if (!prepare_close_leaves(cancel)) return abandon();
-    touch_ready_ = true;
     return true;
 }
 
