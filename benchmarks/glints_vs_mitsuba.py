@@ -14,6 +14,11 @@ against Mitsuba's mean, and, as its noise floor, that mean's own expected relati
 quarter of the relative MSE between the means of the two halves of the seeds (each half has twice
 the full mean's variance, their difference four times). Ours against the mean is that noise plus
 the bias of the finite light (which shrinks with r) plus any error of ours. Pixels where the blurred reference is below 1% of its peak are left out.
+
+The same comparison without the finite light's bias: our glints of the sphere light itself
+(sphere_light_glints: its surface as two sets of `sphere_points` point lights, each glint weighted
+by its patch's emission), against the same Mitsuba images, blurred and not. Its noise floor is
+Mitsuba's plus our quadrature's (a quarter of the relative MSE between the two sets' images).
 """
 
 from __future__ import annotations
@@ -35,8 +40,9 @@ from bench_solve import machine, write_results  # noqa: E402
 from specpoly import scene as S  # noqa: E402
 from specpoly.render import Renderer  # noqa: E402
 
-DEFAULT = {"triangles": 16928, "size": 64, "radii": [0.04, 0.02, 0.01], "seeds": 16, "spp": 2048, "blur": 2.5}
-QUICK = {"triangles": 500, "size": 32, "radii": [0.02], "seeds": 2, "spp": 64, "blur": 1.5}
+DEFAULT = {"triangles": 16928, "size": 64, "radii": [0.04, 0.02, 0.01], "seeds": 16, "spp": 2048, "blur": 2.5,
+           "sphere_points": 1024}
+QUICK = {"triangles": 500, "size": 32, "radii": [0.02], "seeds": 2, "spp": 64, "blur": 1.5, "sphere_points": 64}
 
 # renders the file once per seed with Mitsuba (scalar_rgb, in a process of its own) into an .npy
 _MITSUBA = r'''
@@ -160,7 +166,19 @@ def main():
                 win[int(k), max(0, y - 3):y + 4, max(0, x - 3):x + 4] = True
             keep = win[1] & ~win[0]
             interior = refs.sum(-1)[:, keep].sum(axis=1) / ours.sum(-1)[keep].sum()
-            rows.append({"radius": radius, "energy_ratio": float(totals.mean()),
+            # the sphere light itself, by our solver: two point sets, their mean and its error
+            fa = sphere_light_glints(sc, radius, cfg["sphere_points"], seed=1)
+            fb = sphere_light_glints(sc, radius, cfg["sphere_points"], seed=2)
+            fin = 0.5 * (fa + fb)
+            fin_blur = blur(fin, cfg["blur"])
+            m0 = mean.sum(-1) > 0.01 * mean.sum(-1).max()
+            finite = {"finite_energy_ratio": float(mean.sum() / fin.sum()),
+                      "relmse_finite_blurred": relmse(fin_blur, mb, mb, mask),
+                      "quadrature_relmse": relmse(blur(fa, cfg["blur"]), blur(fb, cfg["blur"]), mb, mask) / 4,
+                      "relmse_finite": relmse(fin, mean, mean, m0),
+                      "noise_relmse_unblurred": relmse(refs[:half].mean(0), refs[half:].mean(0), mean, m0) / 4,
+                      "quadrature_relmse_unblurred": relmse(fa, fb, mean, m0) / 4, "pixels_unblurred": int(m0.sum())}
+            rows.append({"radius": radius, "energy_ratio": float(totals.mean()), **finite,
                          "energy_stderr": float(totals.std(ddof=1) / np.sqrt(len(totals))) if len(totals) > 1 else None,
                          "relmse_blurred": relmse(ours_blur, mb, mb, mask), "noise_relmse": relmse(ab, bb, mb, mask) / 4,
                          "pixels": int(mask.sum()), "interior_ratio": float(interior.mean()),
@@ -176,6 +194,15 @@ def main():
           "peak; noise relMSE = the reference mean's own, from its two halves; interior = the energy ratio over the "
           "7 x 7 windows of the glints 8 px or more inside the film (a finite light's blob near the border spills "
           "off the film)")
+    table("our glints of the sphere light itself (the same Mitsuba images)", rows,
+          [("r", "radius", ".3f"), ("energy (theirs/ours)", "finite_energy_ratio", ".4f"),
+           ("relMSE blurred", "relmse_finite_blurred", ".4f"), ("noise", "noise_relmse", ".4f"),
+           ("quadrature", "quadrature_relmse", ".4f"), ("relMSE", "relmse_finite", ".4f"),
+           ("noise", "noise_relmse_unblurred", ".4f"), ("quadrature", "quadrature_relmse_unblurred", ".4f"),
+           ("pixels", "pixels_unblurred", "d")],
+          f"ours = the sphere light as 2 x {cfg['sphere_points']} point lights on its surface (sphere_light_glints); "
+          f"relMSE blurred ({cfg['blur']} px, the pixels above) and relMSE (no blur, pixels above 1% of Mitsuba's "
+          "peak) against Mitsuba's mean; noise = that mean's own, quadrature = ours, from our two point sets")
     write_results({"machine": info, "config": {**cfg, "quick": args.quick, "out": out}, "glints": len(g["value"]),
                    "ours_energy": float(ours.sum()), "rows": rows}, out)
     return 0

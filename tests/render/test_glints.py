@@ -262,13 +262,13 @@ def test_glints_match_mitsubas_path_tracer_with_a_small_sphere_light(tmp_path):
     (max_depth 2, 4 seeds x 1024 spp): its total glint energy within 5% of ours and within three
     standard errors (over the seeds) plus 1% (the finite light's bias, measured at 0.8% with
     16 x 2048 spp by benchmarks/glints_vs_mitsuba.py, which also shows it shrinking with the
-    radius: 2.8% at 0.04)."""
+    radius: 2.8% at 0.04); and per pixel, against our glints of the sphere light itself."""
     pytest.importorskip("mitsuba")
     import subprocess
     import sys
 
     sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[2] / "benchmarks"))
-    from glints_vs_mitsuba import _MITSUBA, with_sphere_light
+    from glints_vs_mitsuba import _MITSUBA, blur, relmse, sphere_light_glints, with_sphere_light
 
     sc = S.builtin("foil", 16928, 64, 64)
     ours, g, _ = Renderer(sc).glints(chains=["R"])
@@ -277,10 +277,28 @@ def test_glints_match_mitsubas_path_tracer_with_a_small_sphere_light(tmp_path):
     path.write_text(with_sphere_light(xml, sc.lights[0], 0.02))
     npy = tmp_path / "ref.npy"
     subprocess.run([sys.executable, "-c", _MITSUBA, str(path), "4", "1024", str(npy)], check=True)
-    ratios = np.load(npy).sum(axis=(1, 2, 3)) / ours.sum()
+    refs = np.load(npy)
+    ratios = refs.sum(axis=(1, 2, 3)) / ours.sum()
     mean, err = ratios.mean(), ratios.std(ddof=1) / 2
     print(f"\nfoil, sphere light r 0.02: Mitsuba / ours = {mean:.4f} +- {err:.4f} ({len(g['value'])} glints)")
     assert abs(mean - 1) < 0.05 and abs(mean - 1) < 3 * err + 0.01
+    # Per pixel, against our glints of the sphere light itself (its surface as 2 x 512 point
+    # lights, each glint weighted by its patch's emission: no finite-light bias left), after a
+    # 2.5 px blur: within Mitsuba's noise plus our quadrature's, both measured here (from the
+    # halves of the seeds and the two point sets), with half of it again to spare for the noise
+    # of those estimates (4 seeds). Measured: 0.0325 against 0.0291 + 0.0026 (at 16 x 2048 spp,
+    # benchmarks/glints_vs_mitsuba.py: 0.0075 against 0.0044 + 0.0027); the point light's
+    # glints score 0.095 here (its bias: 0.084 at 16 x 2048 spp).
+    fa, fb = (sphere_light_glints(sc, 0.02, 512, seed=s) for s in (1, 2))
+    ref = blur(refs.mean(0), 2.5)
+    mask = ref.sum(-1) > 0.01 * ref.sum(-1).max()
+    got = relmse(blur(0.5 * (fa + fb), 2.5), ref, ref, mask)
+    noise = relmse(blur(refs[:2].mean(0), 2.5), blur(refs[2:].mean(0), 2.5), ref, mask) / 4
+    quadrature = relmse(blur(fa, 2.5), blur(fb, 2.5), ref, mask) / 4
+    point = relmse(blur(ours, 2.5), ref, ref, mask)
+    print(f"per pixel (2.5 px blur, {mask.sum()} pixels): relMSE {got:.4f}, Mitsuba's noise {noise:.4f}, "
+          f"our quadrature {quadrature:.4f}; the point light's glints {point:.4f}")
+    assert got < 1.5 * (noise + quadrature)
 
 
 def test_a_mitsuba_file_renders_its_glints(tmp_path):
