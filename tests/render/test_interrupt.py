@@ -275,6 +275,19 @@ def test_ctrl_c_during_the_glint_search_answers_at_once():
     np.testing.assert_array_equal(g["value"], fresh["value"])
 
 
+def _interrupted_glints(r, chains, cpu, label):
+    """r.glints(chains) sent Ctrl-C after `cpu` seconds of CPU time: it answers within 2 s,
+    interrupted, with no glint kept. Returns its stats."""
+    with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
+        handler.fire_after_cpu(cpu)
+        _, g, st = r.glints(chains=chains, threads=2)
+        returned = time.monotonic()
+    assert handler.at is not None and st["interrupted"] and len(g["value"]) == 0
+    print(f"\n{label}: returned {returned - handler.at:.3f} s after SIGINT")
+    assert returned - handler.at < 2.0
+    return st
+
+
 @posix
 def test_ctrl_c_during_the_glint_prune_answers_at_once():
     """mirror-pair's RR pairs are pruned on one thread for seconds (the hierarchy's pair visit):
@@ -284,13 +297,7 @@ def test_ctrl_c_during_the_glint_prune_answers_at_once():
     # the hierarchy and its pairs' bounds, built by a render that prunes with them (no diffuse
     # receiver: nothing else to do), so that the signal lands in the visit
     r.render(chains=["RR"], pruning="hierarchy", glints=False)
-    with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
-        handler.fire_after_cpu(0.5)
-        _, g, st = r.glints(chains=["RR"], threads=2)
-        returned = time.monotonic()
-    assert handler.at is not None and st["interrupted"] and len(g["value"]) == 0
-    print(f"\nglint prune: returned {returned - handler.at:.3f} s after SIGINT")
-    assert returned - handler.at < 2.0
+    _interrupted_glints(r, ["RR"], 0.5, "glint prune")
 
 
 @posix
@@ -303,13 +310,7 @@ def test_ctrl_c_while_the_pairs_bounds_are_built_answers_at_once():
     sc = S.builtin("foil", 16928, 32, 32)
     r = Renderer(sc)
     r.glints(chains=["R"])  # the hierarchy itself, so that the signal lands in the pairs' bounds
-    with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
-        handler.fire_after_cpu(0.5)
-        _, g, st = r.glints(chains=["RR"], threads=2)
-        returned = time.monotonic()
-    assert handler.at is not None and st["interrupted"] and len(g["value"]) == 0
-    print(f"\npairs' bounds: returned {returned - handler.at:.3f} s after SIGINT")
-    assert returned - handler.at < 2.0
+    st = _interrupted_glints(r, ["RR"], 0.5, "pairs' bounds")
     assert st["nodes"] == 0  # stopped before the prune began
     _, again, st = r.glints(chains=["RR"], threads=2)
     _, fresh, _ = Renderer(sc).glints(chains=["RR"], threads=2)

@@ -105,11 +105,27 @@ void piece_point(const double (&c)[3][2], double a, double b, double &u, double 
     v = c[0][1] + a * (c[1][1] - c[0][1]) + b * (c[2][1] - c[0][1]);
 }
 
-// A piece of triangle 1: corners in (u1, v1) and its depth.
+// A piece of a triangle: corners in its (u, v) and its depth.
 struct Piece {
     double c[3][2];
     int depth;
 };
+
+// Pushes the four children of p (its corners and edge midpoints) onto stack[top..top + 4).
+void push_children(const Piece &p, Piece *stack, int &top) {
+    const double(&k)[3][2] = p.c;
+    double mid[3][2];
+    for (int j = 0; j < 2; ++j) {
+        mid[0][j] = 0.5 * (k[0][j] + k[1][j]);
+        mid[1][j] = 0.5 * (k[1][j] + k[2][j]);
+        mid[2][j] = 0.5 * (k[2][j] + k[0][j]);
+    }
+    const int d = p.depth + 1;
+    stack[top++] = Piece{{{k[0][0], k[0][1]}, {mid[0][0], mid[0][1]}, {mid[2][0], mid[2][1]}}, d};
+    stack[top++] = Piece{{{mid[0][0], mid[0][1]}, {k[1][0], k[1][1]}, {mid[1][0], mid[1][1]}}, d};
+    stack[top++] = Piece{{{mid[2][0], mid[2][1]}, {mid[1][0], mid[1][1]}, {k[2][0], k[2][1]}}, d};
+    stack[top++] = Piece{{{mid[1][0], mid[1][1]}, {mid[2][0], mid[2][1]}, {mid[0][0], mid[0][1]}}, d};
+}
 
 // q with triangle 1 replaced by the piece with corners c (positions and normals are affine in
 // the barycentrics, so this is exact): its polynomials in the piece's own coordinates.
@@ -480,17 +496,13 @@ bool grazing_excluded(const ChainQuery &qs, const Range (&D)[3], double margin) 
     for (int c = 0; c < 8; ++c) back[c] = {-((c & 1) ? D[0].hi : D[0].lo), -((c & 2) ? D[1].hi : D[1].lo), -((c & 4) ? D[2].hi : D[2].lo)};
     const double ep = qs.reflect[1] ? 1.0 : qs.eta_prev[1], en = qs.reflect[1] ? 1.0 : qs.eta_next[1];
     const Vec3 p[3] = {qs.p0[0], qs.p0[0] + qs.e1[0], qs.p0[0] + qs.e2[0]};
-    struct Q {
-        double c[3][2];
-        int depth;
-    };
-    Q stack[3 * kGrazingDepth + 4];
+    Piece stack[3 * kGrazingDepth + 4];
     int top = 0;
-    stack[top] = Q{};
+    stack[top] = Piece{};
     root_corners(margin, stack[top++].c);
     int pieces = 0;
     while (top > 0) {
-        const Q s = stack[--top];
+        const Piece s = stack[--top];
         if (++pieces > kGrazingPieces) return false;
         Vec3 x[3], n[3], v[9], w[3];
         for (int j = 0; j < 3; ++j) {
@@ -501,18 +513,7 @@ bool grazing_excluded(const ChainQuery &qs, const Range (&D)[3], double margin) 
         }
         if (direction_misses(D, v, 9) || half_vector_misses(back, 8, w, 3, n, 3, ep, en)) continue;
         if (s.depth >= kGrazingDepth) return false;
-        const double(&k)[3][2] = s.c;
-        double mid[3][2];
-        for (int j = 0; j < 2; ++j) {
-            mid[0][j] = 0.5 * (k[0][j] + k[1][j]);
-            mid[1][j] = 0.5 * (k[1][j] + k[2][j]);
-            mid[2][j] = 0.5 * (k[2][j] + k[0][j]);
-        }
-        const int d = s.depth + 1;
-        stack[top++] = Q{{{k[0][0], k[0][1]}, {mid[0][0], mid[0][1]}, {mid[2][0], mid[2][1]}}, d};
-        stack[top++] = Q{{{mid[0][0], mid[0][1]}, {k[1][0], k[1][1]}, {mid[1][0], mid[1][1]}}, d};
-        stack[top++] = Q{{{mid[2][0], mid[2][1]}, {mid[1][0], mid[1][1]}, {k[2][0], k[2][1]}}, d};
-        stack[top++] = Q{{{mid[1][0], mid[1][1]}, {mid[2][0], mid[2][1]}, {mid[0][0], mid[0][1]}}, d};
+        push_children(s, stack, top);
     }
     return true;
 }
@@ -856,18 +857,7 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
         const bool finest = p.depth >= kPairMaxDepth || top + 4 > kStack;
         if (!examine(qs, finest, 2 * p.depth, unique, al, be, found)) continue;
         if (col.settle(c, found, al, be, finest)) continue;
-        const double(&k)[3][2] = p.c;
-        double mid[3][2];
-        for (int j = 0; j < 2; ++j) {
-            mid[0][j] = 0.5 * (k[0][j] + k[1][j]);
-            mid[1][j] = 0.5 * (k[1][j] + k[2][j]);
-            mid[2][j] = 0.5 * (k[2][j] + k[0][j]);
-        }
-        const int d = p.depth + 1;
-        stack[top++] = Piece{{{k[0][0], k[0][1]}, {mid[0][0], mid[0][1]}, {mid[2][0], mid[2][1]}}, d};
-        stack[top++] = Piece{{{mid[0][0], mid[0][1]}, {k[1][0], k[1][1]}, {mid[1][0], mid[1][1]}}, d};
-        stack[top++] = Piece{{{mid[2][0], mid[2][1]}, {mid[1][0], mid[1][1]}, {k[2][0], k[2][1]}}, d};
-        stack[top++] = Piece{{{mid[1][0], mid[1][1]}, {mid[2][0], mid[2][1]}, {mid[0][0], mid[0][1]}}, d};
+        push_children(p, stack, top);
     }
     col.st.pieces += pieces;
 }
