@@ -171,7 +171,8 @@ class BatchResult:
     ``uv`` (M, k, 2), ``points`` (M, k, 3), ``residual`` (M,). ``skipped`` counts rows whose
     triangles were degenerate (zero area, zero or unorientable normals, bad eta): they yield no path.
     ``stats``: solver counters (queries, side_rejected, excluded, candidates,
-    accepted, degenerate, truncated: root isolation ran out of space or budget, dropped:
+    accepted, degenerate, truncated: queries whose root isolation left pieces unsettled (at its depth
+    limit or budget) that the search from the other end did not settle either, dropped:
     admissible solutions beyond the output buffer, pieces)."""
 
     query: np.ndarray

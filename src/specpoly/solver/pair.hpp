@@ -40,8 +40,10 @@
 
 namespace specpoly {
 
-// Deepest subdivision (pieces of 2^-kPairMaxDepth of triangle 1's size) and most pieces per
-// query before the search stops and counts the query in SolveStats::truncated.
+// Deepest subdivision (pieces of 2^-kPairMaxDepth of triangle 1's size) and most pieces of one
+// search (4-splits; the bisecting nets' search, twice as many). What a search leaves unsettled
+// there goes to the reversed query's search; a query that neither settles counts in
+// SolveStats::truncated.
 inline constexpr int kPairMaxDepth = 28;
 inline constexpr int kPairMaxPieces = 4096;
 // The budget of a query's first search; where it stops there, the reversed search follows, and
