@@ -4,9 +4,9 @@
     specpoly solve --example NAME        (NAME: see `specpoly solve --list-examples`)
     specpoly render SCENE -o out.exr [--spp N] [--threads T] [--chains R,T,TT] [--size WxH]
             [--triangles N] [--light-samples N] [--seed S] [--splat N]
-        Renders a built-in scene (plane, pool, slab, ring, ball) or a Mitsuba 3 XML file: linear
+        Renders a built-in scene (plane, pool, slab, ring, ball, foil, mirror-pair) or a Mitsuba 3 XML file: linear
         EXR plus a tone-mapped PNG beside it; Ctrl-C writes what has finished. Chains default
-        to the scene's own (plane R, pool T, slab TT, ring R,RR, ball R,TT); a file's are those
+        to the scene's own (plane R, pool T, slab TT, ring R,RR, ball R,TT, foil R, mirror-pair R,RR); a file's are those
         its materials allow within its integrator's max_depth, less those the scene analysis
         proves pathless (the summary says which, and why). Prints the paths found per chain.
         --splat N integrates the focused pixels of each chain and light over the pixel with N
@@ -17,7 +17,7 @@
         loads the file itself; its own integrator, max_depth, samples and film unless given), a
         built-in scene exported and rendered with the light tracer (ptracer, max_depth 3).
     specpoly export SCENE -o out.xml [--triangles N] [--size WxH] [--spp N]
-        SCENE: a built-in scene (plane, pool, slab, ring, ball) or a Mitsuba 3 XML file; writes
+        SCENE: a built-in scene (plane, pool, slab, ring, ball, foil, mirror-pair) or a Mitsuba 3 XML file; writes
         a Mitsuba 3 scene (XML + PLY meshes) that renders the same scene with Mitsuba's light
         tracer.
 
@@ -429,7 +429,9 @@ def _cmd_reference(args) -> int:
 
 def _scene_arguments(p, output_help):
     """The arguments every scene command shares: SCENE, -o, --size, --triangles."""
-    p.add_argument("scene", help="built-in scene (plane, pool, slab, ring, ball) or a Mitsuba 3 XML file")
+    from . import scene as S
+
+    p.add_argument("scene", help=f"built-in scene ({', '.join(S.BUILTIN)}) or a Mitsuba 3 XML file")
     p.add_argument("-o", "--output", required=True, help=output_help)
     p.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
     p.add_argument("--triangles", type=_int_in(2, 2_000_000), default=2048,
@@ -460,7 +462,8 @@ def build_parser() -> argparse.ArgumentParser:
     p_render.add_argument("--threads", type=_int_in(0, MAX_THREADS), default=0, help="threads (0: all cores)")
     p_render.add_argument("--chains", default=None,
                           help="specular chains to gather, e.g. R,T,TT (default: the scene's own: plane R, pool T, "
-                               "slab TT, ring R,RR, ball R,TT; a file: what its materials allow within its "
+                               "slab TT, ring R,RR, ball R,TT, foil R, mirror-pair R,RR; a file: what its materials "
+                               "allow within its "
                                "integrator's max_depth, less the chains the scene analysis proves pathless)")
     p_render.add_argument("--light-samples", type=_int_in(1, MAX_LIGHT_SAMPLES), default=1,
                           help="points on each area light per pixel sample (default 1)")
