@@ -501,3 +501,16 @@ def test_reference_of_a_file_that_crashes_mitsuba_is_one_line(tmp_path):
     out = run("reference", str(xml), "-o", str(tmp_path / "x.exr"))
     assert out.returncode == 2 and "Mitsuba crashed loading the scene" in out.stderr, out.stderr
     assert out.stderr.count("\n") == 1 and not os.path.exists(tmp_path / "x.exr")
+
+
+@pytest.mark.parametrize("name", ["ring", "foil"])
+def test_a_built_in_scene_has_its_own_triangle_count_by_default(tmp_path, name):
+    """Without --triangles a built-in scene is made with its own count (foil: the paper's tin-foil
+    setting, 16,928; ring: 570), as builtin(name) makes it, not one count for every scene."""
+    from specpoly import scene as S
+
+    out = run("export", name, "-o", str(tmp_path / f"{name}.xml"), "--size", "8x8")
+    assert out.returncode == 0, out.stderr
+    want = sum(len(m.faces) for m in S.builtin(name).meshes if m.specular)
+    assert want == sum(len(m.faces) for m in S.BUILTIN[name]().meshes if m.specular)
+    assert f"{want} specular triangles" in out.stdout, out.stdout

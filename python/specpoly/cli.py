@@ -156,8 +156,8 @@ def _size(text: str):
     return w, h
 
 
-def load_scene(spec: str, triangles: int = 2048, size=None, segments=None, rough_as_smooth=False):
-    """A built-in scene by name, or a Mitsuba 3 XML file, its analytic shapes tessellated with
+def load_scene(spec: str, triangles=None, size=None, segments=None, rough_as_smooth=False):
+    """A built-in scene by name (`triangles` None: its own count), or a Mitsuba 3 XML file, its analytic shapes tessellated with
     `segments` around a circle and its rough BSDFs read as smooth with `rough_as_smooth`
     (SceneError becomes a CliError)."""
     from . import scene as S
@@ -434,8 +434,9 @@ def _scene_arguments(p, output_help):
     p.add_argument("scene", help=f"built-in scene ({', '.join(S.BUILTIN)}) or a Mitsuba 3 XML file")
     p.add_argument("-o", "--output", required=True, help=output_help)
     p.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
-    p.add_argument("--triangles", type=_int_in(2, 2_000_000), default=2048,
-                   help="specular triangles of a built-in scene (2 to 2000000)")
+    p.add_argument("--triangles", type=_int_in(2, 2_000_000), default=None,
+                   help="specular triangles of a built-in scene (2 to 2000000; default the scene's own: "
+                        + ", ".join(f"{n} {S.builtin_triangles(n)}" for n in S.BUILTIN) + ")")
     p.add_argument("--rough-as-smooth", action="store_true",
                    help="a Mitsuba file's roughconductor, roughdielectric and roughplastic read as their smooth limits "
                         "(exact casters), where a rough conductor is otherwise a glossy receiver only and the others "

@@ -12,6 +12,7 @@ dielectric (index 1 there); a dielectric mesh carries the index of its inside.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import os
 import re
@@ -723,9 +724,19 @@ BUILTIN = {"plane": make_plane, "pool": make_pool, "slab": make_slab, "ring": ma
            "foil": make_foil, "mirror-pair": make_mirror_pair}
 
 
-def builtin(name: str, triangles: int = 2048, width: int = 256, height: int = 256) -> Scene:
+def builtin_triangles(name: str) -> int:
+    """The specular triangles of the built-in scene `name` by default: its generator's own (2048
+    for most; ring 570, ball 2028, foil 16,928 and mirror-pair 20,000, their reference settings)."""
+    return inspect.signature(BUILTIN[name]).parameters["triangles"].default
+
+
+def builtin(name: str, triangles: Optional[int] = None, width: int = 256, height: int = 256) -> Scene:
+    """The built-in scene `name` with about `triangles` specular triangles (None: its own
+    default, builtin_triangles) and a width x height film."""
     if name not in BUILTIN:
         raise SceneError(f"unknown built-in scene {name!r}; choose one of: {', '.join(sorted(BUILTIN))}")
+    if triangles is None:
+        triangles = builtin_triangles(name)
     _check_triangles(triangles)
     check_film(width, height)
     return BUILTIN[name](triangles, width, height)
