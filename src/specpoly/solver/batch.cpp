@@ -105,6 +105,8 @@ BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threa
     const std::int64_t kBlock = in.chain.size() == 1 ? 256 : 8;
     const std::int64_t nblocks = (in.rows + kBlock - 1) / kBlock;
     std::vector<BatchOutput> blocks(static_cast<std::size_t>(nblocks));
+    SolverConfig rcfg = cfg;  // the searches look at the cancel flag too
+    rcfg.cancel = cancel;
     parallel_for(
         nblocks, threads,
         [&](std::int64_t b) {
@@ -112,7 +114,7 @@ BatchOutput solve_batch(const BatchInput &in, const SolverConfig &cfg, int threa
             // milliseconds, a tenth of a second under the sanitizers; a block of 8, 2.3 s there)
             for (std::int64_t r = b * kBlock; r < std::min(in.rows, (b + 1) * kBlock); ++r) {
                 if (cancel && cancel->load(std::memory_order_relaxed)) return;
-                solve_rows(in, cfg, r, r + 1, blocks[static_cast<std::size_t>(b)]);
+                solve_rows(in, rcfg, r, r + 1, blocks[static_cast<std::size_t>(b)]);
             }
         },
         cancel);

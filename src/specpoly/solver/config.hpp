@@ -1,6 +1,8 @@
 // Configuration and result records of the specular path solvers.
 #pragma once
 
+#include <atomic>
+
 #include <cstdint>
 #include <string>
 
@@ -43,6 +45,10 @@ struct SolverConfig {
     // 3 (roots) or run it whole (4). Results are empty unless 4. Two-vertex chains: stage 1 is
     // the pair exclusion test, later stages run the whole subdivision.
     int stop_after_stage = 4;
+    // C++ only (not bound): a set flag stops a two-vertex search within 256 pieces, its query
+    // then incomplete and counted as truncated (solve_batch sets it to its own cancel: a single
+    // query near a base point or a fold runs up to a second, ten under the sanitizers).
+    const std::atomic<bool> *cancel = nullptr;
 };
 
 // One specular vertex of a solution.

@@ -754,6 +754,14 @@ struct Collector {
         pending = 0;
     }
 
+    // True (and the search unresolved) when cfg.cancel is set, looked at every 256 pieces.
+    bool cancelled(std::uint64_t pieces) {
+        if ((pieces & 255) != 0 || !cfg.cancel || !cfg.cancel->load(std::memory_order_relaxed)) return false;
+        unresolved = true;
+        pending = kPendingMax + 1;  // no cover
+        return true;
+    }
+
     void pend(const double (&c)[3][2]) {
         unresolved = true;
         if (pending < kPendingMax) std::copy(&c[0][0], &c[0][0] + 6, &pieces[pending][0][0]);
@@ -842,6 +850,7 @@ void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examin
     std::uint64_t pieces = 0;
     while (top > 0) {
         const Piece p = stack[--top];
+        if (col.cancelled(pieces)) break;
         if (++pieces > col.budget) {
             col.out_of_budget = true;
             col.offer_waiting(stack, top, p, grown);
@@ -986,6 +995,7 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
     double G1[NS], G2[NS];
     while (top > 0) {
         cur = stack[--top];
+        if (col.cancelled(pieces)) break;
         if (++pieces > 2 * col.budget) {
             col.out_of_budget = true;
             col.offer_waiting(stack.data(), top, cur, [](const NetPiece<ND> &w, double (&c)[3][2]) {
@@ -1229,6 +1239,7 @@ bool search_complete(const ChainQuery &q, const SolverConfig &cfg, Collector &co
     col.restart(kPairFirstPieces);
     run_search(q, cfg, col);
     if (!col.unresolved) return true;
+    if (cfg.cancel && cfg.cancel->load(std::memory_order_relaxed)) return false;
     const ChainQuery r = reversed_query(q);
     ChainSolution rout[kMaxChainSolutions];
     Collector rc{r, cfg, std::span<ChainSolution>(rout, kMaxChainSolutions), col.st};
