@@ -779,12 +779,17 @@ struct Collector {
             uv[0][1] = v1;
             if (!trace_second(q, u1, v1, uv[1][0], uv[1][1], branch == 1)) continue;
             ++st.candidates;
-            // polished, then finished to a value that does not depend on where the search started
-            if (!chain_newton(q, uv, cfg.polish_iterations) || !chain_refine(q, uv)) continue;
-            double res;
-            if (!chain_admissible(q, uv, cfg, res) || res > max_residual) continue;
-            if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, out, count)) ++st.dropped;
+            keep(uv, max_residual);
         }
+    }
+
+    // uv polished, then finished to a value that does not depend on where the search started,
+    // and kept if admissible with a residual of at most max_residual.
+    void keep(double (&uv)[kMaxChain][2], double max_residual = 1.0) {
+        if (!chain_newton(q, uv, cfg.polish_iterations) || !chain_refine(q, uv)) return;
+        double res;
+        if (!chain_admissible(q, uv, cfg, res) || res > max_residual) return;
+        if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, out, count)) ++st.dropped;
     }
 
     // The exact law's Newton from the centroid of the piece with corners c, kept only if it
@@ -1249,10 +1254,7 @@ bool search_complete(const ChainQuery &q, const SolverConfig &cfg, Collector &co
     // residual of 1e-10 a micron from the root) moves onto its root
     for (int j = 0; j < rc.count; ++j) {
         double uv[kMaxChain][2] = {{rout[j].uv[1][0], rout[j].uv[1][1]}, {rout[j].uv[0][0], rout[j].uv[0][1]}};
-        double res;
-        if (!chain_newton(q, uv, cfg.polish_iterations) || !chain_refine(q, uv) || !chain_admissible(q, uv, cfg, res))
-            continue;
-        if (!add_chain_solution(2, uv, res, cfg.duplicate_distance, col.out, col.count)) ++col.st.dropped;
+        col.keep(uv);
     }
     if (!rc.unresolved) return true;
     if (col.out_of_budget) {
