@@ -46,10 +46,12 @@ add_library(specpoly_core STATIC
   src/specpoly/render/chain_gather.cpp
   src/specpoly/render/chain_spec.cpp
   src/specpoly/render/light_sampling.cpp
+  src/specpoly/render/manifold_walk.cpp
   src/specpoly/render/microfacet.cpp
   src/specpoly/render/render_config.cpp
   src/specpoly/render/render_context.cpp
   src/specpoly/render/renderer.cpp
+  src/specpoly/render/sampled_caustics.cpp
   src/specpoly/render/splat.cpp)
 target_include_directories(specpoly_core PUBLIC src)
 target_link_libraries(specpoly_core PUBLIC Threads::Threads)

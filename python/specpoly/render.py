@@ -159,7 +159,7 @@ class Renderer:
 
     def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None,
                pruning="beams", light_samples=1, beams=None, splat_samples=0, splat_min_count=16,
-               splat_light_points=64, glints=True):
+               splat_light_points=64, glints=True, caustics="solver", solver="polynomial", jitter=None, manifold=None):
         """Renders the whole image in bands of `band` rows. `spp`: samples per pixel (1: the
         pixel centres); `light_samples`: points on each area light per pixel sample; `chains`:
         the specular chains gathered at diffuse points; `max_delta`: camera-side delta bounces;
@@ -177,6 +177,16 @@ class Renderer:
         `splat_light_points` points of it. `glints`: the chains among `chains` made of reflections
         alone (R, RR) also join the camera's centre to each point light directly (the glints of
         Renderer.glints, added to the pixels they cross); False: camera rays alone.
+        `caustics`: how the chains are estimated at diffuse points: "solver" (every path the
+        solver finds; `solver="newton"` makes it the Newton baseline from the centroids of the
+        pruning's candidates, the Specular Polynomials paper's ablation), or a sampling baseline
+        (src/specpoly/render/sampled_caustics.hpp): "pt" (path tracing: BSDF sampling from the
+        point to area lights), "mnee" (manifold next-event estimation), "sms" or "sms-biased"
+        (specular manifold sampling). The baselines draw no glints. `manifold`: a dict overriding
+        the walks' parameters (mnee_iterations, mnee_threshold, mnee_step, sms_iterations,
+        sms_threshold, sms_step, min_step, uniqueness, max_trials, biased_seeds; see
+        src/specpoly/render/manifold_config.hpp). `jitter`: pixel positions seeded and uniform
+        in the pixel even at spp 1 (for progressive renders of 1-spp passes); None: when spp > 1.
         `progress(rows)` is called after each band with the rows it
         finished. Ctrl-C (KeyboardInterrupt, during a band or between bands) is not raised: the
         render stops at once and keeps every finished row, `stats["interrupted"]` is True and the
@@ -199,6 +209,19 @@ class Renderer:
             raise ValueError(f"pruning: expected 'beams', 'hierarchy' or 'exhaustive', got {pruning!r}")
         R = _core.render
         cfg = R.RenderConfig()
+        if caustics not in CAUSTICS:
+            raise ValueError(f"caustics: expected one of {', '.join(map(repr, CAUSTICS))}, got {caustics!r}")
+        if solver not in ("polynomial", "newton"):
+            raise ValueError(f"solver: expected 'polynomial' or 'newton', got {solver!r}")
+        if caustics != "solver" and solver != "polynomial":
+            raise ValueError(f"solver: {solver!r} applies to caustics='solver' only, got caustics={caustics!r}")
+        if jitter is not None and not isinstance(jitter, (bool, np.bool_)):
+            raise ValueError(f"jitter: expected True, False or None, got {jitter!r}")
+        cfg.caustics, cfg.solver.method = CAUSTICS[caustics], getattr(_core.solver.Method, solver)
+        cfg.jitter = bool(jitter) if jitter is not None else spp > 1
+        _set_manifold(cfg.manifold, manifold)
+        if caustics != "solver":
+            glints = False
         cfg.spp, cfg.light_samples, cfg.max_delta, cfg.seed, cfg.chains = spp, light_samples, max_delta, seed, chains
         cfg.pruning = getattr(R.Pruning, pruning)
         for key, value in (beams or {}).items():  # cfg.beams and cfg.splat are the config's own structs
@@ -212,7 +235,7 @@ class Renderer:
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
                  "shading_seconds": 0.0, "beams": 0, "beam_candidates": 0, "beam_unbounded": 0, "beam_budget_hits": 0,
-                 "beam_seconds": 0.0, "splat_samples": 0, "splat_pixels": 0, "splat_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0}
+                 "beam_seconds": 0.0, "splat_samples": 0, "splat_pixels": 0, "splat_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "walks": 0, "walks_converged": 0, "sms_trials": 0, "sms_capped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0}
         total["glints"] = {"chains": list(cfg.glint_chains), "paths": 0, "candidates": 0, "seconds": 0.0,
                            "chain_paths": {c: 0 for c in cfg.glint_chains}}
         added = 0.0
@@ -250,6 +273,43 @@ class Renderer:
         # counted from the image itself, which an interrupt at any point leaves consistent
         total["rows"] = int((~np.isnan(image).all(axis=(1, 2))).sum())
         return image, total
+
+
+# the render's caustics methods by name, as the core's enum
+CAUSTICS = {"solver": _core.render.CausticMethod.solver, "pt": _core.render.CausticMethod.path_tracing,
+            "mnee": _core.render.CausticMethod.mnee, "sms": _core.render.CausticMethod.sms,
+            "sms-biased": _core.render.CausticMethod.sms_biased}
+
+_WALK_OPTIONS = ("iterations", "threshold", "step")
+
+
+def _set_manifold(mc, options):
+    """Applies a dict of manifold options (Renderer.render's `manifold`) to the core's
+    ManifoldConfig mc; ValueError naming an unknown option or a value of the wrong type (the
+    core's check_render_config checks ranges)."""
+    for key, value in (options or {}).items():
+        walk, _, field = key.partition("_")
+        if walk in ("mnee", "sms") and field in _WALK_OPTIONS:
+            target, name = getattr(mc, walk), field
+        elif key == "min_step":
+            for w in (mc.mnee, mc.sms):
+                w.min_step = _float(key, value)
+            continue
+        elif key in ("uniqueness", "max_trials", "biased_seeds"):
+            target, name = mc, key
+        else:
+            raise ValueError(f"manifold: unknown option {key!r} (mnee_/sms_ + iterations, threshold or step; "
+                             "min_step, uniqueness, max_trials, biased_seeds)")
+        if name in ("iterations", "max_trials", "biased_seeds"):
+            setattr(target, name, _integer(f"manifold.{key}", value, 1, 1 << 24))
+        else:
+            setattr(target, name, _float(f"manifold.{key}", value))
+
+
+def _float(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not np.isfinite(value):
+        raise ValueError(f"{name}: expected a finite number, got {value!r}")
+    return float(value)
 
 
 def _glint_config(chains, pruning, method):

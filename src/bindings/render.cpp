@@ -310,6 +310,29 @@ void def_render(nb::module_ &m) {
         .def_rw("samples", &SplatConfig::samples, "light-side samples per chain and point light (0: off)")
         .def_rw("min_count", &SplatConfig::min_count, "samples a pixel needs to take the splat (16)")
         .def_rw("light_points", &SplatConfig::light_points, "an area light's quadrature points (64)");
+    nb::enum_<CausticMethod>(m, "CausticMethod", "How a diffuse point's chains are estimated (render/manifold_config.hpp).")
+        .value("solver", CausticMethod::solver)
+        .value("path_tracing", CausticMethod::path_tracing)
+        .value("mnee", CausticMethod::mnee)
+        .value("sms", CausticMethod::sms)
+        .value("sms_biased", CausticMethod::sms_biased);
+    nb::enum_<WalkConstraint>(m, "WalkConstraint", "The constraints of a manifold walk (render/manifold_walk.hpp).")
+        .value("half_vector", WalkConstraint::half_vector)
+        .value("angle_difference", WalkConstraint::angle_difference);
+    nb::class_<WalkParams>(m, "WalkParams", "One manifold walk's parameters (render/manifold_config.hpp).")
+        .def(nb::init<>())
+        .def_rw("constraint", &WalkParams::constraint)
+        .def_rw("iterations", &WalkParams::iterations, "steps tried, failed ones included")
+        .def_rw("threshold", &WalkParams::threshold, "converged when every constraint is below this")
+        .def_rw("step", &WalkParams::step, "the first step's beta")
+        .def_rw("min_step", &WalkParams::min_step, "a walk whose beta falls below this fails");
+    nb::class_<ManifoldConfig>(m, "ManifoldConfig", "The MNEE and SMS baselines (render/manifold_config.hpp).")
+        .def(nb::init<>())
+        .def_rw("mnee", &ManifoldConfig::mnee, "MNEE's walk (half-vector, 64 iterations, threshold 1e-3, step 0.1)")
+        .def_rw("sms", &ManifoldConfig::sms, "SMS's walk (angle difference, 20 iterations, threshold 1e-5, step 1)")
+        .def_rw("uniqueness", &ManifoldConfig::uniqueness, "SMS: solutions closer than this x the scene's size are one (1e-4)")
+        .def_rw("max_trials", &ManifoldConfig::max_trials, "unbiased SMS: Bernoulli trials per solution at most (1000)")
+        .def_rw("biased_seeds", &ManifoldConfig::biased_seeds, "biased SMS: seeds per point, chain and emitter (16)");
     nb::class_<RenderConfig>(m, "RenderConfig", "What a render is asked to do (render/render_config.hpp).")
         .def(nb::init<>())
         .def_rw("spp", &RenderConfig::spp, "samples per pixel (1: the pixel centre)")
@@ -322,6 +345,9 @@ void def_render(nb::module_ &m) {
         .def_rw("beams", &RenderConfig::beams)
         .def_rw("splat", &RenderConfig::splat)
         .def_rw("seed", &RenderConfig::seed)
+        .def_rw("jitter", &RenderConfig::jitter, "pixel positions jittered even at spp 1")
+        .def_rw("caustics", &RenderConfig::caustics, "the solver, or a sampling baseline")
+        .def_rw("manifold", &RenderConfig::manifold)
         .def_rw("solver", &RenderConfig::solver);
     nb::class_<Renderer>(m, "Renderer", "The caustics renderer (render/renderer.hpp); built by specpoly.render.")
         .def(
@@ -407,6 +433,10 @@ void def_render(nb::module_ &m) {
                 stats["splat_seconds"] = st.splat_seconds;
                 stats["solver_truncated"] = st.solver.truncated;
                 stats["solver_dropped"] = st.solver.dropped;
+                stats["walks"] = st.walks;
+                stats["walks_converged"] = st.walks_converged;
+                stats["sms_trials"] = st.sms_trials;
+                stats["sms_capped"] = st.sms_capped;
                 stats["interrupted"] = interrupted;
                 // the region as render_region clamped it to the film
                 const size_t h = rows_done.size(), w = h ? img.size() / (3 * h) : 0;
@@ -422,6 +452,30 @@ void def_render(nb::module_ &m) {
             "raised: stats['interrupted'] is True, the rows flagged in rows_done are complete, the others may "
             "be partial (unfinished pixels 0). Another exception from a signal handler is raised once the "
             "render has stopped.")
+        .def(
+        "walk",
+        [](const Renderer &r, const std::string &chain, const std::array<double, 3> &x, const std::array<double, 3> &y,
+           const std::vector<std::int64_t> &faces, const std::vector<std::array<double, 2>> &uv, const WalkParams &p,
+           const RenderConfig &cfg) {
+            if (chain.empty() || chain.size() > static_cast<std::size_t>(kMaxRenderVertices) || faces.size() != chain.size() ||
+                uv.size() != chain.size())
+                throw std::invalid_argument("walk: chain of 1 or 2 letters, with one seed face and (u, v) per letter");
+            WalkVertex vs[kMaxRenderVertices];
+            for (std::size_t i = 0; i < chain.size(); ++i) vs[i] = {faces[i], uv[i][0], uv[i][1]};
+            WalkPath out;
+            const bool ok = r.walk(chain, {x[0], x[1], x[2]}, {y[0], y[1], y[2]}, p, cfg, vs, out);
+            nb::list fs, xs, end;
+            for (std::size_t i = 0; i < chain.size(); ++i) {
+                fs.append(out.faces[i]);
+                xs.append(nb::make_tuple(out.x[i].x, out.x[i].y, out.x[i].z));
+                end.append(nb::make_tuple(vs[i].face, vs[i].u, vs[i].v));
+            }
+            return nb::make_tuple(ok, fs, xs, end);
+        },
+        nb::arg("chain"), nb::arg("x"), nb::arg("y"), nb::arg("faces"), nb::arg("uv"), nb::arg("params"), nb::arg("config"),
+        "One manifold walk of `chain` (letters from x) from seed faces and barycentrics towards a specular path from "
+        "x to y (render/manifold_walk.hpp): (converged, faces, vertices, where the walk ended as (face, u, v) per "
+        "vertex).")
         .def(
             "find_glints",
             [](const Renderer &r, const RenderConfig &cfg, int threads) {

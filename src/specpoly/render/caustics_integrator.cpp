@@ -9,6 +9,7 @@
 #include "specpoly/render/contribution.hpp"
 #include "specpoly/render/light_sampling.hpp"
 #include "specpoly/render/ray_offsets.hpp"
+#include "specpoly/render/sampled_caustics.hpp"
 #include "specpoly/render/sampling.hpp"
 #include "specpoly/render/timer.hpp"
 
@@ -22,7 +23,10 @@ void CausticsIntegrator::shade(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo,
     thread_local std::vector<Emitter> emitters;  // reused: no allocation per call
     sample_emitters(ctx_, key, emitters);
     const std::size_t lights = ctx_.lights();
-    for (const Emitter &em : emitters) {
+    const ReceiverBsdf *glossy = b.lambertian ? nullptr : &b;
+    const CausticMethod method = ctx_.cfg.caustics;
+    for (std::size_t j = 0; j < emitters.size(); ++j) {
+        const Emitter &em = emitters[j];
         const Vec3 &L = em.y;
         // direct light
         const Vec3 l = L - x;
@@ -37,10 +41,21 @@ void CausticsIntegrator::shade(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo,
             }
         }
         // caustics: every specular chain to the emitter, but those the pixel takes from a splat
-        for (std::size_t ci = 0; ci < ctx_.chains.size(); ++ci)
-            if (!(skip && skip[ci * lights + static_cast<std::size_t>(em.light)]))
-                gather_chain(ctx_, ci, em, x, ng, b.lambertian ? nullptr : &b, st, e);
+        // (or a baseline's estimate of them, sampled_caustics.hpp; path tracing's follows)
+        for (std::size_t ci = 0; ci < ctx_.chains.size(); ++ci) {
+            if (skip && skip[ci * lights + static_cast<std::size_t>(em.light)]) continue;
+            switch (method) {
+                case CausticMethod::solver: gather_chain(ctx_, ci, em, x, ng, glossy, st, e); break;
+                case CausticMethod::mnee: mnee_chain(ctx_, ci, em, x, ng, glossy, st, e); break;
+                case CausticMethod::sms:
+                case CausticMethod::sms_biased:
+                    sms_chain(ctx_, ci, em, x, ng, glossy, method == CausticMethod::sms_biased, mix(key ^ mix(j)), st, e);
+                    break;
+                case CausticMethod::path_tracing: break;
+            }
+        }
     }
+    if (method == CausticMethod::path_tracing) pt_caustics(ctx_, x, ng, glossy, key, st, e);
     const RenderEnvironment &env = ctx_.scene.environment;
     if (env.active()) {
         // the environment's direct light: light_samples directions, cosine-weighted about ng

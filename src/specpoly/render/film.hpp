@@ -19,13 +19,13 @@ struct PixelSample {
     std::uint64_t key;  // seeds the sample's other random choices (an area light's points)
 };
 
-// Sample s of spp of pixel (x, y): the pixel's centre when spp is 1, else a seeded position
-// uniform in the pixel.
-[[nodiscard]] inline PixelSample pixel_sample(std::uint64_t seed, int x, int y, int s, int spp) {
+// Sample s of spp of pixel (x, y): the pixel's centre when spp is 1 and not `jitter`, else a
+// seeded position uniform in the pixel.
+[[nodiscard]] inline PixelSample pixel_sample(std::uint64_t seed, int x, int y, int s, int spp, bool jitter = false) {
     const std::uint64_t key =
         mix(seed ^ mix((static_cast<std::uint64_t>(y) << 32) ^ static_cast<std::uint64_t>(x)) ^ mix(static_cast<std::uint64_t>(s)));
     double jx = 0.5, jy = 0.5;
-    if (spp > 1) {
+    if (spp > 1 || jitter) {
         jx = unit(key);
         jy = unit(mix(key));
     }

@@ -10,6 +10,7 @@
 
 #include "specpoly/render/beams.hpp"
 #include "specpoly/render/chain_spec.hpp"
+#include "specpoly/render/manifold_config.hpp"
 #include "specpoly/render/splat.hpp"
 #include "specpoly/solver/config.hpp"
 
@@ -32,6 +33,11 @@ struct RenderConfig {
     BeamConfig beams;                  // the light-side beams' refinement
     SplatConfig splat;                 // light-side pixel integration of focused caustics (off by default)
     std::uint64_t seed = 0;
+    // pixel positions seeded and uniform in the pixel even at spp 1 (progressive renders made of
+    // 1-spp passes); false: the pixel centre at spp 1
+    bool jitter = false;
+    CausticMethod caustics = CausticMethod::solver;  // how chains are estimated (the solver or a baseline)
+    ManifoldConfig manifold;                          // the MNEE and SMS baselines' walks
     SolverConfig solver;
 };
 
@@ -39,7 +45,9 @@ struct RenderConfig {
 // max_delta in 0..16 (the dielectrics' two branches make up to 2^max_delta rays), distinct chains
 // of one or two letters R, T (at most kMaxRenderChains), distinct glint chains R or RR, beams with a finite positive target,
 // max_depth in 0..20, max_pieces >= 1 and light_grid in 0..64, splat samples in
-// 0..kMaxSplatSamples and min_count >= 1, and a valid solver config.
+// 0..kMaxSplatSamples and min_count >= 1, a known caustics method, walks with iterations in
+// 1..10000, threshold and step in (0, 1], 0 < min_step <= step, uniqueness in (0, 1], max_trials
+// in 1..2^24, biased_seeds in 1..kMaxBiasedSeeds, and a valid solver config.
 void check_render_config(const RenderConfig &cfg);
 
 struct RenderStats {
@@ -59,6 +67,9 @@ struct RenderStats {
     // The solver's counters over every query of the render: `truncated` (root isolation out of
     // space or budget) and `dropped` (solutions beyond a full output buffer) say what was lost.
     SolveStats solver;
+    // The sampling baselines (sampled_caustics.hpp): manifold walks started and converged, SMS's
+    // Bernoulli trials, and the solutions whose trials reached max_trials (under-weighted).
+    std::uint64_t walks = 0, walks_converged = 0, sms_trials = 0, sms_capped = 0;
     // Thread time (summed over threads), in exclusive parts: total = prune + solve + rays + shading.
     double total_seconds = 0.0;  // everything render_region's threads did
     double prune_seconds = 0.0;  // finding candidates: beam queries or the hierarchy's node tests
@@ -82,6 +93,10 @@ struct RenderStats {
         splat_pixels += o.splat_pixels;
         splat_seconds += o.splat_seconds;
         solver += o.solver;
+        walks += o.walks;
+        walks_converged += o.walks_converged;
+        sms_trials += o.sms_trials;
+        sms_capped += o.sms_capped;
         total_seconds += o.total_seconds;
         prune_seconds += o.prune_seconds;
         solve_seconds += o.solve_seconds;

@@ -69,6 +69,8 @@ struct RenderContext {
     const std::vector<std::int64_t> &reflective_faces, &dielectric_faces;
     const SpecularHierarchy &reflective_tree, &dielectric_tree;  // built when cfg.pruning is hierarchy
     double dielectric_eta;  // the dielectrics' one index, or 0 when they differ
+    // cumulative areas of reflective_faces and dielectric_faces (seeds of specular manifold sampling)
+    const std::vector<double> &reflective_area_cdf, &dielectric_area_cdf;
 
     [[nodiscard]] std::size_t lights() const { return scene.point_lights.size() + scene.area_lights.size(); }
     [[nodiscard]] const RenderMaterial &material(std::int64_t face) const {
@@ -87,6 +89,9 @@ struct RenderContext {
     }
     [[nodiscard]] const std::vector<std::int64_t> &faces(VertexType t) const {
         return t == VertexType::reflect ? reflective_faces : dielectric_faces;
+    }
+    [[nodiscard]] const std::vector<double> &area_cdf(VertexType t) const {
+        return t == VertexType::reflect ? reflective_area_cdf : dielectric_area_cdf;
     }
     [[nodiscard]] const SpecularHierarchy &tree(VertexType t) const {
         return t == VertexType::reflect ? reflective_tree : dielectric_tree;

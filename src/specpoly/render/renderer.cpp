@@ -168,6 +168,15 @@ Renderer::Renderer(RenderScene scene)
     }
     auto point = [&](std::int64_t f, int k) { return corner(f, k); };
     auto normal = [&](std::int64_t f, int k) { return corner_normal(f, k); };
+    auto area_cdf = [&](const std::vector<std::int64_t> &faces) {
+        std::vector<double> cdf;
+        cdf.reserve(faces.size());
+        double sum = 0.0;
+        for (std::int64_t f : faces) cdf.push_back(sum += 0.5 * norm(cross(point(f, 1) - point(f, 0), point(f, 2) - point(f, 0))));
+        return cdf;
+    };
+    reflective_area_cdf_ = area_cdf(reflective_faces_);
+    dielectric_area_cdf_ = area_cdf(dielectric_faces_);
     for (std::size_t i = 0; i < dielectric_faces_.size(); ++i) {
         const double eta = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(dielectric_faces_[i])])].eta;
         if (i == 0) dielectric_eta_ = eta;
@@ -415,8 +424,30 @@ GlintTable Renderer::find_glints(const RenderConfig &cfg, int threads, const std
     }
     const BeamTable none;
     const RenderContext ctx{s_, bvh_, scale_, gcfg, chains, none, reflective_faces_, dielectric_faces_, reflective_tree_,
-                            dielectric_tree_, dielectric_eta_};
+                            dielectric_tree_, dielectric_eta_, reflective_area_cdf_, dielectric_area_cdf_};
     return specpoly::find_glints(ctx, chains, resolve_threads(threads), cancel);
+}
+
+bool Renderer::walk(const std::string &chain, const Vec3 &x, const Vec3 &y, const WalkParams &p, const RenderConfig &cfg,
+                    WalkVertex *vs, WalkPath &out) const {
+    RenderConfig wcfg = cfg;
+    wcfg.chains = {chain};
+    wcfg.manifold.mnee = p;  // checked with the rest
+    check_render_config(wcfg);
+    const std::vector<ChainSpec> chains = parse_chains(wcfg.chains);
+    if (!is_finite(x) || !is_finite(y)) throw std::invalid_argument("walk: x and y must be finite");
+    for (int i = 0; i < chains[0].vertices; ++i) {
+        const std::int64_t f = vs[i].face;
+        if (f < 0 || f >= static_cast<std::int64_t>(s_.faces.size()) || !std::isfinite(vs[i].u) || !std::isfinite(vs[i].v))
+            throw std::invalid_argument("walk: seed " + std::to_string(i) + " must be a face of the scene with finite barycentrics");
+        const MaterialType m = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])].type;
+        if (chains[0].reflect(i) ? !is_specular(m) : m != MaterialType::dielectric)
+            throw std::invalid_argument("walk: seed " + std::to_string(i) + "'s face cannot hold a " + std::string(1, chain[static_cast<std::size_t>(i)]) + " vertex");
+    }
+    const BeamTable none;
+    const RenderContext ctx{s_, bvh_, scale_, wcfg, chains, none, reflective_faces_, dielectric_faces_, reflective_tree_,
+                            dielectric_tree_, dielectric_eta_, reflective_area_cdf_, dielectric_area_cdf_};
+    return manifold_walk(ctx, chains[0], x, y, p, vs, out);
 }
 
 std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, const RenderConfig &cfg, int threads,
@@ -451,7 +482,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     if (rows_done) rows_done->assign(static_cast<std::size_t>(h), 0);
     if (bt.cancelled || spt.cancelled) return std::move(film).take();  // stopped while building the beams or splats: no row finished
     const RenderContext ctx{s_, bvh_, scale_, cfg, chains, bt, reflective_faces_, dielectric_faces_, reflective_tree_,
-                            dielectric_tree_, dielectric_eta_};
+                            dielectric_tree_, dielectric_eta_, reflective_area_cdf_, dielectric_area_cdf_};
     const CausticsIntegrator caustics(ctx);
     const Integrator &integrator = caustics;
     // rows interleaved over the threads (row y to thread y mod threads): neighbouring rows cost
@@ -477,7 +508,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                         stopped = true;  // this pixel is left unwritten
                         break;
                     }
-                    const PixelSample ps = pixel_sample(cfg.seed, x, y, s, cfg.spp);
+                    const PixelSample ps = pixel_sample(cfg.seed, x, y, s, cfg.spp, cfg.jitter);
                     ++st.camera_rays;
                     integrator.camera_ray(cam.origin, frame.direction(cam, ps.px, ps.py), ps.key, any_splat ? skip.data() : nullptr,
                                           acc, st);

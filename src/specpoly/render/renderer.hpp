@@ -19,6 +19,7 @@
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/render/beams.hpp"
 #include "specpoly/render/hierarchy.hpp"
+#include "specpoly/render/manifold_walk.hpp"
 #include "specpoly/render/render_config.hpp"
 #include "specpoly/render/render_context.hpp"
 #include "specpoly/render/scene.hpp"
@@ -46,6 +47,13 @@ class Renderer {
     // cancelled search returns an incomplete table.
     [[nodiscard]] GlintTable find_glints(const RenderConfig &cfg, int threads, const std::atomic<bool> *cancel = nullptr) const;
     [[nodiscard]] const RenderCamera &camera() const { return s_.camera; }
+
+    // One manifold walk (manifold_walk.hpp) of `chain` (letters from x) from the seed vs towards
+    // a specular path from x to y, with cfg's solver polish: true with the path in out when it
+    // converged to an admissible one; vs holds where the walk ended. For tests and studies of
+    // the baselines; throws std::invalid_argument on a bad chain, seed face or config.
+    [[nodiscard]] bool walk(const std::string &chain, const Vec3 &x, const Vec3 &y, const WalkParams &p,
+                            const RenderConfig &cfg, WalkVertex *vs, WalkPath &out) const;
 
   private:
     // Builds the specular hierarchies (first use), and their pairs' bounds for two-vertex chains;
@@ -79,6 +87,7 @@ class Renderer {
     RenderScene s_;
     Bvh bvh_;
     std::vector<std::int64_t> reflective_faces_, dielectric_faces_;  // R vertices: conductors and dielectrics
+    std::vector<double> reflective_area_cdf_, dielectric_area_cdf_;  // their cumulative areas
     std::vector<BeamTriangle> reflective_beam_tris_, dielectric_beam_tris_;
     std::vector<Box> receiver_boxes_;  // boxes holding every diffuse triangle
     // Light-side beams by (chain, light, refinement), built under beams_mutex_ before a render's

@@ -18,6 +18,16 @@ namespace specpoly {
 // The top 53 bits of h as a double in [0, 1).
 [[nodiscard]] inline double unit(std::uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
 
+// A stream of sample values from one seeded state: the sampling baselines' many random choices
+// per shading point (sampled_caustics.hpp).
+struct Rng {
+    std::uint64_t state;
+    [[nodiscard]] double next() {
+        state = mix(state);
+        return unit(state);
+    }
+};
+
 // 1 / phi, the golden ratio's fractional part: the rank-1 lattice's second generator.
 inline constexpr double kGoldenFraction = 0.6180339887498949;
 
