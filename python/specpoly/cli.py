@@ -4,11 +4,12 @@
     specpoly solve --example NAME        (NAME: see `specpoly solve --list-examples`)
     specpoly render SCENE -o out.exr [--spp N] [--threads T] [--chains R,T,TT] [--size WxH]
             [--triangles N] [--light-samples N] [--seed S] [--splat N]
-        Renders a built-in scene (plane, pool, slab, ring, ball, foil, mirror-pair) or a Mitsuba 3 XML file: linear
-        EXR plus a tone-mapped PNG beside it; Ctrl-C writes what has finished. Chains default
-        to the scene's own (plane R, pool T, slab TT, ring R,RR, ball R,TT, foil R, mirror-pair R,RR); a file's are those
-        its materials allow within its integrator's max_depth, less those the scene analysis
-        proves pathless (the summary says which, and why). Prints the paths found per chain.
+        Renders a built-in scene (plane, pool, slab, ring, ball, foil, mirror-pair, bumps) or a
+        Mitsuba 3 XML file: linear EXR plus a tone-mapped PNG beside it; Ctrl-C writes what has
+        finished. Chains default to the scene's own (plane R, pool T, slab TT, ring R,RR, ball
+        R,TT, foil R, mirror-pair R,RR, bumps R); a file's are those its materials allow within
+        its integrator's max_depth, less those the scene analysis proves pathless (the summary
+        says which, and why). Prints the paths found per chain.
         --splat N integrates the focused pixels of each chain and light over the pixel with N
         light-side samples (src/specpoly/render/splat.hpp; default 16 per pixel, at most 65536;
         0: off, every pixel point-sampled).
@@ -17,9 +18,9 @@
         loads the file itself; its own integrator, max_depth, samples and film unless given), a
         built-in scene exported and rendered with the light tracer (ptracer, max_depth 3).
     specpoly export SCENE -o out.xml [--triangles N] [--size WxH] [--spp N]
-        SCENE: a built-in scene (plane, pool, slab, ring, ball, foil, mirror-pair) or a Mitsuba 3 XML file; writes
-        a Mitsuba 3 scene (XML + PLY meshes) that renders the same scene with Mitsuba's light
-        tracer.
+        SCENE: a built-in scene (plane, pool, slab, ring, ball, foil, mirror-pair, bumps) or a
+        Mitsuba 3 XML file; writes a Mitsuba 3 scene (XML + PLY meshes) that renders the same
+        scene with Mitsuba's light tracer.
 
 FILE.json: {"chain": "R", "triangles": [{"p": [[x,y,z]*3], "n": [[x,y,z]*3], "eta": 1.5}],
 "start": [x,y,z], "end": [x,y,z]}. Prints {"chain", "count", "paths": [{"uv", "points",
@@ -463,7 +464,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_render.add_argument("--threads", type=_int_in(0, MAX_THREADS), default=0, help="threads (0: all cores)")
     p_render.add_argument("--chains", default=None,
                           help="specular chains to gather, e.g. R,T,TT (default: the scene's own: plane R, pool T, "
-                               "slab TT, ring R,RR, ball R,TT, foil R, mirror-pair R,RR; a file: what its materials "
+                               "slab TT, ring R,RR, ball R,TT, foil R, mirror-pair R,RR, bumps R; a file: what its materials "
                                "allow within its "
                                "integrator's max_depth, less the chains the scene analysis proves pathless)")
     p_render.add_argument("--light-samples", type=_int_in(1, MAX_LIGHT_SAMPLES), default=1,

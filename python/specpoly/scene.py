@@ -1,9 +1,9 @@
 """Scenes for the renderer: triangle meshes with vertex normals and a material each,
 point and small area lights, a pinhole camera. Built in (procedural `plane`, `pool`, `slab`,
-`ring`, `ball`), or read from a Mitsuba 3 scene file through the `mitsuba` package (variant
-`scalar_rgb`), and exportable to a Mitsuba 3 scene so that the same scene renders in both. A
-scene analysis (`analyse_chains`: closed and convex meshes, what lies inside them) finds which
-specular chains can find a path, the defaults of a loaded scene.
+`ring`, `ball`, `foil`, `mirror-pair`, `bumps`), or read from a Mitsuba 3 scene file through
+the `mitsuba` package (variant `scalar_rgb`), and exportable to a Mitsuba 3 scene so that the
+same scene renders in both. A scene analysis (`analyse_chains`: closed and convex meshes, what
+lies inside them) finds which specular chains can find a path, the defaults of a loaded scene.
 
 Units are the scene's own. Colours are linear RGB triples. Normals point to the outside of a
 dielectric (index 1 there); a dielectric mesh carries the index of its inside.
@@ -512,16 +512,21 @@ def _flat(z=0.0):
 def make_plane(triangles: int = 2048, width: int = 256, height: int = 256) -> Scene:
     """A wavy gold height field over a diffuse floor, a point light above: reflective caustics
     on the floor (chain R)."""
-    g = _grid_for(triangles)
     h, grad = _waves(0.04, 5.0, 4.0)
-    # the gold sheet hangs 0.8 above the floor, facing down; the light is beside it, below it
-    gold = height_field(g, 1.6, h, grad, z0=0.8, down=True, name="gold", material=Conductor())
+    return _gold_sheet(h, grad, triangles, width, height, "plane")
+
+
+def _gold_sheet(h, grad, triangles, width, height, name) -> Scene:
+    """The gold height field z = 0.8 + h(x, y) over [-0.8, 0.8]^2, facing down to a diffuse
+    floor at z = 0, a point light between them, the camera above and in front: `plane`'s
+    layout, one reflection (chain R) from the light to the floor."""
+    gold = height_field(_grid_for(triangles), 1.6, h, grad, z0=0.8, down=True, name="gold", material=Conductor())
     fh, fg = _flat()
     floor = height_field(1, 6.0, fh, fg, z0=0.0, name="floor", material=Diffuse((0.8, 0.8, 0.8)))
     light = PointLight(np.array([0.0, 0.0, 0.45]), (4.0, 4.0, 4.0))
     cam = PerspectiveCamera(np.array([0.0, -2.6, 1.9]), np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]),
                             45.0, width, height)
-    return Scene([gold, floor], [light], cam, "plane", ("R",)).validate()
+    return Scene([gold, floor], [light], cam, name, ("R",)).validate()
 
 
 def make_pool(triangles: int = 2048, width: int = 256, height: int = 256) -> Scene:
@@ -654,16 +659,64 @@ def _crumples(seed: int, waves: int = 60, slope: float = 0.5):
     phase = rng.uniform(0.0, 2.0 * np.pi, waves)
     amp = k ** -1.5
     amp *= slope / np.sqrt(0.5 * np.sum((amp * k) ** 2))
-    kx, ky = k * np.cos(theta), k * np.sin(theta)
+    return _wave_sum(amp, k * np.cos(theta), k * np.sin(theta), phase)
 
+
+def _wave_sum(amp, kx, ky, phase):
+    """The height field sum_i amp_i sin(kx_i x + ky_i y + phase_i) and its exact gradient, one
+    wave at a time over the whole grid (a grid-by-waves array would take gigabytes at a million
+    triangles). Returns (height, gradient)."""
     def h(x, y):
         return sum(a * np.sin(u * x + v * y + p) for a, u, v, p in zip(amp, kx, ky, phase))
 
     def g(x, y):
-        c = [a * np.cos(u * x + v * y + p) for a, u, v, p in zip(amp, kx, ky, phase)]
-        return sum(ci * u for ci, u in zip(c, kx)), sum(ci * v for ci, v in zip(c, ky))
+        gx = gy = 0
+        for a, u, v, p in zip(amp, kx, ky, phase):
+            c = a * np.cos(u * x + v * y + p)
+            gx = gx + c * u
+            gy = gy + c * v
+        return gx, gy
 
     return h, g
+
+
+def _bumps(seed: int, amplitude: float, waves: int, k):
+    """Fine random bumps: `waves` plane waves of random directions and phases, wavenumbers
+    spread evenly in log over k, amplitudes falling as 1 / k^2 (each wave bends the surface
+    alike, and curvature is what focuses light into caustics) and scaled to sum to `amplitude`,
+    so that |height| <= amplitude everywhere; seeded. Returns (height, gradient)."""
+    rng = np.random.default_rng(seed)
+    kk = np.exp(rng.uniform(np.log(k[0]), np.log(k[1]), waves))
+    theta = rng.uniform(0.0, 2.0 * np.pi, waves)
+    phase = rng.uniform(0.0, 2.0 * np.pi, waves)
+    amp = kk ** -2.0
+    amp *= amplitude / amp.sum()
+    return _wave_sum(amp, kk * np.cos(theta), kk * np.sin(theta), phase)
+
+
+# `bumps`' sheet: |height| <= BUMPS_AMPLITUDE (the waves' amplitudes sum to it)
+BUMPS_AMPLITUDE = 0.012
+BUMPS_SEED = 11
+
+
+def bumps_height(amplitude: float = BUMPS_AMPLITUDE, seed: int = BUMPS_SEED):
+    """`bumps`' height field and its gradient: 150 random waves of wavenumbers 50 to 100
+    (wavelengths 0.06 to 0.13 on the 1.6-wide sheet: about 250 bumps, slopes up to 0.15). A
+    curvature of about 2 folds the reflected light before it reaches the floor (the light 0.35
+    below the sheet and the floor 0.8 below it: (1 + 0.8 / 0.35) / (2 * 0.8)); the waves' rms
+    curvature is 1.9, and a third of the sheet bends past that in the focusing sense, so that
+    the folds close into a network of separate sharp curves. Much flatter and few folds form,
+    much rougher and they tangle into a glitter."""
+    return _bumps(seed, amplitude, 150, (50.0, 100.0))
+
+
+def make_bumps(triangles: int = 100352, width: int = 256, height: int = 256) -> Scene:
+    """`plane` with fine random bumps (bumps_height) instead of two smooth waves, as the
+    Specular Polynomials paper's Plane: its reflected caustic on the floor is a network of
+    sharp folds (chain R), which sampling renders as fireflies. The default is 224 x 224 x 2
+    triangles, enough to resolve every bump (seven or more grid cells a wavelength)."""
+    h, grad = bumps_height()
+    return _gold_sheet(h, grad, triangles, width, height, "bumps")
 
 
 def make_foil(triangles: int = 16928, width: int = 256, height: int = 256) -> Scene:
@@ -721,12 +774,13 @@ def make_mirror_pair(triangles: int = 20000, width: int = 256, height: int = 256
 
 
 BUILTIN = {"plane": make_plane, "pool": make_pool, "slab": make_slab, "ring": make_ring, "ball": make_ball,
-           "foil": make_foil, "mirror-pair": make_mirror_pair}
+           "foil": make_foil, "mirror-pair": make_mirror_pair, "bumps": make_bumps}
 
 
 def builtin_triangles(name: str) -> int:
     """The specular triangles of the built-in scene `name` by default: its generator's own (2048
-    for most; ring 570, ball 2028, foil 16,928 and mirror-pair 20,000, their reference settings)."""
+    for most; ring 570, ball 2028, foil 16,928, mirror-pair 20,000 and bumps 100,352, their
+    reference settings)."""
     return inspect.signature(BUILTIN[name]).parameters["triangles"].default
 
 

@@ -38,6 +38,42 @@ def test_height_field_normals_are_exact():
     np.testing.assert_allclose(m.normals, n, atol=1e-8)
 
 
+def test_bumps_is_a_fine_bounded_exact_deterministic_height_field():
+    """`bumps` by default: 100k triangles or more of a gold sheet facing the floor, heights
+    within the declared amplitude and not flat, normals those of the height function (central
+    differences of it, not its analytic gradient), and the same mesh every time."""
+    assert S.builtin_triangles("bumps") >= 100_000
+    sc = S.builtin("bumps")
+    again = S.builtin("bumps")
+    (gold,) = [m for m in sc.meshes if m.specular]
+    assert len(gold.faces) == S.builtin_triangles("bumps") and isinstance(gold.material, S.Conductor)
+    assert sc.chains == ("R",) and sc.name == "bumps"
+    for a, b in zip(sc.meshes, again.meshes):
+        for field in ("positions", "normals", "faces"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    h, _ = S.bumps_height()
+    x, y, z = gold.positions.T
+    np.testing.assert_allclose(z, 0.8 + h(x, y), rtol=0, atol=1e-15)
+    dz = z - 0.8
+    assert np.abs(dz).max() <= S.BUMPS_AMPLITUDE and np.abs(dz).max() > 0.1 * S.BUMPS_AMPLITUDE
+    # many little bumps, not one blob: local maxima of the height on the vertex grid
+    g = int(round(np.sqrt(len(x))))
+    Z = dz.reshape(g, g)
+    c = Z[1:-1, 1:-1]
+    peaks = np.ones_like(c, bool)
+    for i in (-1, 0, 1):
+        for j in (-1, 0, 1):
+            if i or j:
+                peaks &= c > Z[1 + i:g - 1 + i, 1 + j:g - 1 + j]
+    assert peaks.sum() >= 100, peaks.sum()
+    eps = 1e-6
+    dzdx = (h(x + eps, y) - h(x - eps, y)) / (2 * eps)
+    dzdy = (h(x, y + eps) - h(x, y - eps)) / (2 * eps)
+    n = -np.stack([-dzdx, -dzdy, np.ones_like(x)], 1)  # the sheet faces down, to the floor
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    np.testing.assert_allclose(gold.normals, n, rtol=0, atol=1e-8)
+
+
 @pytest.mark.parametrize("name", sorted(S.BUILTIN))
 def test_export_and_load_round_trip(tmp_path, name):
     sc = S.builtin(name, 2000, 64, 48)
