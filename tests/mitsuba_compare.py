@@ -12,34 +12,8 @@ connect through a delta interface to a pinhole camera), eroded by one pixel at s
 
 import numpy as np
 
-from specpoly.bvh import Bvh
-
-
-def first_hit_diffuse(sc):
-    """(height, width) bools: the pixels whose camera ray (through the pixel centre) meets a
-    diffuse surface first."""
-    cam = sc.camera
-    d = cam.pixel_rays()
-    P = np.concatenate([m.positions for m in sc.meshes])
-    offs = np.cumsum([0] + [len(m.positions) for m in sc.meshes])[:-1]
-    F = np.concatenate([m.faces + k for m, k in zip(sc.meshes, offs)])
-    which = np.concatenate([np.full(len(m.faces), i) for i, m in enumerate(sc.meshes)])
-    _, face, _ = Bvh(P, F).intersect(np.tile(cam.origin, (d.size // 3, 1)), d.reshape(-1, 3))
-    diffuse = np.array([not m.specular for m in sc.meshes])
-    return ((face >= 0) & diffuse[which[np.maximum(face, 0)]]).reshape(cam.height, cam.width)
-
-
-def eroded(mask):
-    """`mask` without the pixels that have one of their eight neighbours outside it: one pixel
-    off at silhouettes (METHOD.md section 7). The film's border is no silhouette: beyond it, a
-    pixel counts as its nearest inside."""
-    h, w = mask.shape
-    padded = np.pad(mask, 1, mode="edge")
-    out = mask.copy()
-    for dy in (0, 1, 2):
-        for dx in (0, 1, 2):
-            out &= padded[dy:dy + h, dx:dx + w]
-    return out
+# one implementation of the regions, the package's (specpoly compare scores light tracers on them)
+from specpoly.compare import eroded, first_hit_diffuse  # noqa: F401
 
 
 def pooled(a, na, b, nb):
