@@ -16,6 +16,14 @@
         Renders the scene with Mitsuba 3, for comparison: a Mitsuba 3 XML file as it is (Mitsuba
         loads the file itself; its own integrator, max_depth, samples and film unless given), a
         built-in scene exported and rendered with the light tracer (ptracer, max_depth 3).
+    specpoly compare SCENE --time SECONDS [--budgets N] [--methods specpoly,pt,mnee,sms,sms-biased,newton,
+            mitsuba-ptracer] [--reference ref.exr] [-o OUTDIR] [--size WxH] [--threads N] [--light-radius R]
+            [--reference-passes N] [--cache DIR] [--light-samples N]
+        Equal-time comparison (METHOD.md section 7): every method renders progressively for SECONDS,
+        scored against the reference (given, or a long run of specpoly, cached) at N budgets; writes
+        figure.png, convergence.png, results.json, table.md and report.html into OUTDIR (default
+        compare-SCENE). Point lights become sphere lights of radius R and the same power (0: kept).
+        Ctrl-C writes what has finished (exit status 130).
     specpoly export SCENE -o out.xml [--triangles N] [--size WxH] [--spp N]
         SCENE: a built-in scene (plane, pool, slab, ring, ball, foil, mirror-pair) or a Mitsuba 3 XML file; writes
         a Mitsuba 3 scene (XML + PLY meshes) that renders the same scene with Mitsuba's light
@@ -427,12 +435,162 @@ def _cmd_reference(args) -> int:
     return 0
 
 
-def _scene_arguments(p, output_help):
-    """The arguments every scene command shares: SCENE, -o, --size, --triangles."""
+def _seconds(text: str) -> float:
+    """An argparse type: a finite number of seconds > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text}")
+    return value
+
+
+def _radius(text: str) -> float:
+    """An argparse type: a finite length >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a length, got {text!r}") from None
+    if not (np.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected a length >= 0, got {text}")
+    return value
+
+
+def _read_reference(path, width, height):
+    """The --reference image: a readable EXR of the scene's film size, finite RGB."""
+    from .imageio import read_exr
+
+    if not os.path.isfile(path):
+        raise CliError(f"--reference: {path}: no such file")
+    try:
+        ref = read_exr(path)
+    except Exception as exc:  # noqa: BLE001 (OpenEXR raises RuntimeError, KeyError for missing channels, ...)
+        raise CliError(f"--reference: {path}: not a readable RGB EXR ({' '.join(str(exc).split())[:200]})") from None
+    if ref.ndim != 3 or ref.shape[2] != 3:
+        raise CliError(f"--reference: {path}: expected an RGB image, got shape {ref.shape}")
+    if ref.shape[:2] != (height, width):
+        raise CliError(f"--reference: {path}: the image is {ref.shape[1]}x{ref.shape[0]}, the scene's film "
+                       f"{width}x{height} (give --size)")
+    if not np.all(np.isfinite(ref)):
+        raise CliError(f"--reference: {path}: holds NaN or inf pixels (an unfinished render?)")
+    return ref
+
+
+def _cmd_compare(args) -> int:
+    from . import scene as S
+
+    try:
+        import matplotlib  # noqa: F401
+        import simpleimageio  # noqa: F401
+    except ImportError as exc:
+        raise CliError(f"compare needs matplotlib and simpleimageio ({exc.name} is missing): "
+                       "pip install 'specpoly[compare]'") from None
+    from . import compare as C
+    from .compare_report import write_outputs
+
+    try:
+        methods = C.check_methods(args.methods if args.methods is not None else list(C.METHODS))
+        if args.methods is None:  # the default: every method this build has
+            methods = [m for m in methods if _available(C, m)]
+        for m in methods:
+            C.check_available(m)
+    except ValueError as exc:
+        raise CliError(f"--methods: {exc}") from None
+    except C.MethodUnavailable as exc:
+        raise CliError(f"--methods: {exc}") from None
+    if args.reference_passes % 2:
+        raise CliError(f"--reference-passes: expected an even number (two halves measure the reference's noise), "
+                       f"got {args.reference_passes}")
+    sc = load_scene(args.scene, args.triangles, _size(args.size) if args.size else None, args.segments,
+                    args.rough_as_smooth)
+    w, h = sc.camera.width, sc.camera.height
+    reference = _read_reference(args.reference, w, h) if args.reference else None
+    outdir = args.output or f"compare-{sc.name}"
+    if os.path.exists(outdir) and not os.path.isdir(outdir):
+        raise CliError(f"-o: {outdir}: exists and is not a directory")
+    try:
+        os.makedirs(os.path.join(outdir, "images"), exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"-o: {outdir}: cannot create ({exc.strerror or exc})") from None
+    _check_output(os.path.join(outdir, "report.html"))
+    radius = C.default_light_radius(sc) if args.light_radius is None else args.light_radius
+    try:
+        scene = C.with_sphere_lights(sc, radius)
+    except S.SceneError as exc:
+        raise CliError(f"--light-radius: {exc}") from None
+
+    # Mitsuba answers SIGINT itself (it winds its render down and returns a partial image), also
+    # where the process started with SIGINT ignored: a handler of our own sees the signal either
+    # way, stops the run at the next pass and drops the pass it cut short.
+    interrupted = []
+
+    def on_sigint(signum, frame):
+        interrupted.append(signum)
+        if len(interrupted) == 1:
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        if reference is None:
+            ref, halves, info = _compare_reference(C, scene, args, lambda: bool(interrupted))
+        else:
+            ref, halves, info = reference, None, {"source": "file", "file": os.path.abspath(args.reference)}
+        log = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr))
+        try:
+            result = C.compare(scene, args.time, methods, reference=ref, reference_halves=halves, reference_info=info,
+                               budget_count=args.budgets, threads=args.threads, light_samples=args.light_samples,
+                               log=log, stop=lambda: bool(interrupted))
+        except (S.SceneError, C.MethodUnavailable) as exc:
+            raise CliError(str(exc)) from None
+        result.config.update(light_radius=radius, reference_passes=args.reference_passes if reference is None else None,
+                             triangles=args.triangles, scene_argument=args.scene)
+        try:
+            paths = write_outputs(outdir, result)
+        except OSError as exc:
+            raise CliError(f"-o: {outdir}: {exc}") from None
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    with open(paths["table"], encoding="utf-8") as fh:
+        print(fh.read(), end="")
+    if result.interrupted or interrupted:
+        print(f"specpoly: interrupted: wrote {outdir} with the work finished before Ctrl-C", file=sys.stderr)
+        return 130
+    print(f"wrote {paths['report']} (figure.png, convergence.png, results.json, table.md, images/)")
+    return 0
+
+
+def _available(C, method) -> bool:
+    try:
+        C.check_available(method)
+        return True
+    except C.MethodUnavailable:
+        return False
+
+
+def _compare_reference(C, scene, args, stop):
+    """The reference of `compare`: cached, or rendered now (a progress bar on stderr); a Ctrl-C
+    while it renders leaves nothing behind (KeyboardInterrupt)."""
+    from tqdm import tqdm
+
+    cache = args.cache or C.default_cache_dir()
+    with tqdm(total=args.reference_passes, unit="pass", desc=f"reference {scene.name}", disable=args.quiet,
+              file=sys.stderr) as bar:
+        try:
+            ref, halves, info = C.render_reference(scene, args.reference_passes, args.threads, args.light_samples,
+                                                   cache, progress=lambda k: bar.update(1), stop=stop)
+        except OSError as exc:
+            raise CliError(f"--cache: {cache}: {exc}") from None
+    return ref, halves, info
+
+
+def _scene_arguments(p, output_help, output_default=None):
+    """The arguments every scene command shares: SCENE, -o (required unless it has a default),
+    --size, --triangles."""
     from . import scene as S
 
     p.add_argument("scene", help=f"built-in scene ({', '.join(S.BUILTIN)}) or a Mitsuba 3 XML file")
-    p.add_argument("-o", "--output", required=True, help=output_help)
+    p.add_argument("-o", "--output", required=output_default is None, default=output_default, help=output_help)
     p.add_argument("--size", help="film size WxH (default 256x256 for built-in scenes)")
     p.add_argument("--triangles", type=_int_in(2, 2_000_000), default=None,
                    help="specular triangles of a built-in scene (2 to 2000000; default the scene's own: "
@@ -501,6 +659,31 @@ def build_parser() -> argparse.ArgumentParser:
                             "file's; ptracer for a built-in scene)")
     p_ref.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0)
     p_ref.set_defaults(func=_cmd_reference)
+    p_cmp = sub.add_parser("compare", help="equal-time comparison of renderers against a reference: figure, "
+                                           "convergence plot, JSON, table and an HTML report")
+    _scene_arguments(p_cmp, "the directory to write into (default compare-SCENE)", output_default="")
+    p_cmp.add_argument("--time", type=_seconds, required=True, metavar="SECONDS",
+                       help="wall-clock seconds per method (construction included)")
+    p_cmp.add_argument("--budgets", type=_int_in(2, 10), default=6, metavar="N",
+                       help="snapshots per method, geometric from time/32 to time (default 6: halving; 2 to 10)")
+    p_cmp.add_argument("--methods", default=None, metavar="A,B",
+                       help="methods to run, in order (default: all this build has); known: specpoly, newton, pt, "
+                            "mnee, sms, sms-biased, mitsuba-ptracer")
+    p_cmp.add_argument("--reference", default=None, metavar="REF.exr",
+                       help="the reference image (the scene's film size); default: a long run of specpoly, cached")
+    p_cmp.add_argument("--reference-passes", type=_int_in(2, 1 << 20), default=256, metavar="N",
+                       help="passes of the rendered reference, even: two halves measure its noise (default 256)")
+    p_cmp.add_argument("--cache", default=None, metavar="DIR",
+                       help="where rendered references are kept (default $XDG_CACHE_HOME/specpoly/compare)")
+    p_cmp.add_argument("--threads", type=_int_in(0, MAX_THREADS), default=0, help="threads of every method (0: all cores)")
+    p_cmp.add_argument("--light-samples", type=_int_in(1, MAX_LIGHT_SAMPLES), default=1,
+                       help="points on each area light per pixel sample of our renderer's methods (default 1)")
+    p_cmp.add_argument("--light-radius", type=_radius, default=None, metavar="R",
+                       help="each point light becomes a sphere light of radius R and the same power, which a path "
+                            "tracer can hit (default: 1%% of the diagonal of the specular meshes' bounding box, at "
+                            "most half the light's distance to the nearest surface; 0: point lights kept)")
+    p_cmp.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p_cmp.set_defaults(func=_cmd_compare)
     p_export = sub.add_parser("export", help="write a scene as a Mitsuba 3 scene (XML + PLY)")
     _scene_arguments(p_export, "the XML file to write")
     p_export.add_argument("--spp", type=_int_in(1, MAX_SPP), default=64, help="samples per pixel written to the sensor")
