@@ -7,7 +7,8 @@ against a reference.
     compare_report.write_outputs("out", result)     # figure, convergence plot, JSON, table, HTML
 
 Errors: `relmse` (per pixel (x - ref)^2 / (ref^2 + eps) averaged over channels, eps = 1e-2, the
-top 0.1% of pixel errors dropped) and `mse` (the same without the denominator). A light tracer is
+top 0.1% of pixel errors dropped) and `mse` (the same without the denominator); simpleimageio's
+rules, over pixels rather than channel values and summed in float64 (`drop_outliers_mean`). A light tracer is
 scored only on the pixels whose camera ray meets a non-specular surface first, eroded by one
 pixel (`light_tracer_mask`); every method is also scored on that region, for a like-for-like
 column.
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import fractions
 import hashlib
 import importlib.metadata
 import inspect
@@ -78,20 +80,21 @@ def pixel_errors(img, ref, relative=True, eps=EPSILON):
 
 
 def drop_outliers_mean(errors, percent=OUTLIER_PERCENT):
-    """The mean of `errors` (any shape) less its floor(n percent / 100) largest values.
-    simpleimageio's own rejection (its mse_outlier_rejection drops that many of the largest
-    values, channel values, and averages the rest): given the square roots of the pixel errors
-    as a one-channel image against zero, its values are the pixel errors, so it drops pixels,
-    as METHOD.md asks, where on an RGB image it would drop single channels."""
-    import simpleimageio
-
+    """The mean of `errors` (any shape) less its floor(n percent / 100) largest values: the rule
+    of simpleimageio's relative_mse_outlier_rejection (same count, same eps convention), but over
+    pixel errors, as METHOD.md asks, where simpleimageio drops single channel values, and summed
+    in float64, where simpleimageio sums in float32 (its mse of 2^25 ones is 0.5; tests check
+    the two agree where its definition is ours and its sum exact)."""
     e = np.asarray(errors, float).ravel()
     if e.size == 0:
         raise ValueError("no pixels to score (the region is empty)")
     if not np.all(np.isfinite(e)):
         raise ValueError("the image or the reference holds NaN or inf in the scored region")
-    root = np.sqrt(e, dtype=np.float32)[None, :]
-    return float(simpleimageio.mse_outlier_rejection(root, np.zeros_like(root), percent))
+    drop = int(e.size * fractions.Fraction(str(percent)) / 100)  # exact: 0.1% of 5000 is 5, not 4.999...
+    if drop == 0:
+        return float(e.mean())
+    keep = e.size - drop
+    return float(np.partition(e, keep - 1)[:keep].mean())
 
 
 def relmse(img, ref, mask=None, eps=EPSILON, percent=OUTLIER_PERCENT):
