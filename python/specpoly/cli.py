@@ -506,6 +506,11 @@ def _cmd_compare(args) -> int:
                     args.rough_as_smooth)
     w, h = sc.camera.width, sc.camera.height
     reference = _read_reference(args.reference, w, h) if args.reference else None
+    radius = C.default_light_radius(sc) if args.light_radius is None else args.light_radius
+    try:
+        scene = C.with_sphere_lights(sc, radius)
+    except S.SceneError as exc:
+        raise CliError(f"--light-radius: {exc}") from None
     outdir = args.output or f"compare-{sc.name}"
     if os.path.exists(outdir) and not os.path.isdir(outdir):
         raise CliError(f"-o: {outdir}: exists and is not a directory")
@@ -514,11 +519,6 @@ def _cmd_compare(args) -> int:
     except OSError as exc:
         raise CliError(f"-o: {outdir}: cannot create ({exc.strerror or exc})") from None
     _check_output(os.path.join(outdir, "report.html"))
-    radius = C.default_light_radius(sc) if args.light_radius is None else args.light_radius
-    try:
-        scene = C.with_sphere_lights(sc, radius)
-    except S.SceneError as exc:
-        raise CliError(f"--light-radius: {exc}") from None
 
     # Mitsuba answers SIGINT itself (it winds its render down and returns a partial image), also
     # where the process started with SIGINT ignored: a handler of our own sees the signal either
