@@ -16,9 +16,6 @@ from specpoly import scene as S
 from specpoly.cli import main
 from specpoly.render import Renderer
 
-pytest.importorskip("simpleimageio")
-pytest.importorskip("matplotlib")
-
 
 def numpy_relmse(img, ref, mask=None, eps=1e-2, relative=True):
     """METHOD.md 7 written out: per pixel the channel mean of (x - ref)^2 / (ref^2 + eps), the

@@ -11,10 +11,8 @@ import subprocess
 import numpy as np
 import pytest
 
-pytest.importorskip("matplotlib")
-
-from specpoly import compare as C  # noqa: E402
-from specpoly.compare_report import write_outputs  # noqa: E402
+from specpoly import compare as C
+from specpoly.compare_report import write_outputs
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 
@@ -77,9 +75,11 @@ def test_report_images_load_and_the_toggle_switches_the_viewer(tmp_path):
     assert page.count("</body>") == 1
     probe = out / "probe.html"  # beside the report, so that its relative image paths resolve alike
     probe.write_text(page.replace("</body>", PROBE + "</body>"), encoding="utf-8")
+    # the browser is no code of ours: without the sanitizer run's preloaded ASan runtime (.ci/sanitize)
     proc = subprocess.run([CHROMIUM, "--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run",
                            f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000", "--dump-dom",
-                           probe.as_uri()], capture_output=True, text=True, timeout=120)
+                           probe.as_uri()], capture_output=True, text=True, timeout=120,
+                          env={k: v for k, v in os.environ.items() if k != "LD_PRELOAD"})
     found = re.search(r'<pre id="test-results">(.*?)</pre>', proc.stdout, re.S)
     assert found and found.group(1) != "pending", proc.stderr[-2000:]
     res = json.loads(found.group(1).replace("&quot;", '"').replace("&amp;", "&"))

@@ -482,10 +482,9 @@ def _cmd_compare(args) -> int:
 
     try:
         import matplotlib  # noqa: F401
-        import simpleimageio  # noqa: F401
-    except ImportError as exc:
-        raise CliError(f"compare needs matplotlib and simpleimageio ({exc.name} is missing): "
-                       "pip install 'specpoly[compare]'") from None
+    except ImportError:
+        raise CliError("compare draws its figures with matplotlib, which is missing: pip install 'specpoly[compare]'") \
+            from None
     from . import compare as C
     from .compare_report import write_outputs
 
