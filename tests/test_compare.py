@@ -374,3 +374,43 @@ def test_cli_compare_bad_arguments_give_one_line(capsys, tmp_path):
             err = one_line_error(capsys, *base, "--time", "1", "--methods", f"specpoly,{name}")
             assert f"'{name}'" in err and keyword in err
     assert not (tmp_path / "o").exists()  # nothing written before the arguments are good
+
+
+def test_cli_compare_ctrl_c_writes_the_finished_work(tmp_path):
+    """SIGINT (here to a process that started with it ignored, as a shell's background job does,
+    where Mitsuba would still answer it) stops the run within a pass and writes what finished:
+    specpoly's snapshots so far and one of the passes since, the light tracer not run."""
+    import signal
+    import threading
+    import time
+
+    from specpoly.imageio import write_exr
+
+    write_exr(str(tmp_path / "ref.exr"), np.ones((36, 48, 3)))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "specpoly", "compare", "plane", "--time", "60", "--methods",
+                             "specpoly,mitsuba-ptracer", "--size", "48x36", "-o", str(out), "--threads", "1",
+                             "--reference", str(tmp_path / "ref.exr")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 60
+    while not any("specpoly: running" in line for line in lines) and time.monotonic() < deadline:
+        time.sleep(0.05)  # until specpoly's run has started (after the imports, however slow)
+    time.sleep(3.0)  # a few passes (0.1 s each here)
+    proc.send_signal(signal.SIGINT)
+    t = time.monotonic()
+    proc.wait(timeout=60)
+    reader.join(timeout=10)
+    err = "".join(lines)
+    assert proc.returncode == 130 and "interrupted" in err, err
+    assert time.monotonic() - t < 20  # within a pass, and the outputs written
+    data = json.loads((out / "results.json").read_text())
+    assert data["interrupted"]
+    first, second = data["methods"]
+    assert first["status"] == "interrupted" and first["snapshots"][-1]["budget"] is None
+    assert first["passes"] >= 1 and first["snapshots"][-1]["time"] < 60
+    assert second["status"] == "not run" and second["snapshots"] == []
+    assert (out / "report.html").is_file() and (out / "figure.png").is_file()

@@ -655,7 +655,8 @@ def compare(scene, seconds: float, methods, reference=None, reference_halves=Non
     `reference` ((height, width, 3); its two halves, when known, give its own noise). Ctrl-C
     (KeyboardInterrupt, or `stop()` true) ends the run within a pass and returns what finished,
     `interrupted` True. `log(line)`: a line per method."""
-    methods = check_methods(list(m.name if isinstance(m, Method) else m for m in methods))
+    methods = check_methods(methods if isinstance(methods, str) else
+                            [m.name if isinstance(m, Method) else m for m in methods])
     for m in methods:
         check_available(m)
     marks = budgets(seconds, budget_count)
@@ -676,6 +677,8 @@ def compare(scene, seconds: float, methods, reference=None, reference_halves=Non
                                 "outlier_percent": OUTLIER_PERCENT},
                         machine=machine_info())
     for m, run in zip(methods, runs):
+        if log is not None:
+            log(f"{m.name}: running for {seconds:g} s")
         if point_lights and m.point_light:
             run.notes.append(m.point_light)
         with tempfile.TemporaryDirectory() as tmp:
