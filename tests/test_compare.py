@@ -131,8 +131,8 @@ def test_progressive_engine_on_gaussian_noise_of_known_sigma():
 
     marks = C.budgets(0.64, 6)
     np.testing.assert_allclose(marks, [0.02, 0.04, 0.08, 0.16, 0.32, 0.64])
-    snaps, used, interrupted = C.run_progressive(setup, run_pass, marks, clock=clock)
-    assert not interrupted and len(snaps) == 6
+    snaps, used, interrupted, failure = C.run_progressive(setup, run_pass, marks, clock=clock)
+    assert not interrupted and failure is None and len(snaps) == 6
     factor = truncated_mean_factor(h * w, np.random.default_rng(5))
     times = [s.time for s in snaps]
     assert times == sorted(times) and len(set(times)) == len(times) and times[-1] <= used
@@ -154,8 +154,8 @@ def test_progressive_engine_weights_passes_and_keeps_work_at_an_interrupt():
             raise KeyboardInterrupt  # Ctrl-C inside pass 5: that pass is no sample
         return np.full((2, 2, 3), float(k)), k + 1  # weights 1, 2, 3, ...
 
-    snaps, used, interrupted = C.run_progressive(lambda: None, run_pass, [0.25, 10.0], clock=clock)
-    assert interrupted and [s.budget for s in snaps] == [0.25, None]
+    snaps, used, interrupted, failure = C.run_progressive(lambda: None, run_pass, [0.25, 10.0], clock=clock)
+    assert interrupted and failure is None and [s.budget for s in snaps] == [0.25, None]
     assert snaps[0].passes == 3 and snaps[0].samples == 6
     np.testing.assert_allclose(snaps[0].image, (0 * 1 + 1 * 2 + 2 * 3) / 6)
     assert snaps[1].passes == 5 and snaps[1].samples == 15
@@ -163,9 +163,29 @@ def test_progressive_engine_weights_passes_and_keeps_work_at_an_interrupt():
     assert used == pytest.approx(0.6)
 
     stopped = []
-    snaps, _, interrupted = C.run_progressive(lambda: None, lambda s, k: (stopped.append(k) or np.zeros((1, 1, 3)), 1),
+    snaps, _, interrupted, _ = C.run_progressive(lambda: None, lambda s, k: (stopped.append(k) or np.zeros((1, 1, 3)), 1),
                                               [1e9], stop=lambda: len(stopped) >= 3)
     assert interrupted and stopped == [0, 1, 2] and snaps[-1].passes == 2  # the third pass ended after the stop
+
+
+def test_a_failing_method_is_a_line_not_an_exception():
+    """A renderer error, or a pass with NaN pixels, ends that method's run with one line and keeps
+    its snapshots so far (the other methods' results must survive one method's fault)."""
+    clock = FakeClock()
+
+    def run_pass(state, k):
+        clock.t += 0.1
+        if k == 3:
+            raise RuntimeError("the integrator\nbroke")
+        return np.ones((2, 2, 3)), 1
+
+    snaps, _, interrupted, failure = C.run_progressive(lambda: None, run_pass, [0.15, 10.0], clock=clock)
+    assert not interrupted and failure == "RuntimeError: the integrator broke"
+    assert [(s.budget, s.passes) for s in snaps] == [(0.15, 2), (None, 3)]
+    nan = np.ones((2, 2, 3))
+    nan[1, 1, 2] = np.nan
+    _, _, _, failure = C.run_progressive(lambda: None, lambda st, k: (nan, 1), [1.0])
+    assert failure == "pass 0 has 1 NaN or inf pixels"
 
 
 def test_budgets_are_geometric_and_validated():

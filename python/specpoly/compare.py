@@ -365,10 +365,13 @@ def run_progressive(setup: Callable, run_pass: Callable, budget_list, clock=time
     state; `run_pass(state, k)` gives pass k as (image, weight). After each pass, every budget
     the clock has passed gets a Snapshot of the weighted mean so far. `stop()` true, or
     KeyboardInterrupt, ends the run at once; a pass under way is dropped, and the passes since
-    the last snapshot are kept in one more (budget None). Returns (snapshots, seconds, interrupted)."""
+    the last snapshot are kept in one more (budget None). An error in setup or a pass, or a pass
+    with NaN or inf pixels, ends the run as a failure (one line; the snapshots before it kept):
+    one method's fault must not lose the others' results. Returns (snapshots, seconds,
+    interrupted, failure or None)."""
     marks = sorted(float(b) for b in budget_list)
     snaps, acc, weight, passes = [], None, 0, 0
-    interrupted = False
+    interrupted, failure = False, None
     t0 = clock()
     try:
         state = setup()
@@ -382,6 +385,9 @@ def run_progressive(setup: Callable, run_pass: Callable, budget_list, clock=time
                 interrupted = True
                 break
             image = np.asarray(image, float)
+            if not np.all(np.isfinite(image)):
+                failure = f"pass {passes} has {int((~np.isfinite(image)).any(-1).sum())} NaN or inf pixels"
+                break
             acc = image * w if acc is None else acc + image * w
             weight += w
             passes += 1
@@ -391,10 +397,12 @@ def run_progressive(setup: Callable, run_pass: Callable, budget_list, clock=time
                 j += 1
     except KeyboardInterrupt:
         interrupted = True
+    except Exception as exc:  # noqa: BLE001 (any error of a method's renderer: reported, not raised)
+        failure = f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
     seconds = clock() - t0
-    if interrupted and passes and (not snaps or snaps[-1].passes < passes):
+    if (interrupted or failure) and passes and (not snaps or snaps[-1].passes < passes):
         snaps.append(Snapshot(None, seconds, passes, weight, acc / weight))
-    return snaps, seconds, interrupted
+    return snaps, seconds, interrupted, failure
 
 
 def _renderer_runner(scene, kw, threads, light_samples, seed0=0):
@@ -454,7 +462,7 @@ def _mitsuba_threads(threads: int):
 @dataclasses.dataclass
 class MethodRun:
     """One method's run: `region` the pixels it is scored on ("all" or "light_tracer"),
-    `status` ok, interrupted or not run, `notes` what the table should say about it."""
+    `status` ok, interrupted, failed or not run, `notes` what the table should say about it."""
     name: str
     region: str
     status: str = "not run"
@@ -692,13 +700,15 @@ def compare(scene, seconds: float, methods, reference=None, reference_halves=Non
                 run.notes.append(f"ptracer, max_depth {mitsuba_max_depth(scene)}; scored on the diffuse-first pixels "
                                  "eroded by one (METHOD.md 7)")
             with _mitsuba_threads(threads if m.kind == "mitsuba" else 0):
-                snaps, used, interrupted = run_progressive(setup, run_pass, marks, clock=clock, stop=stop)
+                snaps, used, interrupted, failure = run_progressive(setup, run_pass, marks, clock=clock, stop=stop)
         run.snapshots, run.seconds = snaps, used
-        run.status = "interrupted" if interrupted else "ok"
+        run.status = "interrupted" if interrupted else "failed" if failure else "ok"
+        if failure:
+            run.notes.append(failure)
         if log is not None:
             last = run.final
-            log(f"{m.name}: {last.passes if last else 0} passes in {used:.2f} s" + (" (interrupted)" if interrupted
-                                                                                   else ""))
+            log(f"{m.name}: {last.passes if last else 0} passes in {used:.2f} s"
+                + (" (interrupted)" if interrupted else f" (failed: {failure})" if failure else ""))
         if interrupted:
             result.interrupted = True
             break

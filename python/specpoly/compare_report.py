@@ -21,7 +21,7 @@ import os
 
 import numpy as np
 
-from .compare import EPSILON, Comparison, pixel_errors, score
+from .compare import EPSILON, METHODS, Comparison, pixel_errors, score
 from .imageio import atomic_write, tonemap, write_exr
 
 REGION_NAMES = {"all": "all pixels", "light_tracer": "diffuse-first, eroded"}
@@ -187,6 +187,8 @@ def write_figure(path, result: Comparison, crops, exposure, maps, scale) -> None
                 side.set_edgecolor(colours[k])
         if name in maps:
             ax[3].imshow(error_rgb(maps[name], scale), interpolation="nearest")
+            if name == "reference":  # not an error against itself: its noise, from its two halves
+                ax[3].set_xlabel("its own noise, (a - b)^2 / 4", fontsize=7)
         else:
             ax[3].text(0.5, 0.5, "(no error estimate)", ha="center", va="center", fontsize=7,
                        transform=ax[3].transAxes)
@@ -249,8 +251,6 @@ def results_json(result: Comparison, crops=None, exposure=None, scale=None, file
     def snap(s):
         return {"budget": s.budget, "time": s.time, "passes": s.passes, "samples": s.samples,
                 "errors": s.errors}
-
-    from .compare import METHODS
 
     return {
         "machine": result.machine, "commit": result.machine.get("commit"), "config": result.config,
@@ -389,7 +389,8 @@ def write_report(outdir, result: Comparison, crops, exposure, maps, scale, table
         f'<tr data-method="{e(n)}"><th>{e(n)}</th>' + "".join(
             f'<td><img class="px crop" data-method="{e(n)}" data-crop="{k + 1}" src="{e(files[n][f"crop{k + 1}"])}" '
             f'alt="{e(n)} crop {k + 1}"></td>' for k in range(len(crops))) +
-        (f'<td><img class="px crop-error" data-method="{e(n)}" src="{e(files[n]["error"])}" alt="{e(n)} error"></td>'
+        (f'<td><img class="px crop-error" data-method="{e(n)}" src="{e(files[n]["error"])}" alt="{e(n)} error">'
+         + ("<br>its own noise" if n == "reference" else "") + "</td>"
          if "error" in files[n] else "<td></td>") + "</tr>" for n in shown)
     crop_head = "".join(f"<th>crop {k + 1}: {e(c['why'])} (x {c['x']}, y {c['y']}, {c['size']} px)</th>"
                         for k, c in enumerate(crops))
