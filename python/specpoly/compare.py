@@ -2,21 +2,25 @@
 progressively for the same wall-clock time, and its image at a series of budgets is scored
 against a reference.
 
-    scene = with_sphere_lights(builtin("plane", None, 64, 48), default_light_radius(sc))
-    result = compare(scene, seconds=10, methods=["specpoly", "mitsuba-ptracer"])
+    sc = scene.builtin("plane", None, 64, 48)
+    sc = with_sphere_lights(sc, default_light_radius(sc))
+    ref, halves, info = render_reference(sc, passes=256, cache_dir=default_cache_dir())
+    result = compare(sc, 10, ["specpoly", "mitsuba-ptracer"], reference=ref, reference_halves=halves,
+                     reference_info=info)
     compare_report.write_outputs("out", result)     # figure, convergence plot, JSON, table, HTML
 
 Errors: `relmse` (per pixel (x - ref)^2 / (ref^2 + eps) averaged over channels, eps = 1e-2, the
-top 0.1% of pixel errors dropped) and `mse` (the same without the denominator); simpleimageio's
-rules, over pixels rather than channel values and summed in float64 (`drop_outliers_mean`). A light tracer is
-scored only on the pixels whose camera ray meets a non-specular surface first, eroded by one
-pixel (`light_tracer_mask`); every method is also scored on that region, for a like-for-like
-column.
+top 0.1% of pixel errors dropped) and `mse` (the same without the denominator): simpleimageio's
+rules, over pixels rather than channel values and summed in float64 (`drop_outliers_mean`). A
+light tracer is scored only on the pixels whose camera ray meets a non-specular surface first,
+eroded by one pixel (`light_tracer_mask`); every method is also scored on that region, for a
+like-for-like column.
 
 Methods (`METHODS`, the one table): our renderer's integrators, each a keyword set of
 `Renderer.render`, and Mitsuba 3's light tracer on the scene `export_mitsuba` writes. A pass is
-one jittered sample per pixel with a seed of its own; a method's image at time t is the mean of
-the passes finished by t, its construction (BVH, beams, Mitsuba's scene load) included.
+one jittered sample per pixel with a seed of its own; the clock starts before the method's
+construction (BVH, beams, Mitsuba's scene load), and its image at a budget is the mean of its
+passes up to the first that ends at or past the budget, reported with the real time used then.
 
 The reference, unless given, is a long run of `specpoly` with seeds disjoint from the methods'
 (else the specpoly method would be scored against its own samples), in two halves whose
