@@ -139,6 +139,7 @@ class Renderer:
     def __init__(self, scene: Scene):
         self.scene = scene
         self._r = _core.render.Renderer(*_core_scene(scene))
+        self._glints = {}  # the last glint search of render(), by (chains, pruning, solver)
 
     def glints(self, chains=("R", "RR"), pruning="hierarchy", threads=0, method="polynomial"):
         """Every glint: each specular path from the camera's centre to a point light through
@@ -242,15 +243,23 @@ class Renderer:
         try:
             if cfg.glint_chains:
                 # a Ctrl-C during the search comes back as st["interrupted"], with no glint kept
-                added, found, gst = self._r.find_glints(cfg, threads)
+                # the glints do not depend on the pass's seed or samples: one search serves every
+                # render of the same chains, pruning and solver (progressive passes, bands)
+                gkey = (tuple(cfg.glint_chains), pruning, solver)
+                fresh = gkey not in self._glints
+                if fresh:
+                    added, found, gst = self._r.find_glints(cfg, threads)
+                    if gst["interrupted"]:
+                        total["interrupted"] = True
+                        return image, total
+                    self._glints = {gkey: (added, found, gst)}
+                added, found, gst = self._glints[gkey]
                 per = np.bincount(found["chain"], minlength=len(cfg.glint_chains))
-                total["glints"].update(paths=len(found["value"]), candidates=gst["candidates"], seconds=gst["seconds"],
+                total["glints"].update(paths=len(found["value"]), candidates=gst["candidates"],
+                                       seconds=gst["seconds"] if fresh else 0.0, cached=not fresh,
                                        chain_paths={c: int(n) for c, n in zip(cfg.glint_chains, per)})
                 total["solver_truncated"] += gst["solver_truncated"]
                 total["solver_dropped"] += gst["solver_dropped"]
-                if gst["interrupted"]:
-                    total["interrupted"] = True
-                    return image, total
             for y in range(0, h, band):
                 # a Ctrl-C inside the band comes back as st["interrupted"], with the rows it finished
                 img, st, done = self._r.render_region(0, y, w, min(h, y + band), cfg, threads)
