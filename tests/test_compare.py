@@ -204,13 +204,14 @@ NEW_METHODS = {"newton": "solver", "pt": "caustics", "mnee": "caustics", "sms": 
 
 
 def test_method_table():
-    assert list(C.METHODS) == ["specpoly", "newton", "pt", "mnee", "sms", "sms-biased", "mitsuba-ptracer"]
+    assert list(C.METHODS) == ["specpoly", "specpoly-splat", "newton", "pt", "mnee", "sms", "sms-biased", "mitsuba-ptracer"]
+    assert C.METHODS["specpoly-splat"].keywords == {"caustics": "solver", "splat_samples": 1 << 16}
     assert C.METHODS["specpoly"].keywords == {"caustics": "solver"}
     assert C.METHODS["newton"].keywords == {"caustics": "solver", "solver": "newton", "pruning": "hierarchy"}
     for name in ("pt", "mnee", "sms", "sms-biased"):
         assert C.METHODS[name].keywords == {"caustics": name}
     assert C.METHODS["mitsuba-ptracer"].light_tracer and not C.METHODS["specpoly"].light_tracer
-    with pytest.raises(ValueError, match="unknown method 'foo'; choose from: specpoly, newton, pt"):
+    with pytest.raises(ValueError, match="unknown method 'foo'; choose from: specpoly, specpoly-splat, newton, pt"):
         C.check_methods("specpoly,foo")
     assert [m.name for m in C.check_methods("pt, specpoly,pt")] == ["pt", "specpoly"]
 
@@ -356,6 +357,22 @@ def test_cli_compare_end_to_end(tmp_path):
     (m,) = data["methods"]
     assert m["region"] == "light_tracer" and len(m["snapshots"]) == 3 and m["passes"] > 1
     assert data["reference"]["source"] == "file" and data["config"]["lights"][0]["type"] == "PointLight"
+
+
+def test_a_scene_without_a_diffuse_surface_scores_the_light_tracer_on_every_pixel(tmp_path):
+    """foil is glints alone (no receiver): no pixel sees a diffuse surface first, so there is no
+    light-tracer region; Mitsuba's ptracer, which cannot reach a pinhole camera through the
+    foil, is scored on every pixel against specpoly's glints, and its image is black."""
+    out = tmp_path / "foil"
+    p = run_cli("compare", "foil", "--time", "0.5", "--methods", "specpoly,mitsuba-ptracer", "--size", "32x32",
+                "--triangles", "2000", "--light-radius", "0", "--reference-passes", "2", "--budgets", "2",
+                "--cache", str(tmp_path / "cache"), "-o", str(out), "--threads", "1", "--quiet")
+    assert p.returncode == 0, p.stderr
+    data = json.loads((out / "results.json").read_text())
+    assert set(data["regions"]) == {"all"}
+    sp, mt = data["methods"]
+    assert mt["region"] == "all" and "scored on all pixels" in " ".join(mt["notes"])
+    assert sp["relmse"] < 0.5 * mt["relmse"] and mt["mse"] > 0
 
 
 def one_line_error(capsys, *argv):

@@ -17,7 +17,7 @@
         Renders the scene with Mitsuba 3, for comparison: a Mitsuba 3 XML file as it is (Mitsuba
         loads the file itself; its own integrator, max_depth, samples and film unless given), a
         built-in scene exported and rendered with the light tracer (ptracer, max_depth 3).
-    specpoly compare SCENE --time SECONDS [--budgets N] [--methods specpoly,pt,mnee,sms,sms-biased,newton,
+    specpoly compare SCENE --time SECONDS [--budgets N] [--methods specpoly,specpoly-splat,pt,mnee,sms,sms-biased,newton,
             mitsuba-ptracer] [--reference ref.exr] [-o OUTDIR] [--size WxH] [--threads N] [--light-radius R]
             [--reference-passes N] [--cache DIR] [--light-samples N]
         Equal-time comparison (METHOD.md section 7): every method renders progressively for SECONDS,

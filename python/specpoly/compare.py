@@ -269,6 +269,11 @@ class Method:
 METHODS = {m.name: m for m in (
     Method("specpoly", "renderer", "every specular path, by the polynomial solver", {"caustics": "solver"},
            defaults=("caustics",)),
+    # the same with splats (render/splat.hpp): focused pixels integrated by a light-side
+    # quadrature, built once (2^16 samples per chain and light, as benchmarks/bench_render.py's
+    # equal-error runs), instead of sampled by the passes' jittered camera rays
+    Method("specpoly-splat", "renderer", "specpoly with splats: focused caustics integrated over each pixel",
+           {"caustics": "solver", "splat_samples": 1 << 16}, defaults=("caustics",)),
     Method("newton", "renderer", "Path Cuts: Newton's method from the triangle's centroid, the specular hierarchy",
            {"caustics": "solver", "solver": "newton", "pruning": "hierarchy"}, defaults=("caustics",)),
     Method("pt", "renderer", "a unidirectional path tracer", {"caustics": "pt"},
@@ -676,9 +681,12 @@ def compare(scene, seconds: float, methods, reference=None, reference_halves=Non
     reference = np.asarray(reference, float)
     if reference.shape != (h, w, 3):
         raise ValueError(f"reference: expected a {w}x{h} RGB image, got shape {reference.shape}")
-    regions = {"all": np.ones((h, w), bool), "light_tracer": light_tracer_mask(scene)}
+    regions = {"all": np.ones((h, w), bool)}
+    lt = light_tracer_mask(scene)
+    if lt.any():  # none on a scene without a diffuse surface in view (foil's glints): all pixels then
+        regions["light_tracer"] = lt
     point_lights = any(type(light) is S.PointLight for light in scene.lights)
-    runs = [MethodRun(m.name, "light_tracer" if m.light_tracer else "all") for m in methods]
+    runs = [MethodRun(m.name, "light_tracer" if m.light_tracer and "light_tracer" in regions else "all") for m in methods]
     result = Comparison(scene.name, w, h, float(seconds), marks, reference, regions, runs,
                         reference_halves=reference_halves, reference_info=dict(reference_info or {}),
                         config={"scene": scene.name, "size": [w, h], "time": float(seconds), "budgets": marks,
@@ -701,8 +709,10 @@ def compare(scene, seconds: float, methods, reference=None, reference_halves=Non
                 setup, run_pass = _renderer_runner(scene, kw, threads, light_samples)
             else:
                 setup, run_pass = _mitsuba_runner(scene, threads, tmp, marks[0])
-                run.notes.append(f"ptracer, max_depth {mitsuba_max_depth(scene)}; scored on the diffuse-first pixels "
-                                 "eroded by one (METHOD.md 7)")
+                run.notes.append(f"ptracer, max_depth {mitsuba_max_depth(scene)}; " +
+                                 ("scored on the diffuse-first pixels eroded by one (METHOD.md 7)" if run.region != "all" else
+                                  "no pixel sees a diffuse surface first: scored on all pixels (a light tracer cannot "
+                                  "reach a pinhole camera through a delta surface)"))
             with _mitsuba_threads(threads if m.kind == "mitsuba" else 0):
                 snaps, used, interrupted, failure = run_progressive(setup, run_pass, marks, clock=clock, stop=stop)
         run.snapshots, run.seconds = snaps, used

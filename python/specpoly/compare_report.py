@@ -288,7 +288,8 @@ def table_markdown(result: Comparison) -> str:
                      f"{_fmt(err.get('light_tracer', {}).get('relmse'))} | {_fmt(ratios[run.name])} | {notes} |")
     info, noise = result.reference_info, result.reference_noise()
     if noise.get("all") is not None:
-        own = f"its own relMSE {noise['all']:.3g} (all pixels), {noise['light_tracer']:.3g} (diffuse-first)"
+        own = f"its own relMSE {noise['all']:.3g} (all pixels)" + (
+            f", {noise['light_tracer']:.3g} (diffuse-first)" if noise.get("light_tracer") is not None else "")
     else:
         own = "its own noise unknown"
     where = info.get("path") or info.get("file") or ""

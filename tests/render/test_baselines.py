@@ -111,7 +111,7 @@ def _passes(rr, sc, passes, **kw):
 
 
 CONVERGENCE = [("plane", 2048, "beams", 16, 64, 32), ("pool", 2048, "beams", 16, 1024, 96)]
-SLOW_CONVERGENCE = [("ring", 570, "hierarchy", 8, 128, 32), ("ball", 432, "hierarchy", 8, 128, 32)]
+SLOW_CONVERGENCE = [("ring", 570, "hierarchy", 8, 1024, 64), ("ball", 432, "hierarchy", 8, 1024, 128)]
 
 
 def _check_converges(name, triangles, pruning, solver_passes, pt_passes, sms_passes):

@@ -221,6 +221,23 @@ def test_render_adds_glints_to_the_camera_image():
     assert (both - alone).max() > 0
 
 
+def test_a_second_render_reuses_the_glint_search():
+    """Progressive passes (other seeds, jittered) keep the first pass's glints: the same glint
+    image is added (the difference of two renders is the camera rays' alone), the search is
+    not run again (cached, 0 s), and another solver searches anew (Newton finds a subset)."""
+    sc = S.builtin("foil", 2000, W, H)
+    r = Renderer(sc)
+    a, sa = r.render(chains=["R"], seed=1, jitter=True)
+    b, sb = r.render(chains=["R"], seed=2, jitter=True)
+    a0, _ = r.render(chains=["R"], seed=1, jitter=True, glints=False)
+    b0, _ = r.render(chains=["R"], seed=2, jitter=True, glints=False)
+    np.testing.assert_allclose(a - a0, b - b0, rtol=0, atol=1e-12)
+    assert not sa["glints"]["cached"] and sb["glints"]["cached"] and sb["glints"]["seconds"] == 0.0
+    assert sb["glints"]["paths"] == sa["glints"]["paths"] > 0
+    _, sn = r.render(chains=["R"], solver="newton", pruning="hierarchy")
+    assert not sn["glints"]["cached"] and 0 < sn["glints"]["paths"] <= sa["glints"]["paths"]
+
+
 def test_spot_falloff_and_area_lights():
     """A spot pointing away from the mirror point casts no glint; an area light casts none
     either (camera rays see it through the mirror)."""

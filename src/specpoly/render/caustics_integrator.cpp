@@ -86,22 +86,9 @@ void CausticsIntegrator::shade(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo,
 void CausticsIntegrator::radiance(const Vec3 &o, const Vec3 &d, int depth, const double weight[3], std::uint64_t key,
                                   const std::uint8_t *skip, double out[3], RenderStats &st) const {
     const RenderScene &s = ctx_.scene;
-    const double t_min = ray_t_min(ctx_.scale, d);
     Hit h;
-    {
-        const ScopedTimer timer(st.ray_seconds);
-        h = ctx_.bvh.intersect(o, d, t_min, std::numeric_limits<double>::infinity());
-    }
     // an area light in front of the surface: its radiance
-    double t_light = h.face >= 0 ? h.t : std::numeric_limits<double>::infinity();
-    const RenderAreaLight *seen = nullptr;
-    for (const RenderAreaLight &al : s.area_lights) {
-        const double t = al.intersect(o, d, t_min, t_light);
-        if (t >= 0.0) {
-            t_light = t;
-            seen = &al;
-        }
-    }
+    const RenderAreaLight *seen = ctx_.trace(o, d, h, st);
     if (seen) {
         for (int k = 0; k < 3; ++k) out[k] += weight[k] * seen->radiance[static_cast<std::size_t>(k)];
         return;

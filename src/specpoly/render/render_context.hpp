@@ -104,6 +104,10 @@ struct RenderContext {
     // Whether the segment a -> b is unoccluded (its ends offset by ray_offsets.hpp's rule);
     // counts a shadow ray and its time in st.
     [[nodiscard]] bool visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const;
+    // What the ray from o along d (any length, beyond its offset) meets first: the surface hit h
+    // (face -1: none), or the area light returned when one lies in front of it (else nullptr).
+    // Counts its time in st.
+    [[nodiscard]] const RenderAreaLight *trace(const Vec3 &o, const Vec3 &d, Hit &h, RenderStats &st) const;
     // Whether the ray from a along d (any length) leaves the scene unoccluded; counts likewise.
     [[nodiscard]] bool escapes(const Vec3 &a, const Vec3 &d, RenderStats &st) const;
 };

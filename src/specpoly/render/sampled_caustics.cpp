@@ -157,22 +157,8 @@ void pt_caustics(const RenderContext &ctx, const Vec3 &x, const Vec3 &ng, const 
         Vec3 o = x;
         char letters[kMaxRenderVertices + 1] = {};
         for (int depth = 0;; ++depth) {
-            const double t_min = ray_t_min(ctx.scale, d);
             Hit h;
-            {
-                const ScopedTimer timer(st.ray_seconds);
-                h = ctx.bvh.intersect(o, d, t_min, std::numeric_limits<double>::infinity());
-                ++st.shadow_rays;
-            }
-            double t_light = h.face >= 0 ? h.t : std::numeric_limits<double>::infinity();
-            const RenderAreaLight *seen = nullptr;
-            for (const RenderAreaLight &al : s.area_lights) {
-                const double t = al.intersect(o, d, t_min, t_light);
-                if (t >= 0.0) {
-                    t_light = t;
-                    seen = &al;
-                }
-            }
+            const RenderAreaLight *seen = ctx.trace(o, d, h, st);
             if (seen) {
                 for (std::size_t ci = 0; ci < ctx.chains.size(); ++ci)
                     if (depth > 0 && ctx.chains[ci].vertices == depth && ctx.chains[ci].name() == letters) {
