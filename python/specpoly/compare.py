@@ -538,16 +538,19 @@ def machine_info() -> dict:
 
 
 def git_commit() -> dict:
-    """{"commit", "uncommitted_changes"} of the checkout holding this package (None outside one)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=here,
-                                timeout=10).stdout.strip() or None
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True,
-                               cwd=here, timeout=10).stdout.strip() if commit else ""
-    except (OSError, subprocess.SubprocessError):
-        commit, dirty = None, ""
-    return {"commit": commit, "uncommitted_changes": bool(dirty) if commit else None}
+    """{"commit", "uncommitted_changes"} of the checkout holding this package, or else (an
+    installed package) of the one the command runs in; None outside any."""
+    for where in (os.path.dirname(os.path.abspath(__file__)), os.getcwd()):
+        try:
+            commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=where,
+                                    timeout=10).stdout.strip() or None
+            dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                                   text=True, cwd=where, timeout=10).stdout.strip() if commit else ""
+        except (OSError, subprocess.SubprocessError):
+            commit, dirty = None, ""
+        if commit:
+            return {"commit": commit, "uncommitted_changes": bool(dirty)}
+    return {"commit": None, "uncommitted_changes": None}
 
 
 # --- the reference -----------------------------------------------------------------------------

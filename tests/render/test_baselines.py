@@ -100,18 +100,20 @@ def test_a_walk_moves_across_triangles_to_the_path():
 
 
 def _passes(rr, sc, passes, **kw):
-    """(passes, 4): the 2 x 2 block means of each pass's luminance (seeds 0.., 4 light samples)."""
+    """(passes, 4): the 2 x 2 block means of each pass's luminance (seeds 0.., 4 light samples,
+    pixel centres: what camera rays see of the light through a mirror is then the same in every
+    pass, and the passes differ only in the light's points and the estimate of the chains)."""
     out = []
     h, w = sc.camera.height, sc.camera.width
     for k in range(passes):
-        img, _ = rr.render(spp=1, jitter=True, seed=k, light_samples=4, chains=sc.chains, threads=2, **kw)
+        img, _ = rr.render(spp=1, jitter=False, seed=k, light_samples=4, chains=sc.chains, threads=2, **kw)
         lum = img.mean(axis=2)
         out.append([lum[i * h // 2:(i + 1) * h // 2, j * w // 2:(j + 1) * w // 2].mean() for i in (0, 1) for j in (0, 1)])
     return np.array(out)
 
 
 CONVERGENCE = [("plane", 2048, "beams", 16, 64, 32), ("pool", 2048, "beams", 16, 1024, 96)]
-SLOW_CONVERGENCE = [("ring", 570, "hierarchy", 8, 1024, 64), ("ball", 432, "hierarchy", 8, 1024, 128)]
+SLOW_CONVERGENCE = [("ring", 570, "hierarchy", 8, 1024, 64), ("ball", 432, "hierarchy", 8, 1024, 512)]
 
 
 def _check_converges(name, triangles, pruning, solver_passes, pt_passes, sms_passes):
@@ -142,7 +144,7 @@ def test_unbiased_baselines_converge_to_the_solver(case):
 @pytest.mark.slow
 @pytest.mark.parametrize("case", SLOW_CONVERGENCE, ids=[c[0] for c in SLOW_CONVERGENCE])
 def test_unbiased_baselines_converge_to_the_solver_on_two_vertex_scenes(case):
-    """As above on ring (R, RR) and ball (R, TT): a minute each, the solver's area-light queries
+    """As above on ring (R, RR) and ball (R, TT): about three minutes each, the solver's area-light queries
     of two-vertex chains being the slow part (opt-in: -m slow)."""
     _check_converges(*case)
 

@@ -11,6 +11,8 @@
 // path. Diffuse interreflection is not rendered. An R vertex lies on any specular triangle (a
 // conductor, or a dielectric's Fresnel reflection on either side), a T vertex on a dielectric's.
 // light -> camera (an area light seen directly or through delta bounces) adds its radiance.
+// The chains' term is the solver's every path (gather_chain) or, for comparisons, a sampling
+// baseline's estimate of the same term (RenderConfig::caustics, sampled_caustics.hpp).
 #pragma once
 
 #include "specpoly/render/integrator.hpp"

@@ -1,8 +1,9 @@
 // The render core: owns the scene, its BVH, the specular faces and their hierarchies, and the
 // caches of light-side beams and splats; render_region parses the config once, builds what it
 // asks for, and runs the film loop (pixels, their samples and seeds, splats, cancellation, rows
-// done, stats) over threads, handing every camera ray to the integrator (integrator.hpp; today
-// the caustics integrator, caustics_integrator.hpp, which says what an image holds).
+// done, stats) over threads, handing every camera ray to the integrator (integrator.hpp; the
+// caustics integrator, caustics_integrator.hpp, which says what an image holds, with the solver
+// or a sampling baseline for its chains).
 #pragma once
 
 #include <array>
