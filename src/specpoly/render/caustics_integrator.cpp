@@ -69,8 +69,7 @@ void CausticsIntegrator::shade(const Vec3 &x, const Vec3 &ng_in, const Vec3 &wo,
         for (int j = 0; j < n; ++j) {
             double s1, s2;
             light_lattice(j, n, r1, r2, s1, s2);
-            const double r = std::sqrt(s1), phi = 2.0 * kPi * s2;
-            const Vec3 w = (r * std::cos(phi)) * t1 + (r * std::sin(phi)) * t2 + std::sqrt(std::max(0.0, 1.0 - s1)) * ng;
+            const Vec3 w = cosine_direction(ng, t1, t2, s1, s2);
             if (!ctx_.escapes(x, w, st)) continue;
             double f[3] = {1, 1, 1}, L[3];
             if (!b.lambertian) b.weight(w, f);

@@ -148,9 +148,7 @@ void pt_caustics(const RenderContext &ctx, const Vec3 &x, const Vec3 &ng, const 
     for (int j = 0; j < n; ++j) {
         double s1, s2;
         light_lattice(j, n, r1, r2, s1, s2);
-        const double rr = std::sqrt(s1), phi = 2.0 * kPi * s2;
-        // pdf cos / pi about ng: each direction estimates the irradiance by pi L / n
-        Vec3 d = (rr * std::cos(phi)) * t1 + (rr * std::sin(phi)) * t2 + std::sqrt(std::max(0.0, 1.0 - s1)) * ng;
+        Vec3 d = cosine_direction(ng, t1, t2, s1, s2);  // each estimates the irradiance by pi L / n
         double thr[3] = {1, 1, 1};
         if (glossy) glossy->weight(d, thr);
         for (double &t : thr) t *= kPi / n;

@@ -2,8 +2,12 @@
 // (splitmix64) mapped to [0, 1), and the rank-1 lattice that places an area light's points.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+
+#include "specpoly/math/constants.hpp"
+#include "specpoly/math/vec3.hpp"
 
 namespace specpoly {
 
@@ -38,6 +42,13 @@ inline void light_lattice(int j, int n, double r1, double r2, double &s1, double
     s2 = j * kGoldenFraction + r2;
     s1 -= std::floor(s1);
     s2 -= std::floor(s2);
+}
+
+// The direction of lattice point (s1, s2) cosine-weighted about the unit normal n (t1, t2 its
+// tangents): density cos / pi, so that each of n directions estimates an irradiance by pi L / n.
+[[nodiscard]] inline Vec3 cosine_direction(const Vec3 &n, const Vec3 &t1, const Vec3 &t2, double s1, double s2) {
+    const double r = std::sqrt(s1), phi = 2.0 * kPi * s2;
+    return (r * std::cos(phi)) * t1 + (r * std::sin(phi)) * t2 + std::sqrt(std::max(0.0, 1.0 - s1)) * n;
 }
 
 }  // namespace specpoly
