@@ -177,8 +177,8 @@ class Renderer:
         least `splat_min_count` samples land in it; an area light's splat is a quadrature over
         `splat_light_points` points of it. `glints`: the chains among `chains` made of reflections
         alone (R, RR) also join the camera's centre to each point light directly (the glints of
-        Renderer.glints, added to the pixels they cross); False: camera rays alone.
-        `caustics`: how the chains are estimated at diffuse points: "solver" (every path the
+        Renderer.glints, added to the pixels they cross; searched once per chains, pruning and
+        solver and kept for the next renders); False: camera rays alone. `caustics`: how the chains are estimated at diffuse points: "solver" (every path the
         solver finds; `solver="newton"` makes it the Newton baseline from the centroids of the
         pruning's candidates, the Specular Polynomials paper's ablation), or a sampling baseline
         (src/specpoly/render/sampled_caustics.hpp): "pt" (path tracing: BSDF sampling from the
