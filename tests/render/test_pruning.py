@@ -227,3 +227,25 @@ def test_beams_do_not_depend_on_threads():
         out.append((img, st["beams"], st["candidates"]))
     np.testing.assert_array_equal(out[0][0], out[1][0])
     assert out[0][1:] == out[1][1:] and out[0][1] > 0
+
+
+@pytest.mark.parametrize("material,chains,center", [
+    ("gold", ["R", "RR"], (-0.117, 0.482, -0.182)),      # the neck under the head: facing facets
+    ("gold-twosided", ["R", "RR"], (-0.117, 0.482, -0.182)),
+    ("glass", ["T", "TT"], (0.088, 0.016, 0.244)),       # a leg: light through both of its sides
+])
+def test_real_mesh_patches(material, chains, center):
+    """Patches of Spot (tests/data, a public scan-like mesh: small triangles, curved, concave)
+    under the light and camera a user would set up: a one-sided gold patch (light reaching the
+    back of a facet is dropped, and so are the beams it would start), the same patch twosided
+    (no such pruning), and a glass leg (two-vertex paths through near-parallel facets, near
+    grazing). Every pruning must render the exhaustive image bit for bit."""
+    from real_meshes import spot
+    mat = {"gold": S.Conductor(), "gold-twosided": S.Conductor(twosided=True), "glass": S.Dielectric(1.5)}[material]
+    st = _check(spot(mat, 16, 16, center, 0.12), chains, modes=("beams",), glints=False)
+    assert st["exhaustive"]["chain_paths"][chains[1]] > 0
+    assert st["beams"]["candidates"] * 1000 < st["exhaustive"]["candidates"]
+    if material == "gold":  # the one-sided prune: fewer beams than the same patch twosided
+        _, two = Renderer(spot(S.Conductor(twosided=True), 2, 2, center, 0.12)).render(chains=chains, max_delta=0,
+                                                                                   glints=False)
+        assert st["beams"]["beams"] < 0.6 * two["beams"]

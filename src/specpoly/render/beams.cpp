@@ -113,6 +113,9 @@ struct Outgoing {
     int side[kCapacity];
     Law law[kCapacity];
     int from[kCapacity];  // pairs: the light-side cone it continues
+    // What the cone was scattered from: the incoming directions and the shading normals at the
+    // vertex (the receiver's half-vector test, LightBeams::law_allows).
+    DirCone in[kCapacity], normals[kCapacity];
     bool has_ray[kCapacity];
     RayModel ray[kCapacity];
     int n = 0;
@@ -142,6 +145,16 @@ struct Outgoing {
     }
 };
 
+// True when every direction of `in` (propagating towards the vertex) meets every shading normal
+// of `normals` from behind, d . n > 0 with a margin: a one-sided conductor reflects none of that
+// light (the renderer drops such a path, chain_gather.cpp), so its beams are not built. On a
+// closed gold mesh this is half of its light-side triangles, each of which could otherwise pair
+// with the body behind it.
+bool arrives_behind(const DirCone &in, const DirCone &normals) {
+    if (!(in.half < kHalfPi) || !(normals.half < kHalfPi)) return false;
+    return angle_between(in.axis, normals.axis) + in.half + normals.half + kResidualAngle + kAngleSlack < kHalfPi;
+}
+
 // The law at a vertex of triangle t for incoming directions `in` from its previous neighbour on
 // side s_prev of t's plane (0: unknown) and normals `normals`: the cones the outgoing light can
 // take, kept where they reach the side the law sends it to (R: the previous neighbour's; T: the
@@ -153,11 +166,14 @@ void scatter_at(const BeamTriangle &t, bool reflect, int s_prev, const DirCone &
         out.side[out.n] = side;
         out.law[out.n] = law;
         out.from[out.n] = -1;
+        out.in[out.n] = in;
+        out.normals[out.n] = normals;
         out.has_ray[out.n] = false;
         ++out.n;
     };
     DirCone sc[2];
     if (reflect) {
+        if (t.one_sided && arrives_behind(in, normals)) return;
         if (scatter_cones(in, normals, true, 1.0, 1.0, sc) == 1) add(sc[0], s_prev, Law{});
         return;
     }
@@ -542,6 +558,8 @@ struct BeamRecord {
     bool has_ray;
     RayModel ray;
     DirCone cone;
+    DirCone in, normals;
+    double ratio;
     int side;
     std::int64_t f0, f1;
     const BeamTriangle *b;
@@ -614,6 +632,8 @@ struct Builder {
             o.side[kept] = o.side[i];
             o.law[kept] = o.law[i];
             o.from[kept] = o.from[i];
+            o.in[kept] = o.in[i];
+            o.normals[kept] = o.normals[i];
             o.has_ray[kept] = o.has_ray[i];
             o.ray[kept] = o.ray[i];
             ++kept;
@@ -629,6 +649,9 @@ struct Builder {
             for (int j = 0; j < nw; ++j) r.q[j] = w[j];
             r.nq = nw;
             r.cone = o.cone[i];
+            r.in = o.in[i];
+            r.normals = o.normals[i];
+            r.ratio = o.law[i].reflect ? 1.0 : o.law[i].r;
             r.side = o.side[i];
             r.has_ray = o.has_ray[i];
             r.ray = o.ray[i];
@@ -785,6 +808,8 @@ struct Builder {
                     ob.side[ob.n] = o.side[j];
                     ob.law[ob.n] = o.law[j];
                     ob.from[ob.n] = i;
+                    ob.in[ob.n] = o.in[j];
+                    ob.normals[ob.n] = o.normals[j];
                     ob.has_ray[ob.n] = has_ray;
                     ob.ray[ob.n] = ray;
                     ++ob.n;
@@ -918,6 +943,12 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
             b.f0 = r.f0;
             b.f1 = r.f1;
             b.side = r.side;
+            b.law_ok = r.in.half < kHalfPi && r.normals.half < kHalfPi;
+            b.in_axis = r.in.axis;
+            b.in_chord = 2.0 * std::sin(0.5 * std::min(r.in.half, kPi)) * (1.0 + 1e-12);
+            b.normal_axis = r.normals.axis;
+            b.normal_half = r.normals.half + kResidualAngle;
+            b.ratio = r.ratio;
             b.has_ray = r.has_ray;
             for (int k = 0; k < 3; ++k) {
                 b.o[k] = r.ray.o[k];
@@ -979,6 +1010,26 @@ void LightBeams::build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes) {
     for (std::uint32_t i : order) beams_.push_back(beams[i]);
 }
 
+// The law at the beam's receiver-side vertex in half-vector form. A path through the beam arrives
+// along a unit direction d within the incoming cone (axis c_in), leaves towards x along a unit
+// w within asin(sin_x) of e (the directions from the origin's ball to x), and h = r d - w
+// (r = eta_i / eta_t, 1 for a reflection) is parallel to a shading normal of the cone (axis m).
+// h lies within rho = r |d - c_in| + |w - e| of H = r c_in - e, so where |H| > rho its line is
+// within asin(rho / |H|) of H's, and the path is impossible when H's line is farther than that
+// plus the normals' half-angle from m's. The outgoing cone bounds the same law through the map
+// d, n -> w, whose stretch grows without bound near the critical angle (cones wider than 90
+// degrees, which bound nothing); in h the law is linear in w, so this test stays tight there.
+bool LightBeams::law_allows(const Beam &b, const Vec3 &e, double sin_x, double cos_x) {
+    if (!b.law_ok) return true;
+    const double w_chord = std::sqrt(std::max(0.0, 2.0 * (1.0 - cos_x))) + 1e-15;
+    const double rho = b.ratio * b.in_chord + w_chord;
+    const Vec3 H = b.ratio * b.in_axis - e;
+    const double lh = norm(H);
+    if (!(lh > rho * (1.0 + 1e-12) + 1e-15)) return true;
+    const double theta = angle_between(H, b.normal_axis), line = std::min(theta, kPi - theta);
+    return line <= std::asin(std::min(1.0, rho / lh)) + b.normal_half + kAngleSlack;
+}
+
 // Whether some ray of the beam's models passes through x: (x - o) x d can vanish and
 // (x - o) . d be positive over the piece (true when the beam has no models).
 bool LightBeams::ray_reaches(const Beam &b, const Vec3 &x) {
@@ -1002,13 +1053,14 @@ bool LightBeams::contains(const Beam &b, const Vec3 &x) const {
         const double h = dot(r, pl.g), tol = 1e-9 * norm(r) + pl.tol;
         if ((b.side > 0 && h < -tol) || (b.side < 0 && h > tol)) return false;
     }
-    if (!(b.half < kPi)) return ray_reaches(b, x);
     // the directions from the ball around the origin to x: a cone of half-angle asin(r / d)
     const Vec3 to = x - b.centre;
     const double d = norm(to);
     if (!(d > b.radius)) return ray_reaches(b, x);
     const Vec3 c = (1.0 / d) * to;
     const double sin_x = b.radius / d, cos_x = std::sqrt(std::max(0.0, 1.0 - sin_x * sin_x));
+    if (!law_allows(b, c, sin_x, cos_x)) return false;
+    if (!(b.half < kPi)) return ray_reaches(b, x);
     if (!(b.half < kHalfPi)) {
         if (angle_between(b.axis, c) > b.half + std::asin(std::min(1.0, sin_x)) + kAngleSlack) return false;
         return ray_reaches(b, x);

@@ -46,6 +46,7 @@ struct BeamTriangle {
     Vec3 n[3];              // unit vertex normals (outside)
     Vec3 g;                 // unit geometric normal oriented like the vertex normals
     double eta = 1.0;       // the index inside (refraction)
+    bool one_sided = false; // a conductor that reflects only in front of its shading normals
     std::int64_t face = -1; // the scene's face index
 };
 
@@ -108,6 +109,13 @@ class LightBeams {
         std::int64_t f0, f1;
         std::uint32_t plane;       // B's plane in planes_
         int side;                  // the side of B's plane a receiver must lie on (0: unknown)
+        // The law at the receiver-side vertex (law_allows): the incoming directions' cone (its
+        // axis and the largest chord from it), the shading normals' cone (axis, half-angle with
+        // the residual's slack) and the index ratio eta_i / eta_t (1: reflection); law_ok false
+        // when either cone reaches 90 degrees (no test).
+        bool law_ok;
+        Vec3 in_axis, normal_axis;
+        double in_chord, normal_half, ratio;
         // The rays themselves, as Taylor models over the light-side piece: origin o(s, t) and
         // direction d(s, t). A point x is reached only if (x - o) x d can vanish and
         // (x - o) . d be positive: sharper than the cone, since a lens's or a curved mirror's
@@ -121,6 +129,9 @@ class LightBeams {
     };
     [[nodiscard]] bool contains(const Beam &b, const Vec3 &x) const;
     [[nodiscard]] static bool ray_reaches(const Beam &b, const Vec3 &x);
+    // The receiver-side vertex's law for unit directions within asin(sin_x) (cosine cos_x) of e
+    // towards the receiver: false proves no path of the beam reaches it.
+    [[nodiscard]] static bool law_allows(const Beam &b, const Vec3 &e, double sin_x, double cos_x);
     void build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes);
 
     struct Plane {

@@ -195,6 +195,7 @@ Renderer::Renderer(RenderScene scene)
             t.g = normalize(dot(g, t.n[0] + t.n[1] + t.n[2]) >= 0.0 ? g : -g);
             const RenderMaterial &mm = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
             t.eta = mm.type == MaterialType::dielectric ? mm.eta : 1.0;
+            t.one_sided = mm.type == MaterialType::conductor && !mm.twosided;
             t.face = f;
             out.push_back(t);
         }
@@ -529,6 +530,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
         st.prune_seconds *= per_tick;
         st.solve_seconds *= per_tick;
         st.ray_seconds *= per_tick;
+        st.solve_times = st.solve_times.in_ns(per_tick * 1e9);
     });
     if (stats) {
         for (const auto &p : per) *stats += p;
