@@ -175,6 +175,23 @@ def test_render_and_reference_write_exr_and_png(tmp_path):
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".tmp-")]  # atomic writes leave nothing
 
 
+def test_render_beam_memory_cap(tmp_path):
+    """--beam-memory caps the light-side beams: a cap even unrefined beams pass is one line and a
+    non-zero exit, with no image written; a cap the full build passes coarsens the beams and
+    renders the same image as no cap."""
+    from specpoly.imageio import read_exr
+
+    args = ["render", "ball", "--size", "16x12", "--triangles", "192", "--chains", "TT", "--quiet", "--no-glints"]
+    out = run(*args, "-o", str(tmp_path / "a.exr"), "--beam-memory", "1")
+    assert out.returncode != 0 and len(out.stderr.strip().splitlines()) == 1, out.stderr
+    assert "beams.max_memory_mb" in out.stderr and "--beam-memory" in out.stderr
+    assert not (tmp_path / "a.exr").exists()
+    assert run(*args, "-o", str(tmp_path / "b.exr")).returncode == 0
+    out = run(*args, "-o", str(tmp_path / "c.exr"), "--beam-memory", "16")
+    assert out.returncode == 0 and "tables built coarser to fit --beam-memory" in out.stdout, out.stderr
+    np.testing.assert_array_equal(read_exr(str(tmp_path / "b.exr")), read_exr(str(tmp_path / "c.exr")))
+
+
 def test_render_uses_the_scenes_own_chains_and_area_lights(tmp_path):
     """The slab renders its TT caustic by default; a Mitsuba file with a sphere light renders
     with light samples, and its chains come from its materials and max_depth."""

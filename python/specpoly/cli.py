@@ -241,6 +241,9 @@ def _summary(sc, chains, spp, seconds, stats, exr, png, defaults):
     if stats.get("solver_truncated") or stats.get("solver_dropped"):
         lines.append(f"solver: {stats['solver_truncated']} queries stopped at their subdivision budget (paths there "
                      f"may be missing), {stats['solver_dropped']} solutions beyond a full buffer")
+    if stats.get("beam_coarsened"):
+        lines.append(f"beams: {stats['beam_coarsened']} tables built coarser to fit --beam-memory "
+                     f"({stats['beam_memory_mb']:.0f} MiB held; the same image, more candidates per point)")
     if stats.get("splat_samples"):
         lines.append(f"splats: {stats['splat_pixels']} focused pixels integrated from {stats['splat_samples']} "
                      f"light-side samples ({stats['splat_seconds']:.1f} s)")
@@ -296,11 +299,14 @@ def _cmd_render(args) -> int:
     splat = args.splat if args.splat is not None else min(DEFAULT_SPLAT, 16 * sc.camera.width * sc.camera.height)
     t0 = time.perf_counter()
     with tqdm(total=sc.camera.height, unit="row", desc=f"render {sc.name}", disable=args.quiet, file=sys.stderr) as bar:
-        image, stats = renderer.render(spp=args.spp, chains=chains, threads=args.threads, max_delta=args.max_delta,
-                                       pruning=args.pruning, splat_samples=splat, splat_min_count=args.splat_min_count,
-                                       splat_light_points=args.splat_light_points,
-                                       seed=args.seed, light_samples=args.light_samples, progress=bar.update,
-                                       glints=not args.no_glints)
+        try:
+            image, stats = renderer.render(spp=args.spp, chains=chains, threads=args.threads, max_delta=args.max_delta,
+                                           pruning=args.pruning, splat_samples=splat, splat_min_count=args.splat_min_count,
+                                           splat_light_points=args.splat_light_points,
+                                           seed=args.seed, light_samples=args.light_samples, progress=bar.update,
+                                           glints=not args.no_glints, beams={"max_memory_mb": args.beam_memory})
+        except RuntimeError as exc:  # a cap reached (beams.max_memory_mb): one line, exit 1
+            raise CliError(str(exc)) from None
     # unfinished rows stay NaN in the EXR (0 would read as black, a valid radiance); the PNG
     # shows them black and says in its metadata how many rows finished
     rows = f"{stats['rows']} of {sc.camera.height}"
@@ -640,6 +646,10 @@ def build_parser() -> argparse.ArgumentParser:
                           help="a pixel takes the splat where at least K samples land in it (default 16)")
     p_render.add_argument("--splat-light-points", type=_int_in(1, 1 << 16), default=64, metavar="P",
                           help="an area light's splat: a quadrature over P points of the light (default 64)")
+    p_render.add_argument("--beam-memory", type=_int_in(0, 1 << 30), default=0, metavar="MB",
+                          help="the most memory (MiB) the light-side beams may hold (default 0: half the machine's): "
+                               "coarser beams beyond it (the same image, slower), and an error where even those do "
+                               "not fit")
     p_render.add_argument("--no-glints", action="store_true",
                           help="leave out the glints: the chains of reflections alone among --chains (R, RR) also "
                                "join the camera's centre to each point light, the sparkles of the light in mirrors "

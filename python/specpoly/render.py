@@ -169,7 +169,9 @@ class Renderer:
         "hierarchy" (the specular hierarchy's tests at every point) or "exhaustive" (every
         tuple); all give the same image. `beams`: a dict overriding the beams' refinement
         (target: the widest direction cone in radians, max_depth, max_pieces, light_grid: an area
-        light's beams per cell of a light_grid^2 grid, 0 automatic; see
+        light's beams per cell of a light_grid^2 grid, 0 automatic; max_memory_mb: the most the
+        beams may hold, 0 (default) half the machine's memory: coarser beams beyond it, then a
+        RuntimeError naming it; see
         src/specpoly/render/beams.hpp). `splat_samples`: light-side samples per chain and point
         light for the splat (src/specpoly/render/splat.hpp: pixel integration of focused
         caustics by a quadrature over the light's side, traced forward through the chain; 0:
@@ -191,7 +193,8 @@ class Renderer:
         `progress(rows)` is called after each band with the rows it
         finished. Ctrl-C (KeyboardInterrupt, during a band or between bands) is not raised: the
         render stops at once and keeps every finished row, `stats["interrupted"]` is True and the
-        unfinished rows are NaN. Returns (image, stats); `stats["rows"]` counts the finished rows."""
+        unfinished rows are NaN. Returns (image, stats); `stats["rows"]` counts the finished rows;
+        `stats["solve_times"][b]` the solver queries that took [2^b, 2^(b+1)) ns (the tail)."""
         chains = check_chains(chains)
         if not isinstance(glints, (bool, np.bool_)):
             raise ValueError(f"glints: expected True or False, got {glints!r}")
@@ -226,8 +229,8 @@ class Renderer:
         cfg.spp, cfg.light_samples, cfg.max_delta, cfg.seed, cfg.chains = spp, light_samples, max_delta, seed, chains
         cfg.pruning = getattr(R.Pruning, pruning)
         for key, value in (beams or {}).items():  # cfg.beams and cfg.splat are the config's own structs
-            if key not in ("target", "max_depth", "max_pieces", "light_grid"):
-                raise ValueError(f"beams: unknown option {key!r} (target, max_depth, max_pieces, light_grid)")
+            if key not in ("target", "max_depth", "max_pieces", "light_grid", "max_memory_mb"):
+                raise ValueError(f"beams: unknown option {key!r} (target, max_depth, max_pieces, light_grid, max_memory_mb)")
             setattr(cfg.beams, "target_half" if key == "target" else key, value)
         cfg.splat.samples, cfg.splat.min_count, cfg.splat.light_points = splat_samples, splat_min_count, splat_light_points
         w, h = self.scene.camera.width, self.scene.camera.height
@@ -235,8 +238,9 @@ class Renderer:
         cfg.glint_chains = [c for c in chains if c in ("R", "RR")] if glints else []
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
-                 "shading_seconds": 0.0, "beams": 0, "beam_candidates": 0, "beam_unbounded": 0, "beam_budget_hits": 0,
-                 "beam_seconds": 0.0, "splat_samples": 0, "splat_pixels": 0, "splat_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "walks": 0, "walks_converged": 0, "sms_trials": 0, "sms_capped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0}
+                 "shading_seconds": 0.0, "beams": 0, "beam_candidates": 0, "beam_unbounded": 0, "beam_budget_hits": 0, "beam_memory_mb": 0.0, "beam_coarsened": 0,
+                 "beam_seconds": 0.0, "splat_samples": 0, "splat_pixels": 0, "splat_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "walks": 0, "walks_converged": 0, "sms_trials": 0, "sms_capped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0,
+                 "solve_times": [0] * 48}
         total["glints"] = {"chains": list(cfg.glint_chains), "paths": 0, "candidates": 0, "seconds": 0.0,
                            "chain_paths": {c: 0 for c in cfg.glint_chains}}
         added = 0.0
@@ -270,6 +274,8 @@ class Renderer:
                     elif k == "chain_paths":
                         for c, n in st[k].items():
                             total[k][c] = total[k].get(c, 0) + n
+                    elif k == "solve_times":  # queries per [2^b, 2^(b+1)) ns of solving
+                        total[k] = [a + b for a, b in zip(total[k], st[k])]
                     elif k != "interrupted":
                         total[k] += st[k]
                 if progress is not None and done.any():

@@ -304,7 +304,10 @@ void def_render(nb::module_ &m) {
         .def_rw("target_half", &BeamConfig::target_half, "widest direction cone of a beam, radians (0.02)")
         .def_rw("max_depth", &BeamConfig::max_depth, "deepest refinement, 4^-max_depth of a triangle (6)")
         .def_rw("max_pieces", &BeamConfig::max_pieces, "pieces per triangle or pair (1024)")
-        .def_rw("light_grid", &BeamConfig::light_grid, "an area light's beams per cell of a grid x grid grid (0: automatic)");
+        .def_rw("light_grid", &BeamConfig::light_grid, "an area light's beams per cell of a grid x grid grid (0: automatic)")
+        .def_rw("max_memory_mb", &BeamConfig::max_memory_mb,
+                "most MiB the beams of a render may hold; coarser beams beyond, then an error (0: half the "
+                "machine's memory)");
     nb::class_<SplatConfig>(m, "SplatConfig", "Light-side pixel integration of focused caustics (render/splat.hpp).")
         .def(nb::init<>())
         .def_rw("samples", &SplatConfig::samples, "light-side samples per chain and point light (0: off)")
@@ -423,10 +426,15 @@ void def_render(nb::module_ &m) {
                 stats["solve_seconds"] = st.solve_seconds;
                 stats["ray_seconds"] = st.ray_seconds;
                 stats["shading_seconds"] = st.shading_seconds();
+                nb::list solve_times;  // queries per [2^b, 2^(b+1)) ns
+                for (std::uint64_t n : st.solve_times.count) solve_times.append(n);
+                stats["solve_times"] = solve_times;
                 stats["beams"] = st.beams;
                 stats["beam_candidates"] = st.beam_candidates;
                 stats["beam_unbounded"] = st.beam_unbounded;
                 stats["beam_budget_hits"] = st.beam_budget_hits;
+                stats["beam_memory_mb"] = static_cast<double>(st.beam_memory) / 1048576.0;
+                stats["beam_coarsened"] = st.beam_coarsened;
                 stats["beam_seconds"] = st.beam_seconds;
                 stats["splat_samples"] = st.splat_samples;
                 stats["splat_pixels"] = st.splat_pixels;

@@ -249,3 +249,66 @@ def test_real_mesh_patches(material, chains, center):
         _, two = Renderer(spot(S.Conductor(twosided=True), 2, 2, center, 0.12)).render(chains=chains, max_delta=0,
                                                                                    glints=False)
         assert st["beams"]["beams"] < 0.6 * two["beams"]
+
+
+# Two faces of a UV sphere of 960 faces (../shared/meshes/uv_sphere.obj, scaled and placed by
+# make_scenes.py, as Mitsuba stores them: single precision): one planar quad split in two.
+_QUAD_P = np.array([[[0.40775731205940247, 0.2797924876213074, 0.08110799640417099],
+                     [0.34567999839782715, 0.2019934058189392, 0.1431853026151657],
+                     [0.3669719099998474, 0.2019934058189392, 0.07299529761075974]],
+                    [[0.40775731205940247, 0.2797924876213074, 0.08110799640417099],
+                     [0.38409900665283203, 0.2797924876213074, 0.15909899771213531],
+                     [0.34567999839782715, 0.2019934058189392, 0.1431853026151657]]])
+_QUAD_N = np.array([[[0.906127439, -0.382683425, 0.180240006], [0.768177811, -0.555570188, 0.318189593],
+                     [0.815493198, -0.555570166, 0.162211696]],
+                    [[0.906127439, -0.382683425, 0.180240006], [0.853553402, -0.382683391, 0.353553409],
+                     [0.768177811, -0.555570188, 0.318189593]]])
+
+
+def test_one_plane_pairs_carry_no_light():
+    """Two triangles of one plane, as stored in single precision, hold no two-vertex path: its
+    middle segment would run inside the plane (render_context.hpp, one_plane). Exactly
+    coplanar they are excluded by the solver's sides; rounded to float32 they are not, and the
+    solver spends its whole budget on a grazing path along their shared edge (truncated, ~0.5 s
+    per query). Rendered, every pruning skips the pair: no TT light, no query truncated."""
+    import specpoly
+    L = np.array([-1.0, 2.6, 0.8])
+    res = specpoly.solve_batch("TT", _QUAD_P[None], _QUAD_N[None], np.array([-2.5, 0.0, -2.5]), L, eta=1.5, threads=1)
+    assert res.stats["truncated"] == 1  # the class this test is for
+    g = np.cross(_QUAD_P[0, 1] - _QUAD_P[0, 0], _QUAD_P[0, 2] - _QUAD_P[0, 0])
+    assert 0 < abs((_QUAD_P[1, 1] - _QUAD_P[0, 0]) @ g) / np.linalg.norm(g) < 1e-7  # one plane to rounding
+    glass = S.Mesh(_QUAD_P.reshape(6, 3), _QUAD_N.reshape(6, 3), np.array([[0, 1, 2], [3, 4, 5]]),
+                   S.Dielectric(1.5), "quad")
+    floor = S.Mesh(np.array([[-4, 0, -4], [4, 0, -4], [4, 0, 4], [-4, 0, 4.0]]), np.tile([0, 1.0, 0], (4, 1)),
+                   np.array([[0, 2, 1], [0, 3, 2]]), S.Diffuse(), "floor")
+    cam = S.PerspectiveCamera(np.array([-1.5, 1.0, -1.0]), np.array([-2.6, 0.0, -2.6]), np.array([0, 1.0, 0]), 20.0, 6, 6)
+    sc = S.Scene([glass, floor], [S.PointLight(L, (12.0,) * 3)], cam, "quad").validate()
+    r = Renderer(sc)
+    for mode in ("exhaustive", "hierarchy", "beams"):
+        img, st = r.render(chains=["TT"], max_delta=0, pruning=mode, glints=False)
+        assert st["shading_points"] == 36 and st["chain_paths"]["TT"] == 0 and st["solver_truncated"] == 0, (mode, st)
+        assert st["candidates"] == 0, mode
+
+
+def test_beams_fit_their_memory_cap():
+    """beams={"max_memory_mb": ...} bounds what the beams hold (render/beams.hpp): under a cap
+    the full build would pass, the beams are built coarser (wider, never a lost path: the same
+    image bit for bit, more candidates), the cached tables the render does not use are dropped
+    first, and a cap that even the coarsest beams pass stops the render with an error naming the
+    option."""
+    sc = S.builtin("ball", 192, 10, 10)
+    r = Renderer(sc)
+    full, sf = r.render(chains=["TT"], max_delta=0, glints=False)
+    assert sf["beam_coarsened"] == 0 and sf["beam_memory_mb"] > 0
+    cap = sf["beam_memory_mb"] / 3 + 1
+    img, st = Renderer(sc).render(chains=["TT"], max_delta=0, glints=False, beams={"max_memory_mb": cap})
+    np.testing.assert_array_equal(img, full)
+    assert st["beam_coarsened"] == 1 and st["beam_memory_mb"] <= cap and st["candidates"] > sf["candidates"]
+    print(f"\nball TT: {sf['beams']} beams, {sf['beam_memory_mb']:.1f} MiB, {sf['candidates']} candidates; under "
+          f"{cap:.1f} MiB: {st['beams']} beams, {st['beam_memory_mb']:.1f} MiB, {st['candidates']} candidates")
+    # a second chain: the first chain's table, unused by this render, makes room
+    _, st2 = r.render(chains=["T"], max_delta=0, glints=False, beams={"max_memory_mb": cap})
+    assert st2["beam_memory_mb"] <= cap
+    big = S.builtin("ball", 2028, 8, 8)
+    with pytest.raises(RuntimeError, match=r"beams.max_memory_mb: .* chain TT .* even unrefined"):
+        Renderer(big).render(chains=["TT"], max_delta=0, glints=False, beams={"max_memory_mb": 1})

@@ -108,12 +108,28 @@ def test_render_reports_what_the_solver_lost():
     assert st["paths"] > 0 and st["solver_dropped"] == 0 and st["solver_truncated"] == 0
 
 
+def test_render_reports_each_querys_solve_time():
+    """stats["solve_times"] counts every solver query once, by powers of two of nanoseconds, and
+    its buckets bound the solving time: a query in bucket b took 2^b to 2^(b+1) ns, up to the
+    factor of sqrt(2) each way of rebinning from the clock's ticks (render/timer.hpp)."""
+    from specpoly import scene as S
+    from specpoly.render import Renderer
+
+    _, st = Renderer(S.builtin("ring", 300, 16, 12)).render(chains=["R", "RR"], threads=2, band=5)
+    h = np.array(st["solve_times"])
+    assert len(h) == 48 and h.sum() == st["candidates"] > 0
+    edges = 2.0 ** np.arange(48) * 1e-9
+    assert (h * edges).sum() / 2 <= st["solve_seconds"] <= (h * 2 * edges).sum() * 2
+
+
 @pytest.mark.parametrize("chains,kw,match", [
     (["X"], {}, "chains: unknown letter 'X'"),
     (["RRT"], {}, "chains: 'RRT' has 3 vertices"),
     (["R", "R"], {}, "chains: 'R' given twice"),
     (["R"], {"beam_target": float("nan")}, "beam_target"),
     (["R"], {"beam_light_grid": 65}, "beam_light_grid"),
+    (["R"], {"beam_max_memory_mb": 0.5}, "beam_max_memory_mb"),
+    (["R"], {"beam_max_memory_mb": float("inf")}, "beam_max_memory_mb"),
 ])
 def test_core_checks_the_render_config(chains, kw, match):
     """The core validates what reaches it directly (the Python wrapper checks first: check_chains)."""
@@ -122,7 +138,8 @@ def test_core_checks_the_render_config(chains, kw, match):
     cfg = _core.render.RenderConfig()
     cfg.chains = chains
     for key, value in kw.items():
-        setattr(cfg.beams, {"beam_target": "target_half", "beam_light_grid": "light_grid"}[key], value)
+        setattr(cfg.beams, {"beam_target": "target_half", "beam_light_grid": "light_grid",
+                             "beam_max_memory_mb": "max_memory_mb"}[key], value)
     with pytest.raises(ValueError, match=match):
         r.render_region(0, 0, 4, 4, cfg, 1)
 

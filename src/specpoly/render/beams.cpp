@@ -563,9 +563,33 @@ struct BeamRecord {
     int side;
     std::int64_t f0, f1;
     const BeamTriangle *b;
+    Box reach;  // where it meets the receivers' boxes (padded)
 };
 
 namespace {
+
+// Where the beam of record r meets the receivers' boxes, padded for rounding; false when it
+// meets none (the record is then dropped).
+bool reach_receivers(BeamRecord &r, const std::vector<Box> &receivers) {
+    Box qb;
+    for (int j = 0; j < r.nq; ++j) qb.grow(r.q[j]);
+    Box reach;
+    bool hit = false;
+    for (const Box &R : receivers) {
+        Box cl;
+        if (clip_beam(qb, r.cone, R, cl)) {
+            reach.grow(cl);
+            hit = true;
+        }
+    }
+    if (!hit) return false;
+    const Vec3 e = reach.hi - reach.lo;
+    const double pad = 1e-9 * (std::fabs(e.x) + std::fabs(e.y) + std::fabs(e.z)) + 1e-12 * (norm(reach.lo) + norm(reach.hi));
+    reach.lo -= Vec3{pad, pad, pad};
+    reach.hi += Vec3{pad, pad, pad};
+    r.reach = reach;
+    return true;
+}
 
 // The light-side work for one chain: shared read-only state of the build.
 struct Builder {
@@ -867,7 +891,7 @@ struct Builder {
 
 LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle> &near, const std::vector<BeamTriangle> &far,
                        const Box &light, const std::vector<Box> &receivers, const BeamConfig &cfg, int threads,
-                       const std::atomic<bool> *cancel) {
+                       const std::atomic<bool> *cancel, std::size_t max_bytes) {
     const auto t0 = std::chrono::steady_clock::now();
     const TriangleTree tree(near);
     planes_.reserve(near.size());
@@ -888,21 +912,43 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
     const std::size_t chunks = (lit.size() + kChunk - 1) / kChunk;
     std::vector<std::vector<BeamRecord>> parts(chunks);
     std::vector<BeamStats> per(chunks);
+    // Memory: each record at the build's peak is itself, then its beam and box, the beam's copy
+    // in tree order, and its share of the tree (a bound: records that reach no receiver are
+    // dropped). The count does not depend on the order the chunks run in, so whether a build
+    // passes max_bytes does not depend on the thread count.
+    constexpr std::size_t kPeakBytes = sizeof(BeamRecord) + 2 * sizeof(Beam) + sizeof(Box) + sizeof(std::uint32_t) + sizeof(Node);
+    const std::size_t fixed = near.size() * sizeof(Plane);
+    std::atomic<std::size_t> held{fixed};
+    std::atomic<bool> stop{false};
+    const std::size_t limit = max_bytes;
     parallel_for(
         static_cast<std::int64_t>(chunks), threads,
         [&](std::int64_t ci) {
             const auto c = static_cast<std::size_t>(ci);
             for (std::size_t i = c * kChunk; i < std::min(lit.size(), (c + 1) * kChunk); ++i) {
-                if (cancel && cancel->load(std::memory_order_relaxed)) return;
+                if ((cancel && cancel->load(std::memory_order_relaxed)) || stop.load(std::memory_order_relaxed)) return;
+                const std::size_t before = parts[c].size();
                 if (k == 1)
                     bd.single(lit[i], parts[c], per[c]);
                 else
                     bd.pairs_of(lit[i], parts[c], per[c]);
+                // the records that reach no receiver go at once
+                std::vector<BeamRecord> &out = parts[c];
+                std::size_t kept = before;
+                for (std::size_t j = before; j < out.size(); ++j)
+                    if (reach_receivers(out[j], receivers)) out[kept++] = out[j];
+                out.resize(kept);
+                const std::size_t added = (kept - before) * kPeakBytes;
+                if (held.fetch_add(added, std::memory_order_relaxed) + added > limit) {
+                    stop.store(true, std::memory_order_relaxed);
+                    return;
+                }
             }
         },
         cancel);
-    if (cancel && cancel->load(std::memory_order_relaxed)) {
+    if ((cancel && cancel->load(std::memory_order_relaxed)) || stop.load()) {
         complete_ = false;
+        exceeded_ = stop.load();
         return;
     }
     // the beams that reach a receiver, with their boxes
@@ -916,20 +962,6 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
         for (const BeamRecord &r : parts[c]) {
             Box qb;
             for (int j = 0; j < r.nq; ++j) qb.grow(r.q[j]);
-            Box reach;
-            bool hit = false;
-            for (const Box &R : receivers) {
-                Box cl;
-                if (clip_beam(qb, r.cone, R, cl)) {
-                    reach.grow(cl);
-                    hit = true;
-                }
-            }
-            if (!hit) continue;
-            const Vec3 e = reach.hi - reach.lo;
-            const double pad = 1e-9 * (std::fabs(e.x) + std::fabs(e.y) + std::fabs(e.z)) + 1e-12 * (norm(reach.lo) + norm(reach.hi));
-            reach.lo -= Vec3{pad, pad, pad};
-            reach.hi += Vec3{pad, pad, pad};
             Beam b;
             b.centre = 0.5 * (qb.lo + qb.hi);
             b.radius = 0.0;
@@ -955,7 +987,7 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
                 b.d[k] = r.ray.d[k];
             }
             beams.push_back(b);
-            boxes.push_back(reach);
+            boxes.push_back(r.reach);
         }
         parts[c].clear();
         parts[c].shrink_to_fit();
@@ -1012,14 +1044,14 @@ void LightBeams::build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes) {
 
 // The law at the beam's receiver-side vertex in half-vector form. A path through the beam arrives
 // along a unit direction d within the incoming cone (axis c_in), leaves towards x along a unit
-// w within asin(sin_x) of e (the directions from the origin's ball to x), and h = r d - w
+// w within the angle of cosine cos_x of e (the directions from the origin's ball to x), and h = r d - w
 // (r = eta_i / eta_t, 1 for a reflection) is parallel to a shading normal of the cone (axis m).
 // h lies within rho = r |d - c_in| + |w - e| of H = r c_in - e, so where |H| > rho its line is
 // within asin(rho / |H|) of H's, and the path is impossible when H's line is farther than that
 // plus the normals' half-angle from m's. The outgoing cone bounds the same law through the map
 // d, n -> w, whose stretch grows without bound near the critical angle (cones wider than 90
 // degrees, which bound nothing); in h the law is linear in w, so this test stays tight there.
-bool LightBeams::law_allows(const Beam &b, const Vec3 &e, double sin_x, double cos_x) {
+bool LightBeams::law_allows(const Beam &b, const Vec3 &e, double cos_x) {
     if (!b.law_ok) return true;
     const double w_chord = std::sqrt(std::max(0.0, 2.0 * (1.0 - cos_x))) + 1e-15;
     const double rho = b.ratio * b.in_chord + w_chord;
@@ -1059,7 +1091,7 @@ bool LightBeams::contains(const Beam &b, const Vec3 &x) const {
     if (!(d > b.radius)) return ray_reaches(b, x);
     const Vec3 c = (1.0 / d) * to;
     const double sin_x = b.radius / d, cos_x = std::sqrt(std::max(0.0, 1.0 - sin_x * sin_x));
-    if (!law_allows(b, c, sin_x, cos_x)) return false;
+    if (!law_allows(b, c, cos_x)) return false;
     if (!(b.half < kPi)) return ray_reaches(b, x);
     if (!(b.half < kHalfPi)) {
         if (angle_between(b.axis, c) > b.half + std::asin(std::min(1.0, sin_x)) + kAngleSlack) return false;

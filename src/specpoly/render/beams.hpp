@@ -66,6 +66,14 @@ struct BeamConfig {
     // sample parameters (a sample uses its cell's beams); 0: chosen from the light's angular
     // size (Renderer::light_grid).
     int light_grid = 0;
+    // The most memory (MiB) the beams one render uses may hold, every table (chain, light,
+    // light cell) together, counted as they are built (records, beams, boxes and tree). A table
+    // that would pass what is left is built again coarser (twice target_half, half max_pieces:
+    // wider beams, never a lost path; counted in RenderStats::beam_coarsened), down to no
+    // refinement; past that the render stops with an error naming this option. Measured: a beam costs ~0.9
+    // KiB at its peak (Spot as gold, RR before the one-sided prune: 4.9M beams, 4.6 GB).
+    // 0: half the machine's physical memory (so that a render never exhausts it).
+    double max_memory_mb = 0.0;
 };
 
 struct BeamStats {
@@ -74,6 +82,7 @@ struct BeamStats {
     std::uint64_t pieces = 0;       // refinement nodes examined
     std::uint64_t budget_hits = 0;  // candidates whose refinement stopped at max_pieces
     std::uint64_t unbounded = 0;    // beams with no direction bound (they contain every point)
+    int coarsened = 0;              // levels the build was coarsened by to fit max_memory_mb
     double seconds = 0.0;
 };
 
@@ -84,10 +93,11 @@ class LightBeams {
     // light point (a point light: lo == hi). `receivers`: boxes holding every receiver point.
     // Builds on `threads` threads (the result does not depend on the count). A set `cancel` flag
     // stops the build within one light-side triangle, and the beams are then incomplete (they
-    // must not be used: complete() false).
+    // must not be used: complete() false). `max_bytes`: the build stops once it holds more
+    // (exceeded() true, complete() false; the same for any thread count).
     LightBeams(const char *chain, int k, const std::vector<BeamTriangle> &near, const std::vector<BeamTriangle> &far,
                const Box &light, const std::vector<Box> &receivers, const BeamConfig &cfg, int threads,
-               const std::atomic<bool> *cancel = nullptr);
+               const std::atomic<bool> *cancel = nullptr, std::size_t max_bytes = SIZE_MAX);
 
     // Calls candidate(f0, f1) (scene face indices counted from the receiver; f1 = -1 for one
     // vertex) for every beam that may contain x; a candidate may be reported several times.
@@ -98,6 +108,12 @@ class LightBeams {
     [[nodiscard]] const BeamStats &stats() const { return stats_; }
     [[nodiscard]] std::size_t size() const { return beams_.size(); }
     [[nodiscard]] bool complete() const { return complete_; }
+    [[nodiscard]] bool exceeded() const { return exceeded_; }
+    void set_coarsened(int levels) { stats_.coarsened = levels; }
+    // What the table holds once built (bytes).
+    [[nodiscard]] std::size_t memory() const {
+        return beams_.capacity() * sizeof(Beam) + nodes_.capacity() * sizeof(Node) + planes_.capacity() * sizeof(Plane);
+    }
 
   private:
     struct Beam {
@@ -129,9 +145,9 @@ class LightBeams {
     };
     [[nodiscard]] bool contains(const Beam &b, const Vec3 &x) const;
     [[nodiscard]] static bool ray_reaches(const Beam &b, const Vec3 &x);
-    // The receiver-side vertex's law for unit directions within asin(sin_x) (cosine cos_x) of e
+    // The receiver-side vertex's law for unit directions within the angle of cosine cos_x of e
     // towards the receiver: false proves no path of the beam reaches it.
-    [[nodiscard]] static bool law_allows(const Beam &b, const Vec3 &e, double sin_x, double cos_x);
+    [[nodiscard]] static bool law_allows(const Beam &b, const Vec3 &e, double cos_x);
     void build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes);
 
     struct Plane {
@@ -143,6 +159,7 @@ class LightBeams {
     std::vector<Plane> planes_;  // per triangle of `near`
     BeamStats stats_;
     bool complete_ = true;
+    bool exceeded_ = false;
 };
 
 template <class F>

@@ -88,11 +88,13 @@ void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const Li
         if (cfg.pruning == Pruning::exhaustive) {
             for (std::int64_t f0 : ctx.faces(chain.type(0)))
                 for (std::int64_t f1 : ctx.faces(chain.type(1)))
-                    if (f0 != f1) out.push_back({f0, f1});
+                    if (f0 != f1 && !ctx.one_plane(f0, f1)) out.push_back({f0, f1});
             return;
         }
         const ScopedTimer timer(st.prune_seconds);
-        auto keep = [&](std::int64_t a, std::int64_t b) { out.push_back({a, b}); };
+        auto keep = [&](std::int64_t a, std::int64_t b) {
+            if (!ctx.one_plane(a, b)) out.push_back({a, b});
+        };
         if (lb)
             st.nodes += lb->query(x, keep);
         else

@@ -42,7 +42,7 @@ void solve_candidate(const RenderContext &ctx, const ChainSpec &chain, const std
         VertexSolution sols[kMaxVertexSolutions];
         int n;
         {
-            const ScopedTimer timer(st.solve_seconds);
+            const ScopedTimer timer(st.solve_seconds, &st.solve_times);
             n = solve_vertex(chain.letters[0], ctx.triangle(c[0]), x, L, ctx.cfg.solver, sols, &st.solver);
         }
         for (int j = 0; j < n; ++j) on_path(c.data(), &sols[j].x);
@@ -52,7 +52,7 @@ void solve_candidate(const RenderContext &ctx, const ChainSpec &chain, const std
     const Triangle tris[2] = {ctx.triangle(c[0]), ctx.triangle(c[1])};
     int n;
     {
-        const ScopedTimer timer(st.solve_seconds);
+        const ScopedTimer timer(st.solve_seconds, &st.solve_times);
         n = solve_two_vertex(chain.c_str(), tris, x, L, ctx.cfg.solver, sols, &st.solver);
     }
     for (int j = 0; j < n; ++j) on_path(c.data(), sols[j].x);

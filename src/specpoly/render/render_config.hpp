@@ -12,6 +12,7 @@
 #include "specpoly/render/chain_spec.hpp"
 #include "specpoly/render/manifold_config.hpp"
 #include "specpoly/render/splat.hpp"
+#include "specpoly/render/timer.hpp"
 #include "specpoly/solver/config.hpp"
 
 namespace specpoly {
@@ -59,6 +60,8 @@ struct RenderStats {
     std::uint64_t beam_candidates = 0;  // triangles or pairs the light-side search kept
     std::uint64_t beam_unbounded = 0;   // beams without a direction bound (they hold every point)
     std::uint64_t beam_budget_hits = 0; // candidates whose refinement stopped at its budget
+    std::uint64_t beam_memory = 0;      // bytes the tables in use hold
+    std::uint64_t beam_coarsened = 0;   // tables built coarser than asked, to fit max_memory_mb
     double beam_seconds = 0.0;
     // Splats (splat.hpp): light-side samples traced in this call (0 when cached), pixels that
     // took a splat (counted once per pixel, chain and light), and the build's wall time.
@@ -75,6 +78,9 @@ struct RenderStats {
     double prune_seconds = 0.0;  // finding candidates: beam queries or the hierarchy's node tests
     double solve_seconds = 0.0;  // the solver (solve_vertex, solve_two_vertex)
     double ray_seconds = 0.0;    // BVH traversals: camera, delta and shadow rays
+    // Each query's solve time (the caustics' solver calls), in nanoseconds by powers of two: the
+    // tail that a mean hides (a few hard pairs can hold most of solve_seconds).
+    LogHistogram solve_times;
     [[nodiscard]] double shading_seconds() const { return total_seconds - prune_seconds - solve_seconds - ray_seconds; }
     RenderStats &operator+=(const RenderStats &o) {
         camera_rays += o.camera_rays;
@@ -88,6 +94,8 @@ struct RenderStats {
         beam_candidates += o.beam_candidates;
         beam_unbounded += o.beam_unbounded;
         beam_budget_hits += o.beam_budget_hits;
+        beam_memory += o.beam_memory;
+        beam_coarsened += o.beam_coarsened;
         beam_seconds += o.beam_seconds;
         splat_samples += o.splat_samples;
         splat_pixels += o.splat_pixels;
@@ -101,6 +109,7 @@ struct RenderStats {
         prune_seconds += o.prune_seconds;
         solve_seconds += o.solve_seconds;
         ray_seconds += o.ray_seconds;
+        solve_times += o.solve_times;
         return *this;
     }
 };

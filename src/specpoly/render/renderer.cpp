@@ -6,6 +6,9 @@
 #include <iterator>
 #include <stdexcept>
 #include <string>
+#if defined(__unix__) || defined(__APPLE__)
+#include <unistd.h>
+#endif
 
 #include "specpoly/math/parallel.hpp"
 #include "specpoly/render/caustics_integrator.hpp"
@@ -300,6 +303,69 @@ int Renderer::light_grid(int light, const std::vector<BeamTriangle> &far, const 
     return std::clamp(std::min(g, by_memory), 1, kMaxLightGrid);
 }
 
+// The machine's physical memory in MiB (4096 where the system does not say).
+static double physical_memory_mb() {
+#if defined(_SC_PHYS_PAGES) && defined(_SC_PAGE_SIZE)
+    const long pages = sysconf(_SC_PHYS_PAGES), size = sysconf(_SC_PAGE_SIZE);
+    if (pages > 0 && size > 0) return static_cast<double>(pages) * static_cast<double>(size) / 1048576.0;
+#endif
+    return 4096.0;
+}
+
+std::unique_ptr<LightBeams> Renderer::build_within_memory(const ChainSpec &chain, std::size_t l, int g, int own,
+                                                          const std::vector<BeamTriangle> &near, const std::vector<BeamTriangle> &far,
+                                                          const RenderConfig &cfg, const BeamTable &bt, int threads,
+                                                          const std::atomic<bool> *cancel) const {
+    const double cap_mb = cfg.beams.max_memory_mb > 0.0 ? cfg.beams.max_memory_mb : physical_memory_mb() / 2.0;
+    const std::size_t cap = static_cast<std::size_t>(std::min(cap_mb * 1048576.0, 0x1p62));
+    auto held = [&] {
+        std::size_t b = 0;
+        for (const auto &kv : beam_cache_) b += kv.second->memory();
+        return b;
+    };
+    BeamConfig bc = cfg.beams;
+    bool evicted = false;
+    for (int level = 0;;) {
+        const std::size_t used = held();
+        auto lb = std::make_unique<LightBeams>(chain.c_str(), chain.vertices, near, far, light_box(static_cast<int>(l), g, own),
+                                               receiver_boxes_, bc, threads, cancel, used < cap ? cap - used : 0);
+        if (lb->complete()) {
+            lb->set_coarsened(level);
+            return lb;
+        }
+        if (!lb->exceeded()) return nullptr;  // cancelled
+        lb.reset();
+        if (!evicted) {  // room first: the cached tables this render does not use
+            evicted = true;
+            bool any = false;
+            for (auto it = beam_cache_.begin(); it != beam_cache_.end();) {
+                bool in_use = false;
+                for (const auto &cells : bt.beams)
+                    for (const LightBeams *p : cells) in_use = in_use || p == it->second.get();
+                if (in_use) {
+                    ++it;
+                } else {
+                    it = beam_cache_.erase(it);
+                    any = true;
+                }
+            }
+            if (any) continue;
+        }
+        if (bc.max_pieces <= 1 && bc.max_depth <= 0)
+            throw std::runtime_error("beams.max_memory_mb: the light-side beams of chain " + chain.name() + " for light " +
+                                     std::to_string(l) + " need more than the " + std::to_string(static_cast<long long>((cap - std::min(cap, held())) >> 20)) +
+                                     " MiB left of " + std::to_string(static_cast<long long>(cap_mb)) +
+                                     " MiB, even unrefined: raise the cap (render's beams={'max_memory_mb': ...}, the command line's "
+                                     "--beam-memory) or prune with the hierarchy");
+        // each level about halves the beams: twice the target cone, half the pieces, and at
+        // the end no refinement at all
+        bc.target_half = std::min(kPi, 2.0 * bc.target_half);
+        bc.max_pieces = std::max(1, bc.max_pieces / 2);
+        if (bc.max_pieces == 1) bc.max_depth = 0;
+        ++level;
+    }
+}
+
 BeamTable Renderer::prepare_beams(const RenderConfig &cfg, const std::vector<ChainSpec> &chains, int threads,
                                   const std::atomic<bool> *cancel) const {
     BeamTable bt;
@@ -333,12 +399,11 @@ BeamTable Renderer::prepare_beams(const RenderConfig &cfg, const std::vector<Cha
                     continue;
                 }
                 const auto key = std::make_tuple(chain.name(), static_cast<int>(l), g, own, cfg.beams.target_half, cfg.beams.max_depth,
-                                                 cfg.beams.max_pieces);
+                                                 cfg.beams.max_pieces, cfg.beams.max_memory_mb);
                 auto it = beam_cache_.find(key);
                 if (it == beam_cache_.end()) {
-                    auto lb = std::make_unique<LightBeams>(chain.c_str(), k, near, far, light_box(static_cast<int>(l), g, own),
-                                                           receiver_boxes_, cfg.beams, threads, cancel);
-                    if (!lb->complete()) {  // cancelled: not kept, nothing rendered
+                    std::unique_ptr<LightBeams> lb = build_within_memory(chain, l, g, own, near, far, cfg, bt, threads, cancel);
+                    if (!lb) {  // cancelled: not kept, nothing rendered
                         bt.cancelled = true;
                         return bt;
                     }
@@ -542,6 +607,8 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
                     stats->beam_candidates += lb->stats().candidates;
                     stats->beam_unbounded += lb->stats().unbounded;
                     stats->beam_budget_hits += lb->stats().budget_hits;
+                    stats->beam_memory += lb->memory();
+                    stats->beam_coarsened += lb->stats().coarsened > 0 ? 1 : 0;
                 }
         stats->beam_seconds += beam_seconds;
         stats->splat_samples += splat_traced;

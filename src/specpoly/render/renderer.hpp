@@ -73,6 +73,14 @@ class Renderer {
     // The beams of every chain and light of cfg (built on first use, then cached).
     BeamTable prepare_beams(const RenderConfig &cfg, const std::vector<ChainSpec> &chains, int threads,
                             const std::atomic<bool> *cancel) const;
+    // One table of prepare_beams (chain, light l, its grid g and cell own) within what
+    // cfg.beams.max_memory_mb leaves of the cache: the cached tables bt does not use are
+    // dropped first, then the build is coarsened (BeamConfig::max_memory_mb); nullptr when
+    // cancelled; throws std::runtime_error naming the option when even max_depth 1 does not fit.
+    std::unique_ptr<LightBeams> build_within_memory(const ChainSpec &chain, std::size_t l, int g, int own,
+                                                    const std::vector<BeamTriangle> &near, const std::vector<BeamTriangle> &far,
+                                                    const RenderConfig &cfg, const BeamTable &bt, int threads,
+                                                    const std::atomic<bool> *cancel) const;
     // Corner k of face f, and its vertex normal.
     [[nodiscard]] const Vec3 &corner(std::int64_t f, int k) const {
         return s_.positions[static_cast<std::size_t>(s_.faces[static_cast<std::size_t>(f)][static_cast<std::size_t>(k)])];
@@ -93,7 +101,7 @@ class Renderer {
     std::vector<Box> receiver_boxes_;  // boxes holding every diffuse triangle
     // Light-side beams by (chain, light, refinement), built under beams_mutex_ before a render's
     // threads start.
-    mutable std::map<std::tuple<std::string, int, int, int, double, int, int>, std::unique_ptr<LightBeams>> beam_cache_;
+    mutable std::map<std::tuple<std::string, int, int, int, double, int, int, double>, std::unique_ptr<LightBeams>> beam_cache_;
     mutable std::mutex beams_mutex_;
     // Splats by (chain, light, samples, an area light's quadrature points), built under beams_mutex_ before a render's threads start.
     mutable std::map<std::tuple<std::string, int, std::int64_t, int>, std::unique_ptr<CausticSplat>> splat_cache_;
