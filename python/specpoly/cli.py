@@ -279,6 +279,11 @@ def _write_images(image, exr: str, png: str, text=None):
         raise CliError(f"{exr}: {exc}") from None
 
 
+# what the render's progress bar says in each stage (Renderer.render's phase): the stages before
+# the first row can take minutes on a large mesh
+PHASES = {"glints": ": searching glints", "prepare": ": preparing (beams, hierarchies, splats)", "rows": ""}
+
+
 def _cmd_render(args) -> int:
     import time
 
@@ -304,7 +309,8 @@ def _cmd_render(args) -> int:
                                            pruning=args.pruning, splat_samples=splat, splat_min_count=args.splat_min_count,
                                            splat_light_points=args.splat_light_points,
                                            seed=args.seed, light_samples=args.light_samples, progress=bar.update,
-                                           glints=not args.no_glints, beams={"max_memory_mb": args.beam_memory})
+                                           glints=not args.no_glints, beams={"max_memory_mb": args.beam_memory},
+                                           phase=lambda name: bar.set_description(f"render {sc.name}{PHASES[name]}"))
         except RuntimeError as exc:  # a cap reached (beams.max_memory_mb): one line, exit 1
             raise CliError(str(exc)) from None
     # unfinished rows stay NaN in the EXR (0 would read as black, a valid radiance); the PNG

@@ -160,7 +160,8 @@ class Renderer:
 
     def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None,
                pruning="beams", light_samples=1, beams=None, splat_samples=0, splat_min_count=16,
-               splat_light_points=64, glints=True, caustics="solver", solver="polynomial", jitter=None, manifold=None):
+               splat_light_points=64, glints=True, caustics="solver", solver="polynomial", jitter=None, manifold=None,
+               phase=None):
         """Renders the whole image in bands of `band` rows. `spp`: samples per pixel (1: the
         pixel centres); `light_samples`: points on each area light per pixel sample; `chains`:
         the specular chains gathered at diffuse points; `max_delta`: camera-side delta bounces;
@@ -191,7 +192,9 @@ class Renderer:
         src/specpoly/render/manifold_config.hpp). `jitter`: pixel positions seeded and uniform
         in the pixel even at spp 1 (for progressive renders of 1-spp passes); None: when spp > 1.
         `progress(rows)` is called after each band with the rows it
-        finished. Ctrl-C (KeyboardInterrupt, during a band or between bands) is not raised: the
+        finished; `phase(name)` as each stage starts: "glints" (the glint search, when not kept
+        from an earlier render), "prepare" (what the render builds on first use: the
+        light-side beams, hierarchies and splats) and "rows". Ctrl-C (KeyboardInterrupt, during a band or between bands) is not raised: the
         render stops at once and keeps every finished row, `stats["interrupted"]` is True and the
         unfinished rows are NaN. Returns (image, stats); `stats["rows"]` counts the finished rows;
         `stats["solve_times"][b]` the solver queries that took [2^b, 2^(b+1)) ns (the tail)."""
@@ -252,6 +255,8 @@ class Renderer:
                 gkey = (tuple(cfg.glint_chains), pruning, solver)
                 fresh = gkey not in self._glints
                 if fresh:
+                    if phase is not None:
+                        phase("glints")
                     added, found, gst = self._r.find_glints(cfg, threads)
                     if gst["interrupted"]:
                         total["interrupted"] = True
@@ -264,10 +269,7 @@ class Renderer:
                                        chain_paths={c: int(n) for c, n in zip(cfg.glint_chains, per)})
                 total["solver_truncated"] += gst["solver_truncated"]
                 total["solver_dropped"] += gst["solver_dropped"]
-            for y in range(0, h, band):
-                # a Ctrl-C inside the band comes back as st["interrupted"], with the rows it finished
-                img, st, done = self._r.render_region(0, y, w, min(h, y + band), cfg, threads)
-                image[y:y + len(done)][done] = img[done] + (added[y:y + len(done)][done] if cfg.glint_chains else 0.0)
+            def add(st):
                 for k in st:
                     if k.startswith("beam") and k != "beam_seconds":  # the same tables serve every band
                         total[k] = max(total[k], st[k])
@@ -278,6 +280,23 @@ class Renderer:
                         total[k] = [a + b for a, b in zip(total[k], st[k])]
                     elif k != "interrupted":
                         total[k] += st[k]
+
+            # a region of no rows builds what the render needs on first use (hierarchies,
+            # beams, splats), as a stage of its own: a Ctrl-C there finishes no row
+            if phase is not None:
+                phase("prepare")
+            _, st, _ = self._r.render_region(0, 0, w, 0, cfg, threads)
+            add(st)
+            if st["interrupted"]:
+                total["interrupted"] = True
+                return image, total
+            if phase is not None:
+                phase("rows")
+            for y in range(0, h, band):
+                # a Ctrl-C inside the band comes back as st["interrupted"], with the rows it finished
+                img, st, done = self._r.render_region(0, y, w, min(h, y + band), cfg, threads)
+                image[y:y + len(done)][done] = img[done] + (added[y:y + len(done)][done] if cfg.glint_chains else 0.0)
+                add(st)
                 if progress is not None and done.any():
                     progress(int(done.sum()))
                 if st["interrupted"]:

@@ -256,6 +256,24 @@ def test_ctrl_c_while_the_splats_are_built_answers_at_once():
 
 
 @posix
+def test_ctrl_c_while_the_beams_are_built_answers_at_once():
+    """The light-side beams are built before any row (Spot as glass, TT: over 20 s on 2 cores):
+    Ctrl-C stops the build within a couple of seconds, no row is finished, and the stage was
+    named first (phase "prepare")."""
+    from real_meshes import spot
+    r = Renderer(spot(S.Dielectric(1.5), 8, 8))
+    seen = []
+    with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
+        handler.fire_after_cpu(1.0)
+        image, stats = r.render(chains=["TT"], threads=2, glints=False, phase=seen.append)
+        returned = time.monotonic()
+    assert handler.at is not None and stats["interrupted"]
+    print(f"\nbeam build: returned {returned - handler.at:.3f} s after SIGINT")
+    assert returned - handler.at < 2.0
+    assert stats["rows"] == 0 and np.isnan(image).all() and seen == ["prepare"]
+
+
+@posix
 def test_ctrl_c_during_the_glint_search_answers_at_once():
     """The glints are searched before any row (the foil's RR pairs take seconds of solver time
     after a short serial prune): Ctrl-C stops the search within a couple of seconds, no row is

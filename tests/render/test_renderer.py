@@ -108,6 +108,24 @@ def test_render_reports_what_the_solver_lost():
     assert st["paths"] > 0 and st["solver_dropped"] == 0 and st["solver_truncated"] == 0
 
 
+def test_render_names_its_stages():
+    """phase(name) says which stage starts, so that a progress bar can say what takes long before
+    the first row: the glint search (only when not kept from an earlier render), the build of
+    what the render needs (beams, splats), then the rows; the stages change no pixel."""
+    from specpoly import scene as S
+    from specpoly.render import Renderer
+
+    r = Renderer(S.builtin("ring", 120, 12, 8))
+    seen = []
+    img, st = r.render(chains=["R", "RR"], phase=seen.append)
+    assert seen == ["glints", "prepare", "rows"] and st["beams"] > 0 and st["beam_seconds"] > 0
+    seen.clear()
+    again, st2 = r.render(chains=["R", "RR"], phase=seen.append)
+    assert seen == ["prepare", "rows"] and st2["beam_seconds"] < st["beam_seconds"]
+    np.testing.assert_array_equal(img, again)
+    np.testing.assert_array_equal(img, Renderer(S.builtin("ring", 120, 12, 8)).render(chains=["R", "RR"])[0])
+
+
 def test_render_reports_each_querys_solve_time():
     """stats["solve_times"] counts every solver query once, by powers of two of nanoseconds, and
     its buckets bound the solving time: a query in bucket b took 2^b to 2^(b+1) ns, up to the
