@@ -719,12 +719,21 @@ def make_bumps(triangles: int = 100352, width: int = 256, height: int = 256) -> 
     return _gold_sheet(h, grad, triangles, width, height, "bumps")
 
 
-def make_foil(triangles: int = 16928, width: int = 256, height: int = 256) -> Scene:
+# make_foil's crumple for a strongly crushed sheet: facets tilted 47 degrees on average (the
+# default 0.5: 22 degrees), as the Specular Polynomials authors' tin foil, whose facing facets
+# make RR glints everywhere.
+FOIL_CRUSHED = 1.5
+
+
+def make_foil(triangles: int = 16928, width: int = 256, height: int = 256, crumple: float = 0.5) -> Scene:
     """Crumpled aluminium foil (a height field of random waves, interpolated normals) lit by a
     point light, seen from above at an angle: single-reflection glints (chain R), as the Specular
     Polynomials paper's tin foil (16,809 triangles at 256 x 256; the default here is the nearest
-    grid, 92 x 92 x 2)."""
-    h, grad = _crumples(7)
+    grid, 92 x 92 x 2). `crumple`: the waves' rms slope (FOIL_CRUSHED: strongly crushed)."""
+    if isinstance(crumple, bool) or not isinstance(crumple, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(crumple) or crumple <= 0:
+        raise ValueError(f"crumple: expected a finite slope > 0, got {crumple!r}")
+    h, grad = _crumples(7, slope=float(crumple))
     foil = height_field(_grid_for(triangles), 2.0, h, grad, name="foil", material=Conductor(**ALUMINIUM))
     light = PointLight(np.array([-0.6, 0.9, 1.6]), (2.0, 2.0, 2.0))
     cam = PerspectiveCamera(np.array([0.0, -1.9, 1.5]), np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]),

@@ -26,6 +26,22 @@ def test_builtin_sizes_and_normals(name, triangles):
         assert np.all(np.einsum("ij,ij->i", fn, m.normals[f].mean(axis=1)) > 0)
 
 
+def test_foil_crumple():
+    """make_foil's crumple sets the waves' rms slope: the default sheet's facets tilt 22 degrees
+    on average, the crushed one's (FOIL_CRUSHED) 47, as the Specular Polynomials authors' tin
+    foil; a crumple that is not a positive finite number is refused."""
+    def tilt(sc):
+        p, f = sc.meshes[0].positions, sc.meshes[0].faces
+        n = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+        return np.degrees(np.arccos(np.abs(n[:, 2]) / np.linalg.norm(n, axis=1))).mean()
+
+    assert 20 < tilt(S.make_foil(16928, 8, 8)) < 25
+    assert 45 < tilt(S.make_foil(16928, 8, 8, crumple=S.FOIL_CRUSHED)) < 50
+    for bad in (0.0, -1.0, float("nan"), "1", True):
+        with pytest.raises(ValueError, match="crumple"):
+            S.make_foil(1000, 8, 8, crumple=bad)
+
+
 def test_height_field_normals_are_exact():
     h, g = S._waves(0.05, 3.0, 2.0, 0.4)
     m = S.height_field(16, 2.0, h, g)

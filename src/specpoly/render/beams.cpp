@@ -21,9 +21,14 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 struct Piece {
     double c[3][2];
     int depth;
+    // the beams' excess (Outgoing::excess) at the parent and the grandparent piece (refine)
+    double parent_excess = kInf, grandparent_excess = kInf;
 };
 
 Piece whole() { return {{{0.0, 0.0}, {1.0, 0.0}, {0.0, 1.0}}, 0}; }
+
+// A split that narrows a piece's beams by less than this factor made no progress (refine).
+constexpr double kFutileSplit = 0.8;
 
 // The four children of a piece (corners, edge midpoints).
 void split(const Piece &p, Piece (&out)[4]) {
@@ -710,14 +715,29 @@ struct Builder {
             const int n = examine(p, o, origin);
             if (n == 0 || o.n == 0) continue;
             const bool budget = pieces + queue.size() < static_cast<std::uint64_t>(cfg.max_pieces);
-            const bool wide = o.excess(reach) > target && p.depth < cfg.max_depth;
-            if (wide && budget) {
+            const double ex = o.excess(reach);
+            const bool wide = ex > target && p.depth < cfg.max_depth;
+            // An area light's spread, magnified by the chain (a concave mirror, two curved
+            // facets), is a floor refinement cannot go below: where two splits in a row each
+            // narrowed the beams by less than kFutileSplit, the piece is emitted as it stands.
+            // Spot as gold under a sphere light of radius 0.03 (RR, 4x4 film): 5,436 of 26,207
+            // pairs ran to max_pieces without this, 4.2M beams built in 56 s; with it 643k beams
+            // in 8 s, 794 candidates per point instead of 208 but the same solving time (0.58 s
+            // against 0.48: the extra candidates end at the solver's exclusion tests). Factors
+            // 0.9 and 0.95: 1.3M and 2.0M beams, 17 and 20 s.
+            const bool futile = light_count > 1 && ex > kFutileSplit * p.parent_excess &&
+                                p.parent_excess > kFutileSplit * p.grandparent_excess;
+            if (wide && budget && !futile) {
                 Piece ch[4];
                 split(p, ch);
-                for (const Piece &c : ch) queue.push_back(c);
+                for (Piece &c : ch) {
+                    c.parent_excess = ex;
+                    c.grandparent_excess = p.parent_excess;
+                    queue.push_back(c);
+                }
                 continue;
             }
-            hit_budget = hit_budget || wide;
+            hit_budget = hit_budget || (wide && !futile);
             emit(origin, n, o, b, f1, out, st.unbounded);
             any = true;
         }
