@@ -197,3 +197,32 @@ def test_ball_focus_with_splats_matches_mitsuba(tmp_path):
     assert focus.sum() >= 4
     _check_against(r1, r2, ours, fine, region, "ball with splats (R, TT)", tolerance=0.02, direct=direct)
     _check_against(r1, r2, ours, fine, focus, "ball's focus pixels", tolerance=0.02, direct=direct)
+
+
+def test_real_mesh_caustics_match_mitsuba(tmp_path):
+    """A UV sphere as a modelling tool writes it (tests/data/uv_sphere.obj: 960 faces, planar quads
+    split in two, fans at the poles, exact normals), read by Mitsuba's OBJ loader in single
+    precision, scaled to 0.9 and resting on the floor as ../shared/meshes/make_scenes.py sets it
+    up, as glass under a point light, seen from beyond it so that the camera frames the TT
+    caustic in its shadow: Mitsuba's ptracer at max_depth 4 against our R,TT, the caustic of two
+    vertices through a real exporter's face layout (its coplanar neighbours carry no light in
+    either renderer)."""
+    material, chains = "glass", ("R", "TT")
+    from mitsuba_compare import compare_with_file, header_xml
+    bsdf = {"gold": '<bsdf type="conductor"><string name="material" value="Au"/></bsdf>',
+            "glass": '<bsdf type="dielectric"><float name="int_ior" value="1.5"/></bsdf>'}[material]
+    mesh = os.path.join(os.path.dirname(__file__), "..", "data", "uv_sphere.obj")
+    path = tmp_path / "uv_sphere.xml"
+    path.write_text(header_xml(origin="1.1, 1.3, -1.9", target="0.2, 0.1, -0.2", spp=2048, width=32, height=32,
+                                max_depth=4) + f"""
+  <emitter type="point"><point name="position" value="-1.0, 2.6, 0.8"/><rgb name="intensity" value="12"/></emitter>
+  <shape type="obj"><string name="filename" value="{os.path.abspath(mesh)}"/>
+    <transform name="to_world"><scale value="0.45"/><translate y="0.452"/></transform>{bsdf}</shape>
+  <shape type="rectangle"><transform name="to_world"><scale x="3" y="3"/><rotate x="1" angle="-90"/></transform>
+    <bsdf type="twosided"><bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf></bsdf></shape>
+</scene>
+""")
+    sc, ours, direct, region, st = compare_with_file(mi, path, f"uv sphere, {material}", chains=chains)
+    assert st["chain_paths"][chains[1]] > 0 and st["solver_truncated"] == 0
+    print(f"caustic share {(ours - direct)[region].sum() / ours[region].sum():.3f}")
+    assert (ours - direct)[region].sum() > 0.02 * ours[region].sum()
