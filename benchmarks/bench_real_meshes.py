@@ -1,7 +1,8 @@
 """Two-vertex chains on the meshes users bring, each stage's cost beside the built-in twins: the
 public meshes of ../shared/meshes (Spot, fandisk, a modelling tool's UV sphere) written as Mitsuba
 files by its make_scenes.py (gold: chains R,RR; glass: R,TT; under a point light and a sphere light
-of radius 1% of the scene), and the procedural ring (RR) and ball (TT). Each scene renders once in a
+of radius 1% of the scene), a teapot-like gold object and a scan-like Spot of 94k triangles as
+glass written alike (extra_meshes.py), and the procedural ring (RR) and ball (TT). Each scene renders once in a
 child process of its own (so that its peak memory is its own, and a scene that stalls is stopped
 at --timeout and reported as such), with default options at --size x --size, 1 spp, all threads.
 
@@ -36,6 +37,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 MESHES = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "meshes"))
 REAL = [f"{m}_{mat}_{light}" for m in ("spot", "fandisk", "uv_sphere") for mat in ("gold", "glass")
         for light in ("point", "sphere")]
+# written here (extra_meshes.py): a teapot-like gold object, a 94k-triangle scan-like Spot as glass
+EXTRA = ["teapot_gold_point", "teapot_gold_sphere", "spot_scan_glass_point", "spot_scan_glass_sphere"]
 BUILTIN = {"ring": (570, ["R", "RR"]), "ball": (2028, ["R", "TT"])}
 
 
@@ -120,7 +123,7 @@ def main():
     if args.one:
         one(args.one[0], args.one[1], args.size)
         return
-    names = args.only.split(",") if args.only else REAL + list(BUILTIN)
+    names = args.only.split(",") if args.only else REAL + EXTRA + list(BUILTIN)
     out = {"machine": machine(), "config": dict(size=args.size, timeout=args.timeout, spp=1, options="defaults"),
            "rows": []}
     head = (f"{'scene':26s} {'chains':6s} {'tris':>6s} {'beams':>9s} {'build s':>8s} {'points':>6s} {'cand/pt':>8s} "
@@ -130,6 +133,9 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run([sys.executable, os.path.join(args.meshes, "make_scenes.py"), tmp], check=True,
                        capture_output=True)
+        if any(n in EXTRA for n in names):
+            import extra_meshes
+            extra_meshes.write_all(tmp)
         for name in names:
             path = os.path.join(tmp, name + ".xml")
             cmd = [sys.executable, __file__, "--size", str(args.size), "--one", name, path]

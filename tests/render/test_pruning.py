@@ -232,7 +232,7 @@ def test_beams_do_not_depend_on_threads():
 @pytest.mark.parametrize("material,chains,center", [
     ("gold", ["R", "RR"], (-0.117, 0.482, -0.182)),      # the neck under the head: facing facets
     ("gold-twosided", ["R", "RR"], (-0.117, 0.482, -0.182)),
-    ("glass", ["T", "TT"], (0.088, 0.016, 0.244)),       # a leg: light through both of its sides
+    pytest.param("glass", ["T", "TT"], (0.088, 0.016, 0.244), marks=pytest.mark.heavy),  # a leg: through both sides
 ])
 def test_real_mesh_patches(material, chains, center):
     """Patches of Spot (tests/data, a public scan-like mesh: small triangles, curved, concave)

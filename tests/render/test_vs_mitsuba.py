@@ -199,6 +199,7 @@ def test_ball_focus_with_splats_matches_mitsuba(tmp_path):
     _check_against(r1, r2, ours, fine, focus, "ball's focus pixels", tolerance=0.02, direct=direct)
 
 
+@pytest.mark.heavy
 def test_real_mesh_caustics_match_mitsuba(tmp_path):
     """A UV sphere as a modelling tool writes it (tests/data/uv_sphere.obj: 960 faces, planar quads
     split in two, fans at the poles, exact normals), read by Mitsuba's OBJ loader in single
