@@ -995,11 +995,13 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
             b.f0 = r.f0;
             b.f1 = r.f1;
             b.side = r.side;
-            b.law_ok = r.in.half < kHalfPi && r.normals.half < kHalfPi;
+            const double normal_half = r.normals.half + kResidualAngle + kAngleSlack;
+            b.law_ok = r.in.half < kHalfPi && normal_half < kHalfPi;
             b.in_axis = r.in.axis;
             b.in_chord = 2.0 * std::sin(0.5 * std::min(r.in.half, kPi)) * (1.0 + 1e-12);
             b.normal_axis = r.normals.axis;
-            b.normal_half = r.normals.half + kResidualAngle;
+            b.normal_cos = std::cos(std::min(normal_half, kHalfPi));
+            b.normal_sin = std::sin(std::min(normal_half, kHalfPi));
             b.ratio = r.ratio;
             b.has_ray = r.has_ray;
             for (int k = 0; k < 3; ++k) {
@@ -1078,8 +1080,13 @@ bool LightBeams::law_allows(const Beam &b, const Vec3 &e, double cos_x) {
     const Vec3 H = b.ratio * b.in_axis - e;
     const double lh = norm(H);
     if (!(lh > rho * (1.0 + 1e-12) + 1e-15)) return true;
-    const double theta = angle_between(H, b.normal_axis), line = std::min(theta, kPi - theta);
-    return line <= std::asin(std::min(1.0, rho / lh)) + b.normal_half + kAngleSlack;
+    // line <= asin(q) + a (a: the normals' half-angle with its slacks) in cosines, without
+    // trigonometry per test: cos(asin(q) + a) = sqrt(1 - q^2) cos a - q sin a, and where that is
+    // at most 0 every line is allowed
+    const double q = std::min(1.0, rho / lh);
+    const double bound = std::sqrt(std::max(0.0, 1.0 - q * q)) * b.normal_cos - q * b.normal_sin;
+    if (!(bound > 0.0)) return true;
+    return std::fabs(dot(H, b.normal_axis)) >= (bound - 1e-12) * lh;
 }
 
 // Whether some ray of the beam's models passes through x: (x - o) x d can vanish and
@@ -1111,14 +1118,16 @@ bool LightBeams::contains(const Beam &b, const Vec3 &x) const {
     if (!(d > b.radius)) return ray_reaches(b, x);
     const Vec3 c = (1.0 / d) * to;
     const double sin_x = b.radius / d, cos_x = std::sqrt(std::max(0.0, 1.0 - sin_x * sin_x));
-    if (!law_allows(b, c, cos_x)) return false;
-    if (!(b.half < kPi)) return ray_reaches(b, x);
-    if (!(b.half < kHalfPi)) {
-        if (angle_between(b.axis, c) > b.half + std::asin(std::min(1.0, sin_x)) + kAngleSlack) return false;
+    if (b.half < kHalfPi) {
+        // angle(axis, c) <= half + half_x, in cosines (both half-angles below 90 degrees): the
+        // cheapest test first, then the law, then the rays
+        if (dot(b.axis, c) < b.cos_half * cos_x - b.sin_half * sin_x - 1e-15) return false;
+        if (!law_allows(b, c, cos_x)) return false;
         return ray_reaches(b, x);
     }
-    // angle(axis, c) <= half + half_x, in cosines (both half-angles below 90 degrees), then the rays
-    if (dot(b.axis, c) < b.cos_half * cos_x - b.sin_half * sin_x - 1e-15) return false;
+    if (!law_allows(b, c, cos_x)) return false;
+    if (!(b.half < kPi)) return ray_reaches(b, x);
+    if (angle_between(b.axis, c) > b.half + std::asin(std::min(1.0, sin_x)) + kAngleSlack) return false;
     return ray_reaches(b, x);
 }
 

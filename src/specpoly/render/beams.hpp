@@ -126,12 +126,13 @@ class LightBeams {
         std::uint32_t plane;       // B's plane in planes_
         int side;                  // the side of B's plane a receiver must lie on (0: unknown)
         // The law at the receiver-side vertex (law_allows): the incoming directions' cone (its
-        // axis and the largest chord from it), the shading normals' cone (axis, half-angle with
-        // the residual's slack) and the index ratio eta_i / eta_t (1: reflection); law_ok false
-        // when either cone reaches 90 degrees (no test).
+        // axis and the largest chord from it), the shading normals' cone (axis, and the cosine
+        // and sine of its half-angle with the residual's and the angles' slack) and the index
+        // ratio eta_i / eta_t (1: reflection); law_ok false when either cone reaches 90 degrees
+        // (no test).
         bool law_ok;
         Vec3 in_axis, normal_axis;
-        double in_chord, normal_half, ratio;
+        double in_chord, normal_cos, normal_sin, ratio;
         // The rays themselves, as Taylor models over the light-side piece: origin o(s, t) and
         // direction d(s, t). A point x is reached only if (x - o) x d can vanish and
         // (x - o) . d be positive: sharper than the cone, since a lens's or a curved mirror's
