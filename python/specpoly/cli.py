@@ -653,7 +653,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_render.add_argument("--splat-light-points", type=_int_in(1, 1 << 16), default=64, metavar="P",
                           help="an area light's splat: a quadrature over P points of the light (default 64)")
     p_render.add_argument("--beam-memory", type=_int_in(0, 1 << 30), default=0, metavar="MB",
-                          help="the most memory (MiB) the light-side beams may hold (default 0: half the machine's): "
+                          help="the most memory (MiB) the light-side beams may hold (default 0: half the machine's or its container's): "
                                "coarser beams beyond it (the same image, slower), and an error where even those do "
                                "not fit")
     p_render.add_argument("--no-glints", action="store_true",

@@ -171,8 +171,8 @@ class Renderer:
         tuple); all give the same image. `beams`: a dict overriding the beams' refinement
         (target: the widest direction cone in radians, max_depth, max_pieces, light_grid: an area
         light's beams per cell of a light_grid^2 grid, 0 automatic; max_memory_mb: the most the
-        beams may hold, 0 (default) half the machine's memory: coarser beams beyond it, then a
-        RuntimeError naming it; see
+        beams may hold, 0 (default) half the machine's or its container's memory: coarser beams
+        beyond it, then a RuntimeError naming it; see
         src/specpoly/render/beams.hpp). `splat_samples`: light-side samples per chain and point
         light for the splat (src/specpoly/render/splat.hpp: pixel integration of focused
         caustics by a quadrature over the light's side, traced forward through the chain; 0:

@@ -72,7 +72,8 @@ struct BeamConfig {
     // wider beams, never a lost path; counted in RenderStats::beam_coarsened), down to no
     // refinement; past that the render stops with an error naming this option. Measured: a beam costs ~0.9
     // KiB at its peak (Spot as gold, RR before the one-sided prune: 4.9M beams, 4.6 GB).
-    // 0: half the machine's physical memory (so that a render never exhausts it).
+    // 0: half the memory the process may use (the machine's, or its container's limit where
+    // that is less), so that a render never exhausts it.
     double max_memory_mb = 0.0;
 };
 

@@ -20,7 +20,7 @@ void check_render_config(const RenderConfig &cfg) {
     if (cfg.beams.max_pieces < 1) fail("beam_max_pieces: must be at least 1");
     if (cfg.beams.light_grid < 0 || cfg.beams.light_grid > 64) fail("beam_light_grid: must be in 0..64 (0: automatic)");
     if (!((cfg.beams.max_memory_mb >= 1.0 || cfg.beams.max_memory_mb == 0.0) && std::isfinite(cfg.beams.max_memory_mb)))
-        fail("beam_max_memory_mb: must be a finite number of MiB, at least 1 (0: half the machine's memory)");
+        fail("beam_max_memory_mb: must be a finite number of MiB, at least 1 (0: half the machine's or container's memory)");
     if (cfg.splat.samples < 0 || cfg.splat.samples > kMaxSplatSamples) fail("splat_samples: must be in 0..2^30 (0: off)");
     if (cfg.splat.min_count < 1) fail("splat_min_count: must be at least 1");
     if (static_cast<int>(cfg.caustics) < 0 || static_cast<int>(cfg.caustics) > static_cast<int>(CausticMethod::sms_biased))

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <fstream>
 #include <iterator>
 #include <stdexcept>
 #include <string>
@@ -303,13 +304,21 @@ int Renderer::light_grid(int light, const std::vector<BeamTriangle> &far, const 
     return std::clamp(std::min(g, by_memory), 1, kMaxLightGrid);
 }
 
-// The machine's physical memory in MiB (4096 where the system does not say).
+// The memory this process may use in MiB: the machine's physical memory, or a container's
+// limit where that is less (cgroup v2 memory.max, v1 memory.limit_in_bytes: a CI runner's
+// container is often given a fraction of its host); 4096 where the system says neither.
 static double physical_memory_mb() {
+    double mb = 4096.0;
 #if defined(_SC_PHYS_PAGES) && defined(_SC_PAGE_SIZE)
     const long pages = sysconf(_SC_PHYS_PAGES), size = sysconf(_SC_PAGE_SIZE);
-    if (pages > 0 && size > 0) return static_cast<double>(pages) * static_cast<double>(size) / 1048576.0;
+    if (pages > 0 && size > 0) mb = static_cast<double>(pages) * static_cast<double>(size) / 1048576.0;
 #endif
-    return 4096.0;
+    for (const char *path : {"/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"}) {
+        std::ifstream in(path);
+        double bytes = 0.0;
+        if (in >> bytes && bytes > 0.0) mb = std::min(mb, bytes / 1048576.0);  // "max" reads as no number
+    }
+    return mb;
 }
 
 std::unique_ptr<LightBeams> Renderer::build_within_memory(const ChainSpec &chain, std::size_t l, int g, int own,
