@@ -98,4 +98,27 @@ struct LocalTriangle {
     return l;
 }
 
+// One plane to single precision: a few units of float32's rounding (2^-24) of the largest
+// coordinate involved (one_plane).
+inline constexpr double kOnePlaneTolerance = 4.0 * 0x1p-24;
+
+// Whether the triangles with corners a and b lie in one plane to the precision of stored
+// coordinates: every corner of each within kOnePlaneTolerance (of the largest coordinate) of
+// the other's plane. A degenerate triangle (no plane) is in none.
+[[nodiscard]] inline bool one_plane(const Vec3 (&a)[3], const Vec3 (&b)[3]) {
+    double m = 0.0;
+    for (const Vec3 &p : a) m = std::max({m, std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)});
+    for (const Vec3 &p : b) m = std::max({m, std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)});
+    const double tol = kOnePlaneTolerance * m;
+    auto within = [tol](const Vec3 (&t)[3], const Vec3 (&o)[3]) {
+        const Vec3 g = cross(t[1] - t[0], t[2] - t[0]);
+        const double len = norm(g);
+        if (!(len > 0.0)) return false;
+        for (const Vec3 &p : o)
+            if (!(std::fabs(dot(p - t[0], g)) <= tol * len)) return false;
+        return true;
+    };
+    return within(a, b) && within(b, a);
+}
+
 }  // namespace specpoly

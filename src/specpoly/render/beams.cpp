@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 
+#include "specpoly/geometry/triangle.hpp"
 #include "specpoly/math/cone.hpp"
 #include "specpoly/math/parallel.hpp"
 #include "specpoly/math/taylor.hpp"
@@ -902,7 +903,7 @@ struct Builder {
         };
         near_tree->visit(keep, [&](std::uint32_t j) {
             const BeamTriangle &b = near[j];
-            if (b.face != a.face) pair(a, b, out, st);
+            if (b.face != a.face && !one_plane(a.p, b.p)) pair(a, b, out, st);  // see RenderContext::one_plane
         });
     }
 };

@@ -11,19 +11,7 @@ namespace specpoly {
 
 bool RenderContext::one_plane(std::int64_t a, std::int64_t b) const {
     const Triangle ta = triangle(a), tb = triangle(b);
-    double m = 0.0;
-    for (const Triangle *t : {&ta, &tb})
-        for (const Vec3 &p : t->p) m = std::max({m, std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)});
-    const double tol = kOnePlaneTolerance * m;
-    auto within = [tol](const Triangle &t, const Triangle &o) {
-        const Vec3 g = cross(t.p[1] - t.p[0], t.p[2] - t.p[0]);
-        const double len = norm(g);
-        if (!(len > 0.0)) return false;
-        for (const Vec3 &p : o.p)
-            if (!(std::fabs(dot(p - t.p[0], g)) <= tol * len)) return false;
-        return true;
-    };
-    return within(ta, tb) && within(tb, ta);
+    return specpoly::one_plane(ta.p, tb.p);
 }
 
 bool RenderContext::visible(const Vec3 &a, const Vec3 &b, RenderStats &st) const {

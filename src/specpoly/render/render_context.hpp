@@ -58,10 +58,6 @@ struct BeamTable {
     }
 };
 
-// One plane to single precision: a few units of float32's rounding (2^-24) of the largest
-// coordinate involved (one_plane).
-inline constexpr double kOnePlaneTolerance = 4.0 * 0x1p-24;
-
 struct RenderContext {
     const RenderScene &scene;
     const Bvh &bvh;
@@ -91,8 +87,8 @@ struct RenderContext {
         t.eta = mm.type == MaterialType::dielectric ? mm.eta : 1.0;
         return t;
     }
-    // Whether faces a and b lie in one plane to the precision of stored coordinates: every corner
-    // of each within kOnePlaneTolerance of the other's plane. A two-vertex path between them
+    // Whether faces a and b lie in one plane to the precision of stored coordinates
+    // (geometry/triangle.hpp, one_plane). A two-vertex path between them
     // would run inside that plane, where its sides are rounding noise: it carries no light, as
     // for exactly coplanar faces (the solver's side rule), and Mitsuba, whose rays leave a
     // surface by an offset of ~5e-6 of the scene's scale, never traces it. Meshes arrive in
@@ -100,7 +96,7 @@ struct RenderContext {
     // modelling tool, split in two, are coplanar only to ~1e-8: a UV sphere of 960 faces as glass
     // had 10 such TT queries in a 24x24 film, each truncated after ~0.6 s of subdivision (70% of
     // its solving time) to return one grazing path. Two-vertex chains skip these pairs under
-    // every pruning.
+    // every pruning (and the light-side beams build none for them).
     [[nodiscard]] bool one_plane(std::int64_t a, std::int64_t b) const;
     [[nodiscard]] const std::vector<std::int64_t> &faces(VertexType t) const {
         return t == VertexType::reflect ? reflective_faces : dielectric_faces;
