@@ -70,10 +70,11 @@ struct BeamConfig {
     // light cell) together, counted as they are built (records, beams, boxes and tree). A table
     // that would pass what is left is built again coarser (twice target_half, half max_pieces:
     // wider beams, never a lost path; counted in RenderStats::beam_coarsened), down to no
-    // refinement; past that the render stops with an error naming this option. Measured: a beam costs ~0.9
-    // KiB at its peak (Spot as gold, RR before the one-sided prune: 4.9M beams, 4.6 GB).
-    // 0: half the memory the process may use (the machine's, or its container's limit where
-    // that is less), so that a render never exhausts it.
+    // refinement; past that the render stops with an error naming this option. Measured: a
+    // beam costs ~0.9 KiB at the build's peak (Spot as gold, RR, with beams from the back of
+    // its faces too: 4.9M beams, 4.6 GB). 0: half the memory the process may use (the
+    // machine's, or its container's limit where that is less), so that a render never
+    // exhausts it.
     double max_memory_mb = 0.0;
 };
 
