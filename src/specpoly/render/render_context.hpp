@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "specpoly/geometry/bvh.hpp"
@@ -41,6 +42,7 @@ struct Emitter {
 // an area light's sample parameters (row-major in (s1, s2)).
 struct BeamTable {
     std::vector<std::vector<const LightBeams *>> beams;  // per chain and light: the cells
+    std::vector<std::shared_ptr<const LightBeams>> held;  // the tables `beams` points into, kept alive
     std::vector<int> grid;                                // per light
     std::size_t lights = 0;
     bool cancelled = false;  // the build was cancelled: nothing may be rendered

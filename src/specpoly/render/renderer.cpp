@@ -348,9 +348,7 @@ std::unique_ptr<LightBeams> Renderer::build_within_memory(const ChainSpec &chain
             evicted = true;
             bool any = false;
             for (auto it = beam_cache_.begin(); it != beam_cache_.end();) {
-                bool in_use = false;
-                for (const auto &cells : bt.beams)
-                    for (const LightBeams *p : cells) in_use = in_use || p == it->second.get();
+                const bool in_use = std::find(bt.held.begin(), bt.held.end(), it->second) != bt.held.end();
                 if (in_use) {
                     ++it;
                 } else {
@@ -416,9 +414,10 @@ BeamTable Renderer::prepare_beams(const RenderConfig &cfg, const std::vector<Cha
                         bt.cancelled = true;
                         return bt;
                     }
-                    it = beam_cache_.emplace(key, std::move(lb)).first;
+                    it = beam_cache_.emplace(key, std::shared_ptr<const LightBeams>(std::move(lb))).first;
                 }
                 cells.push_back(it->second.get());
+                bt.held.push_back(it->second);
             }
         }
     }

@@ -100,8 +100,9 @@ class Renderer {
     std::vector<BeamTriangle> reflective_beam_tris_, dielectric_beam_tris_;
     std::vector<Box> receiver_boxes_;  // boxes holding every diffuse triangle
     // Light-side beams by (chain, light, refinement), built under beams_mutex_ before a render's
-    // threads start.
-    mutable std::map<std::tuple<std::string, int, int, int, double, int, int, double>, std::unique_ptr<LightBeams>> beam_cache_;
+    // threads start. Shared: a table dropped to make room (build_within_memory) lives on in the
+    // BeamTable of a render still using it.
+    mutable std::map<std::tuple<std::string, int, int, int, double, int, int, double>, std::shared_ptr<const LightBeams>> beam_cache_;
     mutable std::mutex beams_mutex_;
     // Splats by (chain, light, samples, an area light's quadrature points), built under beams_mutex_ before a render's threads start.
     mutable std::map<std::tuple<std::string, int, std::int64_t, int>, std::unique_ptr<CausticSplat>> splat_cache_;
