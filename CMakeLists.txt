@@ -44,6 +44,7 @@ add_library(specpoly_core STATIC
   src/specpoly/render/hierarchy.cpp
   src/specpoly/render/caustics_integrator.cpp
   src/specpoly/render/chain_gather.cpp
+  src/specpoly/render/closed_bodies.cpp
   src/specpoly/render/chain_spec.cpp
   src/specpoly/render/light_sampling.cpp
   src/specpoly/render/manifold_walk.cpp

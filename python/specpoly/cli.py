@@ -310,6 +310,7 @@ def _cmd_render(args) -> int:
                                            splat_light_points=args.splat_light_points,
                                            seed=args.seed, light_samples=args.light_samples, progress=bar.update,
                                            glints=not args.no_glints, beams={"max_memory_mb": args.beam_memory},
+                                           closed_bodies=not args.no_closed_bodies,
                                            phase=lambda name: bar.set_description(f"render {sc.name}{PHASES[name]}"))
         except RuntimeError as exc:  # a cap reached (beams.max_memory_mb): one line, exit 1
             raise CliError(str(exc)) from None
@@ -660,6 +661,10 @@ def build_parser() -> argparse.ArgumentParser:
                           help="leave out the glints: the chains of reflections alone among --chains (R, RR) also "
                                "join the camera's centre to each point light, the sparkles of the light in mirrors "
                                "and metal meshes (default: on)")
+    p_render.add_argument("--no-closed-bodies", action="store_true",
+                          help="solve every candidate, also those whose paths would cross the surface of a closed "
+                               "glass mesh (by default skipped: the mesh blocks them, the same image; turn this on "
+                               "only for meshes that intersect themselves)")
     p_render.add_argument("--quiet", action="store_true", help="no progress bar")
     p_render.set_defaults(func=_cmd_render)
     p_ref = sub.add_parser("reference", help="render the scene with Mitsuba 3: a file as it is, with its own "

@@ -161,7 +161,7 @@ class Renderer:
     def render(self, spp=1, chains=("R", "T"), threads=0, max_delta=4, seed=0, band=16, progress=None,
                pruning="beams", light_samples=1, beams=None, splat_samples=0, splat_min_count=16,
                splat_light_points=64, glints=True, caustics="solver", solver="polynomial", jitter=None, manifold=None,
-               phase=None):
+               phase=None, closed_bodies=True):
         """Renders the whole image in bands of `band` rows. `spp`: samples per pixel (1: the
         pixel centres); `light_samples`: points on each area light per pixel sample; `chains`:
         the specular chains gathered at diffuse points; `max_delta`: camera-side delta bounces;
@@ -191,6 +191,10 @@ class Renderer:
         sms_threshold, sms_step, min_step, uniqueness, max_trials, biased_seeds; see
         src/specpoly/render/manifold_config.hpp). `jitter`: pixel positions seeded and uniform
         in the pixel even at spp 1 (for progressive renders of 1-spp passes); None: when spp > 1.
+        `closed_bodies`: candidates through which every path would cross the surface of a closed
+        dielectric mesh (a body: it then blocks the path) are not solved, and the beams skip
+        them; `stats["body_occluded"]` counts them. The same image (the visibility test drops
+        those paths) unless a body intersects itself; False: every candidate is solved.
         `progress(rows)` is called after each band with the rows it
         finished; `phase(name)` as each stage starts: "glints" (the glint search, when not kept
         from an earlier render), "prepare" (what the render builds on first use: the
@@ -201,6 +205,8 @@ class Renderer:
         chains = check_chains(chains)
         if not isinstance(glints, (bool, np.bool_)):
             raise ValueError(f"glints: expected True or False, got {glints!r}")
+        if not isinstance(closed_bodies, (bool, np.bool_)):
+            raise ValueError(f"closed_bodies: expected True or False, got {closed_bodies!r}")
 
         # ints of the core; max_delta: the dielectrics' two branches make 2^max_delta rays at most
         spp = _integer("spp", spp, 1, 1 << 20)
@@ -235,11 +241,12 @@ class Renderer:
             if key not in ("target", "max_depth", "max_pieces", "light_grid", "max_memory_mb"):
                 raise ValueError(f"beams: unknown option {key!r} (target, max_depth, max_pieces, light_grid, max_memory_mb)")
             setattr(cfg.beams, "target_half" if key == "target" else key, value)
+        cfg.closed_bodies = bool(closed_bodies)
         cfg.splat.samples, cfg.splat.min_count, cfg.splat.light_points = splat_samples, splat_min_count, splat_light_points
         w, h = self.scene.camera.width, self.scene.camera.height
         image = np.full((h, w, 3), np.nan)
         cfg.glint_chains = [c for c in chains if c in ("R", "RR")] if glints else []
-        total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
+        total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "body_occluded": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
                  "shading_seconds": 0.0, "beams": 0, "beam_candidates": 0, "beam_unbounded": 0, "beam_budget_hits": 0, "beam_memory_mb": 0.0, "beam_coarsened": 0,
                  "beam_seconds": 0.0, "splat_samples": 0, "splat_pixels": 0, "splat_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "walks": 0, "walks_converged": 0, "sms_trials": 0, "sms_capped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0,

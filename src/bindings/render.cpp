@@ -345,6 +345,8 @@ void def_render(nb::module_ &m) {
         .def_rw("glint_chains", &RenderConfig::glint_chains,
                 "the chains from the camera's centre to point lights (R, RR; Renderer.find_glints)")
         .def_rw("pruning", &RenderConfig::pruning)
+        .def_rw("closed_bodies", &RenderConfig::closed_bodies,
+                "skip candidates through which a path would cross a closed dielectric body's surface (occluded paths)")
         .def_rw("beams", &RenderConfig::beams)
         .def_rw("splat", &RenderConfig::splat)
         .def_rw("seed", &RenderConfig::seed)
@@ -415,6 +417,7 @@ void def_render(nb::module_ &m) {
                 stats["camera_rays"] = st.camera_rays;
                 stats["shading_points"] = st.shading_points;
                 stats["candidates"] = st.candidates;
+                stats["body_occluded"] = st.body_occluded;
                 stats["paths"] = st.paths;
                 stats["shadow_rays"] = st.shadow_rays;
                 stats["nodes"] = st.nodes;
@@ -484,6 +487,26 @@ void def_render(nb::module_ &m) {
         "One manifold walk of `chain` (letters from x) from seed faces and barycentrics towards a specular path from "
         "x to y (render/manifold_walk.hpp): (converged, faces, vertices, where the walk ended as (face, u, v) per "
         "vertex).")
+        .def(
+            "closed_bodies", [](const Renderer &r) { return to_numpy(std::vector<int>(r.bodies().body), {r.bodies().body.size()}); },
+            "Per face: its closed dielectric body (render/closed_bodies.hpp), or -1.")
+        .def(
+            "body_media",
+            [](const Renderer &r, const InArray &points) {
+                const size_t n = points.size() / 3, nb_ = static_cast<size_t>(r.bodies().count());
+                if (points.size() != 3 * n) throw std::invalid_argument("points: expected shape (N, 3)");
+                for (size_t i = 0; i < points.size(); ++i)
+                    if (!std::isfinite(points.data()[i])) throw std::invalid_argument("points: must be finite");
+                std::vector<std::int8_t> out(n * nb_);
+                std::vector<Medium> m(nb_);
+                for (size_t i = 0; i < n; ++i) {
+                    const double *p = points.data() + 3 * i;
+                    body_media(r.bodies(), r.scene(), r.bvh(), r.scale(), {p[0], p[1], p[2]}, m.data());
+                    for (size_t b = 0; b < nb_; ++b) out[i * nb_ + b] = static_cast<std::int8_t>(m[b]);
+                }
+                return to_numpy(std::move(out), {n, nb_});
+            },
+            nb::arg("points"), "Per point and body: 1 inside, 0 outside, -1 unknown (render/closed_bodies.hpp).")
         .def(
             "find_glints",
             [](const Renderer &r, const RenderConfig &cfg, int threads) {

@@ -608,9 +608,18 @@ struct Builder {
     const std::vector<Box> &receivers;
     const BeamConfig &cfg;
     const TriangleTree *near_tree;
+    const Medium *light_media;
 
     // The light's side of t's plane (0: the light box straddles it).
     int light_side(const BeamTriangle &t) const { return side_of(t, light_corners, light_count); }
+
+    // Whether light from the light box may reach triangle t from side s_light of its plane
+    // without crossing t's body elsewhere (closed_bodies.hpp): from the side of its own medium.
+    bool light_reaches(const BeamTriangle &t, int s_light) const {
+        if (t.body < 0 || !light_media || s_light == 0) return true;
+        const Medium m = light_media[t.body];
+        return m == Medium::unknown || (s_light < 0) == (m == Medium::inside);
+    }
 
     // The angle the light box subtends from triangle t (0 for a point light), roughly: its
     // diagonal over its distance.
@@ -751,6 +760,7 @@ struct Builder {
     void single(const BeamTriangle &a, std::vector<BeamRecord> &out, BeamStats &st) const {
         const bool reflect = chain[0] == 'R';
         const int s_light = light_side(a);
+        if (!light_reaches(a, s_light)) return;
         refine(
             reach(a), a, a, -1,
             [&](const Piece &p, Outgoing &o, Vec3 (&origin)[5]) {
@@ -830,8 +840,12 @@ struct Builder {
                 Vec3 nw3[5];
                 for (int l = 0; l < nw; ++l) nw3[l] = normal_at(b, w[l]);
                 const DirCone normals = cone_of_vectors(nw3, nw);
+                const int sb = side_of(b, gp.w, 3);
+                // between two triangles of one body the light stays in one medium (closed_bodies.hpp)
+                if (light_media && a.body >= 0 && a.body == b.body && oa.side[i] != 0 && sb != 0 && (oa.side[i] < 0) != (sb < 0))
+                    continue;
                 Outgoing o;
-                scatter_at(b, rb, side_of(b, gp.w, 3), in, normals, o);
+                scatter_at(b, rb, sb, in, normals, o);
                 int kept = 0;
                 for (int j = 0; j < o.n; ++j) {
                     bool has_ray = false;
@@ -879,9 +893,11 @@ struct Builder {
 
     // Two vertices: every receiver-side triangle the light leaving a (whole) can reach.
     void pairs_of(const BeamTriangle &a, std::vector<BeamRecord> &out, BeamStats &st) const {
+        const int s_light = light_side(a);
+        if (!light_reaches(a, s_light)) return;
         const PieceGeometry g = geometry(a, whole());
         Outgoing o;
-        at_light(a, chain[1] == 'R', light_side(a), g, o);
+        at_light(a, chain[1] == 'R', s_light, g, o);
         if (o.n == 0) return;
         Box abox;
         for (const Vec3 &p : a.p) abox.grow(p);
@@ -912,12 +928,12 @@ struct Builder {
 
 LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle> &near, const std::vector<BeamTriangle> &far,
                        const Box &light, const std::vector<Box> &receivers, const BeamConfig &cfg, int threads,
-                       const std::atomic<bool> *cancel, std::size_t max_bytes) {
+                       const std::atomic<bool> *cancel, std::size_t max_bytes, const Medium *light_media) {
     const auto t0 = std::chrono::steady_clock::now();
     const TriangleTree tree(near);
     planes_.reserve(near.size());
     for (const BeamTriangle &t : near) planes_.push_back({t.p[0], t.g, 1e-9 * (norm(t.p[1] - t.p[0]) + norm(t.p[2] - t.p[0]))});
-    Builder bd{chain, k, near, far, {}, 0, light, receivers, cfg, &tree};
+    Builder bd{chain, k, near, far, {}, 0, light, receivers, cfg, &tree, light_media};
     const bool point = light.lo.x == light.hi.x && light.lo.y == light.hi.y && light.lo.z == light.hi.z;
     if (point) {
         bd.light_corners[0] = light.lo;

@@ -36,6 +36,7 @@
 #include "specpoly/math/constants.hpp"
 #include "specpoly/math/taylor.hpp"
 #include "specpoly/math/vec3.hpp"
+#include "specpoly/render/closed_bodies.hpp"
 #include "specpoly/render/scatter_cone.hpp"
 
 namespace specpoly {
@@ -47,6 +48,7 @@ struct BeamTriangle {
     Vec3 g;                 // unit geometric normal oriented like the vertex normals
     double eta = 1.0;       // the index inside (refraction)
     bool one_sided = false; // a conductor that reflects only in front of its shading normals
+    int body = -1;          // its closed dielectric body (closed_bodies.hpp), or -1
     std::int64_t face = -1; // the scene's face index
 };
 
@@ -96,10 +98,14 @@ class LightBeams {
     // Builds on `threads` threads (the result does not depend on the count). A set `cancel` flag
     // stops the build within one light-side triangle, and the beams are then incomplete (they
     // must not be used: complete() false). `max_bytes`: the build stops once it holds more
-    // (exceeded() true, complete() false; the same for any thread count).
+    // (exceeded() true, complete() false; the same for any thread count). `light_media`: the
+    // medium of every light point for each closed body (closed_bodies.hpp; Medium::unknown where
+    // not known): no beams for light that would reach a triangle of a body, or pass between two
+    // of its triangles, through its surface; nullptr: every beam.
     LightBeams(const char *chain, int k, const std::vector<BeamTriangle> &near, const std::vector<BeamTriangle> &far,
                const Box &light, const std::vector<Box> &receivers, const BeamConfig &cfg, int threads,
-               const std::atomic<bool> *cancel = nullptr, std::size_t max_bytes = SIZE_MAX);
+               const std::atomic<bool> *cancel = nullptr, std::size_t max_bytes = SIZE_MAX,
+               const Medium *light_media = nullptr);
 
     // Calls candidate(f0, f1) (scene face indices counted from the receiver; f1 = -1 for one
     // vertex) for every beam that may contain x; a candidate may be reported several times.

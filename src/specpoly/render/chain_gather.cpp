@@ -106,12 +106,37 @@ void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const Li
     out.erase(std::unique(out.begin(), out.end()), out.end());
 }
 
+void drop_body_occluded(const RenderContext &ctx, const ChainSpec &chain, const Vec3 &x, const Vec3 &L, RenderStats &st,
+                        std::vector<std::array<std::int64_t, 2>> &cands) {
+    const int n = ctx.bodies.count();
+    if (n == 0 || cands.empty() || !ctx.cfg.closed_bodies) return;
+    thread_local std::vector<Medium> mx, ml;  // sized once per thread
+    if (mx.size() < static_cast<std::size_t>(n)) {
+        mx.resize(static_cast<std::size_t>(n));
+        ml.resize(static_cast<std::size_t>(n));
+    }
+    {
+        const ScopedTimer timer(st.ray_seconds);
+        body_media(ctx.bodies, ctx.scene, ctx.bvh, ctx.scale, x, mx.data());
+        body_media(ctx.bodies, ctx.scene, ctx.bvh, ctx.scale, L, ml.data());
+    }
+    std::size_t kept = 0;
+    for (const auto &c : cands) {
+        if (bodies_allow(ctx.scene, ctx.bodies, chain, c.data(), x, mx.data(), L, ml.data()))
+            cands[kept++] = c;
+        else
+            ++st.body_occluded;
+    }
+    cands.resize(kept);
+}
+
 void gather_chain(const RenderContext &ctx, std::size_t ci, const Emitter &em, const Vec3 &x, const Vec3 &ng,
                   const ReceiverBsdf *glossy, RenderStats &st, double e[3]) {
     const ChainSpec &chain = ctx.chains[ci];
     thread_local std::vector<std::array<std::int64_t, 2>> found;  // reused: no allocation per call
     const LightBeams *lb = ctx.cfg.pruning == Pruning::exhaustive ? nullptr : ctx.beams.at(ci, em.light, em.cell);
     chain_candidates(ctx, chain, lb, x, em.y, st, found);
+    drop_body_occluded(ctx, chain, x, em.y, st, found);
     for (const auto &c : found)
         solve_candidate(ctx, chain, c, x, em.y, st, [&](const std::int64_t *fs, const Vec3 *xs) {
             if (path_irradiance(ctx, chain, em, fs, xs, x, ng, glossy, st, e)) {

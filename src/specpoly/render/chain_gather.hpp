@@ -32,6 +32,13 @@ void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const Li
                       RenderStats &st, std::vector<std::array<std::int64_t, 2>> &out,
                       const std::atomic<bool> *cancel = nullptr);
 
+// Removes from cands (of `chain`, between x and the light point L) those through which every path
+// would cross a closed body's surface (closed_bodies.hpp), counted in st.body_occluded: such a
+// path is occluded, so solving it is wasted (or, where the crossing lies within a ray offset of
+// a vertex, would keep light that the scene blocks).
+void drop_body_occluded(const RenderContext &ctx, const ChainSpec &chain, const Vec3 &x, const Vec3 &L, RenderStats &st,
+                        std::vector<std::array<std::int64_t, 2>> &cands);
+
 // Solves candidate c of `chain` between x and L (counts it and the solve time in st) and calls
 // on_path(fs, xs) for each solution: its faces and vertices, counted from x.
 template <class OnPath>

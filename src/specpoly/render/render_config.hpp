@@ -31,6 +31,10 @@ struct RenderConfig {
     // render_region does not draw them (Renderer::find_glints does)
     std::vector<std::string> glint_chains;
     Pruning pruning = Pruning::beams;  // how candidates are found (every choice: the same image)
+    // Candidates (and light-side beams) through which a path would cross the surface of a closed
+    // dielectric body are not solved (closed_bodies.hpp: such paths are occluded); false: every
+    // candidate is solved and left to the visibility test (for bodies that intersect themselves).
+    bool closed_bodies = true;
     BeamConfig beams;                  // the light-side beams' refinement
     SplatConfig splat;                 // light-side pixel integration of focused caustics (off by default)
     std::uint64_t seed = 0;
@@ -54,6 +58,8 @@ void check_render_config(const RenderConfig &cfg);
 struct RenderStats {
     std::uint64_t camera_rays = 0, shading_points = 0, candidates = 0, paths = 0, shadow_rays = 0, nodes = 0;
     std::array<std::uint64_t, kMaxRenderChains> chain_paths{};  // paths per chain, in RenderConfig::chains order
+    // candidates not solved: a path through them would cross a closed body's surface (closed_bodies.hpp)
+    std::uint64_t body_occluded = 0;
     // Light-side beams used (summed over chains and lights) and the wall time spent building them
     // in this call (0 when cached from an earlier one); not part of the threads' time below.
     std::uint64_t beams = 0;
@@ -86,6 +92,7 @@ struct RenderStats {
         camera_rays += o.camera_rays;
         shading_points += o.shading_points;
         candidates += o.candidates;
+        body_occluded += o.body_occluded;
         paths += o.paths;
         shadow_rays += o.shadow_rays;
         nodes += o.nodes;

@@ -16,6 +16,7 @@
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/render/beams.hpp"
 #include "specpoly/render/chain_spec.hpp"
+#include "specpoly/render/closed_bodies.hpp"
 #include "specpoly/render/hierarchy.hpp"
 #include "specpoly/render/render_config.hpp"
 #include "specpoly/render/scene.hpp"
@@ -73,6 +74,7 @@ struct RenderContext {
     double dielectric_eta;  // the dielectrics' one index, or 0 when they differ
     // cumulative areas of reflective_faces and dielectric_faces (seeds of specular manifold sampling)
     const std::vector<double> &reflective_area_cdf, &dielectric_area_cdf;
+    const ClosedBodies &bodies;  // the closed dielectric bodies (closed_bodies.hpp)
 
     [[nodiscard]] std::size_t lights() const { return scene.point_lights.size() + scene.area_lights.size(); }
     [[nodiscard]] const RenderMaterial &material(std::int64_t face) const {

@@ -186,6 +186,7 @@ Renderer::Renderer(RenderScene scene)
         if (i == 0) dielectric_eta_ = eta;
         if (eta != dielectric_eta_) dielectric_eta_ = 0.0;
     }
+    bodies_ = find_closed_bodies(s_);
     auto beam_triangles = [&](const std::vector<std::int64_t> &faces) {
         std::vector<BeamTriangle> out;
         out.reserve(faces.size());
@@ -200,6 +201,7 @@ Renderer::Renderer(RenderScene scene)
             const RenderMaterial &mm = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
             t.eta = mm.type == MaterialType::dielectric ? mm.eta : 1.0;
             t.one_sided = mm.type == MaterialType::conductor && !mm.twosided;
+            t.body = bodies_.of(f);
             t.face = f;
             out.push_back(t);
         }
@@ -334,10 +336,13 @@ std::unique_ptr<LightBeams> Renderer::build_within_memory(const ChainSpec &chain
     };
     BeamConfig bc = cfg.beams;
     bool evicted = false;
+    const Box box = light_box(static_cast<int>(l), g, own);
+    std::vector<Medium> media(static_cast<std::size_t>(bodies_.count()), Medium::unknown);
+    if (cfg.closed_bodies) box_media(bodies_, s_, bvh_, scale_, box, media.data());
     for (int level = 0;;) {
         const std::size_t used = held();
-        auto lb = std::make_unique<LightBeams>(chain.c_str(), chain.vertices, near, far, light_box(static_cast<int>(l), g, own),
-                                               receiver_boxes_, bc, threads, cancel, used < cap ? cap - used : 0);
+        auto lb = std::make_unique<LightBeams>(chain.c_str(), chain.vertices, near, far, box, receiver_boxes_, bc, threads,
+                                               cancel, used < cap ? cap - used : 0, cfg.closed_bodies ? media.data() : nullptr);
         if (lb->complete()) {
             lb->set_coarsened(level);
             return lb;
@@ -406,7 +411,7 @@ BeamTable Renderer::prepare_beams(const RenderConfig &cfg, const std::vector<Cha
                     continue;
                 }
                 const auto key = std::make_tuple(chain.name(), static_cast<int>(l), g, own, cfg.beams.target_half, cfg.beams.max_depth,
-                                                 cfg.beams.max_pieces, cfg.beams.max_memory_mb);
+                                                 cfg.beams.max_pieces, cfg.beams.max_memory_mb, cfg.closed_bodies);
                 auto it = beam_cache_.find(key);
                 if (it == beam_cache_.end()) {
                     std::unique_ptr<LightBeams> lb = build_within_memory(chain, l, g, own, near, far, cfg, bt, threads, cancel);
@@ -498,7 +503,7 @@ GlintTable Renderer::find_glints(const RenderConfig &cfg, int threads, const std
     }
     const BeamTable none;
     const RenderContext ctx{s_, bvh_, scale_, gcfg, chains, none, reflective_faces_, dielectric_faces_, reflective_tree_,
-                            dielectric_tree_, dielectric_eta_, reflective_area_cdf_, dielectric_area_cdf_};
+                            dielectric_tree_, dielectric_eta_, reflective_area_cdf_, dielectric_area_cdf_, bodies_};
     return specpoly::find_glints(ctx, chains, resolve_threads(threads), cancel);
 }
 
@@ -520,7 +525,7 @@ bool Renderer::walk(const std::string &chain, const Vec3 &x, const Vec3 &y, cons
     }
     const BeamTable none;
     const RenderContext ctx{s_, bvh_, scale_, wcfg, chains, none, reflective_faces_, dielectric_faces_, reflective_tree_,
-                            dielectric_tree_, dielectric_eta_, reflective_area_cdf_, dielectric_area_cdf_};
+                            dielectric_tree_, dielectric_eta_, reflective_area_cdf_, dielectric_area_cdf_, bodies_};
     return manifold_walk(ctx, chains[0], x, y, p, vs, out);
 }
 
@@ -556,7 +561,7 @@ std::vector<double> Renderer::render_region(int x0, int y0, int x1, int y1, cons
     if (rows_done) rows_done->assign(static_cast<std::size_t>(h), 0);
     if (bt.cancelled || spt.cancelled) return std::move(film).take();  // stopped while building the beams or splats: no row finished
     const RenderContext ctx{s_, bvh_, scale_, cfg, chains, bt, reflective_faces_, dielectric_faces_, reflective_tree_,
-                            dielectric_tree_, dielectric_eta_, reflective_area_cdf_, dielectric_area_cdf_};
+                            dielectric_tree_, dielectric_eta_, reflective_area_cdf_, dielectric_area_cdf_, bodies_};
     const CausticsIntegrator caustics(ctx);
     const Integrator &integrator = caustics;
     // rows interleaved over the threads (row y to thread y mod threads): neighbouring rows cost

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "specpoly/geometry/bvh.hpp"
+#include "specpoly/render/closed_bodies.hpp"
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/render/beams.hpp"
 #include "specpoly/render/hierarchy.hpp"
@@ -32,6 +33,11 @@ namespace specpoly {
 class Renderer {
   public:
     explicit Renderer(RenderScene scene);  // builds the BVH; throws std::invalid_argument on bad input
+    // The scene's closed dielectric bodies (closed_bodies.hpp) and the BVH over its faces.
+    [[nodiscard]] const ClosedBodies &bodies() const { return bodies_; }
+    [[nodiscard]] const Bvh &bvh() const { return bvh_; }
+    [[nodiscard]] const RenderScene &scene() const { return s_; }
+    [[nodiscard]] double scale() const { return scale_; }
     // Linear RGB radiance of pixels [x0, x1) x [y0, y1), row-major, 3 doubles each. Threads split
     // the rows; the result does not depend on the thread count.
     // `cancel` (optional, set by another thread): the threads look at it before every pixel and
@@ -102,7 +108,8 @@ class Renderer {
     // Light-side beams by (chain, light, refinement), built under beams_mutex_ before a render's
     // threads start. Shared: a table dropped to make room (build_within_memory) lives on in the
     // BeamTable of a render still using it.
-    mutable std::map<std::tuple<std::string, int, int, int, double, int, int, double>, std::shared_ptr<const LightBeams>> beam_cache_;
+    mutable std::map<std::tuple<std::string, int, int, int, double, int, int, double, bool>, std::shared_ptr<const LightBeams>>
+        beam_cache_;
     mutable std::mutex beams_mutex_;
     // Splats by (chain, light, samples, an area light's quadrature points), built under beams_mutex_ before a render's threads start.
     mutable std::map<std::tuple<std::string, int, std::int64_t, int>, std::unique_ptr<CausticSplat>> splat_cache_;
@@ -113,6 +120,7 @@ class Renderer {
     mutable bool trees_ready_ = false;
     mutable std::mutex pairs_mutex_;
     double dielectric_eta_ = 1.5;  // the dielectrics' one index, or 0 when they differ
+    ClosedBodies bodies_;          // the closed dielectric bodies, and each face's
     double scale_ = 1.0;  // scene size, for ray epsilons
 };
 
