@@ -953,7 +953,8 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
     // in tree order, and its share of the tree (a bound: records that reach no receiver are
     // dropped). The count does not depend on the order the chunks run in, so whether a build
     // passes max_bytes does not depend on the thread count.
-    constexpr std::size_t kPeakBytes = sizeof(BeamRecord) + 2 * sizeof(Beam) + sizeof(Box) + sizeof(std::uint32_t) + sizeof(Node);
+    constexpr std::size_t kPeakBytes =
+        sizeof(BeamRecord) + 2 * sizeof(Beam) + sizeof(Cone) + sizeof(Box) + sizeof(std::uint32_t) + sizeof(Node);
     const std::size_t fixed = near.size() * sizeof(Plane);
     std::atomic<std::size_t> held{fixed};
     std::atomic<bool> stop{false};
@@ -1038,6 +1039,7 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
 
 void LightBeams::build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes) {
     beams_.clear();
+    cones_.clear();
     nodes_.clear();
     if (beams.empty()) return;
     std::vector<std::uint32_t> order(beams.size());
@@ -1079,6 +1081,8 @@ void LightBeams::build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes) {
     }
     beams_.reserve(beams.size());
     for (std::uint32_t i : order) beams_.push_back(beams[i]);
+    cones_.reserve(beams_.size());
+    for (const Beam &b : beams_) cones_.push_back({b.centre, b.radius, b.axis, b.half < kHalfPi ? b.cos_half : -2.0});
 }
 
 // The law at the beam's receiver-side vertex in half-vector form. A path through the beam arrives

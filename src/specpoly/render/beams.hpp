@@ -29,6 +29,7 @@
 #pragma once
 
 #include <atomic>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -120,7 +121,8 @@ class LightBeams {
     void set_coarsened(int levels) { stats_.coarsened = levels; }
     // What the table holds once built (bytes).
     [[nodiscard]] std::size_t memory() const {
-        return beams_.capacity() * sizeof(Beam) + nodes_.capacity() * sizeof(Node) + planes_.capacity() * sizeof(Plane);
+        return beams_.capacity() * sizeof(Beam) + cones_.capacity() * sizeof(Cone) + nodes_.capacity() * sizeof(Node) +
+               planes_.capacity() * sizeof(Plane);
     }
 
   private:
@@ -148,6 +150,27 @@ class LightBeams {
         bool has_ray;
         Tm o[3], d[3];
     };
+    // The fields of a beam's cheapest test, one cache line per beam beside beams_: most beams a
+    // query meets fail it, and under an area light a query meets hundreds of thousands, read
+    // from memory (measured on a glass sphere under a small sphere light, TT: 70% of the
+    // queries' time stalled on the first load of each Beam, 392 bytes). cos_half < -1: no test.
+    struct alignas(64) Cone {
+        Vec3 centre;
+        double radius;
+        Vec3 axis;
+        double cos_half;
+    };
+    // A necessary condition for contains(b, x): x within the cone of the beam's directions from
+    // the ball around its origin (the same test as contains', with a wider slack).
+    [[nodiscard]] static bool cone_allows(const Cone &c, const Vec3 &x) {
+        if (!(c.cos_half >= -1.0)) return true;
+        const Vec3 to = x - c.centre;
+        const double d2 = dot(to, to);
+        if (!(d2 > c.radius * c.radius * (1.0 + 1e-9))) return true;  // (contains: x in the ball)
+        const double d = std::sqrt(d2), sin_x = c.radius / d, cos_x = std::sqrt(std::max(0.0, 1.0 - sin_x * sin_x));
+        const double sin_half = std::sqrt(std::max(0.0, 1.0 - c.cos_half * c.cos_half));
+        return !(dot(c.axis, to) < d * (c.cos_half * cos_x - sin_half * sin_x) - 1e-12 * d);
+    }
     struct Node {
         Box box;
         std::uint32_t first = 0, count = 0;  // leaf: beams [first, first + count); inner: first = left child
@@ -164,6 +187,7 @@ class LightBeams {
         double tol;  // the rounding tolerance of its side test
     };
     std::vector<Beam> beams_;
+    std::vector<Cone> cones_;  // per beam (its cheapest test's fields), in beams_' order
     std::vector<Node> nodes_;
     std::vector<Plane> planes_;  // per triangle of `near`
     BeamStats stats_;
@@ -186,7 +210,7 @@ std::uint64_t LightBeams::query(const Vec3 &x, F &&candidate) const {
         if (nd.count > 0) {
             for (std::uint32_t i = nd.first; i < nd.first + nd.count; ++i) {
                 ++tested;
-                if (contains(beams_[i], x)) candidate(beams_[i].f0, beams_[i].f1);
+                if (cone_allows(cones_[i], x) && contains(beams_[i], x)) candidate(beams_[i].f0, beams_[i].f1);
             }
             continue;
         }
