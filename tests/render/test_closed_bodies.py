@@ -116,3 +116,15 @@ def test_closed_bodies_option_is_checked():
     sc = _uv_sphere_glass(2, 2)
     with pytest.raises(ValueError, match="closed_bodies"):
         Renderer(sc).render(chains=("R",), closed_bodies="yes")
+
+
+@pytest.mark.heavy
+def test_spot_as_glass_leaves_no_query_truncated():
+    """Spot as glass (R,TT, 8x8, defaults): every solver query certified complete. Without the
+    closed-body rule 12 queries of this render ran to the solver's budget, all of them on
+    candidates whose paths the body occludes (RESULTS.md, Issue 25, second round)."""
+    _, st = Renderer(spot(S.Dielectric(1.5), 8, 8)).render(chains=("R", "TT"), glints=False)
+    assert st["chain_paths"]["TT"] > 0
+    assert st["solver_truncated"] == 0
+    print(f"\ncandidates {st['candidates']} (+{st['body_occluded']} skipped), paths {st['chain_paths']}, "
+          f"solve {st['solve_seconds']:.1f} s")
