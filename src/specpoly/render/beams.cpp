@@ -1060,7 +1060,7 @@ void LightBeams::build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes) {
             box.grow(boxes[order[i]]);
             cbox.grow(0.5 * (boxes[order[i]].lo + boxes[order[i]].hi));
         }
-        nodes_[t.node].box = box;
+        nodes_[t.node].set_box(box);
         if (t.count <= 4 || t.depth >= 48) {
             nodes_[t.node].first = t.first;
             nodes_[t.node].count = t.count;
@@ -1082,7 +1082,56 @@ void LightBeams::build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes) {
     beams_.reserve(beams.size());
     for (std::uint32_t i : order) beams_.push_back(beams[i]);
     cones_.reserve(beams_.size());
-    for (const Beam &b : beams_) cones_.push_back({b.centre, b.radius, b.axis, b.half < kHalfPi ? b.cos_half : -2.0});
+    for (const Beam &b : beams_) cones_.push_back(cone_record(b, planes_[b.plane]));
+}
+
+namespace {
+// x in single precision, rounded down (float_up: up).
+float float_down(double x) {
+    const float f = static_cast<float>(x);
+    return static_cast<double>(f) > x ? std::nextafter(f, -std::numeric_limits<float>::infinity()) : f;
+}
+float float_up(double x) {
+    const float f = static_cast<float>(x);
+    return static_cast<double>(f) < x ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
+}
+}  // namespace
+
+void LightBeams::Node::set_box(const Box &b) {
+    for (int k = 0; k < 3; ++k) {
+        lo[k] = float_down(b.lo[k]);
+        hi[k] = float_up(b.hi[k]);
+    }
+}
+
+LightBeams::Cone LightBeams::cone_record(const Beam &b, const Plane &plane) {
+    Cone c{};
+    double moved = 0.0, gp = 0.0;  // how far rounding moves the centre (squared); |p . g|
+    for (int k = 0; k < 3; ++k) {
+        c.centre[k] = static_cast<float>(b.centre[k]);
+        const double e = static_cast<double>(c.centre[k]) - b.centre[k];
+        moved += e * e;
+        c.axis[k] = static_cast<float>(b.axis[k]);
+        c.g[k] = static_cast<float>(plane.g[k]);
+        gp += std::fabs(plane.p[k] * plane.g[k]);
+    }
+    // the rounded axis, normalised, lies within 2^-24 sqrt(3) (3e-8) of the axis: 1e-6 covers it
+    const double wide = b.half + 1e-6;
+    c.radius = float_up((b.radius + std::sqrt(moved)) * (1.0 + 1e-12));
+    c.cos_half = b.half < kHalfPi && wide < kPi ? float_down(std::cos(wide)) : -2.0f;
+    if (!std::isfinite(c.radius) || !std::isfinite(c.centre[0]) || !std::isfinite(c.centre[1]) || !std::isfinite(c.centre[2]))
+        c.cos_half = -2.0f;  // beyond single precision: no test
+    // contains' side test is dot(x - p, g) against 1e-9 |x - p| + tol. With g rounded to g' and
+    // o = float(p . g), x . g' - o differs from dot(x - p, g) by at most 2^-24 sqrt(3) (|x| +
+    // |p|) + |o - p . g| + roundings; 1e-9 |x - p| <= 1e-9 (|x| + |p|). So the record's test,
+    // against side_tol + 2e-7 |x|_1 (cone_allows), rejects only what contains rejects.
+    const double o = dot(plane.p, plane.g);
+    c.offset = static_cast<float>(o);
+    const double off_err = std::fabs(static_cast<double>(c.offset) - o) + 1e-15 * gp;
+    c.side_tol = float_up((plane.tol + 2e-7 * (std::fabs(plane.p.x) + std::fabs(plane.p.y) + std::fabs(plane.p.z)) + off_err) *
+                          (1.0 + 1e-6));
+    c.side = std::isfinite(c.side_tol) && std::isfinite(c.offset) ? static_cast<float>(b.side) : 0.0f;
+    return c;
 }
 
 // The law at the beam's receiver-side vertex in half-vector form. A path through the beam arrives

@@ -150,30 +150,56 @@ class LightBeams {
         bool has_ray;
         Tm o[3], d[3];
     };
-    // The fields of a beam's cheapest test, one cache line per beam beside beams_: most beams a
-    // query meets fail it, and under an area light a query meets hundreds of thousands, read
-    // from memory (measured on a glass sphere under a small sphere light, TT: 70% of the
-    // queries' time stalled on the first load of each Beam, 392 bytes). cos_half < -1: no test.
-    struct alignas(64) Cone {
-        Vec3 centre;
-        double radius;
-        Vec3 axis;
-        double cos_half;
+    struct Plane {
+        Vec3 p, g;   // a point and the unit normal of a receiver-side triangle's plane,
+        double tol;  // the rounding tolerance of its side test
     };
-    // A necessary condition for contains(b, x): x within the cone of the beam's directions from
-    // the ball around its origin (the same test as contains', with a wider slack).
+    // The fields of a beam's cheapest tests, one cache line per beam beside beams_: most beams a
+    // query meets fail them, and under an area light a query meets hundreds of thousands, read
+    // from memory. Measured on a glass sphere under a small sphere light (TT, 16x16): 40% of the
+    // beams tested pass the cone, and 74% of those then fail the side of B's plane; each of them
+    // stalled on the first load of its Beam (392 bytes) and of B's plane. In single precision,
+    // rounded to wider tests (cone_record): the ball grows by the centre's rounding, the
+    // half-angle by 1e-6 (the axis is normalised where it is used), and the side's tolerance by
+    // the rounding of the plane's normal and offset.
+    struct alignas(64) Cone {
+        float centre[3];
+        float radius;
+        float axis[3];
+        float cos_half;  // < -1: no cone test
+        float g[3];      // B's plane: x . g - offset, its sign `side` (0: no side test), within side_tol
+        float offset;
+        float side_tol;
+        float side;
+    };
+    [[nodiscard]] static Cone cone_record(const Beam &b, const Plane &plane);
+    // A necessary condition for contains(b, x): x on the beam's side of B's plane, and within the
+    // cone of its directions from the ball around its origin (contains' tests, on the wider
+    // record).
     [[nodiscard]] static bool cone_allows(const Cone &c, const Vec3 &x) {
-        if (!(c.cos_half >= -1.0)) return true;
-        const Vec3 to = x - c.centre;
-        const double d2 = dot(to, to);
-        if (!(d2 > c.radius * c.radius * (1.0 + 1e-9))) return true;  // (contains: x in the ball)
-        const double d = std::sqrt(d2), sin_x = c.radius / d, cos_x = std::sqrt(std::max(0.0, 1.0 - sin_x * sin_x));
-        const double sin_half = std::sqrt(std::max(0.0, 1.0 - c.cos_half * c.cos_half));
-        return !(dot(c.axis, to) < d * (c.cos_half * cos_x - sin_half * sin_x) - 1e-12 * d);
+        if (c.side != 0.0f) {
+            // |x| (1e-9 + 2^-24 sqrt(3)): contains' tolerance and the rounding of g, seen from x
+            const double h = x.x * c.g[0] + x.y * c.g[1] + x.z * c.g[2] - c.offset;
+            const double tol = c.side_tol + 2e-7 * (std::fabs(x.x) + std::fabs(x.y) + std::fabs(x.z));
+            if (c.side > 0.0f ? h < -tol : h > tol) return false;
+        }
+        if (!(c.cos_half >= -1.0f)) return true;
+        const Vec3 to = x - Vec3{c.centre[0], c.centre[1], c.centre[2]};
+        const double r = c.radius, d2 = dot(to, to);
+        if (!(d2 > r * r * (1.0 + 1e-9))) return true;  // (contains: x in the ball)
+        const Vec3 a{c.axis[0], c.axis[1], c.axis[2]};
+        const double d = std::sqrt(d2), sin_x = r / d, cos_x = std::sqrt(std::max(0.0, 1.0 - sin_x * sin_x));
+        const double ch = c.cos_half, sin_half = std::sqrt(std::max(0.0, 1.0 - ch * ch)), da = d * std::sqrt(dot(a, a));
+        return !(dot(a, to) < da * (ch * cos_x - sin_half * sin_x) - 1e-12 * da);
     }
+    // A tree node: its box in single precision, rounded outwards (half a cache line).
     struct Node {
-        Box box;
+        float lo[3], hi[3];
         std::uint32_t first = 0, count = 0;  // leaf: beams [first, first + count); inner: first = left child
+        void set_box(const Box &b);
+        [[nodiscard]] bool holds(const Vec3 &x) const {
+            return !(x.x < lo[0] || x.x > hi[0] || x.y < lo[1] || x.y > hi[1] || x.z < lo[2] || x.z > hi[2]);
+        }
     };
     [[nodiscard]] bool contains(const Beam &b, const Vec3 &x) const;
     [[nodiscard]] static bool ray_reaches(const Beam &b, const Vec3 &x);
@@ -182,10 +208,6 @@ class LightBeams {
     [[nodiscard]] static bool law_allows(const Beam &b, const Vec3 &e, double cos_x);
     void build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes);
 
-    struct Plane {
-        Vec3 p, g;   // a point and the unit normal of a receiver-side triangle's plane,
-        double tol;  // the rounding tolerance of its side test
-    };
     std::vector<Beam> beams_;
     std::vector<Cone> cones_;  // per beam (its cheapest test's fields), in beams_' order
     std::vector<Node> nodes_;
@@ -204,9 +226,7 @@ std::uint64_t LightBeams::query(const Vec3 &x, F &&candidate) const {
     std::uint64_t tested = 0;
     while (top > 0) {
         const Node &nd = nodes_[stack[--top]];
-        if (x.x < nd.box.lo.x || x.x > nd.box.hi.x || x.y < nd.box.lo.y || x.y > nd.box.hi.y || x.z < nd.box.lo.z ||
-            x.z > nd.box.hi.z)
-            continue;
+        if (!nd.holds(x)) continue;
         if (nd.count > 0) {
             for (std::uint32_t i = nd.first; i < nd.first + nd.count; ++i) {
                 ++tested;
