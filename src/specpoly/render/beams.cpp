@@ -1082,7 +1082,12 @@ void LightBeams::build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes) {
     beams_.reserve(beams.size());
     for (std::uint32_t i : order) beams_.push_back(beams[i]);
     cones_.reserve(beams_.size());
-    for (const Beam &b : beams_) cones_.push_back(cone_record(b, planes_[b.plane]));
+    laws_.clear();
+    laws_.reserve(beams_.size());
+    for (const Beam &b : beams_) {
+        cones_.push_back(cone_record(b, planes_[b.plane]));
+        laws_.push_back(law_record(b));
+    }
 }
 
 namespace {
@@ -1102,6 +1107,31 @@ void LightBeams::Node::set_box(const Box &b) {
         lo[k] = float_down(b.lo[k]);
         hi[k] = float_up(b.hi[k]);
     }
+}
+
+LightBeams::Law LightBeams::law_record(const Beam &b) {
+    Law l{};
+    // The test holds for any incoming chord bound about any axis point and any normal cone that
+    // holds the normals: with the axis rounded (by up to 2^-24 sqrt(3) = 1.1e-7) the chord
+    // grows by that, and with the ratio rounded up (r' >= r) h = r d - w lies within
+    // r' |d - c'| + (r' - r) + |w - e| of r' c' - e, the (r' - r) < 1.2e-7 r' within the 1e-6
+    // added to the chord; the normals' axis rounded is within 1.1e-7 of its own, inside the
+    // 1e-6 added to their half-angle (law_allows normalises it).
+    const double normal_half = std::acos(std::clamp(b.normal_cos, -1.0, 1.0)) + 1e-6;
+    if (!b.law_ok || !(normal_half < kHalfPi)) {
+        l.in_chord = -1.0f;
+        return l;
+    }
+    for (int k = 0; k < 3; ++k) {
+        l.in_axis[k] = static_cast<float>(b.in_axis[k]);
+        l.normal_axis[k] = static_cast<float>(b.normal_axis[k]);
+    }
+    l.ratio = float_up(b.ratio);
+    l.in_chord = float_up((b.in_chord + 1.2e-6) * (1.0 + 1e-6));
+    l.normal_cos = float_down(std::cos(normal_half));
+    l.normal_sin = float_up(std::sin(normal_half));
+    if (!std::isfinite(l.in_chord) || !std::isfinite(l.ratio)) l.in_chord = -1.0f;
+    return l;
 }
 
 LightBeams::Cone LightBeams::cone_record(const Beam &b, const Plane &plane) {
@@ -1145,18 +1175,23 @@ LightBeams::Cone LightBeams::cone_record(const Beam &b, const Plane &plane) {
 // degrees, which bound nothing); in h the law is linear in w, so this test stays tight there.
 bool LightBeams::law_allows(const Beam &b, const Vec3 &e, double cos_x) {
     if (!b.law_ok) return true;
+    return law_test(b.ratio, b.in_chord, b.in_axis, b.normal_axis, 1.0, b.normal_cos, b.normal_sin, e, cos_x);
+}
+
+bool LightBeams::law_test(double ratio, double in_chord, const Vec3 &in_axis, const Vec3 &normal_axis, double n_len,
+                          double normal_cos, double normal_sin, const Vec3 &e, double cos_x) {
     const double w_chord = std::sqrt(std::max(0.0, 2.0 * (1.0 - cos_x))) + 1e-15;
-    const double rho = b.ratio * b.in_chord + w_chord;
-    const Vec3 H = b.ratio * b.in_axis - e;
+    const double rho = ratio * in_chord + w_chord;
+    const Vec3 H = ratio * in_axis - e;
     const double lh = norm(H);
     if (!(lh > rho * (1.0 + 1e-12) + 1e-15)) return true;
     // line <= asin(q) + a (a: the normals' half-angle with its slacks) in cosines, without
     // trigonometry per test: cos(asin(q) + a) = sqrt(1 - q^2) cos a - q sin a, and where that is
     // at most 0 every line is allowed
     const double q = std::min(1.0, rho / lh);
-    const double bound = std::sqrt(std::max(0.0, 1.0 - q * q)) * b.normal_cos - q * b.normal_sin;
+    const double bound = std::sqrt(std::max(0.0, 1.0 - q * q)) * normal_cos - q * normal_sin;
     if (!(bound > 0.0)) return true;
-    return std::fabs(dot(H, b.normal_axis)) >= (bound - 1e-12) * lh;
+    return std::fabs(dot(H, normal_axis)) >= (bound - 1e-12) * lh * n_len;
 }
 
 // Whether some ray of the beam's models passes through x: (x - o) x d can vanish and

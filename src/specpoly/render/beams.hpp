@@ -121,7 +121,8 @@ class LightBeams {
     void set_coarsened(int levels) { stats_.coarsened = levels; }
     // What the table holds once built (bytes).
     [[nodiscard]] std::size_t memory() const {
-        return beams_.capacity() * sizeof(Beam) + cones_.capacity() * sizeof(Cone) + nodes_.capacity() * sizeof(Node) +
+        return beams_.capacity() * sizeof(Beam) + cones_.capacity() * sizeof(Cone) + laws_.capacity() * sizeof(Law) +
+               nodes_.capacity() * sizeof(Node) +
                planes_.capacity() * sizeof(Plane);
     }
 
@@ -176,7 +177,11 @@ class LightBeams {
     // A necessary condition for contains(b, x): x on the beam's side of B's plane, and within the
     // cone of its directions from the ball around its origin (contains' tests, on the wider
     // record).
-    [[nodiscard]] static bool cone_allows(const Cone &c, const Vec3 &x) {
+    // Where it tests the cone, e and cos_x receive the unit direction from the ball's centre to
+    // x and the cosine of the ball's half-angle seen from x (the law's inputs, law_allows);
+    // elsewhere cos_x is set to 2.
+    [[nodiscard]] static bool cone_allows(const Cone &c, const Vec3 &x, Vec3 &e, double &cos_x) {
+        cos_x = 2.0;
         if (c.side != 0.0f) {
             // |x| (1e-9 + 2^-24 sqrt(3)): contains' tolerance and the rounding of g, seen from x
             const double h = x.x * c.g[0] + x.y * c.g[1] + x.z * c.g[2] - c.offset;
@@ -188,10 +193,37 @@ class LightBeams {
         const double r = c.radius, d2 = dot(to, to);
         if (!(d2 > r * r * (1.0 + 1e-9))) return true;  // (contains: x in the ball)
         const Vec3 a{c.axis[0], c.axis[1], c.axis[2]};
-        const double d = std::sqrt(d2), sin_x = r / d, cos_x = std::sqrt(std::max(0.0, 1.0 - sin_x * sin_x));
+        const double d = std::sqrt(d2), sin_x = r / d;
+        const double cx = std::sqrt(std::max(0.0, 1.0 - sin_x * sin_x));
         const double ch = c.cos_half, sin_half = std::sqrt(std::max(0.0, 1.0 - ch * ch)), da = d * std::sqrt(dot(a, a));
-        return !(dot(a, to) < da * (ch * cos_x - sin_half * sin_x) - 1e-12 * da);
+        if (dot(a, to) < da * (ch * cx - sin_half * sin_x) - 1e-12 * da) return false;
+        e = (1.0 / d) * to;
+        cos_x = cx;
+        return true;
     }
+    // The law's fields of a beam (Beam's in_axis to ratio) beside cones_, in single precision
+    // rounded to a wider test (law_record: the incoming chord grows by the axis' and the ratio's
+    // rounding, the normals' half-angle by 1e-6), read only for the beams that pass their Cone:
+    // on the glass sphere above, 80% of those then fail the law. in_chord < 0: no test.
+    struct alignas(16) Law {
+        float in_axis[3];
+        float in_chord;
+        float normal_axis[3];
+        float normal_cos, normal_sin, ratio;
+    };
+    [[nodiscard]] static Law law_record(const Beam &b);
+    // A necessary condition for the law at the receiver-side vertex (law_allows' test on the
+    // record's wider fields) for the direction e from the beam's record ball and cos_x
+    // (cone_allows).
+    [[nodiscard]] static bool law_allows(const Law &l, const Vec3 &e, double cos_x) {
+        if (!(l.in_chord >= 0.0f) || !(cos_x <= 1.0)) return true;
+        const Vec3 n{l.normal_axis[0], l.normal_axis[1], l.normal_axis[2]};
+        return law_test(l.ratio, l.in_chord, Vec3{l.in_axis[0], l.in_axis[1], l.in_axis[2]}, n, std::sqrt(dot(n, n)), l.normal_cos,
+                        l.normal_sin, e, cos_x);
+    }
+    // The half-vector test of law_allows for a normals' axis of length n_len (1 but for rounding).
+    [[nodiscard]] static bool law_test(double ratio, double in_chord, const Vec3 &in_axis, const Vec3 &normal_axis, double n_len,
+                                       double normal_cos, double normal_sin, const Vec3 &e, double cos_x);
     // A tree node: its box in single precision, rounded outwards (half a cache line).
     struct Node {
         float lo[3], hi[3];
@@ -209,7 +241,8 @@ class LightBeams {
     void build_tree(std::vector<Beam> &beams, std::vector<Box> &boxes);
 
     std::vector<Beam> beams_;
-    std::vector<Cone> cones_;  // per beam (its cheapest test's fields), in beams_' order
+    std::vector<Cone> cones_;  // per beam (its cheapest tests' fields), in beams_' order
+    std::vector<Law> laws_;    // per beam, in beams_' order
     std::vector<Node> nodes_;
     std::vector<Plane> planes_;  // per triangle of `near`
     BeamStats stats_;
@@ -230,7 +263,10 @@ std::uint64_t LightBeams::query(const Vec3 &x, F &&candidate) const {
         if (nd.count > 0) {
             for (std::uint32_t i = nd.first; i < nd.first + nd.count; ++i) {
                 ++tested;
-                if (cone_allows(cones_[i], x) && contains(beams_[i], x)) candidate(beams_[i].f0, beams_[i].f1);
+                Vec3 e;
+                double cos_x;
+                if (cone_allows(cones_[i], x, e, cos_x) && law_allows(laws_[i], e, cos_x) && contains(beams_[i], x))
+                    candidate(beams_[i].f0, beams_[i].f1);
             }
             continue;
         }
