@@ -6,6 +6,8 @@ soups of curved triangles and on the built-in meshes (the ring's concave mirror,
 glass ball, the slab), with point lights and with area lights (whose beams bound the light's
 box)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -312,3 +314,32 @@ def test_beams_fit_their_memory_cap():
     big = S.builtin("ball", 2028, 8, 8)
     with pytest.raises(RuntimeError, match=r"beams.max_memory_mb: .* chain TT .* even unrefined"):
         Renderer(big).render(chains=["TT"], max_delta=0, glints=False, beams={"max_memory_mb": 1})
+
+
+def _moved(sc, offset):
+    """The scene translated by `offset` (meshes, point lights and camera)."""
+    o = np.asarray(offset, dtype=float)
+    meshes = [dataclasses.replace(m, positions=m.positions + o) for m in sc.meshes]
+    lights = [dataclasses.replace(l, position=l.position + o) for l in sc.lights]
+    cam = sc.camera
+    camera = S.PerspectiveCamera(cam.origin + o, cam.target + o, cam.up, cam.fov, cam.width, cam.height)
+    return S.Scene(meshes, lights, camera, sc.name + " moved", sc.chains).validate()
+
+
+@pytest.mark.parametrize("chain", ["R", "T", "RR"])
+def test_beams_far_from_the_origin(chain):
+    """The beams' first tests read single-precision records rounded to wider tests (the cone
+    and side of LightBeams::Cone, the law of LightBeams::Law): far from the origin, where a
+    float's rounding (2.4e-4 at 4,000, 0.06 at a million) is a visible part of a 0.15-wide
+    triangle, they must still reject only beams the exact tests reject. The same scenes at the
+    origin and moved 4,000 and a million away: beams against exhaustive enumeration, bit for
+    bit. (Measured: without the ball's growth by its centre's rounding, or the side test's
+    margin, the million fails.)"""
+    rng = np.random.default_rng(7 + ord(chain[0]))
+    if chain == "RR":
+        base = _mirror_sheets()
+    else:
+        base = _random_scene(rng, S.Conductor() if chain == "R" else S.Dielectric(1.5))
+    for offset in ((0.0, 0.0, 0.0), (4096.37, -3071.13, 2048.91), (1048576.3, -786431.7, 524288.9)):
+        st = _check(_moved(base, offset), [chain], modes=("beams",))
+        assert st["exhaustive"]["paths"] > 0
