@@ -954,7 +954,7 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
     // dropped). The count does not depend on the order the chunks run in, so whether a build
     // passes max_bytes does not depend on the thread count.
     constexpr std::size_t kPeakBytes =
-        sizeof(BeamRecord) + 2 * sizeof(Beam) + sizeof(Cone) + sizeof(Box) + sizeof(std::uint32_t) + sizeof(Node);
+        sizeof(BeamRecord) + 2 * sizeof(Beam) + sizeof(Cone) + sizeof(Law) + sizeof(Box) + sizeof(std::uint32_t) + sizeof(Node);
     const std::size_t fixed = near.size() * sizeof(Plane);
     std::atomic<std::size_t> held{fixed};
     std::atomic<bool> stop{false};
@@ -1151,10 +1151,11 @@ LightBeams::Cone LightBeams::cone_record(const Beam &b, const Plane &plane) {
     c.cos_half = b.half < kHalfPi && wide < kPi ? float_down(std::cos(wide)) : -2.0f;
     if (!std::isfinite(c.radius) || !std::isfinite(c.centre[0]) || !std::isfinite(c.centre[1]) || !std::isfinite(c.centre[2]))
         c.cos_half = -2.0f;  // beyond single precision: no test
-    // contains' side test is dot(x - p, g) against 1e-9 |x - p| + tol. With g rounded to g' and
-    // o = float(p . g), x . g' - o differs from dot(x - p, g) by at most 2^-24 sqrt(3) (|x| +
-    // |p|) + |o - p . g| + roundings; 1e-9 |x - p| <= 1e-9 (|x| + |p|). So the record's test,
-    // against side_tol + 2e-7 |x|_1 (cone_allows), rejects only what contains rejects.
+    // contains' side test is dot(x - p, g) against 1e-9 |x - p| + tol. With g rounded to g'
+    // (|g_k' - g_k| <= 2^-24) and o = float(p . g), x . g' - o differs from dot(x - p, g) by at
+    // most 2^-24 |x|_1 + |o - p . g| + roundings, and 1e-9 |x - p| <= 1e-9 (|x|_1 + |p|_1). So
+    // the record's test, against side_tol + 2e-7 |x|_1 (cone_allows), rejects only what
+    // contains rejects.
     const double o = dot(plane.p, plane.g);
     c.offset = static_cast<float>(o);
     const double off_err = std::fabs(static_cast<double>(c.offset) - o) + 1e-15 * gp;
