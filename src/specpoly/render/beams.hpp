@@ -23,9 +23,12 @@
 // Per shading point, beams are found through a BVH over their boxes (each beam clipped to the
 // bounding boxes of the scene's diffuse receivers), then tested exactly: the point must lie on
 // the beam's side of B's plane where that side is certain, the cone of directions from the
-// beam's origin (a ball around it) to the point must meet the beam's cone, and, where the path's Taylor models
-// hold, some ray of the piece must pass through the point (its models' cross product with the
-// direction to the point must be able to vanish).
+// beam's origin (a ball around it) to the point must meet the beam's cone, the law at B must
+// allow the direction to the point, and, where the path's Taylor models hold, some ray of the
+// piece must pass through the point (its models' cross product with the direction to the point
+// must be able to vanish). The side, cone and law are tried first on small single-precision
+// records beside the beams, each rounded to a wider test (Cone, Law), so that the beams most
+// points reject are rejected without loading them.
 #pragma once
 
 #include <atomic>
