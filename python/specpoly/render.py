@@ -154,7 +154,8 @@ class Renderer:
         (n, 2, 3) counted from the camera, -1 and 0 as a one-vertex chain's second, light (n,),
         chain (n,) into `chains`); stats (candidates, paths, outside: paths whose direction
         misses the film, nodes, shadow_rays, the wall time and its prune, solve and ray parts,
-        solver_truncated, solver_dropped, interrupted). Ctrl-C is not raised: the search stops,
+        solver_truncated, solver_dropped, solver_pieces: the two-vertex searches' pieces,
+        interrupted). Ctrl-C is not raised: the search stops,
         stats["interrupted"] is True and nothing is returned but empty arrays."""
         return self._r.find_glints(_glint_config(chains, pruning, method), _integer("threads", threads, 0, 4096))
 
@@ -201,7 +202,8 @@ class Renderer:
         light-side beams, hierarchies and splats) and "rows". Ctrl-C (KeyboardInterrupt, during a band or between bands) is not raised: the
         render stops at once and keeps every finished row, `stats["interrupted"]` is True and the
         unfinished rows are NaN. Returns (image, stats); `stats["rows"]` counts the finished rows;
-        `stats["solve_times"][b]` the solver queries that took [2^b, 2^(b+1)) ns (the tail)."""
+        `stats["solve_times"][b]` the solver queries that took [2^b, 2^(b+1)) ns (the tail);
+        `stats["solver_pieces"]` the pieces the two-vertex searches examined."""
         chains = check_chains(chains)
         if not isinstance(glints, (bool, np.bool_)):
             raise ValueError(f"glints: expected True or False, got {glints!r}")
@@ -249,7 +251,7 @@ class Renderer:
         total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "body_occluded": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
                  "shading_seconds": 0.0, "beams": 0, "beam_candidates": 0, "beam_unbounded": 0, "beam_budget_hits": 0, "beam_memory_mb": 0.0, "beam_coarsened": 0,
-                 "beam_seconds": 0.0, "splat_samples": 0, "splat_pixels": 0, "splat_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "walks": 0, "walks_converged": 0, "sms_trials": 0, "sms_capped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0,
+                 "beam_seconds": 0.0, "splat_samples": 0, "splat_pixels": 0, "splat_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "solver_pieces": 0, "walks": 0, "walks_converged": 0, "sms_trials": 0, "sms_capped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0,
                  "solve_times": [0] * 48}
         total["glints"] = {"chains": list(cfg.glint_chains), "paths": 0, "candidates": 0, "seconds": 0.0,
                            "chain_paths": {c: 0 for c in cfg.glint_chains}}

@@ -443,6 +443,7 @@ void def_render(nb::module_ &m) {
                 stats["splat_pixels"] = st.splat_pixels;
                 stats["splat_seconds"] = st.splat_seconds;
                 stats["solver_truncated"] = st.solver.truncated;
+                stats["solver_pieces"] = st.solver.pieces;
                 stats["solver_dropped"] = st.solver.dropped;
                 stats["walks"] = st.walks;
                 stats["walks_converged"] = st.walks_converged;
@@ -557,6 +558,7 @@ void def_render(nb::module_ &m) {
                 stats["solve_seconds"] = t.stats.solve_seconds;
                 stats["ray_seconds"] = t.stats.ray_seconds;
                 stats["solver_truncated"] = t.stats.solver.truncated;
+                stats["solver_pieces"] = t.stats.solver.pieces;
                 stats["solver_dropped"] = t.stats.solver.dropped;
                 stats["interrupted"] = interrupted || !t.complete;
                 const size_t h = static_cast<size_t>(cam.height), w = static_cast<size_t>(cam.width);

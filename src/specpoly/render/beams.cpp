@@ -1,6 +1,7 @@
 #include "specpoly/render/beams.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <atomic>
 #include <chrono>
 #include <deque>
@@ -24,6 +25,8 @@ struct Piece {
     int depth;
     // the beams' excess (Outgoing::excess) at the parent and the grandparent piece (refine)
     double parent_excess = kInf, grandparent_excess = kInf;
+    // its path from the whole: 1, then two bits per split, the child's index in split (piece_of)
+    std::uint64_t code = 1;
 };
 
 Piece whole() { return {{{0.0, 0.0}, {1.0, 0.0}, {0.0, 1.0}}, 0}; }
@@ -48,6 +51,19 @@ void split(const Piece &p, Piece (&out)[4]) {
     set(out[1], m[0], p.c[1], m[1]);
     set(out[2], m[2], m[1], p.c[2]);
     set(out[3], m[0], m[1], m[2]);
+    for (std::uint64_t i = 0; i < 4; ++i) out[i].code = 4 * p.code + i;
+}
+
+// The piece with path `code` (Piece::code; depth <= 31).
+Piece piece_of(std::uint64_t code) {
+    Piece p = whole();
+    const int depth = (std::bit_width(code) - 1) / 2;
+    for (int d = depth - 1; d >= 0; --d) {
+        Piece ch[4];
+        split(p, ch);
+        p = ch[(code >> (2 * d)) & 3];
+    }
+    return p;
 }
 
 Vec3 position(const BeamTriangle &t, double u, double v) { return (1.0 - u - v) * t.p[0] + u * t.p[1] + v * t.p[2]; }
@@ -569,6 +585,8 @@ struct BeamRecord {
     int side;
     std::int64_t f0, f1;
     const BeamTriangle *b;
+    UvBox origin_uv;     // the box of B's barycentrics over its origin (for one vertex: its piece's)
+    std::uint64_t piece;  // its light-side piece (Piece::code)
     Box reach;  // where it meets the receivers' boxes (padded)
 };
 
@@ -681,8 +699,21 @@ struct Builder {
     }
 
     // Emits one beam per outgoing cone of the receiver-side region with corners w[0..nw).
-    void emit(const Vec3 *w, int nw, const Outgoing &o, const BeamTriangle &b, std::int64_t f1, std::vector<BeamRecord> &out,
-              std::uint64_t &unbounded) const {
+    // p: the light-side piece.
+    void emit(const Piece &p, const Vec3 *w, int nw, const Outgoing &o, const BeamTriangle &b, std::int64_t f1,
+              std::vector<BeamRecord> &out, std::uint64_t &unbounded) const {
+        // The box of b's barycentrics over the origin (for the solver: UvBox), from its corners,
+        // padded by 1e-9 for their rounding and because an admissible vertex may lie the inside
+        // tolerance (1e-12) beyond its triangle.
+        constexpr double pad = 1e-9;
+        Vec3 au, av;
+        barycentric_gradients(b, au, av);
+        UvBox origin{kInf, -kInf, kInf, -kInf};
+        for (int j = 0; j < nw; ++j) {
+            const double u = dot(au, w[j] - b.p[0]), v = dot(av, w[j] - b.p[0]);
+            origin.grow(UvBox{u, u, v, v});
+        }
+        origin = UvBox{origin.u_lo - pad, origin.u_hi + pad, origin.v_lo - pad, origin.v_hi + pad};
         for (int i = 0; i < o.n; ++i) {
             BeamRecord r;
             for (int j = 0; j < nw; ++j) r.q[j] = w[j];
@@ -697,6 +728,8 @@ struct Builder {
             r.f0 = b.face;
             r.f1 = f1;
             r.b = &b;
+            r.origin_uv = origin;
+            r.piece = p.code;
             if (!(r.cone.half < kHalfPi)) ++unbounded;
             out.push_back(r);
         }
@@ -748,7 +781,7 @@ struct Builder {
                 continue;
             }
             hit_budget = hit_budget || (wide && !futile);
-            emit(origin, n, o, b, f1, out, st.unbounded);
+            emit(p, origin, n, o, b, f1, out, st.unbounded);
             any = true;
         }
         st.pieces += pieces;
@@ -932,7 +965,11 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
     const auto t0 = std::chrono::steady_clock::now();
     const TriangleTree tree(near);
     planes_.reserve(near.size());
-    for (const BeamTriangle &t : near) planes_.push_back({t.p[0], t.g, 1e-9 * (norm(t.p[1] - t.p[0]) + norm(t.p[2] - t.p[0]))});
+    for (const BeamTriangle &t : near) {
+        Plane pl{t.p[0], t.g, 1e-9 * (norm(t.p[1] - t.p[0]) + norm(t.p[2] - t.p[0])), {}, {}};
+        barycentric_gradients(t, pl.au, pl.av);
+        planes_.push_back(pl);
+    }
     Builder bd{chain, k, near, far, {}, 0, light, receivers, cfg, &tree, light_media};
     const bool point = light.lo.x == light.hi.x && light.lo.y == light.hi.y && light.lo.z == light.hi.z;
     if (point) {
@@ -1022,6 +1059,8 @@ LightBeams::LightBeams(const char *chain, int k, const std::vector<BeamTriangle>
             b.normal_sin = std::sin(std::min(normal_half, kHalfPi));
             b.ratio = r.ratio;
             b.has_ray = r.has_ray;
+            b.origin_uv = uv_record(r.origin_uv);
+            b.piece = r.piece;
             for (int k = 0; k < 3; ++k) {
                 b.o[k] = r.ray.o[k];
                 b.d[k] = r.ray.d[k];
@@ -1101,6 +1140,10 @@ float float_up(double x) {
     return static_cast<double>(f) < x ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
 }
 }  // namespace
+
+LightBeams::UvRecord LightBeams::uv_record(const UvBox &b) {
+    return {float_down(b.u_lo), float_up(b.u_hi), float_down(b.v_lo), float_up(b.v_hi)};
+}
 
 void LightBeams::Node::set_box(const Box &b) {
     for (int k = 0; k < 3; ++k) {
@@ -1209,6 +1252,125 @@ bool LightBeams::ray_reaches(const Beam &b, const Vec3 &x) {
     if (!c2.contains_zero() && c2.ok) return false;
     const Interval along = range(dx * wx + dy * wy + dz * wz);
     return !(along.ok && along.hi < 0.0);
+}
+
+namespace {
+
+// A convex polygon in a piece's coordinates (s, t): the triangle's 3 corners and at most one more
+// per half-plane it is clipped by (path_region clips by 7).
+struct StPolygon {
+    double p[12][2];
+    int n = 0;
+};
+
+// Keeps the part of poly where c + gs (s - 1/3) + gt (t - 1/3) <= r (Sutherland and Hodgman).
+void clip_linear(StPolygon &poly, double c, double gs, double gt, double r) {
+    constexpr double third = 1.0 / 3.0;
+    StPolygon out;
+    auto f = [&](const double *q) { return c + gs * (q[0] - third) + gt * (q[1] - third) - r; };
+    for (int i = 0; i < poly.n; ++i) {
+        const double *a = poly.p[i], *b = poly.p[(i + 1) % poly.n];
+        const double fa = f(a), fb = f(b);
+        if (fa <= 0.0) {
+            out.p[out.n][0] = a[0];
+            out.p[out.n][1] = a[1];
+            ++out.n;
+        }
+        if ((fa < 0.0 && fb > 0.0) || (fa > 0.0 && fb < 0.0)) {
+            const double t = fa / (fa - fb);
+            out.p[out.n][0] = a[0] + t * (b[0] - a[0]);
+            out.p[out.n][1] = a[1] + t * (b[1] - a[1]);
+            ++out.n;
+        }
+    }
+    poly = out;
+}
+
+// The slack of a model's linear part, evaluated in double at points of a polygon computed in
+// double: far beyond their rounding (2^-52 of the magnitudes), so the clipped polygon holds every
+// point where the model may vanish.
+double model_slack(const Tm &m) { return m.rad + 1e-9 * (std::fabs(m.c) + std::fabs(m.gs) + std::fabs(m.gt)); }
+
+// Keeps the part of poly where model m may vanish (|linear part| <= remainder); nothing where m
+// does not hold.
+void clip_to_zero(StPolygon &poly, const Tm &m) {
+    if (!m.ok()) return;
+    const double r = model_slack(m);
+    clip_linear(poly, m.c, m.gs, m.gt, r);
+    clip_linear(poly, -m.c, -m.gs, -m.gt, r);
+}
+
+// The range of model m over the polygon.
+void model_range(const StPolygon &poly, const Tm &m, double &lo, double &hi) {
+    constexpr double third = 1.0 / 3.0;
+    lo = kInf;
+    hi = -kInf;
+    for (int i = 0; i < poly.n; ++i) {
+        const double v = m.c + m.gs * (poly.p[i][0] - third) + m.gt * (poly.p[i][1] - third);
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+    }
+    const double r = model_slack(m);
+    lo -= r;
+    hi += r;
+}
+
+}  // namespace
+
+bool LightBeams::path_region(const Beam &b, const Vec3 &x, UvBox &near, UvBox &far) const {
+    near = b.origin_uv.box();
+    far = UvBox{};
+    const bool pair = b.f1 >= 0;
+    if (!b.has_ray && !pair) return true;
+    // The piece's points whose ray may pass through x: where each component of (x - o) x d may
+    // vanish and (x - o) . d may be positive (ray_reaches' conditions, jointly), in the piece
+    // grown by the rounding of its corners. Every path of the beam through x leaves from a point
+    // in it.
+    constexpr double e = 1e-9;
+    StPolygon poly;
+    poly.n = 3;
+    const double tri[3][2] = {{-e, -e}, {1.0 + 2.0 * e, -e}, {-e, 1.0 + 2.0 * e}};
+    std::copy(&tri[0][0], &tri[0][0] + 6, &poly.p[0][0]);
+    if (b.has_ray) {
+        const Tm dx = Tm(x.x) - b.o[0], dy = Tm(x.y) - b.o[1], dz = Tm(x.z) - b.o[2];
+        const Tm &wx = b.d[0], &wy = b.d[1], &wz = b.d[2];
+        clip_to_zero(poly, dy * wz - dz * wy);
+        clip_to_zero(poly, dz * wx - dx * wz);
+        clip_to_zero(poly, dx * wy - dy * wx);
+        const Tm along = dx * wx + dy * wy + dz * wz;
+        if (along.ok()) clip_linear(poly, -along.c, -along.gs, -along.gt, model_slack(along));
+        if (poly.n == 0) return false;
+    }
+    if (pair) {
+        // B's barycentrics at the origins of those rays
+        if (b.has_ray) {
+            const Plane &pl = planes_[b.plane];
+            const Tm ox = b.o[0] - Tm(pl.p.x), oy = b.o[1] - Tm(pl.p.y), oz = b.o[2] - Tm(pl.p.z);
+            double ulo, uhi, vlo, vhi;
+            model_range(poly, pl.au.x * ox + pl.au.y * oy + pl.au.z * oz, ulo, uhi);
+            model_range(poly, pl.av.x * ox + pl.av.y * oy + pl.av.z * oz, vlo, vhi);
+            const UvBox t{std::max(near.u_lo, ulo), std::min(near.u_hi, uhi), std::max(near.v_lo, vlo), std::min(near.v_hi, vhi)};
+            if (t.u_lo <= t.u_hi && t.v_lo <= t.v_hi) near = t;
+        }
+    }
+    // the light-side piece's part, in its triangle's barycentrics (for one vertex: the near one)
+    const Piece p = piece_of(b.piece);
+    UvBox part{kInf, -kInf, kInf, -kInf};
+    for (int i = 0; i < poly.n; ++i) {
+        const double s = poly.p[i][0], t = poly.p[i][1];
+        const double u = p.c[0][0] + s * (p.c[1][0] - p.c[0][0]) + t * (p.c[2][0] - p.c[0][0]);
+        const double v = p.c[0][1] + s * (p.c[1][1] - p.c[0][1]) + t * (p.c[2][1] - p.c[0][1]);
+        part.grow(UvBox{u, u, v, v});
+    }
+    part = UvBox{part.u_lo - e, part.u_hi + e, part.v_lo - e, part.v_hi + e};
+    if (pair) {
+        far = part;
+    } else {
+        const UvBox t{std::max(near.u_lo, part.u_lo), std::min(near.u_hi, part.u_hi), std::max(near.v_lo, part.v_lo),
+                      std::min(near.v_hi, part.v_hi)};
+        if (t.u_lo <= t.u_hi && t.v_lo <= t.v_hi) near = t;
+    }
+    return true;
 }
 
 bool LightBeams::contains(const Beam &b, const Vec3 &x) const {

@@ -42,6 +42,7 @@
 #include "specpoly/math/vec3.hpp"
 #include "specpoly/render/closed_bodies.hpp"
 #include "specpoly/render/scatter_cone.hpp"
+#include "specpoly/solver/pair.hpp"
 
 namespace specpoly {
 
@@ -111,8 +112,11 @@ class LightBeams {
                const std::atomic<bool> *cancel = nullptr, std::size_t max_bytes = SIZE_MAX,
                const Medium *light_media = nullptr);
 
-    // Calls candidate(f0, f1) (scene face indices counted from the receiver; f1 = -1 for one
-    // vertex) for every beam that may contain x; a candidate may be reported several times.
+    // Calls candidate(f0, f1, uv0, uv1) (scene face indices counted from the receiver; f1 = -1 for
+    // one vertex) for every beam that may contain x; a candidate may be reported several times.
+    // uv0 and uv1: boxes of the barycentrics on f0 and f1 that hold the vertices there of every
+    // admissible path of the beam through x (path_region), so the union of a candidate's boxes
+    // holds those of all its paths through x (for one vertex, uv1 is the whole triangle).
     // Returns the number of beams tested.
     template <class F>
     std::uint64_t query(const Vec3 &x, F &&candidate) const;
@@ -130,6 +134,12 @@ class LightBeams {
     }
 
   private:
+    // A UvBox in single precision, rounded outwards.
+    struct UvRecord {
+        float u_lo, u_hi, v_lo, v_hi;
+        [[nodiscard]] UvBox box() const { return {u_lo, u_hi, v_lo, v_hi}; }
+    };
+    [[nodiscard]] static UvRecord uv_record(const UvBox &b);
     struct Beam {
         Vec3 centre;               // a ball holding its origin (a piece, or a piece's footprint) ...
         double radius;             // ... of this radius
@@ -139,25 +149,35 @@ class LightBeams {
         std::int64_t f0, f1;
         std::uint32_t plane;       // B's plane in planes_
         int side;                  // the side of B's plane a receiver must lie on (0: unknown)
+        bool law_ok, has_ray;      // (below)
+        // Where its paths' vertices lie: B's barycentrics over its origin (for one vertex: over
+        // its piece), and its light-side piece (its path of splits from the whole triangle).
+        UvRecord origin_uv;
+        std::uint64_t piece;
         // The law at the receiver-side vertex (law_allows): the incoming directions' cone (its
         // axis and the largest chord from it), the shading normals' cone (axis, and the cosine
         // and sine of its half-angle with the residual's and the angles' slack) and the index
         // ratio eta_i / eta_t (1: reflection); law_ok false when either cone reaches 90 degrees
         // (no test).
-        bool law_ok;
         Vec3 in_axis, normal_axis;
         double in_chord, normal_cos, normal_sin, ratio;
         // The rays themselves, as Taylor models over the light-side piece: origin o(s, t) and
         // direction d(s, t). A point x is reached only if (x - o) x d can vanish and
         // (x - o) . d be positive: sharper than the cone, since a lens's or a curved mirror's
-        // directions are correlated with their origins.
-        bool has_ray;
+        // directions are correlated with their origins (has_ray: they hold).
         Tm o[3], d[3];
     };
     struct Plane {
         Vec3 p, g;   // a point and the unit normal of a receiver-side triangle's plane,
         double tol;  // the rounding tolerance of its side test
+        Vec3 au, av; // the gradients of its barycentrics (u = au . (x - p) on the plane)
     };
+    // Where the paths of beam b (which contains x) through x may have their vertices: boxes of
+    // barycentrics on its receiver-side triangle (near) and its light-side one (far; for one
+    // vertex: the whole). Where its Taylor models hold, the part of its piece whose rays may pass
+    // through x is found first (the models' linear parts, clipped by their remainders); false when
+    // that part is empty (no path of the beam reaches x).
+    [[nodiscard]] bool path_region(const Beam &b, const Vec3 &x, UvBox &near, UvBox &far) const;
     // The fields of a beam's cheapest tests, one cache line per beam beside beams_: most beams a
     // query meets fail them, and under an area light a query meets hundreds of thousands, read
     // from memory. Measured on a glass sphere under a small sphere light (TT, 16x16): 40% of the
@@ -268,8 +288,9 @@ std::uint64_t LightBeams::query(const Vec3 &x, F &&candidate) const {
                 ++tested;
                 Vec3 e;
                 double cos_x;
-                if (cone_allows(cones_[i], x, e, cos_x) && law_allows(laws_[i], e, cos_x) && contains(beams_[i], x))
-                    candidate(beams_[i].f0, beams_[i].f1);
+                if (!cone_allows(cones_[i], x, e, cos_x) || !law_allows(laws_[i], e, cos_x) || !contains(beams_[i], x)) continue;
+                UvBox near, far;
+                if (path_region(beams_[i], x, near, far)) candidate(beams_[i].f0, beams_[i].f1, near, far);
             }
             continue;
         }

@@ -70,44 +70,58 @@ bool path_irradiance(const RenderContext &ctx, const ChainSpec &chain, const Emi
 }
 
 void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const LightBeams *lb, const Vec3 &x, const Vec3 &L,
-                      RenderStats &st, std::vector<std::array<std::int64_t, 2>> &out, const std::atomic<bool> *cancel) {
+                      RenderStats &st, std::vector<ChainCandidate> &out, const std::atomic<bool> *cancel) {
     out.clear();
     const RenderConfig &cfg = ctx.cfg;
     if (chain.vertices == 1) {
         if (cfg.pruning == Pruning::exhaustive) {
-            for (std::int64_t f : ctx.faces(chain.type(0))) out.push_back({f, -1});
+            for (std::int64_t f : ctx.faces(chain.type(0))) out.push_back({{f, -1}, {}});
             return;
         }
         const ScopedTimer timer(st.prune_seconds);
-        auto keep = [&](std::int64_t f) { out.push_back({f, -1}); };
+        auto keep = [&](std::int64_t f) { out.push_back({{f, -1}, {}}); };
         if (lb)
-            st.nodes += lb->query(x, [&](std::int64_t f, std::int64_t) { keep(f); });
+            st.nodes += lb->query(x, [&](std::int64_t f, std::int64_t, const UvBox &uv, const UvBox &) {
+                out.push_back({{f, -1}, {uv, UvBox{}}});
+            });
         else
             st.nodes += ctx.tree(chain.type(0)).visit(x, L, ctx.law(chain.type(0)), keep);
     } else {
         if (cfg.pruning == Pruning::exhaustive) {
             for (std::int64_t f0 : ctx.faces(chain.type(0)))
                 for (std::int64_t f1 : ctx.faces(chain.type(1)))
-                    if (f0 != f1 && !ctx.one_plane(f0, f1)) out.push_back({f0, f1});
+                    if (f0 != f1 && !ctx.one_plane(f0, f1)) out.push_back({{f0, f1}, {}});
             return;
         }
         const ScopedTimer timer(st.prune_seconds);
         auto keep = [&](std::int64_t a, std::int64_t b) {
-            if (!ctx.one_plane(a, b)) out.push_back({a, b});
+            if (!ctx.one_plane(a, b)) out.push_back({{a, b}, {}});
         };
         if (lb)
-            st.nodes += lb->query(x, keep);
+            st.nodes += lb->query(x, [&](std::int64_t a, std::int64_t b, const UvBox &ua, const UvBox &ub) {
+                if (!ctx.one_plane(a, b)) out.push_back({{a, b}, {ua, ub}});
+            });
         else
             st.nodes += SpecularHierarchy::visit_pairs(ctx.tree(chain.type(0)), ctx.tree(chain.type(1)), x, L,
                                                        ctx.law(chain.type(0)), ctx.law(chain.type(1)), keep, cancel);
     }
-    // the exhaustive order: the paths' contributions sum as in exhaustive enumeration
-    std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
+    // the exhaustive order: the paths' contributions sum as in exhaustive enumeration; a
+    // candidate's boxes are the union of those it was reported with
+    std::sort(out.begin(), out.end(), [](const ChainCandidate &a, const ChainCandidate &b) { return a.f < b.f; });
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < out.size(); ++i) {
+        if (n > 0 && out[n - 1].f == out[i].f) {
+            out[n - 1].uv[0].grow(out[i].uv[0]);
+            out[n - 1].uv[1].grow(out[i].uv[1]);
+        } else {
+            out[n++] = out[i];
+        }
+    }
+    out.resize(n);
 }
 
 void drop_body_occluded(const RenderContext &ctx, const ChainSpec &chain, const Vec3 &x, const Vec3 &L, RenderStats &st,
-                        std::vector<std::array<std::int64_t, 2>> &cands) {
+                        std::vector<ChainCandidate> &cands) {
     const int n = ctx.bodies.count();
     if (n == 0 || cands.empty() || !ctx.cfg.closed_bodies) return;
     thread_local std::vector<Medium> mx, ml;  // sized once per thread
@@ -122,7 +136,7 @@ void drop_body_occluded(const RenderContext &ctx, const ChainSpec &chain, const 
     }
     std::size_t kept = 0;
     for (const auto &c : cands) {
-        if (bodies_allow(ctx.scene, ctx.bodies, chain, c.data(), x, mx.data(), L, ml.data()))
+        if (bodies_allow(ctx.scene, ctx.bodies, chain, c.f.data(), x, mx.data(), L, ml.data()))
             cands[kept++] = c;
         else
             ++st.body_occluded;
@@ -133,7 +147,7 @@ void drop_body_occluded(const RenderContext &ctx, const ChainSpec &chain, const 
 void gather_chain(const RenderContext &ctx, std::size_t ci, const Emitter &em, const Vec3 &x, const Vec3 &ng,
                   const ReceiverBsdf *glossy, RenderStats &st, double e[3]) {
     const ChainSpec &chain = ctx.chains[ci];
-    thread_local std::vector<std::array<std::int64_t, 2>> found;  // reused: no allocation per call
+    thread_local std::vector<ChainCandidate> found;  // reused: no allocation per call
     const LightBeams *lb = ctx.cfg.pruning == Pruning::exhaustive ? nullptr : ctx.beams.at(ci, em.light, em.cell);
     chain_candidates(ctx, chain, lb, x, em.y, st, found);
     drop_body_occluded(ctx, chain, x, em.y, st, found);

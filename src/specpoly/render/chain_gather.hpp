@@ -23,27 +23,37 @@
 
 namespace specpoly {
 
+// A candidate of a chain: its faces counted from the receiver (f[1] = -1 for one vertex), and on
+// each a box of barycentrics that holds the vertex there of every admissible path through it
+// (UvBox: the light-side beams' pieces; the whole triangle where the pruning gives none).
+struct ChainCandidate {
+    std::array<std::int64_t, 2> f;
+    UvBox uv[2];
+};
+
 // The candidates of `chain` for paths between x and the light point L: faces {f, -1} (one
 // vertex) or ordered pairs {f0, f1} (two; counted from x), sorted, as ctx.cfg.pruning finds
-// them: every tuple (exhaustive), the light-side beams lb where given, else the specular
-// hierarchy's node tests. Counts nodes and prune time in st. A set `cancel` may stop the pair
-// hierarchy's visit early: the list is then incomplete.
+// them: every tuple (exhaustive), the light-side beams lb where given (each candidate's boxes
+// the union of its beams'), else the specular hierarchy's node tests. Counts nodes and prune
+// time in st. A set `cancel` may stop the pair hierarchy's visit early: the list is then
+// incomplete.
 void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const LightBeams *lb, const Vec3 &x, const Vec3 &L,
-                      RenderStats &st, std::vector<std::array<std::int64_t, 2>> &out,
-                      const std::atomic<bool> *cancel = nullptr);
+                      RenderStats &st, std::vector<ChainCandidate> &out, const std::atomic<bool> *cancel = nullptr);
 
 // Removes from cands (of `chain`, between x and the light point L) those through which every path
 // would cross a closed body's surface (closed_bodies.hpp), counted in st.body_occluded: such a
 // path is occluded, so solving it is wasted (or, where the crossing lies within a ray offset of
 // a vertex, would keep light that the scene blocks).
 void drop_body_occluded(const RenderContext &ctx, const ChainSpec &chain, const Vec3 &x, const Vec3 &L, RenderStats &st,
-                        std::vector<std::array<std::int64_t, 2>> &cands);
+                        std::vector<ChainCandidate> &cands);
 
 // Solves candidate c of `chain` between x and L (counts it and the solve time in st) and calls
-// on_path(fs, xs) for each solution: its faces and vertices, counted from x.
+// on_path(fs, xs) for each solution: its faces and vertices, counted from x. A two-vertex search
+// starts on c's boxes.
 template <class OnPath>
-void solve_candidate(const RenderContext &ctx, const ChainSpec &chain, const std::array<std::int64_t, 2> &c, const Vec3 &x,
+void solve_candidate(const RenderContext &ctx, const ChainSpec &chain, const ChainCandidate &cand, const Vec3 &x,
                      const Vec3 &L, RenderStats &st, OnPath &&on_path) {
+    const std::array<std::int64_t, 2> &c = cand.f;
     ++st.candidates;
     if (chain.vertices == 1) {
         VertexSolution sols[kMaxVertexSolutions];
@@ -60,7 +70,7 @@ void solve_candidate(const RenderContext &ctx, const ChainSpec &chain, const std
     int n;
     {
         const ScopedTimer timer(st.solve_seconds, &st.solve_times);
-        n = solve_two_vertex(chain.c_str(), tris, x, L, ctx.cfg.solver, sols, &st.solver);
+        n = solve_two_vertex(chain.c_str(), tris, x, L, ctx.cfg.solver, sols, &st.solver, nullptr, cand.uv);
     }
     for (int j = 0; j < n; ++j) on_path(c.data(), sols[j].x);
 }

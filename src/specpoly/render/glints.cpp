@@ -41,7 +41,7 @@ GlintTable find_glints(const RenderContext &ctx, const std::vector<ChainSpec> &c
     const Vec3 c = cam.origin;
     // the image-plane area of a pixel at unit distance
     const double pixel_area = (2.0 * frame.tx / cam.width) * (2.0 * frame.ty / cam.height);
-    std::vector<std::array<std::int64_t, 2>> found;
+    std::vector<ChainCandidate> found;
     std::vector<GlintWorker> workers(static_cast<std::size_t>(std::max(1, threads)));
     for (std::size_t li = 0; li < s.point_lights.size(); ++li) {
         const RenderPointLight &pl = s.point_lights[li];

@@ -99,6 +99,30 @@ void root_corners(double m, double (&c)[3][2]) {
     }
 }
 
+// A search starts on the whole triangle when the part a domain box would give it covers more than
+// this fraction of its edge: a piece that large is split as often as the whole.
+constexpr double kWholeRoot = 0.75;
+
+// The root piece of a search of triangle 1 (corners c) and its depth: the triangle grown by the
+// domain margin m (depth 0), or, given a box that holds every admissible first vertex (UvBox),
+// the part {u >= u0, v >= v0, (u - u0) + (v - v0) <= s} of that triangle that covers the box grown
+// by m and 1% of its size (so that a root on the box's edge lies inside the piece). Its depth is
+// that of the 4-splits of the whole whose pieces are of its size, so that the depth limit and
+// grazing_due see sizes as a search of the whole would.
+int search_root(const UvBox *box, double m, double (&c)[3][2]) {
+    root_corners(m, c);
+    if (!box) return 0;
+    const double w = box->u_hi - box->u_lo, h = box->v_hi - box->v_lo;
+    if (!(w >= 0.0 && h >= 0.0) || !std::isfinite(w + h)) return 0;
+    const double pad = m + 0.01 * (w + h);
+    const double u0 = std::max(-m, box->u_lo - pad), v0 = std::max(-m, box->v_lo - pad);
+    const double s = std::min((box->u_hi + pad - u0) + (box->v_hi + pad - v0), 1.0 + m - u0 - v0);
+    if (!(s > 0.0) || s > kWholeRoot) return 0;
+    const double r[3][2] = {{u0, v0}, {u0 + s, v0}, {u0, v0 + s}};
+    std::copy(&r[0][0], &r[0][0] + 6, &c[0][0]);
+    return std::clamp(static_cast<int>(std::floor(std::log2(1.0 / s))), 0, kPairMaxDepth - 1);
+}
+
 // (u1, v1) of the point with local coordinates (a, b) in the piece with corners c.
 void piece_point(const double (&c)[3][2], double a, double b, double &u, double &v) {
     u = c[0][0] + a * (c[1][0] - c[0][0]) + b * (c[2][0] - c[0][0]);
@@ -744,8 +768,14 @@ struct Collector {
     std::uint64_t budget = kPairMaxPieces;
     bool unresolved = false;    // some piece was left unsettled (its centroid offered)
     bool out_of_budget = false;  // the search stopped at its budget
+    // the searches' root piece and its depth (search_root; set_root)
+    double root[3][2] = {};
+    int root_depth = 0;
     int pending = 0;            // how many (those beyond kPendingMax are counted, not kept)
     double pieces[kPendingMax][3][2];
+
+    // The root piece for a box on triangle 1 (nullptr: the whole triangle).
+    void set_root(const UvBox *box) { root_depth = search_root(box, cfg.domain_margin, root); }
 
     // Forgets the unsettled pieces (the solutions stay), for a search run again.
     void restart(std::uint64_t new_budget) {
@@ -845,13 +875,13 @@ void grown(const Piece &p, double (&c)[3][2]) {
 // The subdivision search (see pair.hpp). `examine(qs, finest, halvings, unique, al, be, found)`
 // returns false when the piece (qs's triangle 1, 2^-halvings of triangle 1's size) is excluded.
 template <class Examine>
-void search(const ChainQuery &q, const SolverConfig &cfg, Collector &col, Examine &&examine) {
+void search(const ChainQuery &q, Collector &col, Examine &&examine) {
     constexpr int kStack = 3 * kPairMaxDepth + 8;
     Piece stack[kStack];
     int top = 0;
-    const double m = cfg.domain_margin;
     stack[top] = Piece{};
-    root_corners(m, stack[top++].c);
+    std::copy(&col.root[0][0], &col.root[0][0] + 6, &stack[top].c[0][0]);
+    stack[top++].depth = col.root_depth;
     std::uint64_t pieces = 0;
     while (top > 0) {
         const Piece p = stack[--top];
@@ -982,8 +1012,8 @@ void search_nets(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
     const double m = cfg.domain_margin;
     NetPiece<ND> &root = stack[0];
     root = NetPiece<ND>{};
-    root_corners(m, root.c);
-    root.depth = 0;
+    std::copy(&col.root[0][0], &col.root[0][0] + 6, &root.c[0][0]);
+    root.depth = 2 * col.root_depth;
     root.splits = 0;
     root.size = 1.0;
     build_nets(sub_query(q, root.c), m, root, root.tol);
@@ -1142,8 +1172,7 @@ void run_search(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
         // Most pairs a renderer hands over are settled by the root piece (excluded, or one
         // certified root): examine it directly, and build nets only when it must be split.
         auto root_then_nets = [&](auto &sys, auto nets) {
-            double c[3][2];
-            root_corners(cfg.domain_margin, c);
+            const double(&c)[3][2] = col.root;
             bool unique = false;
             double al = 0.0, be = 0.0;
             int found = -1;
@@ -1168,7 +1197,7 @@ void run_search(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
             root_then_nets(sys, search_nets<22>);
         }
     } else if (q.reflect[0]) {
-        auto run = [&](auto &sys) { search(q, cfg, col, piece_examiner(sys, margin)); };
+        auto run = [&](auto &sys) { search(q, col, piece_examiner(sys, margin)); };
         if (q.reflect[1]) {
             ReflectFirst<true> sys;
             run(sys);
@@ -1183,7 +1212,7 @@ void run_search(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
         // refined only by the branch that holds a root there.
         for (const double sigma : {1.0, -1.0}) {
             RefractFirst sys;
-            search(q, cfg, col, piece_examiner(sys, margin, sigma));
+            search(q, col, piece_examiner(sys, margin, sigma));
         }
     }
 }
@@ -1240,7 +1269,8 @@ bool unsettled_pairs_excluded(const ChainQuery &q, const Collector &a, const Col
 // ran the 8,192-bisection budget, 0.27 s each, and the reversed search then took 30 to 300
 // pieces). Only where the reversed search does not settle is the first one run again on the
 // full budget.
-bool search_complete(const ChainQuery &q, const SolverConfig &cfg, Collector &col) {
+bool search_complete(const ChainQuery &q, const SolverConfig &cfg, Collector &col, const UvBox *domain) {
+    col.set_root(domain);
     col.restart(kPairFirstPieces);
     run_search(q, cfg, col);
     if (!col.unresolved) return true;
@@ -1248,6 +1278,7 @@ bool search_complete(const ChainQuery &q, const SolverConfig &cfg, Collector &co
     const ChainQuery r = reversed_query(q);
     ChainSolution rout[kMaxChainSolutions];
     Collector rc{r, cfg, std::span<ChainSolution>(rout, kMaxChainSolutions), col.st};
+    rc.set_root(domain ? domain + 1 : nullptr);
     run_search(r, cfg, rc);
     // polished again in q's own frame, as the first search's roots are: the same root found by both
     // then rounds to the same value, and a point where Newton's method stalled beside a fold (a
@@ -1265,7 +1296,8 @@ bool search_complete(const ChainQuery &q, const SolverConfig &cfg, Collector &co
     return unsettled_pairs_excluded(q, col, rc);
 }
 
-int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats) {
+int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats,
+                           const UvBox *domain) {
     SolveStats local;
     SolveStats &st = stats ? *stats : local;
     ++st.queries;
@@ -1276,7 +1308,7 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
     }
     if (cfg.stop_after_stage <= 1) return 0;  // benchmarks: the pair test alone
     Collector col{q, cfg, out, st};
-    if (!search_complete(q, cfg, col)) ++st.truncated;
+    if (!search_complete(q, cfg, col, domain)) ++st.truncated;
     const int count = chain_fold_twins(q, cfg, out, col.count, st);
     finish_chain_solutions(q, out, count);
     st.accepted += count;
@@ -1284,17 +1316,24 @@ int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::sp
 }
 
 int solve_two_vertex(const char types_in[2], const Triangle tris_in[2], const Vec3 &a_in, const Vec3 &b_in,
-                     const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats, bool *side_rejected) {
+                     const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats, bool *side_rejected,
+                     const UvBox *domain_in) {
     // The polynomial solver maps from a reflection or through TT; TR is solved as the reversed
     // RT (the law at every vertex is reciprocal) and its vertices swapped back.
     const bool reverse = cfg.method == Method::polynomial && types_in[0] == 'T' && types_in[1] == 'R';
     char types[2] = {types_in[0], types_in[1]};
     Triangle tris[2] = {tris_in[0], tris_in[1]};
     Vec3 a = a_in, b = b_in;
+    UvBox domain[2];
+    if (domain_in) {
+        domain[0] = domain_in[0];
+        domain[1] = domain_in[1];
+    }
     if (reverse) {
         std::swap(tris[0], tris[1]);
         std::swap(types[0], types[1]);
         std::swap(a, b);
+        std::swap(domain[0], domain[1]);
     }
     ChainQuery q;
     if (side_rejected) *side_rejected = false;
@@ -1302,7 +1341,7 @@ int solve_two_vertex(const char types_in[2], const Triangle tris_in[2], const Ve
         if (side_rejected) *side_rejected = true;
         return 0;
     }
-    const int m = cfg.method == Method::polynomial ? solve_chain_polynomial(q, cfg, out, stats)
+    const int m = cfg.method == Method::polynomial ? solve_chain_polynomial(q, cfg, out, stats, domain_in ? domain : nullptr)
                                                    : solve_chain_newton(q, cfg, out, stats);
     if (reverse) {
         for (int j = 0; j < m; ++j) {

@@ -33,6 +33,7 @@
 // reversed RT (the law is reciprocal), so refraction at vertex 1 is needed only for TT.
 #pragma once
 
+#include <algorithm>
 #include <span>
 
 #include "specpoly/solver/chain.hpp"
@@ -50,19 +51,36 @@ inline constexpr int kPairMaxPieces = 4096;
 // the first is run again on kPairMaxPieces only if that does not settle the query either.
 inline constexpr int kPairFirstPieces = 512;
 
+// A box of one triangle's barycentrics (u, v) known to hold the vertex there of every admissible
+// chain of a query (the light-side beams give one per candidate pair: render/beams.hpp). The
+// search of that triangle then starts on the part of it the box covers (search_root) instead of
+// the whole. The default covers the whole triangle.
+struct UvBox {
+    double u_lo = 0.0, u_hi = 1.0, v_lo = 0.0, v_hi = 1.0;
+    void grow(const UvBox &o) {
+        u_lo = std::min(u_lo, o.u_lo);
+        u_hi = std::max(u_hi, o.u_hi);
+        v_lo = std::min(v_lo, o.v_lo);
+        v_hi = std::max(v_hi, o.v_hi);
+    }
+};
+
 // Every admissible chain of q (q.k == 2, q.reflect[0] or both vertices T: build a TR query
 // reversed, as RT). Solutions are de-duplicated (cfg.duplicate_distance), sorted by the first
-// vertex's (v, u); at most out.size() are written and the count is returned. No allocation, no
-// exceptions.
+// vertex's (v, u); at most out.size() are written and the count is returned. `domain`, where
+// given: boxes on triangles 1 and 2 that hold every admissible chain's vertices (UvBox); they
+// change where the search looks, not what it returns (but for rounding, chain_refine). No
+// allocation, no exceptions.
 [[nodiscard]] int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out,
-                                         SolveStats *stats = nullptr);
+                                         SolveStats *stats = nullptr, const UvBox *domain = nullptr);
 
 // A two-vertex chain from world inputs with either method (cfg.method): builds the query (false
 // when no path can exist, e.g. an endpoint on a triangle's plane), solves TR as the reversed RT
 // for the polynomial method, and returns the count of solutions written, vertices counted from
-// a. types: two letters; tris: the two triangles, counted from a.
+// a. types: two letters; tris: the two triangles, counted from a; domain: as for
+// solve_chain_polynomial, a box per triangle of tris (the polynomial method only).
 [[nodiscard]] int solve_two_vertex(const char types[2], const Triangle tris[2], const Vec3 &a, const Vec3 &b,
                                    const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats,
-                                   bool *side_rejected = nullptr);
+                                   bool *side_rejected = nullptr, const UvBox *domain = nullptr);
 
 }  // namespace specpoly
