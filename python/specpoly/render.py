@@ -153,7 +153,9 @@ class Renderer:
         as arrays (position (n, 2) on the film in pixels, value (n, 3), faces (n, 2) and vertices
         (n, 2, 3) counted from the camera, -1 and 0 as a one-vertex chain's second, light (n,),
         chain (n,) into `chains`); stats (candidates, paths, outside: paths whose direction
-        misses the film, nodes, shadow_rays, the wall time and its prune, solve and ray parts,
+        misses the film, behind_one_sided: candidates not solved because the camera or the light
+        lies behind every shading normal of a one-sided conductor vertex, nodes, shadow_rays, the
+        wall time and its prune, solve and ray parts,
         solver_truncated, solver_dropped, solver_pieces: the two-vertex searches' pieces,
         interrupted). Ctrl-C is not raised: the search stops,
         stats["interrupted"] is True and nothing is returned but empty arrays."""
@@ -196,6 +198,8 @@ class Renderer:
         dielectric mesh (a body: it then blocks the path) are not solved, and the beams skip
         them; `stats["body_occluded"]` counts them. The same image (the visibility test drops
         those paths) unless a body intersects itself; False: every candidate is solved.
+        Candidates with the receiver or the light behind every shading normal of a one-sided
+        conductor vertex carry no light and are not solved either: `stats["behind_one_sided"]`.
         `progress(rows)` is called after each band with the rows it
         finished; `phase(name)` as each stage starts: "glints" (the glint search, when not kept
         from an earlier render), "prepare" (what the render builds on first use: the
@@ -248,7 +252,7 @@ class Renderer:
         w, h = self.scene.camera.width, self.scene.camera.height
         image = np.full((h, w, 3), np.nan)
         cfg.glint_chains = [c for c in chains if c in ("R", "RR")] if glints else []
-        total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "body_occluded": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
+        total = {"camera_rays": 0, "shading_points": 0, "candidates": 0, "body_occluded": 0, "behind_one_sided": 0, "paths": 0, "shadow_rays": 0, "nodes": 0,
                  "total_seconds": 0.0, "prune_seconds": 0.0, "solve_seconds": 0.0, "ray_seconds": 0.0,
                  "shading_seconds": 0.0, "beams": 0, "beam_candidates": 0, "beam_unbounded": 0, "beam_budget_hits": 0, "beam_memory_mb": 0.0, "beam_coarsened": 0,
                  "beam_seconds": 0.0, "splat_samples": 0, "splat_pixels": 0, "splat_seconds": 0.0, "solver_truncated": 0, "solver_dropped": 0, "solver_pieces": 0, "walks": 0, "walks_converged": 0, "sms_trials": 0, "sms_capped": 0, "chain_paths": {c: 0 for c in chains}, "interrupted": False, "rows": 0,

@@ -347,6 +347,9 @@ void def_render(nb::module_ &m) {
         .def_rw("pruning", &RenderConfig::pruning)
         .def_rw("closed_bodies", &RenderConfig::closed_bodies,
                 "skip candidates through which a path would cross a closed dielectric body's surface (occluded paths)")
+        .def_rw("cull_one_sided", &RenderConfig::cull_one_sided,
+                "skip candidates with the receiver or light behind every shading normal of a one-sided conductor vertex "
+                "(tests: False solves them; the same image)")
         .def_rw("beams", &RenderConfig::beams)
         .def_rw("splat", &RenderConfig::splat)
         .def_rw("seed", &RenderConfig::seed)
@@ -418,6 +421,7 @@ void def_render(nb::module_ &m) {
                 stats["shading_points"] = st.shading_points;
                 stats["candidates"] = st.candidates;
                 stats["body_occluded"] = st.body_occluded;
+                stats["behind_one_sided"] = st.behind_one_sided;
                 stats["paths"] = st.paths;
                 stats["shadow_rays"] = st.shadow_rays;
                 stats["nodes"] = st.nodes;
@@ -549,6 +553,7 @@ void def_render(nb::module_ &m) {
                 glints["chain"] = to_numpy(std::move(chain), {n});
                 nb::dict stats;
                 stats["candidates"] = t.stats.candidates;
+                stats["behind_one_sided"] = t.stats.behind_one_sided;
                 stats["paths"] = t.stats.paths;
                 stats["outside"] = t.stats.outside;
                 stats["nodes"] = t.stats.nodes;

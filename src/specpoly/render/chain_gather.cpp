@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <limits>
 #include <vector>
 
 #include "specpoly/render/contribution.hpp"
@@ -67,6 +68,66 @@ bool path_irradiance(const RenderContext &ctx, const ChainSpec &chain, const Emi
     }
     for (int k = 0; k < 3; ++k) e[k] += em.I[k] * cy * T[k] / J.area;
     return true;
+}
+
+namespace {
+
+// Whether y lies behind the interpolated shading normal n(p) at every point p of t, with
+// (y - p) . n(p) < -1e-6 |y - p| |n(p)|. That product is a quadratic in the barycentrics b:
+// sum_ij b_i b_j (y - p_i) . n_j, whose Bernstein coefficients (y - p_i) . n_i and the means of
+// (y - p_i) . n_j and (y - p_j) . n_i bound it above; |y - p| and |n(p)| are at most their
+// largest corner values (both are convex combinations), so a largest coefficient below -1e-6
+// times those proves it.
+bool behind_every_normal(const Triangle &t, const Vec3 &y) {
+    Vec3 d[3];
+    double dmax = 0.0, nmax = 0.0;
+    for (int j = 0; j < 3; ++j) {
+        d[j] = y - t.p[j];
+        dmax = std::max(dmax, norm(d[j]));
+        nmax = std::max(nmax, norm(t.n[j]));
+    }
+    double c = -std::numeric_limits<double>::infinity();
+    for (int i = 0; i < 3; ++i)
+        for (int j = i; j < 3; ++j) c = std::max(c, i == j ? dot(d[i], t.n[i]) : 0.5 * (dot(d[i], t.n[j]) + dot(d[j], t.n[i])));
+    return c < -1e-6 * dmax * nmax;
+}
+
+// Whether a reflection off t can be in front of its shading normal n only with y in front of
+// its geometric plane, and y lies behind it. A path reflecting at p with both neighbours behind
+// the plane (the rule of sides: a reflection keeps them on one side) arrives with d . g >= 0
+// and leaves with r . g < 0; in front of n means d . n < 0, so by the law r = d - 2 (d . n) n,
+// r . g = d . g + 2 |d . n| (n . g), which is >= d . g >= 0 wherever n . g >= 0: at every point of
+// t when every corner normal has n_j . g >= 0 (the interpolated normals are their convex
+// combinations). y must lie behind by an angle of at least 1e-6 seen from every point of t,
+// beyond what the solver's residual (1e-9) and side tolerance (1e-10) could turn.
+bool behind_front_plane(const Triangle &t, const Vec3 &y) {
+    Vec3 g = cross(t.p[1] - t.p[0], t.p[2] - t.p[0]);
+    if (dot(g, t.n[0] + t.n[1] + t.n[2]) < 0.0) g = -1.0 * g;
+    const double lg = norm(g);
+    if (!(lg > 0.0)) return false;
+    g = (1.0 / lg) * g;
+    double dmax = 0.0;
+    for (int j = 0; j < 3; ++j) {
+        if (!(dot(t.n[j], g) >= 0.0)) return false;
+        dmax = std::max(dmax, norm(y - t.p[j]));
+    }
+    return dot(y - t.p[0], g) < -1e-6 * dmax;
+}
+
+}  // namespace
+
+bool behind_one_sided(const RenderContext &ctx, const ChainSpec &chain, const std::int64_t *fs, const Vec3 &x, const Vec3 &L) {
+    const int kv = chain.vertices;
+    for (int i = 0; i < kv; ++i) {
+        if (!chain.reflect(i)) continue;
+        const RenderMaterial &mm = ctx.material(fs[i]);
+        if (mm.type != MaterialType::conductor || mm.twosided) continue;
+        // (a reflection keeps the side of the shading normal: either neighbour decides)
+        const Triangle t = ctx.triangle(fs[i]);
+        auto behind = [&](const Vec3 &y) { return behind_every_normal(t, y) || behind_front_plane(t, y); };
+        if ((i == 0 && behind(x)) || (i == kv - 1 && behind(L))) return true;
+    }
+    return false;
 }
 
 void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const LightBeams *lb, const Vec3 &x, const Vec3 &L,

@@ -47,13 +47,27 @@ void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const Li
 void drop_body_occluded(const RenderContext &ctx, const ChainSpec &chain, const Vec3 &x, const Vec3 &L, RenderStats &st,
                         std::vector<ChainCandidate> &cands);
 
+// Whether a path of `chain` through faces fs (counted from x) between x and the light point L
+// would reflect off a one-sided conductor from behind (path_irradiance then drops it): x or L,
+// next to a vertex on one, lies behind its shading normals over the whole triangle, or behind
+// its geometric plane where every shading normal leans to the plane's front (a reflection in
+// front of such normals keeps its neighbours in front of the plane), by more than the solver's
+// residual could turn (a margin of 1e-6 in cosine).
+[[nodiscard]] bool behind_one_sided(const RenderContext &ctx, const ChainSpec &chain, const std::int64_t *fs, const Vec3 &x,
+                                    const Vec3 &L);
+
 // Solves candidate c of `chain` between x and L (counts it and the solve time in st) and calls
 // on_path(fs, xs) for each solution: its faces and vertices, counted from x. A two-vertex search
-// starts on c's boxes.
+// starts on c's boxes. A candidate behind_one_sided is counted in st.behind_one_sided instead
+// (unless ctx.cfg.cull_one_sided is false).
 template <class OnPath>
 void solve_candidate(const RenderContext &ctx, const ChainSpec &chain, const ChainCandidate &cand, const Vec3 &x,
                      const Vec3 &L, RenderStats &st, OnPath &&on_path) {
     const std::array<std::int64_t, 2> &c = cand.f;
+    if (ctx.cfg.cull_one_sided && behind_one_sided(ctx, chain, c.data(), x, L)) {
+        ++st.behind_one_sided;
+        return;
+    }
     ++st.candidates;
     if (chain.vertices == 1) {
         VertexSolution sols[kMaxVertexSolutions];

@@ -107,6 +107,7 @@ GlintTable find_glints(const RenderContext &ctx, const std::vector<ChainSpec> &c
     }
     for (const GlintWorker &w : workers) {
         out.stats.candidates += w.st.candidates;
+        out.stats.behind_one_sided += w.st.behind_one_sided;
         out.stats.shadow_rays += w.st.shadow_rays;
         out.stats.solve_seconds += w.st.solve_seconds;
         out.stats.ray_seconds += w.st.ray_seconds;

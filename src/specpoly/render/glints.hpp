@@ -35,6 +35,7 @@ struct Glint {
 // What the glints of one render cost and found (wall time of their search, over its threads).
 struct GlintStats {
     std::uint64_t candidates = 0, paths = 0, nodes = 0, shadow_rays = 0, outside = 0;  // outside: off the film
+    std::uint64_t behind_one_sided = 0;  // candidates not solved (RenderStats::behind_one_sided)
     double seconds = 0.0;  // wall time
     double prune_seconds = 0.0, solve_seconds = 0.0, ray_seconds = 0.0;  // summed over threads
     SolveStats solver;

@@ -35,6 +35,11 @@ struct RenderConfig {
     // dielectric body are not solved (closed_bodies.hpp: such paths are occluded); false: every
     // candidate is solved and left to the visibility test (for bodies that intersect themselves).
     bool closed_bodies = true;
+    // Candidates with the receiver or the light behind every shading normal of a one-sided
+    // conductor vertex are not solved (behind_one_sided, chain_gather.hpp): such a vertex reflects
+    // no light from behind, so path_irradiance would drop their paths. Tests: false solves them
+    // (the same image).
+    bool cull_one_sided = true;
     BeamConfig beams;                  // the light-side beams' refinement
     SplatConfig splat;                 // light-side pixel integration of focused caustics (off by default)
     std::uint64_t seed = 0;
@@ -60,6 +65,9 @@ struct RenderStats {
     std::array<std::uint64_t, kMaxRenderChains> chain_paths{};  // paths per chain, in RenderConfig::chains order
     // candidates not solved: a path through them would cross a closed body's surface (closed_bodies.hpp)
     std::uint64_t body_occluded = 0;
+    // candidates not solved: an endpoint lies behind every shading normal of a one-sided
+    // conductor vertex, which reflects no light from there (behind_one_sided)
+    std::uint64_t behind_one_sided = 0;
     // Light-side beams used (summed over chains and lights) and the wall time spent building them
     // in this call (0 when cached from an earlier one); not part of the threads' time below.
     std::uint64_t beams = 0;
@@ -93,6 +101,7 @@ struct RenderStats {
         shading_points += o.shading_points;
         candidates += o.candidates;
         body_occluded += o.body_occluded;
+        behind_one_sided += o.behind_one_sided;
         paths += o.paths;
         shadow_rays += o.shadow_rays;
         nodes += o.nodes;
