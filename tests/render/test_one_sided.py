@@ -60,9 +60,10 @@ def test_culling_one_sided_candidates_keeps_the_image(seed, pruning):
 @pytest.mark.parametrize("seed", [7, 11])
 def test_normals_leaning_behind_their_plane(seed):
     """Shading normals tilted past the geometric plane: a mirror then reflects in front of them
-    with both neighbours behind the plane, so only the shading-normal test may cull there."""
+    with both neighbours behind the plane, so only the shading-normal test may cull there, in
+    the renderer and in the light-side beams: against every pair solved, none culled."""
     sc = _mirrors(np.random.default_rng(seed), 40, 12, 9, noise=1.5)
-    ref, sr = _region(sc, ["R", "RR"], False)
+    ref, sr = _region(sc, ["R", "RR"], False, "exhaustive")
     img, st = _region(sc, ["R", "RR"], True)
     np.testing.assert_array_equal(img, ref)
     assert st["chain_paths"] == sr["chain_paths"] and st["behind_one_sided"] > 0
@@ -79,11 +80,12 @@ def test_twosided_conductors_are_not_culled():
 
 def test_spot_gold_patch_culls_and_keeps_the_image():
     """A patch of Spot as one-sided gold (tests/data): the neck under the head, whose facing
-    facets see the floor from behind."""
+    facets see the floor from behind. (The light-side beams build no beam from behind such a
+    facet, so the hierarchy's candidates are the ones culled here.)"""
     from real_meshes import spot
     sc = spot(S.Conductor(), 16, 16, (-0.117, 0.482, -0.182), 0.12)
-    ref, sr = _region(sc, ["R", "RR"], False)
-    img, st = _region(sc, ["R", "RR"], True)
+    ref, sr = _region(sc, ["R", "RR"], False, "hierarchy")
+    img, st = _region(sc, ["R", "RR"], True, "hierarchy")
     np.testing.assert_array_equal(img, ref)
     assert st["chain_paths"] == sr["chain_paths"] and st["behind_one_sided"] > 0
 

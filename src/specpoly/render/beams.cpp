@@ -195,8 +195,18 @@ void scatter_at(const BeamTriangle &t, bool reflect, int s_prev, const DirCone &
     };
     DirCone sc[2];
     if (reflect) {
-        if (t.one_sided && arrives_behind(in, normals)) return;
-        if (scatter_cones(in, normals, true, 1.0, 1.0, sc) == 1) add(sc[0], s_prev, Law{});
+        int side = s_prev;
+        if (t.one_sided) {
+            if (arrives_behind(in, normals)) return;
+            // Where every shading normal leans to the front of t's plane, a reflection in front
+            // of them keeps both neighbours in front of the plane (behind_one_sided,
+            // chain_gather.hpp): no light from behind it, and none sent behind it.
+            if (t.front_leaning) {
+                if (s_prev < 0) return;
+                side = 1;
+            }
+        }
+        if (scatter_cones(in, normals, true, 1.0, 1.0, sc) == 1) add(sc[0], side, Law{});
         return;
     }
     for (int s : {1, -1}) {

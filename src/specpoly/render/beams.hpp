@@ -53,6 +53,7 @@ struct BeamTriangle {
     Vec3 g;                 // unit geometric normal oriented like the vertex normals
     double eta = 1.0;       // the index inside (refraction)
     bool one_sided = false; // a conductor that reflects only in front of its shading normals
+    bool front_leaning = false;  // every corner normal has n . g >= 0
     int body = -1;          // its closed dielectric body (closed_bodies.hpp), or -1
     std::int64_t face = -1; // the scene's face index
 };

@@ -201,6 +201,7 @@ Renderer::Renderer(RenderScene scene)
             const RenderMaterial &mm = s_.materials[static_cast<std::size_t>(s_.face_material[static_cast<std::size_t>(f)])];
             t.eta = mm.type == MaterialType::dielectric ? mm.eta : 1.0;
             t.one_sided = mm.type == MaterialType::conductor && !mm.twosided;
+            t.front_leaning = dot(t.n[0], t.g) >= 0.0 && dot(t.n[1], t.g) >= 0.0 && dot(t.n[2], t.g) >= 0.0;
             t.body = bodies_.of(f);
             t.face = f;
             out.push_back(t);
