@@ -328,7 +328,12 @@ def test_ctrl_c_while_the_pairs_bounds_are_built_answers_at_once():
     sc = S.builtin("foil", 16928, 32, 32)
     r = Renderer(sc)
     r.glints(chains=["R"])  # the hierarchy itself, so that the signal lands in the pairs' bounds
-    st = _interrupted_glints(r, ["RR"], 0.5, "pairs' bounds")
+    # The signal goes by the process's CPU time, which runs ahead of the build where other threads
+    # spend it too: where it lands after the build (the prune had begun), earlier again.
+    for cpu in (0.5, 0.2, 0.05):
+        st = _interrupted_glints(r, ["RR"], cpu, "pairs' bounds")
+        if st["nodes"] == 0:
+            break
     assert st["nodes"] == 0  # stopped before the prune began
     _, again, st = r.glints(chains=["RR"], threads=2)
     _, fresh, _ = Renderer(sc).glints(chains=["RR"], threads=2)
@@ -338,8 +343,10 @@ def test_ctrl_c_while_the_pairs_bounds_are_built_answers_at_once():
     # a render that prunes with the hierarchy builds them first: Ctrl-C there finishes no row
     r = Renderer(sc)
     with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
-        handler.fire_after_cpu(0.5)
-        image, stats = r.render(chains=["RR"], pruning="hierarchy", glints=False, threads=2)
+        def phase(name):
+            if name == "prepare":  # the stage that builds them (seconds), before any row
+                handler.fire_after_cpu(0.3)
+        image, stats = r.render(chains=["RR"], pruning="hierarchy", glints=False, threads=2, phase=phase)
         returned = time.monotonic()
     assert handler.at is not None and stats["interrupted"] and returned - handler.at < 2.0
     assert stats["rows"] == 0 and np.isnan(image).all()

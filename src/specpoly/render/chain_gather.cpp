@@ -130,20 +130,65 @@ bool behind_one_sided(const RenderContext &ctx, const ChainSpec &chain, const st
     return false;
 }
 
+namespace {
+
+// Adds candidate f with boxes (ua, ub) to out, or grows the boxes of the one already there:
+// open addressing on out.slots (a power of two, at least twice the list; kEmpty: free).
+constexpr std::uint32_t kEmpty = 0xffffffffu;
+void rehash(ChainCandidates &out, std::size_t size) {
+    out.slots.assign(size, kEmpty);
+    const std::size_t mask = size - 1;
+    for (std::size_t i = 0; i < out.list.size(); ++i) {
+        const auto &f = out.list[i].f;
+        std::size_t h = (static_cast<std::uint64_t>(f[0]) * 0x9e3779b97f4a7c15ull ^ static_cast<std::uint64_t>(f[1] + 1)) & mask;
+        while (out.slots[h] != kEmpty) h = (h + 1) & mask;
+        out.slots[h] = static_cast<std::uint32_t>(i);
+    }
+}
+// (A candidate not yet listed is added only where keep_new(a, b) holds.)
+template <class KeepNew>
+void merge(ChainCandidates &out, std::int64_t a, std::int64_t b, const UvBox &ua, const UvBox &ub, KeepNew &&keep_new) {
+    if (2 * (out.list.size() + 1) > out.slots.size()) rehash(out, std::max<std::size_t>(64, 2 * out.slots.size()));
+    const std::size_t mask = out.slots.size() - 1;
+    std::size_t h = (static_cast<std::uint64_t>(a) * 0x9e3779b97f4a7c15ull ^ static_cast<std::uint64_t>(b + 1)) & mask;
+    for (; out.slots[h] != kEmpty; h = (h + 1) & mask) {
+        ChainCandidate &c = out.list[out.slots[h]];
+        if (c.f[0] == a && c.f[1] == b) {
+            auto &bx = out.boxes[static_cast<std::size_t>(c.boxes)];
+            bx[0].grow(ua);
+            bx[1].grow(ub);
+            return;
+        }
+    }
+    if (!keep_new(a, b)) return;
+    out.slots[h] = static_cast<std::uint32_t>(out.list.size());
+    out.list.push_back({{a, b}, static_cast<std::int32_t>(out.boxes.size())});
+    out.boxes.push_back({ua, ub});
+}
+
+}  // namespace
+
 void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const LightBeams *lb, const Vec3 &x, const Vec3 &L,
-                      RenderStats &st, std::vector<ChainCandidate> &out, const std::atomic<bool> *cancel) {
-    out.clear();
+                      RenderStats &st, ChainCandidates &out, const std::atomic<bool> *cancel) {
+    out.list.clear();
+    out.boxes.clear();
     const RenderConfig &cfg = ctx.cfg;
+    auto &list = out.list;
+    if (lb) {
+        // a table of at most twice the list's size, cleared where the last point used it
+        if (out.slots.size() > 64) out.slots.assign(64, kEmpty);
+        else std::fill(out.slots.begin(), out.slots.end(), kEmpty);
+    }
     if (chain.vertices == 1) {
         if (cfg.pruning == Pruning::exhaustive) {
-            for (std::int64_t f : ctx.faces(chain.type(0))) out.push_back({{f, -1}, {}});
+            for (std::int64_t f : ctx.faces(chain.type(0))) list.push_back({{f, -1}});
             return;
         }
         const ScopedTimer timer(st.prune_seconds);
-        auto keep = [&](std::int64_t f) { out.push_back({{f, -1}, {}}); };
+        auto keep = [&](std::int64_t f) { list.push_back({{f, -1}}); };
         if (lb)
             st.nodes += lb->query(x, [&](std::int64_t f, std::int64_t, const UvBox &uv, const UvBox &) {
-                out.push_back({{f, -1}, {uv, UvBox{}}});
+                merge(out, f, -1, uv, UvBox{}, [](std::int64_t, std::int64_t) { return true; });
             });
         else
             st.nodes += ctx.tree(chain.type(0)).visit(x, L, ctx.law(chain.type(0)), keep);
@@ -151,38 +196,29 @@ void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const Li
         if (cfg.pruning == Pruning::exhaustive) {
             for (std::int64_t f0 : ctx.faces(chain.type(0)))
                 for (std::int64_t f1 : ctx.faces(chain.type(1)))
-                    if (f0 != f1 && !ctx.one_plane(f0, f1)) out.push_back({{f0, f1}, {}});
+                    if (f0 != f1 && !ctx.one_plane(f0, f1)) list.push_back({{f0, f1}});
             return;
         }
         const ScopedTimer timer(st.prune_seconds);
         auto keep = [&](std::int64_t a, std::int64_t b) {
-            if (!ctx.one_plane(a, b)) out.push_back({{a, b}, {}});
+            if (!ctx.one_plane(a, b)) list.push_back({{a, b}});
         };
         if (lb)
             st.nodes += lb->query(x, [&](std::int64_t a, std::int64_t b, const UvBox &ua, const UvBox &ub) {
-                if (!ctx.one_plane(a, b)) out.push_back({{a, b}, {ua, ub}});
+                merge(out, a, b, ua, ub, [&](std::int64_t f0, std::int64_t f1) { return !ctx.one_plane(f0, f1); });
             });
         else
             st.nodes += SpecularHierarchy::visit_pairs(ctx.tree(chain.type(0)), ctx.tree(chain.type(1)), x, L,
                                                        ctx.law(chain.type(0)), ctx.law(chain.type(1)), keep, cancel);
     }
-    // the exhaustive order: the paths' contributions sum as in exhaustive enumeration; a
-    // candidate's boxes are the union of those it was reported with
-    std::sort(out.begin(), out.end(), [](const ChainCandidate &a, const ChainCandidate &b) { return a.f < b.f; });
-    std::size_t n = 0;
-    for (std::size_t i = 0; i < out.size(); ++i) {
-        if (n > 0 && out[n - 1].f == out[i].f) {
-            out[n - 1].uv[0].grow(out[i].uv[0]);
-            out[n - 1].uv[1].grow(out[i].uv[1]);
-        } else {
-            out[n++] = out[i];
-        }
-    }
-    out.resize(n);
+    // the exhaustive order: the paths' contributions sum as in exhaustive enumeration
+    std::sort(list.begin(), list.end(), [](const ChainCandidate &a, const ChainCandidate &b) { return a.f < b.f; });
+    if (!lb) list.erase(std::unique(list.begin(), list.end(), [](const ChainCandidate &a, const ChainCandidate &b) { return a.f == b.f; }), list.end());
 }
 
 void drop_body_occluded(const RenderContext &ctx, const ChainSpec &chain, const Vec3 &x, const Vec3 &L, RenderStats &st,
-                        std::vector<ChainCandidate> &cands) {
+                        ChainCandidates &candidates) {
+    std::vector<ChainCandidate> &cands = candidates.list;
     const int n = ctx.bodies.count();
     if (n == 0 || cands.empty() || !ctx.cfg.closed_bodies) return;
     thread_local std::vector<Medium> mx, ml;  // sized once per thread
@@ -208,12 +244,12 @@ void drop_body_occluded(const RenderContext &ctx, const ChainSpec &chain, const 
 void gather_chain(const RenderContext &ctx, std::size_t ci, const Emitter &em, const Vec3 &x, const Vec3 &ng,
                   const ReceiverBsdf *glossy, RenderStats &st, double e[3]) {
     const ChainSpec &chain = ctx.chains[ci];
-    thread_local std::vector<ChainCandidate> found;  // reused: no allocation per call
+    thread_local ChainCandidates found;  // reused: no allocation per call
     const LightBeams *lb = ctx.cfg.pruning == Pruning::exhaustive ? nullptr : ctx.beams.at(ci, em.light, em.cell);
     chain_candidates(ctx, chain, lb, x, em.y, st, found);
     drop_body_occluded(ctx, chain, x, em.y, st, found);
-    for (const auto &c : found)
-        solve_candidate(ctx, chain, c, x, em.y, st, [&](const std::int64_t *fs, const Vec3 *xs) {
+    for (const auto &c : found.list)
+        solve_candidate(ctx, chain, c, found.boxes_of(c), x, em.y, st, [&](const std::int64_t *fs, const Vec3 *xs) {
             if (path_irradiance(ctx, chain, em, fs, xs, x, ng, glossy, st, e)) {
                 ++st.paths;
                 ++st.chain_paths[ci];

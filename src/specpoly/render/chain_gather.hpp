@@ -23,29 +23,41 @@
 
 namespace specpoly {
 
-// A candidate of a chain: its faces counted from the receiver (f[1] = -1 for one vertex), and on
-// each a box of barycentrics that holds the vertex there of every admissible path through it
-// (UvBox: the light-side beams' pieces; the whole triangle where the pruning gives none).
+// A candidate of a chain: its faces counted from the receiver (f[1] = -1 for one vertex), and
+// where given (boxes >= 0, into ChainCandidates::boxes) a box of barycentrics on each that holds
+// the vertex there of every admissible path through it (UvBox: the light-side beams'; the
+// whole triangles otherwise).
 struct ChainCandidate {
     std::array<std::int64_t, 2> f;
-    UvBox uv[2];
+    std::int32_t boxes = -1;
+};
+
+// The candidates of one shading point, reused from point to point (no allocation once grown).
+struct ChainCandidates {
+    std::vector<ChainCandidate> list;
+    std::vector<std::array<UvBox, 2>> boxes;
+    std::vector<std::uint32_t> slots;  // chain_candidates' hash table of `list` (scratch)
+    [[nodiscard]] const UvBox *boxes_of(const ChainCandidate &c) const {
+        return c.boxes < 0 ? nullptr : boxes[static_cast<std::size_t>(c.boxes)].data();
+    }
 };
 
 // The candidates of `chain` for paths between x and the light point L: faces {f, -1} (one
 // vertex) or ordered pairs {f0, f1} (two; counted from x), sorted, as ctx.cfg.pruning finds
-// them: every tuple (exhaustive), the light-side beams lb where given (each candidate's boxes
-// the union of its beams'), else the specular hierarchy's node tests. Counts nodes and prune
-// time in st. A set `cancel` may stop the pair hierarchy's visit early: the list is then
-// incomplete.
+// them: every tuple (exhaustive), the light-side beams lb where given (each candidate once, its
+// boxes the union of those of its beams that hold x: a point meets a candidate through tens of
+// beams, so they are merged in a hash table as they come), else the specular hierarchy's node
+// tests. Counts nodes and prune time in st. A set `cancel` may stop the pair hierarchy's visit
+// early: the list is then incomplete.
 void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const LightBeams *lb, const Vec3 &x, const Vec3 &L,
-                      RenderStats &st, std::vector<ChainCandidate> &out, const std::atomic<bool> *cancel = nullptr);
+                      RenderStats &st, ChainCandidates &out, const std::atomic<bool> *cancel = nullptr);
 
 // Removes from cands (of `chain`, between x and the light point L) those through which every path
 // would cross a closed body's surface (closed_bodies.hpp), counted in st.body_occluded: such a
 // path is occluded, so solving it is wasted (or, where the crossing lies within a ray offset of
 // a vertex, would keep light that the scene blocks).
 void drop_body_occluded(const RenderContext &ctx, const ChainSpec &chain, const Vec3 &x, const Vec3 &L, RenderStats &st,
-                        std::vector<ChainCandidate> &cands);
+                        ChainCandidates &cands);
 
 // Whether a path of `chain` through faces fs (counted from x) between x and the light point L
 // would reflect off a one-sided conductor from behind (path_irradiance then drops it): x or L,
@@ -58,11 +70,12 @@ void drop_body_occluded(const RenderContext &ctx, const ChainSpec &chain, const 
 
 // Solves candidate c of `chain` between x and L (counts it and the solve time in st) and calls
 // on_path(fs, xs) for each solution: its faces and vertices, counted from x. A two-vertex search
-// starts on c's boxes. A candidate behind_one_sided is counted in st.behind_one_sided instead
-// (unless ctx.cfg.cull_one_sided is false).
+// starts on the boxes uv (one per face; nullptr: the whole triangles). A candidate
+// behind_one_sided is counted in st.behind_one_sided instead (unless ctx.cfg.cull_one_sided is
+// false).
 template <class OnPath>
-void solve_candidate(const RenderContext &ctx, const ChainSpec &chain, const ChainCandidate &cand, const Vec3 &x,
-                     const Vec3 &L, RenderStats &st, OnPath &&on_path) {
+void solve_candidate(const RenderContext &ctx, const ChainSpec &chain, const ChainCandidate &cand, const UvBox *uv,
+                     const Vec3 &x, const Vec3 &L, RenderStats &st, OnPath &&on_path) {
     const std::array<std::int64_t, 2> &c = cand.f;
     if (ctx.cfg.cull_one_sided && behind_one_sided(ctx, chain, c.data(), x, L)) {
         ++st.behind_one_sided;
@@ -84,7 +97,7 @@ void solve_candidate(const RenderContext &ctx, const ChainSpec &chain, const Cha
     int n;
     {
         const ScopedTimer timer(st.solve_seconds, &st.solve_times);
-        n = solve_two_vertex(chain.c_str(), tris, x, L, ctx.cfg.solver, sols, &st.solver, nullptr, cand.uv);
+        n = solve_two_vertex(chain.c_str(), tris, x, L, ctx.cfg.solver, sols, &st.solver, nullptr, uv);
     }
     for (int j = 0; j < n; ++j) on_path(c.data(), sols[j].x);
 }

@@ -41,7 +41,8 @@ GlintTable find_glints(const RenderContext &ctx, const std::vector<ChainSpec> &c
     const Vec3 c = cam.origin;
     // the image-plane area of a pixel at unit distance
     const double pixel_area = (2.0 * frame.tx / cam.width) * (2.0 * frame.ty / cam.height);
-    std::vector<ChainCandidate> found;
+    ChainCandidates candidates;
+    const std::vector<ChainCandidate> &found = candidates.list;
     std::vector<GlintWorker> workers(static_cast<std::size_t>(std::max(1, threads)));
     for (std::size_t li = 0; li < s.point_lights.size(); ++li) {
         const RenderPointLight &pl = s.point_lights[li];
@@ -50,7 +51,7 @@ GlintTable find_glints(const RenderContext &ctx, const std::vector<ChainSpec> &c
         for (std::size_t ci = 0; ci < chains.size(); ++ci) {
             const ChainSpec &chain = chains[ci];
             RenderStats pst;
-            chain_candidates(ctx, chain, nullptr, c, em.y, pst, found, cancel);
+            chain_candidates(ctx, chain, nullptr, c, em.y, pst, candidates, cancel);
             out.stats.nodes += pst.nodes;
             out.stats.prune_seconds += pst.prune_seconds;
             std::atomic<std::size_t> next{0};
@@ -62,7 +63,7 @@ GlintTable find_glints(const RenderContext &ctx, const std::vector<ChainSpec> &c
                     const std::size_t i0 = next.fetch_add(kGlintUnit);
                     if (i0 >= found.size()) return;
                     for (std::size_t i = i0; i < std::min(found.size(), i0 + kGlintUnit); ++i)
-                        solve_candidate(ctx, chain, found[i], c, em.y, w.st, [&](const std::int64_t *fs, const Vec3 *xs) {
+                        solve_candidate(ctx, chain, found[i], nullptr, c, em.y, w.st, [&](const std::int64_t *fs, const Vec3 *xs) {
                             const Vec3 d = normalize(xs[0] - c);
                             double e[3] = {0, 0, 0};
                             if (!path_irradiance(ctx, chain, em, fs, xs, c, d, nullptr, w.st, e)) return;
