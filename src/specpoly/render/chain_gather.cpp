@@ -135,12 +135,15 @@ namespace {
 // Adds candidate f with boxes (ua, ub) to out, or grows the boxes of the one already there:
 // open addressing on out.slots (a power of two, at least twice the list; kEmpty: free).
 constexpr std::uint32_t kEmpty = 0xffffffffu;
+// The first slot of faces (a, b) in a table of mask + 1 slots.
+std::size_t first_slot(std::int64_t a, std::int64_t b, std::size_t mask) {
+    return (static_cast<std::uint64_t>(a) * 0x9e3779b97f4a7c15ull ^ static_cast<std::uint64_t>(b + 1)) & mask;
+}
 void rehash(ChainCandidates &out, std::size_t size) {
     out.slots.assign(size, kEmpty);
     const std::size_t mask = size - 1;
     for (std::size_t i = 0; i < out.list.size(); ++i) {
-        const auto &f = out.list[i].f;
-        std::size_t h = (static_cast<std::uint64_t>(f[0]) * 0x9e3779b97f4a7c15ull ^ static_cast<std::uint64_t>(f[1] + 1)) & mask;
+        std::size_t h = first_slot(out.list[i].f[0], out.list[i].f[1], mask);
         while (out.slots[h] != kEmpty) h = (h + 1) & mask;
         out.slots[h] = static_cast<std::uint32_t>(i);
     }
@@ -150,7 +153,7 @@ template <class KeepNew>
 void merge(ChainCandidates &out, std::int64_t a, std::int64_t b, const UvBox &ua, const UvBox &ub, KeepNew &&keep_new) {
     if (2 * (out.list.size() + 1) > out.slots.size()) rehash(out, std::max<std::size_t>(64, 2 * out.slots.size()));
     const std::size_t mask = out.slots.size() - 1;
-    std::size_t h = (static_cast<std::uint64_t>(a) * 0x9e3779b97f4a7c15ull ^ static_cast<std::uint64_t>(b + 1)) & mask;
+    std::size_t h = first_slot(a, b, mask);
     for (; out.slots[h] != kEmpty; h = (h + 1) & mask) {
         ChainCandidate &c = out.list[out.slots[h]];
         if (c.f[0] == a && c.f[1] == b) {
