@@ -187,12 +187,35 @@ def test_hierarchy_finds_every_glint_that_exhaustive_enumeration_finds(index):
     np.testing.assert_array_equal(img, full_img)
     assert st["candidates"] < sf["candidates"]
     # two threads: the same table, in the same order
-    img2, g2, _ = r.glints(chains=chains, pruning="hierarchy", threads=2)
+    # two threads (the pair search's top shared out between them): the same table, in the same
+    # order, from the same candidates and node pairs
+    img2, g2, st2 = r.glints(chains=chains, pruning="hierarchy", threads=2)
     for k in g:
         np.testing.assert_array_equal(g2[k], g[k])
     np.testing.assert_array_equal(img2, img)
+    assert (st2["candidates"], st2["nodes"]) == (st["candidates"], st["nodes"])
     print(f"\n{name}: {len(g['value'])} glints ({np.bincount(g['chain'], minlength=2).tolist()} per chain), "
           f"candidates {st['candidates']} against {sf['candidates']}")
+
+
+def test_glints_without_the_pairs_bounds_are_those_with_them():
+    """The glint search skips the pair hierarchy's precomputed bounds (prepare_pairs), which a
+    render with the hierarchy builds: after such a render the same Renderer finds the same table,
+    from at most as many candidates (the bounds only exclude), on a foil of 3,000 triangles whose
+    RR pair search two threads share, as one thread finds it."""
+    sc = S.builtin("foil", 3000, W, H)
+    fresh, bounded = Renderer(sc), Renderer(sc)
+    bounded.render(chains=["RR"], pruning="hierarchy", glints=False, threads=2)
+    _, g, st = fresh.glints(chains=["R", "RR"], threads=2)
+    _, gb, sb = bounded.glints(chains=["R", "RR"], threads=2)
+    _, g1, s1 = fresh.glints(chains=["R", "RR"], threads=1)
+    assert np.sum(g["chain"] == 1) >= 5
+    for k in g:
+        np.testing.assert_array_equal(gb[k], g[k])
+        np.testing.assert_array_equal(g1[k], g[k])
+    assert sb["candidates"] <= st["candidates"] and sb["nodes"] == st["nodes"]
+    assert (s1["candidates"], s1["nodes"]) == (st["candidates"], st["nodes"])
+    print(f"\nfoil 3k R,RR: {len(g['value'])} glints, candidates {st['candidates']} without the bounds, {sb['candidates']} with")
 
 
 def test_newton_baseline_finds_a_subset():

@@ -308,8 +308,8 @@ def _interrupted_glints(r, chains, cpu, label):
 
 @posix
 def test_ctrl_c_during_the_glint_prune_answers_at_once():
-    """mirror-pair's RR pairs are pruned on one thread for seconds (the hierarchy's pair visit):
-    Ctrl-C there stops the visit too."""
+    """mirror-pair's RR pairs are pruned for seconds (the hierarchy's pair visit, shared by two
+    threads): Ctrl-C there stops the visit too."""
     sc = S.builtin("mirror-pair", 20000, 32, 32)
     r = Renderer(sc)
     # the hierarchy and its pairs' bounds, built by a render that prunes with them (no diffuse
@@ -320,27 +320,13 @@ def test_ctrl_c_during_the_glint_prune_answers_at_once():
 
 @posix
 def test_ctrl_c_while_the_pairs_bounds_are_built_answers_at_once():
-    """The hierarchy's bounds for nearby triangle pairs are built once per renderer before the
-    first RR prune, on one thread (2.5 s on the default foil, 8.9 s at 200k triangles): Ctrl-C
-    stops that build too (the search then has visited no node), and nothing of it is kept: the
-    same renderer then finds every RR glint a fresh one does. A render pruning with the
-    hierarchy stops there alike."""
+    """The hierarchy's bounds for nearby triangle pairs are built once per renderer before a
+    render's first RR prune with the hierarchy, on one thread (2.5 s on the default foil, 8.9 s
+    at 200k triangles): Ctrl-C stops that build (no row finished), and nothing of it is kept: the
+    next such render builds them whole, so that the glint search (which does not build them, but
+    uses them once built) then meets the same candidates, and finds the same glints, as on a
+    renderer that built them uninterrupted (bounds kept in part would exclude fewer)."""
     sc = S.builtin("foil", 16928, 32, 32)
-    r = Renderer(sc)
-    r.glints(chains=["R"])  # the hierarchy itself, so that the signal lands in the pairs' bounds
-    # The signal goes by the process's CPU time, which runs ahead of the build where other threads
-    # spend it too: where it lands after the build (the prune had begun), earlier again.
-    for cpu in (0.5, 0.2, 0.05):
-        st = _interrupted_glints(r, ["RR"], cpu, "pairs' bounds")
-        if st["nodes"] == 0:
-            break
-    assert st["nodes"] == 0  # stopped before the prune began
-    _, again, st = r.glints(chains=["RR"], threads=2)
-    _, fresh, _ = Renderer(sc).glints(chains=["RR"], threads=2)
-    assert not st["interrupted"] and len(fresh["value"]) > 0
-    np.testing.assert_array_equal(again["faces"], fresh["faces"])
-    np.testing.assert_array_equal(again["value"], fresh["value"])
-    # a render that prunes with the hierarchy builds them first: Ctrl-C there finishes no row
     r = Renderer(sc)
     with _ArmedHandler(signal.SIGINT, KeyboardInterrupt()) as handler:
         def phase(name):
@@ -350,3 +336,12 @@ def test_ctrl_c_while_the_pairs_bounds_are_built_answers_at_once():
         returned = time.monotonic()
     assert handler.at is not None and stats["interrupted"] and returned - handler.at < 2.0
     assert stats["rows"] == 0 and np.isnan(image).all()
+    whole = Renderer(sc)
+    for renderer in (r, whole):
+        renderer.render(chains=["RR"], pruning="hierarchy", glints=False, threads=2)
+    _, again, st = r.glints(chains=["RR"], threads=2)
+    _, fresh, sf = whole.glints(chains=["RR"], threads=2)
+    assert not st["interrupted"] and len(fresh["value"]) > 0
+    assert st["candidates"] == sf["candidates"]
+    np.testing.assert_array_equal(again["faces"], fresh["faces"])
+    np.testing.assert_array_equal(again["value"], fresh["value"])

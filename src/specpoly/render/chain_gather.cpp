@@ -172,7 +172,7 @@ void merge(ChainCandidates &out, std::int64_t a, std::int64_t b, const UvBox &ua
 }  // namespace
 
 void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const LightBeams *lb, const Vec3 &x, const Vec3 &L,
-                      RenderStats &st, ChainCandidates &out, const std::atomic<bool> *cancel) {
+                      RenderStats &st, ChainCandidates &out, const std::atomic<bool> *cancel, int threads) {
     out.list.clear();
     out.boxes.clear();
     const RenderConfig &cfg = ctx.cfg;
@@ -210,9 +210,20 @@ void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const Li
             st.nodes += lb->query(x, [&](std::int64_t a, std::int64_t b, const UvBox &ua, const UvBox &ub) {
                 merge(out, a, b, ua, ub, [&](std::int64_t f0, std::int64_t f1) { return !ctx.one_plane(f0, f1); });
             });
-        else
+        else if (threads <= 1)
             st.nodes += SpecularHierarchy::visit_pairs(ctx.tree(chain.type(0)), ctx.tree(chain.type(1)), x, L,
                                                        ctx.law(chain.type(0)), ctx.law(chain.type(1)), keep, cancel);
+        else {
+            std::vector<std::vector<ChainCandidate>> part(static_cast<std::size_t>(threads) - 1);
+            st.nodes += SpecularHierarchy::visit_pairs_parallel(
+                ctx.tree(chain.type(0)), ctx.tree(chain.type(1)), x, L, ctx.law(chain.type(0)), ctx.law(chain.type(1)), threads,
+                [&](int t, std::int64_t a, std::int64_t b) {
+                    if (ctx.one_plane(a, b)) return;
+                    (t == 0 ? list : part[static_cast<std::size_t>(t) - 1]).push_back({{a, b}});
+                },
+                cancel);
+            for (const auto &p : part) list.insert(list.end(), p.begin(), p.end());
+        }
     }
     // the exhaustive order: the paths' contributions sum as in exhaustive enumeration
     std::sort(list.begin(), list.end(), [](const ChainCandidate &a, const ChainCandidate &b) { return a.f < b.f; });

@@ -48,9 +48,10 @@ struct ChainCandidates {
 // boxes the union of those of its beams that hold x: a point meets a candidate through tens of
 // beams, so they are merged in a hash table as they come), else the specular hierarchy's node
 // tests. Counts nodes and prune time in st. A set `cancel` may stop the pair hierarchy's visit
-// early: the list is then incomplete.
+// early: the list is then incomplete. The pair hierarchy's visit runs on `threads` workers (the
+// same list: the glint search, one visit per light and chain; a render's points run one each).
 void chain_candidates(const RenderContext &ctx, const ChainSpec &chain, const LightBeams *lb, const Vec3 &x, const Vec3 &L,
-                      RenderStats &st, ChainCandidates &out, const std::atomic<bool> *cancel = nullptr);
+                      RenderStats &st, ChainCandidates &out, const std::atomic<bool> *cancel = nullptr, int threads = 1);
 
 // Removes from cands (of `chain`, between x and the light point L) those through which every path
 // would cross a closed body's surface (closed_bodies.hpp), counted in st.body_occluded: such a

@@ -51,7 +51,7 @@ GlintTable find_glints(const RenderContext &ctx, const std::vector<ChainSpec> &c
         for (std::size_t ci = 0; ci < chains.size(); ++ci) {
             const ChainSpec &chain = chains[ci];
             RenderStats pst;
-            chain_candidates(ctx, chain, nullptr, c, em.y, pst, candidates, cancel);
+            chain_candidates(ctx, chain, nullptr, c, em.y, pst, candidates, cancel, static_cast<int>(workers.size()));
             out.stats.nodes += pst.nodes;
             out.stats.prune_seconds += pst.prune_seconds;
             std::atomic<std::size_t> next{0};

@@ -38,6 +38,7 @@
 
 #include "specpoly/geometry/bvh.hpp"
 #include "specpoly/math/constants.hpp"
+#include "specpoly/math/parallel.hpp"
 #include "specpoly/math/vec3.hpp"
 
 namespace specpoly {
@@ -135,71 +136,54 @@ class SpecularHierarchy {
                                      const std::atomic<bool> *cancel = nullptr) {
         if (ta.nodes_.empty() || tb.nodes_.empty()) return 0;
         if (!la.testable() || !lb.testable()) {
-            for (std::int64_t fa : ta.faces_)
-                for (std::int64_t fb : tb.faces_)
-                    if (fa != fb) leaf(fa, fb);
+            every_pair(ta, tb, leaf);
             return 0;
         }
-        thread_local EndCache cache_a, cache_b;  // reused: allocation only for a larger tree
-        cache_a.begin(ta, a);
-        cache_b.begin(tb, b);
-        std::int64_t stack[256][2];
-        int top = 0;
-        stack[top][0] = 0;
-        stack[top++][1] = 0;
+        bool first = true;
+        return walk_pairs(ta, tb, a, b, la, lb, [&](NodePair &r) {
+            if (!first) return false;
+            first = false;
+            r = {0, 0};
+            return true;
+        }, leaf, cancel);
+    }
+
+    // visit_pairs on `threads` workers: the same leaves, calling leaf(t, fa, fb) from worker t
+    // (0 <= t < threads) in no set order, and the same count of node pairs visited. The top of
+    // the search is expanded breadth-first on the calling thread into kSharedPairs node pairs
+    // per worker, which the workers then take one at a time: a node pair's subtree costs from
+    // nothing to seconds (crushed foil), so the shares must be many and small.
+    template <class Leaf>
+    static std::uint64_t visit_pairs_parallel(const SpecularHierarchy &ta, const SpecularHierarchy &tb, const Vec3 &a,
+                                              const Vec3 &b, const VertexLaw &la, const VertexLaw &lb, int threads, Leaf &&leaf,
+                                              const std::atomic<bool> *cancel = nullptr) {
+        if (threads <= 1 || ta.nodes_.empty() || tb.nodes_.empty() || !la.testable() || !lb.testable())
+            return visit_pairs(ta, tb, a, b, la, lb, [&](std::int64_t fa, std::int64_t fb) { leaf(0, fa, fb); }, cancel);
         std::uint64_t visited = 0;
-        while (top > 0) {
-            --top;
-            const Node &A = ta.nodes_[static_cast<std::size_t>(stack[top][0])];
-            const Node &B = tb.nodes_[static_cast<std::size_t>(stack[top][1])];
-            const std::int64_t ia = stack[top][0], ib = stack[top][1];
-            ++visited;
-            if (cancel && (visited & 4095) == 0 && cancel->load(std::memory_order_relaxed)) return visited;
-            if (pair_excludes(A, B, cache_a.of_node(static_cast<std::size_t>(ia)), cache_b.of_node(static_cast<std::size_t>(ib)),
-                              la, lb))
-                continue;
-            if (A.count > 0 && B.count > 0) {
-                if (&ta == &tb && ta.touch_ready_) {
-                    const CloseLeaves *c = ta.close_leaves(static_cast<std::size_t>(ia), static_cast<std::size_t>(ib));
-                    if (c && (close_excludes(A, cache_a.of_node(static_cast<std::size_t>(ia)), c->s_ab, la) ||
-                              close_excludes(B, cache_b.of_node(static_cast<std::size_t>(ib)), c->s_ba, lb)))
-                        continue;
-                }
-                for (std::int64_t i = A.first; i < A.first + A.count; ++i)
-                    for (std::int64_t j = B.first; j < B.first + B.count; ++j) {
-                        const std::size_t ui = static_cast<std::size_t>(i), uj = static_cast<std::size_t>(j);
-                        const std::int64_t fa = ta.faces_[ui], fb = tb.faces_[uj];
-                        if (fa != fb && !triangles_exclude(ta, ui, tb, uj, cache_a.of_triangle(ui), cache_b.of_triangle(uj), la, lb))
-                            leaf(fa, fb);
-                    }
-                continue;
-            }
-            // split the larger node (a leaf is never split)
-            const Vec3 da = A.box.hi - A.box.lo, db = B.box.hi - B.box.lo;
-            const bool split_a = B.count > 0 || (A.count == 0 && dot(da, da) >= dot(db, db));
-            if (top + 2 > 256) {  // never with trees of depth <= 60; safety: everything below
-                for (std::int64_t fa : ta.faces_)
-                    for (std::int64_t fb : tb.faces_)
-                        if (fa != fb) leaf(fa, fb);
-                return visited;
-            }
-            if (split_a) {
-                stack[top][0] = A.first;
-                stack[top++][1] = ib;
-                stack[top][0] = A.first + 1;
-                stack[top++][1] = ib;
-            } else {
-                stack[top][0] = ia;
-                stack[top++][1] = B.first;
-                stack[top][0] = ia;
-                stack[top++][1] = B.first + 1;
-            }
-        }
+        const std::vector<NodePair> shares =
+            top_pairs(ta, tb, a, b, la, lb, kSharedPairs * static_cast<std::size_t>(threads), visited);
+        std::atomic<std::size_t> next{0};
+        std::vector<std::uint64_t> counts(static_cast<std::size_t>(threads), 0);
+        run_workers(threads, [&](int t) {
+            counts[static_cast<std::size_t>(t)] = walk_pairs(ta, tb, a, b, la, lb, [&](NodePair &r) {
+                if (cancel && cancel->load(std::memory_order_relaxed)) return false;
+                const std::size_t i = next.fetch_add(1);
+                if (i >= shares.size()) return false;
+                r = shares[i];
+                return true;
+            }, [&](std::int64_t fa, std::int64_t fb) { leaf(t, fa, fb); }, cancel);
+        });
+        for (std::uint64_t c : counts) visited += c;
         return visited;
     }
 
   private:
     using Tri = std::array<Vec3, 3>;
+    using NodePair = std::array<std::int64_t, 2>;
+    // Node pairs per worker that visit_pairs_parallel shares out. Crushed foil RR glints (17k
+    // triangles, 17M node pairs): the prune took 12.9 s on one thread, 6.9 s on two.
+    static constexpr std::size_t kSharedPairs = 64;
+
     // A triangle's cone of unit vertex normals (ok false when it reaches 90 degrees).
     struct NormalCone {
         Vec3 axis;
@@ -252,6 +236,131 @@ class SpecularHierarchy {
         void fill_node(std::size_t i, EndCone &c) const;
         void fill_triangle(std::size_t i, EndCone &c) const;
     };
+    // This thread's caches of endpoint cones (which: 0 for vertex 1's tree, 1 for vertex 2's):
+    // reused, so that allocation happens only for a larger tree.
+    static EndCache &end_cache(int which) {
+        thread_local EndCache cache[2];
+        return cache[which];
+    }
+
+    // leaf(fa, fb) for every pair of distinct faces: the search without a test.
+    template <class Leaf>
+    static void every_pair(const SpecularHierarchy &ta, const SpecularHierarchy &tb, Leaf &&leaf) {
+        for (std::int64_t fa : ta.faces_)
+            for (std::int64_t fb : tb.faces_)
+                if (fa != fb) leaf(fa, fb);
+    }
+
+    // The depth-first pair search of visit_pairs below each node pair that next_root(r) yields
+    // (until it returns false), on this thread's cones of the endpoints. Returns the node pairs
+    // visited. Both laws testable, both trees not empty.
+    template <class NextRoot, class Leaf>
+    static std::uint64_t walk_pairs(const SpecularHierarchy &ta, const SpecularHierarchy &tb, const Vec3 &a, const Vec3 &b,
+                                    const VertexLaw &la, const VertexLaw &lb, NextRoot &&next_root, Leaf &&leaf,
+                                    const std::atomic<bool> *cancel) {
+        EndCache &cache_a = end_cache(0), &cache_b = end_cache(1);
+        cache_a.begin(ta, a);
+        cache_b.begin(tb, b);
+        std::int64_t stack[256][2];
+        std::uint64_t visited = 0;
+        NodePair root;
+        while (next_root(root)) {
+            int top = 0;
+            stack[top][0] = root[0];
+            stack[top++][1] = root[1];
+            while (top > 0) {
+                --top;
+                const std::int64_t ia = stack[top][0], ib = stack[top][1];
+                ++visited;
+                if (cancel && (visited & 4095) == 0 && cancel->load(std::memory_order_relaxed)) return visited;
+                const int kids = test_pair(ta, tb, ia, ib, cache_a, cache_b, la, lb, leaf);
+                if (kids == 0) continue;
+                if (top + 2 > 256) {  // never with trees of depth <= 60; safety: everything below
+                    every_pair(ta, tb, leaf);
+                    return visited;
+                }
+                push_children(ta, tb, ia, ib, kids, stack[top], stack[top + 1]);
+                top += 2;
+            }
+        }
+        return visited;
+    }
+
+    // Node pairs whose subtrees together hold every leaf pair that visit_pairs finds: the root
+    // pair expanded breadth-first, each pair tested as walk_pairs tests it, until at least
+    // `count` wait or none is left to split (leaf pairs wait as they are). Adds the pairs tested
+    // (expanded or dropped) to visited; the waiting ones are not yet tested.
+    static std::vector<NodePair> top_pairs(const SpecularHierarchy &ta, const SpecularHierarchy &tb, const Vec3 &a,
+                                           const Vec3 &b, const VertexLaw &la, const VertexLaw &lb, std::size_t count,
+                                           std::uint64_t &visited) {
+        EndCache &cache_a = end_cache(0), &cache_b = end_cache(1);
+        cache_a.begin(ta, a);
+        cache_b.begin(tb, b);
+        std::vector<NodePair> wait{{0, 0}}, next;
+        for (bool split = true; split && wait.size() < count;) {
+            split = false;
+            next.clear();
+            for (const NodePair &p : wait) {
+                const Node &A = ta.nodes_[static_cast<std::size_t>(p[0])], &B = tb.nodes_[static_cast<std::size_t>(p[1])];
+                if (A.count > 0 && B.count > 0) {
+                    next.push_back(p);
+                    continue;
+                }
+                ++visited;
+                const int kids = test_pair(ta, tb, p[0], p[1], cache_a, cache_b, la, lb, [](std::int64_t, std::int64_t) {});
+                if (kids == 0) continue;
+                next.emplace_back();
+                next.emplace_back();
+                push_children(ta, tb, p[0], p[1], kids, next[next.size() - 2].data(), next.back().data());
+                split = true;
+            }
+            wait.swap(next);
+        }
+        return wait;
+    }
+
+    // walk_pairs' step on node pair (ia, ib): 0 when the pair test excludes it or it is a leaf
+    // pair (whose triangle pairs then go to leaf), else which node to split (1: A, 2: B).
+    template <class Leaf>
+    static int test_pair(const SpecularHierarchy &ta, const SpecularHierarchy &tb, std::int64_t ia, std::int64_t ib,
+                         EndCache &cache_a, EndCache &cache_b, const VertexLaw &la, const VertexLaw &lb, Leaf &&leaf) {
+        const Node &A = ta.nodes_[static_cast<std::size_t>(ia)];
+        const Node &B = tb.nodes_[static_cast<std::size_t>(ib)];
+        if (pair_excludes(A, B, cache_a.of_node(static_cast<std::size_t>(ia)), cache_b.of_node(static_cast<std::size_t>(ib)), la,
+                          lb))
+            return 0;
+        if (A.count > 0 && B.count > 0) {
+            if (&ta == &tb && ta.touch_ready_) {
+                const CloseLeaves *c = ta.close_leaves(static_cast<std::size_t>(ia), static_cast<std::size_t>(ib));
+                if (c && (close_excludes(A, cache_a.of_node(static_cast<std::size_t>(ia)), c->s_ab, la) ||
+                          close_excludes(B, cache_b.of_node(static_cast<std::size_t>(ib)), c->s_ba, lb)))
+                    return 0;
+            }
+            for (std::int64_t i = A.first; i < A.first + A.count; ++i)
+                for (std::int64_t j = B.first; j < B.first + B.count; ++j) {
+                    const std::size_t ui = static_cast<std::size_t>(i), uj = static_cast<std::size_t>(j);
+                    const std::int64_t fa = ta.faces_[ui], fb = tb.faces_[uj];
+                    if (fa != fb && !triangles_exclude(ta, ui, tb, uj, cache_a.of_triangle(ui), cache_b.of_triangle(uj), la, lb))
+                        leaf(fa, fb);
+                }
+            return 0;
+        }
+        // split the larger node (a leaf is never split)
+        const Vec3 da = A.box.hi - A.box.lo, db = B.box.hi - B.box.lo;
+        return B.count > 0 || (A.count == 0 && dot(da, da) >= dot(db, db)) ? 1 : 2;
+    }
+
+    // The two children of node pair (ia, ib) when node `kids` (1: A, 2: B) splits, into c0, c1.
+    static void push_children(const SpecularHierarchy &ta, const SpecularHierarchy &tb, std::int64_t ia, std::int64_t ib,
+                              int kids, std::int64_t *c0, std::int64_t *c1) {
+        if (kids == 1) {
+            const std::int64_t f = ta.nodes_[static_cast<std::size_t>(ia)].first;
+            c0[0] = f, c0[1] = ib, c1[0] = f + 1, c1[1] = ib;
+        } else {
+            const std::int64_t f = tb.nodes_[static_cast<std::size_t>(ib)].first;
+            c0[0] = ia, c0[1] = f, c1[0] = ia, c1[1] = f + 1;
+        }
+    }
 
     // The single-vertex node test: true proves no path through nd between a and b.
     static bool excludes(const Node &nd, const Vec3 &a, const Vec3 &b, const VertexLaw &law);

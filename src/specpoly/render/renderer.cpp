@@ -476,7 +476,7 @@ Renderer::SplatTable Renderer::prepare_splats(const RenderConfig &cfg, const std
     return spt;
 }
 
-bool Renderer::prepare_trees(const std::vector<ChainSpec> &chains, const std::atomic<bool> *cancel) const {
+bool Renderer::prepare_trees(const std::vector<ChainSpec> &chains, const std::atomic<bool> *cancel, bool pairs) const {
     const std::lock_guard<std::mutex> lock(pairs_mutex_);
     if (!trees_ready_) {
         auto point = [&](std::int64_t f, int k) { return corner(f, k); };
@@ -486,7 +486,7 @@ bool Renderer::prepare_trees(const std::vector<ChainSpec> &chains, const std::at
         trees_ready_ = true;
     }
     for (const ChainSpec &c : chains)
-        if (c.vertices == 2)
+        if (pairs && c.vertices == 2)
             for (int i = 0; i < 2; ++i)
                 if (!(c.reflect(i) ? reflective_tree_ : dielectric_tree_).prepare_pairs(cancel)) return false;
     return true;
@@ -497,7 +497,10 @@ GlintTable Renderer::find_glints(const RenderConfig &cfg, int threads, const std
     const std::vector<ChainSpec> chains = parse_chains(cfg.glint_chains);
     RenderConfig gcfg = cfg;
     if (gcfg.pruning == Pruning::beams) gcfg.pruning = Pruning::hierarchy;  // light-side beams cover receivers only
-    if (gcfg.pruning == Pruning::hierarchy && !prepare_trees(chains, cancel)) {
+    // Without the pairs' bounds: they pay for a render's visit per shading point, not for the one
+    // visit per light and chain here. Crushed foil RR (17k triangles): the bounds took 6.9 s and
+    // removed 11 of 1.53M candidates (no glint), against 12.9 s for the visit itself.
+    if (gcfg.pruning == Pruning::hierarchy && !prepare_trees(chains, cancel, false)) {
         GlintTable stopped;
         stopped.complete = false;
         return stopped;

@@ -63,9 +63,10 @@ class Renderer {
                             const RenderConfig &cfg, WalkVertex *vs, WalkPath &out) const;
 
   private:
-    // Builds the specular hierarchies (first use), and their pairs' bounds for two-vertex chains;
-    // false when `cancel` stopped the bounds (nothing of them kept).
-    [[nodiscard]] bool prepare_trees(const std::vector<ChainSpec> &chains, const std::atomic<bool> *cancel) const;
+    // Builds the specular hierarchies (first use), and where `pairs` holds their pairs' bounds for
+    // two-vertex chains; false when `cancel` stopped the bounds (nothing of them kept).
+    [[nodiscard]] bool prepare_trees(const std::vector<ChainSpec> &chains, const std::atomic<bool> *cancel,
+                                     bool pairs = true) const;
     // The splats of one render: per chain (in RenderConfig::chains order) and light (point lights,
     // then area lights); empty where splats are off.
     struct SplatTable {
