@@ -107,7 +107,7 @@ def _config(method, config) -> SolverConfig:
             raise ValueError("config: expected a specpoly.SolverConfig")
         for name in ("newton_iterations", "newton_seeds", "polish_iterations", "residual_tolerance",
                      "inside_tolerance", "domain_margin", "duplicate_distance", "exclusion_test", "stop_after_stage",
-                     "pair_reference"):
+                     "pair_reference", "pair_choose_start"):
             setattr(cfg, name, getattr(config, name))
     cfg.method = _METHODS[method]
     # every field's range is checked by the core (check_config), which names the field

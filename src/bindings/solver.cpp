@@ -47,6 +47,8 @@ void def_solver(nb::module_ &m) {
         .def_rw("exclusion_test", &SolverConfig::exclusion_test, "Certified early exit by coplanarity sign (True).")
         .def_rw("pair_reference", &SolverConfig::pair_reference,
                 "Tests: rebuild each piece's polynomials (reference path) instead of subdividing nets (False).")
+        .def_rw("pair_choose_start", &SolverConfig::pair_choose_start,
+                "RR, TT: begin the search from the end whose triangle lies farther from it (True); tests: False.")
         .def_rw("stop_after_stage", &SolverConfig::stop_after_stage, "Benchmarks: 1-3 stop early, 4 = full.")
         .def("__repr__", [](const SolverConfig &c) {
             // every field, numbers in their shortest exact form: the repr says what a solve uses
@@ -63,6 +65,7 @@ void def_solver(nb::module_ &m) {
                    ", residual_tolerance=" + num(c.residual_tolerance) + ", inside_tolerance=" + num(c.inside_tolerance) +
                    ", domain_margin=" + num(c.domain_margin) + ", duplicate_distance=" + num(c.duplicate_distance) +
                    ", exclusion_test=" + flag(c.exclusion_test) + ", pair_reference=" + flag(c.pair_reference) +
+                   ", pair_choose_start=" + flag(c.pair_choose_start) +
                    ", stop_after_stage=" + std::to_string(c.stop_after_stage) + ")";
         });
 

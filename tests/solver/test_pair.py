@@ -97,6 +97,39 @@ def test_threads_batches_and_exclusion_change_nothing(cases, chain):
             np.testing.assert_array_equal(path.uv, uv)
 
 
+@pytest.mark.parametrize("chain", ["RR", "TT"])
+def test_the_chosen_start_finds_the_paths_of_the_first_vertex_start(cases, chain):
+    """RR and TT searches begin from the end whose triangle lies farther from it (pair.cpp,
+    begin_reversed), where the other end's search maps into a triangle more tightly: beginning
+    always from the first vertex (pair_choose_start False, the reference) finds the same paths on
+    the oracle cases, of which a fair share begin from the end (counted here by the rule's own
+    measure, the distances to the triangles' centroids). The one difference allowed: at a
+    caustic fold (TT, 2 oracle cases) the first-vertex start reports one root twice, 2e-7 apart
+    (past duplicate_distance), where the oracle and the chosen start have it once."""
+    rows, fast = _solve(cases, chain)
+    cfg = specpoly.SolverConfig()
+    cfg.pair_choose_start = False
+    _, ref = _solve(cases, chain, config=cfg)
+    assert fast.stats["truncated"] <= ref.stats["truncated"]
+    twice = 0
+    for q in range(len(rows)):
+        mine, theirs = fast.uv[fast.query == q], ref.uv[ref.query == q]
+        for uv in mine:  # every path of the chosen start is one of the reference's
+            assert np.abs(theirs - uv).max(axis=(1, 2)).min() < 1e-9, q
+        for uv in theirs:  # and the reference's others lie next to one of them
+            gap = np.abs(mine - uv).max(axis=(1, 2)).min()
+            assert gap < 1e-6, q
+            twice += gap >= 1e-9
+    assert twice <= 2
+    assert _recall(cases, chain, rows, fast) == _recall(cases, chain, rows, ref)
+    p = cases["p"][rows]
+    reversed_start = (np.linalg.norm(cases["end"][rows] - p[:, 1].mean(axis=1), axis=1)
+                      > np.linalg.norm(cases["start"][rows] - p[:, 0].mean(axis=1), axis=1))
+    assert 0.2 < reversed_start.mean() < 0.8
+    print(f"\n{chain}: {reversed_start.sum()} of {len(rows)} queries begin from the end; pieces "
+          f"{fast.stats['pieces']} (chosen start) against {ref.stats['pieces']} (first vertex)")
+
+
 @pytest.mark.parametrize("chain", ["RR", "RT", "TR"])
 def test_net_subdivision_matches_the_rebuild_reference(cases, chain):
     """The fast path (subdividing the root piece's Bernstein nets) against the reference path

@@ -1252,48 +1252,71 @@ bool unsettled_pairs_excluded(const ChainQuery &q, const Collector &a, const Col
     return true;
 }
 
-// The search of q, completed by the reversed search where it leaves pieces unsettled; false
-// when the chains found are not certified complete (the query is then counted as truncated).
+// Whether the search of q should begin from its last vertex (the reversed query): for RR and
+// TT, whose two searches are of one kind, when the end beside triangle 2 lies farther from it
+// than the start from triangle 1. Seen from afar a triangle's incoming directions vary little,
+// so its mapping into the other triangle's plane is the less expanding one, and fewer pieces
+// of it map into the other triangle. Measured over every query of four renders at 12x12 (each
+// searched both ways to completion, pieces counted; the first budget as below): teapot-like gold
+// RR 40,000 pieces starting as before, 11,742 starting by this rule (7,074 for the better
+// start of each query); Spot gold RR 65,015 -> 58,077 (27,603); fandisk gold RR 2,212 -> 1,766
+// (1,356); Spot glass TT 14,436 -> 13,756 (7,888); crushed-foil RR glints (camera and light
+// both far) 2.54M -> 2.64M (1.11M). RT keeps its reflection first: its reverse, TR, rebuilds
+// each piece's polynomials, against splitting nets.
+bool begin_reversed(const ChainQuery &q) {
+    if (q.reflect[0] != q.reflect[1]) return false;
+    const Vec3 c1 = q.p0[0] + (1.0 / 3.0) * (q.e1[0] + q.e2[0]), c2 = q.p0[1] + (1.0 / 3.0) * (q.e1[1] + q.e2[1]);
+    return norm(q.b - c2) > norm(q.a - c1);
+}
+
+// The search of q, completed by the search of the reversed query where it leaves pieces
+// unsettled; false when the chains found are not certified complete (the query is then counted
+// as truncated).
 //
-// Where the search leaves pieces of triangle 1 unsettled, the same search over triangle 2 (the
-// reversed query: the path from the end; an RT's reverse, TR, runs the refraction-first search)
-// maps in other coordinates: a base point or a near-degenerate curve of one mapping is, as a
-// rule, a regular point of the other (a chain with x1 near the shared edge of two neighbours,
-// grazing triangle 2, has x2 well inside triangle 2). The chains of both go to col. The query is
-// complete when either search settles every piece, or when no chain can have x1 in a piece the
-// first left and x2 in one the second left: every chain then lies in a piece one of them
-// settled.
+// Where one search leaves pieces of its triangle 1 unsettled, the other (the path from the
+// other end; an RT's reverse, TR, runs the refraction-first search) maps in other coordinates:
+// a base point or a near-degenerate curve of one mapping is, as a rule, a regular point of the
+// other (a chain with x1 near the shared edge of two neighbours, grazing triangle 2, has x2 well
+// inside triangle 2). The chains of both go to col, those of the reversed search polished again
+// in q's own frame (so that the same root found by both rounds to the same value, and a point
+// where Newton's method stalled beside a fold, a residual of 1e-10 a micron from the root,
+// moves onto its root). The query is complete when either search settles every piece, or when
+// no chain can have x1 in a piece the one left and x2 in one the other left: every chain then
+// lies in a piece one of them settled.
 //
-// The first search runs on kPairFirstPieces: a query whose forward search the budget stops is,
-// as measured, one the reversed search settles outright (RR chains grazing a neighbour: 37 of 60
-// ran the 8,192-bisection budget, 0.27 s each, and the reversed search then took 30 to 300
-// pieces). Only where the reversed search does not settle is the first one run again on the
-// full budget.
+// The first search (begin_reversed picks which) runs on kPairFirstPieces: a query whose first
+// search the budget stops is, as measured, one the other search settles outright (RR chains
+// grazing a neighbour: 37 of 60 ran the 8,192-bisection budget, 0.27 s each, and the reversed
+// search then took 30 to 300 pieces). Only where the second does not settle is the first run
+// again on the full budget.
 bool search_complete(const ChainQuery &q, const SolverConfig &cfg, Collector &col, const UvBox *domain) {
-    col.set_root(domain);
-    col.restart(kPairFirstPieces);
-    run_search(q, cfg, col);
-    if (!col.unresolved) return true;
-    if (cfg.cancel && cfg.cancel->load(std::memory_order_relaxed)) return false;
     const ChainQuery r = reversed_query(q);
     ChainSolution rout[kMaxChainSolutions];
     Collector rc{r, cfg, std::span<ChainSolution>(rout, kMaxChainSolutions), col.st};
+    col.set_root(domain);
     rc.set_root(domain ? domain + 1 : nullptr);
-    run_search(r, cfg, rc);
-    // polished again in q's own frame, as the first search's roots are: the same root found by both
-    // then rounds to the same value, and a point where Newton's method stalled beside a fold (a
-    // residual of 1e-10 a micron from the root) moves onto its root
-    for (int j = 0; j < rc.count; ++j) {
-        double uv[kMaxChain][2] = {{rout[j].uv[1][0], rout[j].uv[1][1]}, {rout[j].uv[0][0], rout[j].uv[0][1]}};
-        col.keep(uv);
+    Collector *first = &col, *second = &rc;
+    if (cfg.pair_choose_start && begin_reversed(q)) std::swap(first, second);
+    auto done = [&](bool complete) {
+        for (int j = 0; j < rc.count; ++j) {
+            double uv[kMaxChain][2] = {{rout[j].uv[1][0], rout[j].uv[1][1]}, {rout[j].uv[0][0], rout[j].uv[0][1]}};
+            col.keep(uv);
+        }
+        return complete;
+    };
+    first->restart(kPairFirstPieces);
+    run_search(first->q, cfg, *first);
+    if (!first->unresolved) return done(true);
+    if (cfg.cancel && cfg.cancel->load(std::memory_order_relaxed)) return done(false);
+    second->restart(kPairMaxPieces);
+    run_search(second->q, cfg, *second);
+    if (!second->unresolved) return done(true);
+    if (first->out_of_budget) {
+        first->restart(kPairMaxPieces);
+        run_search(first->q, cfg, *first);
+        if (!first->unresolved) return done(true);
     }
-    if (!rc.unresolved) return true;
-    if (col.out_of_budget) {
-        col.restart(kPairMaxPieces);
-        run_search(q, cfg, col);
-        if (!col.unresolved) return true;
-    }
-    return unsettled_pairs_excluded(q, col, rc);
+    return done(unsettled_pairs_excluded(q, col, rc));
 }
 
 int solve_chain_polynomial(const ChainQuery &q, const SolverConfig &cfg, std::span<ChainSolution> out, SolveStats *stats,
