@@ -48,7 +48,7 @@ void def_solver(nb::module_ &m) {
         .def_rw("pair_reference", &SolverConfig::pair_reference,
                 "Tests: rebuild each piece's polynomials (reference path) instead of subdividing nets (False).")
         .def_rw("pair_choose_start", &SolverConfig::pair_choose_start,
-                "RR, TT: begin the search from the end whose triangle lies farther from it (True); tests: False.")
+                "RR, TT: begin the search from the cheaper end, as begin_reversed judges it (True); tests: False.")
         .def_rw("stop_after_stage", &SolverConfig::stop_after_stage, "Benchmarks: 1-3 stop early, 4 = full.")
         .def("__repr__", [](const SolverConfig &c) {
             // every field, numbers in their shortest exact form: the repr says what a solve uses

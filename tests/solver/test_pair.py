@@ -99,8 +99,9 @@ def test_threads_batches_and_exclusion_change_nothing(cases, chain):
 
 @pytest.mark.parametrize("chain", ["RR", "TT"])
 def test_the_chosen_start_finds_the_paths_of_the_first_vertex_start(cases, chain):
-    """RR and TT searches begin from the end whose triangle lies farther from it (pair.cpp,
-    begin_reversed), where the other end's search maps into a triangle more tightly: beginning
+    """RR and TT searches begin from the end whose triangle lies farther from it, up to twice as
+    far as the start from its own (pair.cpp, begin_reversed), where that search maps into the
+    other triangle more tightly: beginning
     always from the first vertex (pair_choose_start False, the reference) finds the same paths on
     the oracle cases, of which a fair share begin from the end (counted here by the rule's own
     measure, the distances to the triangles' centroids). The one difference allowed: at a
@@ -123,9 +124,10 @@ def test_the_chosen_start_finds_the_paths_of_the_first_vertex_start(cases, chain
     assert twice <= 2
     assert _recall(cases, chain, rows, fast) == _recall(cases, chain, rows, ref)
     p = cases["p"][rows]
-    reversed_start = (np.linalg.norm(cases["end"][rows] - p[:, 1].mean(axis=1), axis=1)
-                      > np.linalg.norm(cases["start"][rows] - p[:, 0].mean(axis=1), axis=1))
-    assert 0.2 < reversed_start.mean() < 0.8
+    da = np.linalg.norm(cases["start"][rows] - p[:, 0].mean(axis=1), axis=1)
+    db = np.linalg.norm(cases["end"][rows] - p[:, 1].mean(axis=1), axis=1)
+    reversed_start = (db > da) & (db < 2.0 * da)
+    assert 0.1 < reversed_start.mean() < 0.9
     print(f"\n{chain}: {reversed_start.sum()} of {len(rows)} queries begin from the end; pieces "
           f"{fast.stats['pieces']} (chosen start) against {ref.stats['pieces']} (first vertex)")
 

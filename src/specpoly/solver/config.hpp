@@ -41,9 +41,9 @@ struct SolverConfig {
     // Tests only: two-vertex chains with a reflection first rebuild every piece's polynomials from
     // the geometry (the reference path) instead of subdividing the root piece's Bernstein nets.
     bool pair_reference = false;
-    // Two-vertex RR and TT searches begin from the end whose triangle lies farther from it (the
-    // cheaper start, as a rule: pair.cpp, begin_reversed); false: always from the first vertex
-    // (tests: the reference for the choice; the same paths either way).
+    // Two-vertex RR and TT searches begin from the end whose triangle lies farther from it, up to
+    // twice as far as the other (the cheaper start, as a rule: pair.cpp, begin_reversed); false:
+    // always from the first vertex (tests: the reference for the choice; the same paths).
     bool pair_choose_start = true;
     // Benchmarks only: stop the polynomial pipeline after stage 1 (coefficients), 2 (elimination),
     // 3 (roots) or run it whole (4). Results are empty unless 4. Two-vertex chains: stage 1 is

@@ -1254,19 +1254,22 @@ bool unsettled_pairs_excluded(const ChainQuery &q, const Collector &a, const Col
 
 // Whether the search of q should begin from its last vertex (the reversed query): for RR and
 // TT, whose two searches are of one kind, when the end beside triangle 2 lies farther from it
-// than the start from triangle 1. Seen from afar a triangle's incoming directions vary little,
-// so its mapping into the other triangle's plane is the less expanding one, and fewer pieces
-// of it map into the other triangle. Measured over every query of four renders at 12x12 (each
-// searched both ways to completion, pieces counted; the first budget as below): teapot-like gold
-// RR 40,000 pieces starting as before, 11,742 starting by this rule (7,074 for the better
-// start of each query); Spot gold RR 65,015 -> 58,077 (27,603); fandisk gold RR 2,212 -> 1,766
-// (1,356); Spot glass TT 14,436 -> 13,756 (7,888); crushed-foil RR glints (camera and light
-// both far) 2.54M -> 2.64M (1.11M). RT keeps its reflection first: its reverse, TR, rebuilds
-// each piece's polynomials, against splitting nets.
+// than the start from triangle 1, but less than twice as far. Seen from afar a triangle's
+// incoming directions vary little, so its mapping into the other triangle's plane is the less
+// expanding one; but where the other end lies much nearer its own triangle, the law there (the
+// second vertex of the reversed search) turns fast across that triangle, and the reversed
+// search pays in pieces what its mapping saved. Measured over every query of four renders at
+// 12x12, each searched both ways to completion and timed (the first budget as below), in ms of
+// solving: teapot-like gold RR 441 beginning from the first vertex, 203 by this rule (120
+// without the upper bound, 64 for the better start of each query); Spot gold RR 626 -> 627 (691
+// without the bound); Spot glass TT 606 -> 605 (654); fandisk gold RR 18 -> 19 (16). RT keeps
+// its reflection first: its reverse, TR, rebuilds each piece's polynomials, against splitting
+// nets.
 bool begin_reversed(const ChainQuery &q) {
     if (q.reflect[0] != q.reflect[1]) return false;
     const Vec3 c1 = q.p0[0] + (1.0 / 3.0) * (q.e1[0] + q.e2[0]), c2 = q.p0[1] + (1.0 / 3.0) * (q.e1[1] + q.e2[1]);
-    return norm(q.b - c2) > norm(q.a - c1);
+    const double da = norm(q.a - c1), db = norm(q.b - c2);
+    return db > da && db < 2.0 * da;
 }
 
 // The search of q, completed by the search of the reversed query where it leaves pieces
