@@ -6,11 +6,12 @@ Prints tables and writes JSON (machine, commit, config, every printed figure).
 
 Rows: `foil` at 16,928 triangles and 256 x 256 (the nearest grid to the Specular Polynomials
 paper's tin foil, 16,809 triangles at 256 x 256) and at 200k triangles and 512 x 512, chains R
-and R,RR; `mirror-pair` (20k triangles) with R,RR; each on 1 and 2 threads; and the foil's
+and R,RR; `mirror-pair` (20k triangles) with R,RR; each on 1 and 2 threads; the foil strongly
+crushed (`FOIL_CRUSHED`, 16,928 triangles) with R,RR on 2 threads; and the foil's
 scaling with 10k, 50k and 200k triangles (R). Per row: the search's wall time (median of
 --repeats, or one run where a search exceeds 20 s; the first search of a Renderer builds the
 specular hierarchy, timed apart as
-`setup`), its split (candidates found by the hierarchy: prune, serial; solves and shadow rays:
+`setup`), its split (candidates found by the hierarchy: prune, wall time (its pair visit shared by the threads); solves and shadow rays:
 summed over threads), candidates, glints per chain, queries the solver stopped at its budget,
 and the Newton baseline's glints and misses (its glints that are not ours: must be 0).
 """
@@ -37,7 +38,8 @@ from specpoly.render import Renderer  # noqa: E402
 DEFAULT = {
     "rows": [("foil", 16928, 256, ["R"], t) for t in (1, 2)] + [("foil", 16928, 256, ["R", "RR"], t) for t in (1, 2)]
     + [("foil", 200000, 512, ["R"], t) for t in (1, 2)] + [("foil", 200000, 512, ["R", "RR"], 2)]
-    + [("mirror-pair", 20000, 256, ["R", "RR"], t) for t in (1, 2)],
+    + [("mirror-pair", 20000, 256, ["R", "RR"], t) for t in (1, 2)]
+    + [("foil-crushed", 16928, 256, ["R", "RR"], 2)],
     "scaling": [10000, 50000, 200000],
 }
 QUICK = {"rows": [("foil", 2000, 64, ["R"], 1), ("foil", 2000, 64, ["R", "RR"], 2), ("mirror-pair", 1200, 64, ["R", "RR"], 2)],
@@ -49,7 +51,10 @@ def _key(g, i):
 
 
 def run_row(name, triangles, size, chains, threads, repeats, newton=True):
-    sc = S.builtin(name, triangles, size, size)
+    if name == "foil-crushed":  # the foil at its strongly crushed setting (issue 25's glint row)
+        sc = S.make_foil(triangles, size, size, crumple=S.FOIL_CRUSHED)
+    else:
+        sc = S.builtin(name, triangles, size, size)
     r = Renderer(sc)
     t = time.perf_counter()
     _, g, st = r.glints(chains=chains, threads=threads)  # the first: builds the hierarchy
@@ -103,7 +108,7 @@ def main():
             ("not ours", "newton_not_ours", "d")]
     table("glints: every path from the camera's centre to the point light", rows, cols,
           "search s = the glint search's wall time (median of the repeats; one run where it exceeds 20 s), setup s = the first search's extra (the hierarchy's "
-          "build); prune s is serial, solve s and rays s are summed over threads; trunc = solver queries stopped at "
+          "build); prune s is wall time, solve s and rays s are summed over threads; trunc = solver queries stopped at "
           "their budget (paths there may be missing); Newton = the Path Cuts baseline on the same candidates, "
           "missed = our glints it does not find, not ours = its glints we do not have")
     scaling = [run_row("foil", n, 256, ["R"], 2, repeats, newton=False) for n in cfg["scaling"]]
