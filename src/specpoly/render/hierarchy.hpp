@@ -26,7 +26,8 @@
 // geometry alone, by prepare_pairs()).
 //
 // This header holds the declarations and the templates (the constructor's front end, visit,
-// visit_pairs); the build, prepare_pairs and the node and triangle tests are in hierarchy.cpp.
+// visit_pairs and its shared form, visit_pairs_parallel, over one walk); the build,
+// prepare_pairs and the node and triangle tests are in hierarchy.cpp.
 #pragma once
 
 #include <array>
