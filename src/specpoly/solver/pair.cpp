@@ -1293,13 +1293,21 @@ bool begin_reversed(const ChainQuery &q) {
 // search then took 30 to 300 pieces). Only where the second does not settle is the first run
 // again on the full budget.
 bool search_complete(const ChainQuery &q, const SolverConfig &cfg, Collector &col, const UvBox *domain) {
+    auto cancelled = [&] { return cfg.cancel && cfg.cancel->load(std::memory_order_relaxed); };
+    col.set_root(domain);
+    const bool reversed_first = cfg.pair_choose_start && begin_reversed(q);
+    // Most queries are settled by q's own first search: they build no reversed query (a copy of
+    // q, and 32 solutions initialised).
+    if (!reversed_first) {
+        col.restart(kPairFirstPieces);
+        run_search(q, cfg, col);
+        if (!col.unresolved) return true;
+        if (cancelled()) return false;
+    }
     const ChainQuery r = reversed_query(q);
     ChainSolution rout[kMaxChainSolutions];
     Collector rc{r, cfg, std::span<ChainSolution>(rout, kMaxChainSolutions), col.st};
-    col.set_root(domain);
     rc.set_root(domain ? domain + 1 : nullptr);
-    Collector *first = &col, *second = &rc;
-    if (cfg.pair_choose_start && begin_reversed(q)) std::swap(first, second);
     auto done = [&](bool complete) {
         for (int j = 0; j < rc.count; ++j) {
             double uv[kMaxChain][2] = {{rout[j].uv[1][0], rout[j].uv[1][1]}, {rout[j].uv[0][0], rout[j].uv[0][1]}};
@@ -1307,17 +1315,20 @@ bool search_complete(const ChainQuery &q, const SolverConfig &cfg, Collector &co
         }
         return complete;
     };
-    first->restart(kPairFirstPieces);
-    run_search(first->q, cfg, *first);
-    if (!first->unresolved) return done(true);
-    if (cfg.cancel && cfg.cancel->load(std::memory_order_relaxed)) return done(false);
-    second->restart(kPairMaxPieces);
-    run_search(second->q, cfg, *second);
-    if (!second->unresolved) return done(true);
-    if (first->out_of_budget) {
-        first->restart(kPairMaxPieces);
-        run_search(first->q, cfg, *first);
-        if (!first->unresolved) return done(true);
+    if (reversed_first) {
+        rc.restart(kPairFirstPieces);
+        run_search(r, cfg, rc);
+        if (!rc.unresolved) return done(true);
+        if (cancelled()) return done(false);
+    }
+    Collector &first = reversed_first ? rc : col, &second = reversed_first ? col : rc;
+    second.restart(kPairMaxPieces);
+    run_search(second.q, cfg, second);
+    if (!second.unresolved) return done(true);
+    if (first.out_of_budget) {
+        first.restart(kPairMaxPieces);
+        run_search(first.q, cfg, first);
+        if (!first.unresolved) return done(true);
     }
     return done(unsettled_pairs_excluded(q, col, rc));
 }
